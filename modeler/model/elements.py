@@ -1,0 +1,186 @@
+"""Constraints and force elements: pure descriptions, no CasADi.
+
+Each element names the markers it connects and holds its numeric fields as
+:class:`~modeler.model.parameters.Parameter` objects (``params``), so every number is a
+symbolic input of the kernels. Marker arguments may be Marker objects or ``"body.marker"``
+strings; they are resolved and checked by :meth:`modeler.model.Model.validate`.
+
+Sign conventions: a force element acts on its first marker P with the force it computes and
+on its second marker Q with the reaction; "tension" is positive when it pulls P towards Q.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Callable, ClassVar
+
+import numpy as np
+
+from .parameters import Parameter
+
+MarkerRef = Any  # Marker or "body.marker"
+
+
+@dataclass(eq=False)
+class Element:
+    """Base of constraints and force elements."""
+
+    name: str
+    markers: tuple[MarkerRef, ...]
+    params: dict[str, Parameter] = field(default_factory=dict)
+
+    kind: ClassVar[str] = "element"
+    is_constraint: ClassVar[bool] = False
+    #: number of scalar constraint equations (constraints only)
+    n_equations: ClassVar[int] = 0
+
+    def __repr__(self) -> str:
+        refs = ", ".join(getattr(m, "path", repr(m)) for m in self.markers)
+        return f"{type(self).__name__}({self.name!r}, {refs})"
+
+
+# ---------------------------------------------------------------- constraints
+@dataclass(eq=False, repr=False)
+class ConnectionRod(Element):
+    """Distance constraint |r_P - r_Q| = l, as g = (|d|^2 - l^2) / (2 l) [m].
+
+    params["length"]: l [m]; ``driven_length(u, p)`` optionally overrides it by an
+    expression of inputs (a driven rod).
+    """
+
+    driven_length: Callable[[Any, Any], Any] | None = None
+    kind: ClassVar[str] = "connection_rod"
+    is_constraint: ClassVar[bool] = True
+    n_equations: ClassVar[int] = 1
+
+
+@dataclass(eq=False, repr=False)
+class PointOnAxis(Element):
+    """McPherson constraint: point P stays on an axis through marker Q, fixed in Q's body.
+
+    axis_B: unit axis direction in the body frame of Q. Equations n_k^T A_WB^T (r_P - r_Q) = 0
+    with n_1, n_2 fixed in Q's body and orthogonal to the axis [m].
+    """
+
+    axis_B: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, 1.0]))
+    kind: ClassVar[str] = "point_on_axis"
+    is_constraint: ClassVar[bool] = True
+    n_equations: ClassVar[int] = 2
+
+
+@dataclass(eq=False, repr=False)
+class JointConstraint(Element):
+    """Joints between the frames of two markers, aligned in the design pose.
+
+    frame_P, frame_Q: joint frame orientation in the bodies of P and Q (A_BJ); in the design
+    pose both give the same world frame J whose z axis is the joint axis.
+    """
+
+    frame_P: np.ndarray = field(default_factory=lambda: np.eye(3))
+    frame_Q: np.ndarray = field(default_factory=lambda: np.eye(3))
+    is_constraint: ClassVar[bool] = True
+
+
+@dataclass(eq=False, repr=False)
+class Spherical(JointConstraint):
+    """Ball joint: r_P = r_Q (3 equations) [m]."""
+
+    kind: ClassVar[str] = "spherical"
+    n_equations: ClassVar[int] = 3
+
+
+@dataclass(eq=False, repr=False)
+class Revolute(JointConstraint):
+    """Hinge about the joint z axis: r_P = r_Q and z_P ⟂ x_Q, z_P ⟂ y_Q (5 equations)."""
+
+    kind: ClassVar[str] = "revolute"
+    n_equations: ClassVar[int] = 5
+
+
+@dataclass(eq=False, repr=False)
+class Prismatic(JointConstraint):
+    """Slider along the joint z axis: x_Q·d = y_Q·d = 0 and no relative rotation (5)."""
+
+    kind: ClassVar[str] = "prismatic"
+    n_equations: ClassVar[int] = 5
+
+
+@dataclass(eq=False, repr=False)
+class Fixed(JointConstraint):
+    """Rigid connection: r_P = r_Q and no relative rotation (6 equations)."""
+
+    kind: ClassVar[str] = "fixed"
+    n_equations: ClassVar[int] = 6
+
+
+# ---------------------------------------------------------------- force elements
+@dataclass(eq=False, repr=False)
+class SpringDamper(Element):
+    """Point-to-point linear spring-damper.
+
+    tension = stiffness (L - free_length) + damping dL/dt + preload  [N], pulling P to Q.
+    params: stiffness [N/m], damping [N s/m], free_length [m], preload [N].
+    """
+
+    kind: ClassVar[str] = "spring_damper"
+
+
+@dataclass(eq=False, repr=False)
+class ForceLaw(Element):
+    """Point-to-point element with a user law ``law(L, Ld, p) -> tension`` [N].
+
+    L [m] and Ld [m/s] are the distance between P and Q and its rate; ``p`` resolves the
+    element's own parameters first (``p.k``), then model parameters. The law may return a
+    CasADi or a SymPy expression; its derivatives come from the same chain rule as every
+    other element.
+    """
+
+    law: Callable[..., Any] | None = None
+    kind: ClassVar[str] = "force_law"
+
+
+@dataclass(eq=False, repr=False)
+class Bushing(Element):
+    """3-D linear bushing between P (body i) and Q (body j) in the bushing frame K.
+
+    frame_Q: A_BK, the bushing frame in Q's body. With d_K = A_WK^T (r_P - r_Q) and
+    its rate, the force on P is F_K = -(k d_K + c d_K') (params kx, ky, kz [N/m],
+    cx, cy, cz [N s/m]). With ``rotational`` the small relative rotation angles
+    theta_K and relative angular velocity give a torque -(kr theta + cr omega)
+    (params krx.. [N m/rad], crx.. [N m s/rad]). The reaction acts on Q's body at
+    the point of P, so the pair conserves angular momentum.
+    """
+
+    frame_P: np.ndarray = field(default_factory=lambda: np.eye(3))
+    frame_Q: np.ndarray = field(default_factory=lambda: np.eye(3))
+    rotational: bool = False
+    kind: ClassVar[str] = "bushing"
+
+
+@dataclass(eq=False, repr=False)
+class AppliedForce(Element):
+    """A force on marker P: ``force(t, u, p)`` -> 3-vector [N], in world or body axes."""
+
+    force: Callable[..., Any] | None = None
+    frame: str = "world"
+    kind: ClassVar[str] = "applied_force"
+
+
+@dataclass(eq=False, repr=False)
+class AppliedTorque(Element):
+    """A torque on the body of marker P: ``torque(t, u, p)`` -> 3-vector [N m]."""
+
+    torque: Callable[..., Any] | None = None
+    frame: str = "world"
+    kind: ClassVar[str] = "applied_torque"
+
+
+@dataclass(eq=False, repr=False)
+class DriveTorque(Element):
+    """Torque ``torque(t, u, p)`` [N m] about a revolute joint's axis.
+
+    Acts positively on the body of the joint's first marker and negatively on the second.
+    """
+
+    joint: str = ""
+    torque: Callable[..., Any] | None = None
+    kind: ClassVar[str] = "drive_torque"

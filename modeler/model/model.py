@@ -1,0 +1,312 @@
+"""The model container and builder: ``Model`` holds bodies, elements, parameters, inputs and
+outputs and checks them as a whole (:meth:`Model.validate` reports every problem at once)."""
+from __future__ import annotations
+
+import re
+from typing import Any, Callable
+
+import numpy as np
+
+from . import elements as el
+from .bodies import Body, Ground, Marker, RigidBody
+from .errors import ModelError, Problem
+from .geometry import as_vector, frame_with_z, is_rotation
+from .parameters import Input, Output, Parameter, Value
+
+_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+
+
+class Model:
+    """A multibody model description.
+
+    Frames: world W, z up; gravity is given in W [m/s^2] and becomes the parameters
+    ``gravity.x``, ``gravity.y``, ``gravity.z``.
+    """
+
+    def __init__(self, name: str, gravity=(0.0, 0.0, -9.81)):
+        self.name = name
+        self.ground = Ground("ground")
+        self.bodies: dict[str, Body] = {"ground": self.ground}
+        self.elements: list[el.Element] = []
+        self.parameters: dict[str, Parameter] = {}
+        self.inputs: dict[str, Input] = {}
+        self.outputs: dict[str, Output] = {}
+        self._duplicates: list[Problem] = []
+        self._early: list[Problem] = []
+        g = as_vector(gravity)
+        if g is None:
+            self._early.append(Problem("model", "gravity", f"expected a 3-vector, got {gravity!r}"))
+            g = np.zeros(3)
+        self.gravity = tuple(self._param("gravity", axis, float(v), "m/s^2")
+                             for axis, v in zip("xyz", g))
+
+    # ------------------------------------------------------------ parameters & signals
+    def parameter(self, name: str, default: float, unit: str = "", lower: float | None = None,
+                  positive: bool = False, description: str = "") -> Parameter:
+        """Declare a named parameter (a symbolic input of every kernel)."""
+        prm = Parameter(name, float(default), unit, lower, positive, description)
+        self._register(self.parameters, name, prm, "parameter")
+        return prm
+
+    def _param(self, owner: str, field: str, value: Value, unit: str = "",
+               positive: bool = False) -> Parameter:
+        if isinstance(value, Parameter):
+            if value.name not in self.parameters:
+                self._register(self.parameters, value.name, value, "parameter")
+            return value
+        try:
+            number = float(value)
+        except (TypeError, ValueError):
+            self._early.append(Problem(owner, field, f"expected a number, got {value!r}"))
+            number = float("nan")
+        # automatic parameters of a duplicate element are not reported again
+        prm = Parameter(f"{owner}.{field}", number, unit, positive=positive)
+        self.parameters[prm.name] = prm
+        return prm
+
+    def input(self, name: str, signal: Callable[[Any, Any], Any], unit: str = "",
+              description: str = "") -> Input:
+        """Declare an input signal ``signal(t, p)`` (see :mod:`modeler.signals`)."""
+        inp = Input(name, signal, unit, description)
+        self._register(self.inputs, name, inp, "input")
+        return inp
+
+    def output(self, name: str, expr: Callable[[Any], Any], unit: str = "",
+               description: str = "") -> Output:
+        """Declare a logged output ``expr(s)`` (see :class:`modeler.symbolic.OutputContext`)."""
+        out = Output(name, expr, unit, description)
+        self._register(self.outputs, name, out, "output")
+        return out
+
+    def _register(self, table: dict, name: str, obj, what: str) -> None:
+        if name in table:
+            self._duplicates.append(Problem(name, "name", f"duplicate {what} name"))
+        table[name] = obj
+
+    # ------------------------------------------------------------ bodies
+    def rigid_body(self, name: str, mass: Value, inertia, position=(0.0, 0.0, 0.0),
+                   orientation=None, velocity=(0.0, 0.0, 0.0),
+                   angular_velocity=(0.0, 0.0, 0.0)) -> RigidBody:
+        """Add a rigid body with its frame at the CoG.
+
+        mass [kg]; inertia [kg m^2] about the CoG in body axes: 3x3, or 3 principal values,
+        or 6 values (Ixx, Iyy, Izz, Ixy, Iyz, Ixz); position r_W_B [m]; orientation A_WB
+        (3x3) or quaternion (e0, e1, e2, e3); velocity v_W_B [m/s]; angular_velocity
+        omega_B in body components [rad/s].
+        """
+        problems = self._early
+        tensor = _inertia_tensor(inertia)
+        if tensor is None:
+            problems.append(Problem(name, "inertia", "expected a 3x3 tensor, 3 or 6 values, "
+                                    f"got {np.asarray(inertia, dtype=object).tolist()!r}"))
+            tensor = np.eye(3)
+        rot = RigidBody.rotation_of(orientation)
+        if rot is None or not is_rotation(rot, 1e-6):
+            problems.append(Problem(name, "orientation",
+                                    "expected a rotation matrix or a non-zero quaternion"))
+            rot = np.eye(3)
+        vectors = {}
+        for fname, value in (("position", position), ("velocity", velocity),
+                             ("angular_velocity", angular_velocity)):
+            vec = as_vector(value)
+            if vec is None:
+                problems.append(Problem(name, fname, f"expected a finite 3-vector, got {value!r}"))
+                vec = np.zeros(3)
+            vectors[fname] = vec
+        body = RigidBody(name, vectors["position"], rot, mass=0.0, inertia=tensor,
+                         velocity=vectors["velocity"],
+                         angular_velocity=vectors["angular_velocity"])
+        body.mass = self._param(name, "mass", mass, "kg", positive=True)
+        body.inertia_params = {
+            key: self._param(name, key, tensor[i, j], "kg m^2")
+            for key, (i, j) in _INERTIA_KEYS.items()}
+        self._register(self.bodies, name, body, "body")
+        return body
+
+    # ------------------------------------------------------------ constraints
+    def connection_rod(self, name: str, P, Q, length: Value | None = None,
+                       driven_length: Callable | None = None) -> el.ConnectionRod:
+        """Distance constraint between markers P and Q; ``length`` defaults to the design
+        distance [m]; ``driven_length(u, p)`` makes it a driven rod."""
+        if length is None:
+            length = _design_distance(P, Q)
+        elem = el.ConnectionRod(name, (P, Q), driven_length=driven_length)
+        elem.params["length"] = self._param(name, "length", length, "m")
+        return self._add(elem)
+
+    def point_on_axis(self, name: str, point, axis_origin, axis) -> el.PointOnAxis:
+        """McPherson constraint: marker ``point`` stays on the axis through ``axis_origin``
+        with direction ``axis`` (world components in the design pose), fixed in the body of
+        ``axis_origin``."""
+        axis_W = as_vector(axis)
+        elem = el.PointOnAxis(name, (point, axis_origin))
+        elem.axis_W = axis_W  # resolved to body axes in validate
+        return self._add(elem)
+
+    def mcpherson(self, name: str, point, axis_origin, axis) -> el.PointOnAxis:
+        """Alias of :meth:`point_on_axis` with the vehicle-dynamics name."""
+        return self.point_on_axis(name, point, axis_origin, axis)
+
+    def spherical(self, name: str, P, Q) -> el.Spherical:
+        return self._joint(el.Spherical(name, (P, Q)), (0.0, 0.0, 1.0))
+
+    def revolute(self, name: str, P, Q, axis) -> el.Revolute:
+        """Hinge between markers P and Q about ``axis`` (world components, design pose)."""
+        return self._joint(el.Revolute(name, (P, Q)), axis)
+
+    def prismatic(self, name: str, P, Q, axis) -> el.Prismatic:
+        """Slider between P and Q along ``axis`` (world components, design pose)."""
+        return self._joint(el.Prismatic(name, (P, Q)), axis)
+
+    def fixed(self, name: str, P, Q) -> el.Fixed:
+        return self._joint(el.Fixed(name, (P, Q)), (0.0, 0.0, 1.0))
+
+    def _joint(self, elem: el.JointConstraint, axis) -> Any:
+        elem.axis_W = as_vector(axis)
+        return self._add(elem)
+
+    # ------------------------------------------------------------ force elements
+    def spring_damper(self, name: str, P, Q, stiffness: Value, damping: Value = 0.0,
+                      free_length: Value | None = None, preload: Value = 0.0) -> el.SpringDamper:
+        """Linear spring-damper between P and Q; ``free_length`` defaults to the design
+        distance [m]; tension = k (L - L0) + c L' + preload [N]."""
+        if free_length is None:
+            free_length = _design_distance(P, Q)
+        elem = el.SpringDamper(name, (P, Q))
+        for fname, value, unit in (("stiffness", stiffness, "N/m"), ("damping", damping, "N s/m"),
+                                   ("free_length", free_length, "m"), ("preload", preload, "N")):
+            elem.params[fname] = self._param(name, fname, value, unit)
+        return self._add(elem)
+
+    def force_law(self, name: str, between, law: Callable[..., Any],
+                  parameters: dict[str, Value] | None = None) -> el.ForceLaw:
+        """Point-to-point element with a user law ``law(L, Ld, p) -> tension`` [N]."""
+        elem = el.ForceLaw(name, tuple(between), law=law)
+        for fname, value in (parameters or {}).items():
+            elem.params[fname] = self._param(name, fname, value)
+        return self._add(elem)
+
+    def bushing(self, name: str, P, Q, stiffness, damping=(0.0, 0.0, 0.0), axes=None,
+                rotational_stiffness=None, rotational_damping=None) -> el.Bushing:
+        """3-D linear bushing; ``axes`` is the bushing frame in world axes (design pose),
+        default the world axes. Stiffness [N/m] and damping [N s/m] per bushing axis;
+        optional rotational stiffness [N m/rad] and damping [N m s/rad]."""
+        elem = el.Bushing(name, (P, Q), rotational=rotational_stiffness is not None)
+        elem.axes_W = np.eye(3) if axes is None else np.asarray(axes, dtype=float)
+        groups = [("k", stiffness, "N/m"), ("c", damping, "N s/m")]
+        if elem.rotational:
+            groups += [("kr", rotational_stiffness, "N m/rad"),
+                       ("cr", (0.0, 0.0, 0.0) if rotational_damping is None
+                        else rotational_damping, "N m s/rad")]
+        for prefix, values, unit in groups:
+            vec = values if isinstance(values, (list, tuple)) else [values] * 3
+            if len(vec) != 3:
+                self._early.append(Problem(name, prefix, f"expected 3 values, got {values!r}"))
+                vec = [float("nan")] * 3
+            for axis, v in zip("xyz", vec):
+                elem.params[prefix + axis] = self._param(name, prefix + axis, v, unit)
+        return self._add(elem)
+
+    def applied_force(self, name: str, P, force, frame: str = "world") -> el.AppliedForce:
+        """Force ``force(t, u, p)`` [N] (or a constant 3-vector) on marker P."""
+        return self._add(el.AppliedForce(name, (P,), force=_as_signal(force), frame=frame))
+
+    def applied_torque(self, name: str, P, torque, frame: str = "world") -> el.AppliedTorque:
+        """Torque ``torque(t, u, p)`` [N m] (or a constant 3-vector) on the body of P."""
+        return self._add(el.AppliedTorque(name, (P,), torque=_as_signal(torque), frame=frame))
+
+    def drive_torque(self, name: str, joint: str, torque) -> el.DriveTorque:
+        """Torque ``torque(t, u, p)`` [N m] (or a number) about revolute ``joint``'s axis."""
+        return self._add(el.DriveTorque(name, (), joint=joint, torque=_as_signal(torque)))
+
+    def _add(self, elem):
+        if any(e.name == elem.name for e in self.elements):
+            self._duplicates.append(Problem(elem.name, "name", "duplicate element name"))
+        self.elements.append(elem)
+        return elem
+
+    # ------------------------------------------------------------ queries
+    @property
+    def rigid_bodies(self) -> list[RigidBody]:
+        return [b for b in self.bodies.values() if not b.is_ground]
+
+    @property
+    def constraints(self) -> list[el.Element]:
+        return [e for e in self.elements if e.is_constraint]
+
+    @property
+    def forces(self) -> list[el.Element]:
+        return [e for e in self.elements if not e.is_constraint]
+
+    def element(self, name: str) -> el.Element:
+        for e in self.elements:
+            if e.name == name:
+                return e
+        raise KeyError(f"model {self.name!r} has no element {name!r}")
+
+    def resolve(self, ref) -> Marker:
+        """A Marker from a Marker or a ``"body.marker"`` string (KeyError if unknown)."""
+        if isinstance(ref, Marker):
+            return ref
+        if isinstance(ref, str) and "." in ref:
+            body, marker = ref.split(".", 1)
+            if body in self.bodies and marker in self.bodies[body].markers:
+                return self.bodies[body].markers[marker]
+        raise KeyError(ref)
+
+    def validate(self) -> "Model":
+        """Check the whole model; raise one :class:`ModelError` listing every problem."""
+        from .validate import collect_problems
+
+        problems = collect_problems(self)
+        if problems:
+            raise ModelError(self.name, problems)
+        return self
+
+    def __repr__(self) -> str:
+        return (f"Model({self.name!r}: {len(self.rigid_bodies)} bodies, "
+                f"{len(self.constraints)} constraints, {len(self.forces)} force elements)")
+
+
+_INERTIA_KEYS = {"Ixx": (0, 0), "Iyy": (1, 1), "Izz": (2, 2),
+                 "Ixy": (0, 1), "Iyz": (1, 2), "Ixz": (0, 2)}
+
+
+def _inertia_tensor(value) -> np.ndarray | None:
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        return None
+    if arr.shape == (3, 3):
+        return arr
+    if arr.shape == (3,):
+        return np.diag(arr)
+    if arr.shape == (6,):
+        xx, yy, zz, xy, yz, xz = arr
+        return np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
+    return None
+
+
+def _design_distance(P, Q) -> float:
+    try:
+        return float(np.linalg.norm(P.world_position() - Q.world_position()))
+    except AttributeError:
+        return float("nan")  # unresolved string reference: reported by validate
+
+
+def _as_signal(value):
+    """A callable (t, u, p) from a callable or a constant."""
+    if callable(value):
+        return value
+    const = value
+    return lambda t, u, p: const
+
+
+def joint_frames(elem: el.JointConstraint, P: Marker, Q: Marker) -> None:
+    """Fix the joint frame of ``elem`` in both bodies from its world axis (design pose)."""
+    frame_W = frame_with_z(elem.axis_W)
+    elem.frame_P = P.body.rotation.T @ frame_W
+    elem.frame_Q = Q.body.rotation.T @ frame_W
+
+
+__all__ = ["Model", "ModelError", "Problem", "joint_frames"]

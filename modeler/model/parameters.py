@@ -1,0 +1,74 @@
+"""Named model parameters and time signals (inputs).
+
+Parameters are symbolic inputs of the generated kernels: a new value needs no regeneration.
+Every numeric field of a force element, constraint or body that accepts a ``Value`` becomes a
+parameter; a plain number is turned into a parameter named ``<element>.<field>``.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Callable, Union
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """A named scalar parameter.
+
+    name:    unique name in the model, used with ``--set NAME=VALUE``.
+    default: value used when none is given.
+    unit:    SI unit, for documentation and reports.
+    lower:   smallest admissible value (inclusive) or None; checked when values are set.
+    positive: if True the value must be > 0.
+    """
+
+    name: str
+    default: float
+    unit: str = ""
+    lower: float | None = None
+    positive: bool = False
+    description: str = ""
+
+    def check(self, value: float) -> str | None:
+        """Return a message if ``value`` is not admissible, else None."""
+        if value != value or value in (float("inf"), float("-inf")):
+            return f"expected a finite number, got {value!r}"
+        if self.positive and not value > 0:
+            return f"expected a positive value [{self.unit}], got {value!r}"
+        if self.lower is not None and value < self.lower:
+            return f"expected a value >= {self.lower} [{self.unit}], got {value!r}"
+        return None
+
+
+Value = Union[float, int, Parameter]
+"""A number (becomes an automatic parameter) or an explicit :class:`Parameter`."""
+
+
+@dataclass(frozen=True)
+class Input:
+    """A named input signal u(t).
+
+    signal: callable ``signal(t, p)`` returning a scalar expression in time ``t`` [s] and the
+            parameter namespace ``p`` (``p.name``). It is evaluated with CasADi symbols at
+            derivation time, so use the functions of :mod:`modeler.signals` (which also accept
+            floats). Its time derivative is derived symbolically and fed to the kernels as ``du``.
+    """
+
+    name: str
+    signal: Callable[[Any, Any], Any]
+    unit: str = ""
+    description: str = ""
+
+
+@dataclass(frozen=True)
+class Output:
+    """A named signal logged during simulation.
+
+    expr: callable ``expr(s)`` with an :class:`modeler.symbolic.outputs.OutputContext` ``s``
+          that gives marker positions and velocities, body rotations, element quantities,
+          inputs and parameters as symbolic expressions. Returns a scalar.
+    """
+
+    name: str
+    expr: Callable[[Any], Any]
+    unit: str = ""
+    description: str = ""

@@ -1,0 +1,126 @@
+"""Whole-model checks: every problem is collected, none stops the others."""
+from __future__ import annotations
+
+import re
+
+import numpy as np
+
+from . import elements as el
+from .errors import Problem
+from .geometry import is_rotation
+
+_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+_MIN_LENGTH = 1e-9  # [m] below this a rod or axis counts as zero-length
+
+
+def collect_problems(model) -> list[Problem]:
+    """All problems of ``model``; resolves marker references and derived frames in place."""
+    problems = list(model._early) + list(model._duplicates)
+    if not _NAME.match(model.name or ""):
+        problems.append(Problem("model", "name", f"expected an identifier, got {model.name!r}"))
+    for body in model.bodies.values():
+        problems += _body_problems(body)
+    for prm in model.parameters.values():
+        msg = prm.check(prm.default)
+        if msg:
+            problems.append(Problem(prm.name.rsplit(".", 1)[0], prm.name.rsplit(".", 1)[-1]
+                                    if "." in prm.name else "default", msg))
+    for elem in model.elements:
+        problems += _element_problems(model, elem)
+    if not model.rigid_bodies:
+        problems.append(Problem("model", "bodies", "expected at least one body"))
+    return problems
+
+
+def _body_problems(body) -> list[Problem]:
+    out = []
+    if not _NAME.match(body.name):
+        out.append(Problem(body.name, "name", "expected an identifier (letters, digits, _)"))
+    for name in body._duplicate_markers:
+        out.append(Problem(body.name, f"markers.{name}", "duplicate marker name"))
+    for mk in body.markers.values():
+        if mk.position.dtype == object or not np.all(np.isfinite(mk.position.astype(float))):
+            out.append(Problem(mk.path, "position", "expected a finite 3-vector"))
+        if not is_rotation(mk.rotation, 1e-6):
+            out.append(Problem(mk.path, "rotation", "expected a rotation matrix"))
+    if body.is_ground:
+        return out
+    J = body.inertia
+    if not np.all(np.isfinite(J)):
+        out.append(Problem(body.name, "inertia", "expected finite values"))
+    elif not np.allclose(J, J.T, rtol=1e-12, atol=1e-12 * max(1.0, np.abs(J).max())):
+        out.append(Problem(body.name, "inertia", f"expected a symmetric tensor, got {J.tolist()}"))
+    elif np.linalg.eigvalsh(J).min() <= 0:
+        out.append(Problem(body.name, "inertia", "expected a positive definite tensor, "
+                           f"eigenvalues {np.linalg.eigvalsh(J).tolist()}"))
+    return out
+
+
+def _element_problems(model, elem: el.Element) -> list[Problem]:
+    out = []
+    if not _NAME.match(elem.name):
+        out.append(Problem(elem.name, "name", "expected an identifier (letters, digits, _)"))
+    resolved = []
+    for i, ref in enumerate(elem.markers):
+        field = ["P", "Q"][i] if len(elem.markers) <= 2 else f"markers[{i}]"
+        try:
+            mk = model.resolve(ref)
+        except KeyError:
+            out.append(Problem(elem.name, field, f"unknown body or marker {ref!r}"))
+            continue
+        if model.bodies.get(mk.body.name) is not mk.body:
+            out.append(Problem(elem.name, field, f"marker {mk.path} belongs to another model"))
+            continue
+        resolved.append(mk)
+    if len(resolved) != len(elem.markers):
+        return out
+    elem.markers = tuple(resolved)
+    if len(resolved) == 2 and resolved[0].body is resolved[1].body:
+        out.append(Problem(elem.name, "Q", f"connects body {resolved[0].body.name!r} to itself"))
+        return out
+    out += _geometry_problems(model, elem)
+    return out
+
+
+def _geometry_problems(model, elem) -> list[Problem]:
+    from .model import joint_frames
+
+    out = []
+    if isinstance(elem, el.ConnectionRod):
+        length = elem.params["length"].default
+        if not length > _MIN_LENGTH:
+            out.append(Problem(elem.name, "length", f"zero-length rod (length {length!r} m); "
+                               "expected markers at distinct points or a positive length"))
+    if isinstance(elem, (el.SpringDamper, el.ForceLaw)):
+        P, Q = elem.markers
+        if np.linalg.norm(P.world_position() - Q.world_position()) <= _MIN_LENGTH:
+            out.append(Problem(elem.name, "Q", "markers coincide in the design pose; the line "
+                               "of action of a point-to-point element is undefined"))
+    if isinstance(elem, (el.PointOnAxis, el.JointConstraint)):
+        axis = getattr(elem, "axis_W", None)
+        if axis is None or not np.linalg.norm(axis) > _MIN_LENGTH:
+            out.append(Problem(elem.name, "axis", f"expected a non-zero 3-vector, got {axis!r}"))
+        elif isinstance(elem, el.PointOnAxis):
+            Q = elem.markers[1]
+            elem.axis_B = Q.body.rotation.T @ (axis / np.linalg.norm(axis))
+        else:
+            joint_frames(elem, *elem.markers)
+    if isinstance(elem, el.Bushing):
+        if not is_rotation(elem.axes_W, 1e-6):
+            out.append(Problem(elem.name, "axes", "expected a rotation matrix"))
+        else:
+            elem.frame_P = elem.markers[0].body.rotation.T @ elem.axes_W
+            elem.frame_Q = elem.markers[1].body.rotation.T @ elem.axes_W
+    if isinstance(elem, el.ForceLaw) and not callable(elem.law):
+        out.append(Problem(elem.name, "law", "expected a callable law(L, Ld, p)"))
+    if isinstance(elem, el.AppliedForce | el.AppliedTorque) and elem.frame not in ("world", "body"):
+        out.append(Problem(elem.name, "frame", f"expected 'world' or 'body', got {elem.frame!r}"))
+    if isinstance(elem, el.DriveTorque):
+        joint = next((e for e in model.elements if e.name == elem.joint), None)
+        if not isinstance(joint, el.Revolute):
+            out.append(Problem(elem.name, "joint", f"expected the name of a revolute joint, "
+                               f"got {elem.joint!r}"))
+        else:
+            elem.joint_element = joint
+            elem.markers = joint.markers
+    return out

@@ -1,0 +1,241 @@
+"""Assembly of the equations of motion and their Jacobians.
+
+Structured (default) Jacobians follow the chain rule through each element's intermediate
+variables: ∂L/∂x = ∂L/∂d · (∂d/∂Q · ∂Q/∂x + ∂d/∂V · ∂V/∂x) + ∂L/∂Q · ∂Q/∂x, with the marker
+sensitivities ∂Q/∂x, ∂V/∂x, W = ∂V/∂z of :mod:`.kinematics` shared by all elements, and one
+geometric term ∂(W^T L̂)/∂x per marker for the summed marker loads. Constraints use the
+same marker sensitivities through γ(Q, V) = ∂g/∂Q · Q'(Q, V) + ∂g/∂u · du, whose partials
+give G, g_t and C. The full-AD reference (:func:`full_ad`) differentiates the global f,
+g and Z z directly.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import casadi as ca
+
+from ..model import elements as el
+from .element_laws import constraint_residual, force_stencil
+from .kinematics import BodyKinematics, MarkerKinematics, rate_of_Q
+from .layout import Layout
+from .laws import user_law
+
+
+@dataclass
+class Symbols:
+    """The kernel arguments as SX column vectors plus name spaces for user callables."""
+
+    t: ca.SX
+    x: ca.SX
+    z: ca.SX
+    u: ca.SX
+    du: ca.SX
+    p: ca.SX
+    u_ns: object
+    p_ns: object
+
+    def args(self) -> list[ca.SX]:
+        return [self.t, self.x, self.z, self.u, self.du, self.p]
+
+
+@dataclass
+class Equations:
+    """Global expressions of one model (all SX)."""
+
+    M: ca.SX
+    f: ca.SX
+    Z: ca.SX
+    A: ca.SX
+    K: ca.SX
+    D: ca.SX
+    g: ca.SX
+    G: ca.SX
+    gt: ca.SX
+    C: ca.SX
+    kinetic: ca.SX
+    potential: ca.SX
+    constraint_rows: list = field(default_factory=list)
+    quantities: dict = field(default_factory=dict)
+
+
+class Assembler:
+    """Builds :class:`Equations` for a validated model."""
+
+    def __init__(self, model, layout: Layout, sym: Symbols, jacobian: str = "full"):
+        if jacobian not in ("full", "simplified"):
+            raise ValueError(f"jacobian: expected 'full' or 'simplified', got {jacobian!r}")
+        self.model, self.layout, self.sym, self.jacobian = model, layout, sym, jacobian
+        self.bodies: dict[str, BodyKinematics] = {}
+        for body in model.bodies.values():
+            if body.is_ground:
+                self.bodies[body.name] = BodyKinematics(body, ca.SX(0, 1), ca.SX(0, 1),
+                                                        slice(0, 0), slice(0, 0))
+            else:
+                s = layout.slot(body.name)
+                self.bodies[body.name] = BodyKinematics(body, sym.x[s.x], sym.z[s.z], s.x, s.z)
+        self._markers: dict[int, MarkerKinematics] = {}
+        self._marker_loads: dict[int, ca.SX] = {}
+        n_x, n_z = layout.n_x, layout.n_z
+        self.M, self.f = ca.SX(n_z, n_z), ca.SX(n_z, 1)
+        self.K, self.D = ca.SX(n_z, n_x), ca.SX(n_z, n_z)
+        self.Z, self.A = ca.SX(n_x, n_z), ca.SX(n_x, n_x)
+        self.potential = ca.SX(0)
+        self.quantities: dict[str, dict[str, ca.SX]] = {}
+
+    # ---------------------------------------------------------------- markers
+    def marker(self, mk) -> MarkerKinematics:
+        key = id(mk)
+        if key not in self._markers:
+            self._markers[key] = MarkerKinematics(mk, self.bodies[mk.body.name],
+                                                  self.sym.u_ns, self.sym.u, self.sym.du,
+                                                  self.sym.p_ns)
+        return self._markers[key]
+
+    # ---------------------------------------------------------------- bodies
+    def add_bodies(self) -> None:
+        gvec = ca.vertcat(*[self.sym.p_ns[prm.name] for prm in self.model.gravity])
+        for body in self.model.rigid_bodies:
+            bk = self.bodies[body.name]
+            xs, zs = bk.x_slice, bk.z_slice
+            m = self.sym.p_ns[body.mass.name]
+            ip = {k: self.sym.p_ns[prm.name] for k, prm in body.inertia_params.items()}
+            J = ca.vertcat(ca.horzcat(ip["Ixx"], ip["Ixy"], ip["Ixz"]),
+                           ca.horzcat(ip["Ixy"], ip["Iyy"], ip["Iyz"]),
+                           ca.horzcat(ip["Ixz"], ip["Iyz"], ip["Izz"]))
+            Mb = ca.SX(6, 6)
+            Mb[0:3, 0:3] = m * ca.SX.eye(3)
+            Mb[3:6, 3:6] = J
+            w = bk.omega_B
+            fb = ca.vertcat(m * gvec, -ca.cross(w, J @ w))
+            self.M[zs, zs] = Mb
+            self.f[zs] += fb
+            if self.jacobian == "full":  # gyroscopic term: dropped by the simplified variant
+                self.D[zs, zs] += ca.jacobian(fb, bk.z)
+            Zb = bk.Z()
+            self.Z[xs, zs] = Zb
+            self.A[xs, xs] = ca.jacobian(Zb @ bk.z, bk.x)
+            self.potential -= m * ca.dot(gvec, bk.r)
+
+    # ---------------------------------------------------------------- forces
+    def add_force(self, elem: el.Element) -> None:
+        markers = [self.marker(mk) for mk in elem.markers]
+        Qh = [ca.SX.sym(f"Q{j}", 12) for j in range(len(markers))]
+        Vh = [ca.SX.sym(f"V{j}", 6) for j in range(len(markers))]
+        holder = {}
+
+        def dh_of(d):
+            holder["dh"] = ca.SX.sym("d", d.numel())
+            return holder["dh"]
+
+        st = force_stencil(elem, Qh, Vh, dh_of, self.sym.t, self.sym.u_ns, self.sym.p_ns,
+                           user_law)
+        dh = holder.get("dh", ca.SX(0, 1))
+        place = [dh] + Qh + Vh
+        n = len(markers)
+        exprs = [st.d, st.potential] + list(st.quantities.values()) + list(st.loads)
+        # chain-rule factors on placeholders: ∂L/∂d, ∂L/∂Q, ∂d/∂Q, ∂d/∂V
+        JLd = [ca.jacobian(L, dh) for L in st.loads]
+        JLQ = [[ca.jacobian(L, Qh[j]) for j in range(n)] for L in st.loads]
+        JdQ = [ca.jacobian(st.d, Qh[j]) for j in range(n)]
+        JdV = [ca.jacobian(st.d, Vh[j]) for j in range(n)]
+        # substitute d first (it is a function of Q̂, V̂), then the marker quantities
+        d_act = st.d
+        flat = exprs + JLd + sum(JLQ, []) + JdQ + JdV
+        flat = ca.substitute(flat, [dh], [d_act])
+        flat = ca.substitute(flat, Qh + Vh, [m.Q for m in markers] + [m.V for m in markers])
+        k = 0
+        d, potential = flat[0], flat[1]
+        k = 2
+        qvals = flat[k:k + len(st.quantities)]
+        k += len(st.quantities)
+        loads = flat[k:k + n]
+        k += n
+        JLd = flat[k:k + n]
+        k += n
+        JLQ = [flat[k + i * n:k + (i + 1) * n] for i in range(n)]
+        k += n * n
+        JdQ, JdV = flat[k:k + n], flat[k + n:k + 2 * n]
+        self.potential += potential
+        self.quantities[elem.name] = dict(zip(st.quantities, qvals))
+        for i, mi in enumerate(markers):
+            bi = mi.body
+            if not bi.has_coordinates:
+                continue
+            self.f[bi.z_slice] += mi.W.T @ loads[i]
+            self._marker_loads[id(mi.marker)] = self._marker_loads.get(id(mi.marker), 0) + loads[i]
+            for j, mj in enumerate(markers):
+                bj = mj.body
+                if not bj.has_coordinates:
+                    continue
+                dL_dx = JLQ[i][j] @ mj.dQ_dx
+                if d.numel():
+                    dL_dx += JLd[i] @ (JdQ[j] @ mj.dQ_dx + JdV[j] @ mj.dV_dx)
+                    self.D[bi.z_slice, bj.z_slice] += mi.W.T @ (JLd[i] @ (JdV[j] @ mj.W))
+                self.K[bi.z_slice, bj.x_slice] += mi.W.T @ dL_dx
+
+    def add_geometric_terms(self) -> None:
+        """∂(W_P^T L̂)/∂x_b at the summed loads L̂ of each marker (one term per marker)."""
+        for key, L in self._marker_loads.items():
+            mk = self._markers[key]
+            Lh = ca.SX.sym("L", 6)
+            term = ca.jacobian(mk.W.T @ Lh, mk.body.x)
+            self.K[mk.body.z_slice, mk.body.x_slice] += ca.substitute(term, Lh, L)
+
+    # ---------------------------------------------------------------- constraints
+    def add_constraints(self) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX, list]:
+        cons = self.model.constraints
+        n_g = sum(c.n_equations for c in cons)
+        n_x, n_z = self.layout.n_x, self.layout.n_z
+        g, G, gt, C = ca.SX(n_g, 1), ca.SX(n_g, n_z), ca.SX(n_g, 1), ca.SX(n_g, n_x)
+        rows, row = [], 0
+        for elem in cons:
+            ne = elem.n_equations
+            rs = slice(row, row + ne)
+            rows.append({"name": elem.name, "kind": elem.kind, "rows": [row, row + ne],
+                         "bodies": [mk.body.name for mk in elem.markers]})
+            row += ne
+            markers = [self.marker(mk) for mk in elem.markers]
+            Qh = [ca.SX.sym(f"Q{j}", 12) for j in range(len(markers))]
+            Vh = [ca.SX.sym(f"V{j}", 6) for j in range(len(markers))]
+            ge = constraint_residual(elem, Qh, self.sym.u_ns, self.sym.p_ns)
+            Qall, Qdot = ca.vertcat(*Qh), ca.vertcat(*[rate_of_Q(q, v) for q, v in zip(Qh, Vh)])
+            gamma = ca.jtimes(ge, Qall, Qdot) + ca.jacobian(ge, self.sym.u) @ self.sym.du
+            pieces = [ge, ca.substitute(gamma, ca.vertcat(*Vh),
+                                        ca.vertcat(*[m.Vt for m in markers]))]
+            for j in range(len(markers)):
+                pieces += [ca.jacobian(gamma, Vh[j]), ca.jacobian(gamma, Qh[j])]
+            actual = ([m.Q for m in markers], [m.V for m in markers])
+            pieces = ca.substitute(pieces, Qh + Vh, actual[0] + actual[1])
+            g[rs], gt[rs] = pieces[0], pieces[1]
+            for j, mj in enumerate(markers):
+                if not mj.body.has_coordinates:
+                    continue
+                dgam_dV, dgam_dQ = pieces[2 + 2 * j], pieces[3 + 2 * j]
+                G[rs, mj.body.z_slice] += dgam_dV @ mj.W
+                C[rs, mj.body.x_slice] += dgam_dQ @ mj.dQ_dx + dgam_dV @ mj.dV_dx
+        return g, G, gt, C, rows
+
+    # ---------------------------------------------------------------- all
+    def equations(self) -> Equations:
+        self.add_bodies()
+        for elem in self.model.forces:
+            self.add_force(elem)
+        self.add_geometric_terms()
+        g, G, gt, C, rows = self.add_constraints()
+        kinetic = 0.5 * ca.dot(self.sym.z, self.M @ self.sym.z)
+        return Equations(self.M, self.f, self.Z, self.A, self.K, self.D, g, G, gt, C,
+                         kinetic, self.potential, rows, self.quantities)
+
+
+def full_ad(eq: Equations, sym: Symbols, simplified: bool = False) -> dict[str, ca.SX]:
+    """Reference Jacobians by automatic differentiation of the global f, g and Z z."""
+    G = ca.jacobian(eq.g, sym.x) @ eq.Z
+    gt = ca.jacobian(eq.g, sym.u) @ sym.du + ca.jacobian(eq.g, sym.t)
+    return {
+        "K": ca.jacobian(eq.f, sym.x),
+        "D": ca.jacobian(eq.f, sym.z),
+        "A": ca.jacobian(eq.Z @ sym.z, sym.x),
+        "G": G,
+        "gt": gt,
+        "C": ca.jacobian(G @ sym.z + gt, sym.x),
+    }

@@ -1,0 +1,125 @@
+"""From a validated model to a :class:`KernelSet` (and the full-AD reference)."""
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from .assemble import Assembler, Equations, Symbols, full_ad
+from .kernelset import KERNEL_ARGS, KernelSet
+from .layout import Layout
+from .namespaces import Namespace
+from .outputs import OutputContext
+
+log = logging.getLogger(__name__)
+
+#: kernels and their outputs, in generation order
+KERNEL_OUTPUTS: dict[str, tuple[str, ...]] = {
+    "inputs": ("values", "rates"),
+    "dynamics": ("M", "f", "Z", "A", "K", "D"),
+    "constraints": ("g", "G", "gt"),
+    "constraints_jac_x": ("C",),
+    "outputs": ("y",),
+    "energy": ("kinetic", "potential"),
+}
+
+
+@dataclass
+class Derivation:
+    """Everything derived for one model: symbols, equations, kernels and references."""
+
+    model: object
+    layout: Layout
+    symbols: Symbols
+    equations: Equations
+    kernel_set: KernelSet
+    reference: dict[str, ca.Function]
+
+    def function(self, name: str) -> ca.Function:
+        return self.kernel_set.function(name)
+
+
+def make_symbols(model) -> Symbols:
+    layout = Layout.of(model)
+    n_u, n_p = len(model.inputs), len(model.parameters)
+    sx = {
+        "t": ca.SX.sym("t", 1), "x": ca.SX.sym("x", layout.n_x), "z": ca.SX.sym("z", layout.n_z),
+        "u": ca.SX.sym("u", n_u), "du": ca.SX.sym("du", n_u), "p": ca.SX.sym("p", n_p)}
+    p_ns = Namespace({name: sx["p"][i] for i, name in enumerate(model.parameters)}, "parameter")
+    u_ns = Namespace({name: sx["u"][i] for i, name in enumerate(model.inputs)}, "input")
+    return Symbols(sx["t"], sx["x"], sx["z"], sx["u"], sx["du"], sx["p"], u_ns, p_ns)
+
+
+def _function(name: str, sym: Symbols, outputs: list[ca.SX]) -> ca.Function:
+    outs = [ca.sparsify(ca.SX(o)) for o in outputs]
+    return ca.Function(name, sym.args(), outs, list(KERNEL_ARGS), list(KERNEL_OUTPUTS[name]))
+
+
+def derive(model, jacobian: str = "full") -> Derivation:
+    """Derive the kernels of ``model`` (validated here). ``jacobian`` is "full" or
+    "simplified" (drops gyroscopic / Coriolis terms from K and D)."""
+    model.validate()
+    sym = make_symbols(model)
+    layout = Layout.of(model)
+    asm = Assembler(model, layout, sym, jacobian)
+    eq = asm.equations()
+
+    u_sig = [ca.SX(inp.signal(sym.t, sym.p_ns)) for inp in model.inputs.values()]
+    u_expr = ca.vertcat(*u_sig) if u_sig else ca.SX(0, 1)
+    du_expr = ca.jacobian(u_expr, sym.t) if u_sig else ca.SX(0, 1)
+    ctx = OutputContext(asm)
+    y = [ca.SX(out.expr(ctx)) for out in model.outputs.values()]
+    y_expr = ca.vertcat(*y) if y else ca.SX(0, 1)
+
+    functions = (
+        _function("inputs", sym, [u_expr, du_expr]),
+        _function("dynamics", sym, [eq.M, eq.f, eq.Z, eq.A, eq.K, eq.D]),
+        _function("constraints", sym, [eq.g, eq.G, eq.gt]),
+        _function("constraints_jac_x", sym, [eq.C]),
+        _function("outputs", sym, [y_expr]),
+        _function("energy", sym, [eq.kinetic, eq.potential]),
+    )
+    ref = full_ad(eq, sym)
+    reference = {key: ca.Function(f"{key}_ad", sym.args(), [ca.densify(val)], list(KERNEL_ARGS),
+                                  [key]) for key, val in ref.items()}
+    meta = model_meta(model, layout, eq, jacobian)
+    return Derivation(model, layout, sym, eq, KernelSet(model.name, functions, meta), reference)
+
+
+def model_meta(model, layout: Layout, eq: Equations, jacobian: str) -> dict:
+    """JSON-serialisable description of the model embedded in every generated file."""
+    x0, z0 = layout.initial_state(model)
+    n_g = sum(c.n_equations for c in model.constraints)
+    return {
+        "model": model.name,
+        "jacobian": jacobian,
+        "n_x": layout.n_x, "n_z": layout.n_z, "n_g": n_g,
+        "n_u": len(model.inputs), "n_p": len(model.parameters), "n_y": len(model.outputs),
+        "bodies": [{"name": b.name, "kind": "rigid", "mass": b.mass.default,
+                    "cog": [float(v) for v in b.position],
+                    "x": [layout.slot(b.name).x.start, layout.slot(b.name).x.stop],
+                    "z": [layout.slot(b.name).z.start, layout.slot(b.name).z.stop]}
+                   for b in model.rigid_bodies],
+        "quaternions": layout.quaternion_offsets(),
+        "x_names": layout.x_names(), "z_names": layout.z_names(),
+        "x0": [float(v) for v in x0], "z0": [float(v) for v in z0],
+        "parameters": [{"name": p.name, "default": p.default, "unit": p.unit,
+                        "positive": p.positive, "lower": p.lower}
+                       for p in model.parameters.values()],
+        "inputs": [{"name": i.name, "unit": i.unit} for i in model.inputs.values()],
+        "outputs": [{"name": o.name, "unit": o.unit} for o in model.outputs.values()],
+        "constraints": eq.constraint_rows,
+        "forces": [{"name": e.name, "kind": e.kind} for e in model.forces],
+    }
+
+
+def parameter_vector(meta: dict, overrides: dict[str, float] | None = None) -> np.ndarray:
+    """Parameter values in kernel order: defaults with ``overrides`` by name applied."""
+    overrides = dict(overrides or {})
+    names = [p["name"] for p in meta["parameters"]]
+    unknown = sorted(set(overrides) - set(names))
+    if unknown:
+        raise KeyError(f"unknown parameter(s) {', '.join(unknown)} of model {meta['model']!r}")
+    return np.array([float(overrides.get(p["name"], p["default"])) for p in meta["parameters"]])

@@ -1,0 +1,105 @@
+"""Body and marker kinematics with their sensitivities, shared by constraints and forces.
+
+Per body b: position coordinates x_b = (r_W_B, p_WB) and velocity coordinates
+z_b = (v_W_B, omega_B). Per marker P the **marker quantities** are
+
+    Q_P = (r_W_P, vec(A_WP))   12 position-level values (vec is column-major: the three axes)
+    V_P = (v_W_P, omega_W)      6 velocity-level values, world components
+
+with V_P = W_P z_b + Vt_P (Vt_P from driven displacements). The sensitivities dQ_P/dx_b,
+W_P = dV_P/dz_b and dV_P/dx_b are computed once per marker and shared by every element
+that uses the marker: they are the ∂d/∂x factors of the chain rule.
+"""
+from __future__ import annotations
+
+from functools import cached_property
+
+import casadi as ca
+import numpy as np
+
+from ..model import Marker
+from .quaternion import body_rate_matrix, rotation, skew
+
+
+def _dm(a) -> ca.DM:
+    return ca.DM(np.asarray(a, dtype=float))
+
+
+class BodyKinematics:
+    """A rigid body's kinematic expressions from its coordinate slices."""
+
+    def __init__(self, body, x_b: ca.SX, z_b: ca.SX, x_slice: slice, z_slice: slice):
+        self.body = body
+        self.x, self.z = x_b, z_b
+        self.x_slice, self.z_slice = x_slice, z_slice
+        if body.is_ground:
+            self.r, self.A = ca.SX.zeros(3, 1), ca.SX.eye(3)
+            self.v, self.omega_B = ca.SX.zeros(3, 1), ca.SX.zeros(3, 1)
+        else:
+            self.r, self.p = x_b[0:3], x_b[3:7]
+            self.A = rotation(self.p)
+            self.v, self.omega_B = z_b[0:3], z_b[3:6]
+
+    @property
+    def has_coordinates(self) -> bool:
+        return not self.body.is_ground
+
+    def Z(self) -> ca.SX:
+        """x_b' = Z_b z_b (7 x 6)."""
+        Z = ca.SX.zeros(7, 6)
+        Z[0:3, 0:3] = ca.SX.eye(3)
+        Z[3:7, 3:6] = 0.5 * body_rate_matrix(self.p).T
+        return Z
+
+    def point(self, u_B) -> tuple[ca.SX, ca.SX]:
+        """World position and velocity of the body point u_B (body coordinates)."""
+        return self.r + self.A @ u_B, self.v + self.A @ ca.cross(self.omega_B, u_B)
+
+    @property
+    def omega_W(self) -> ca.SX:
+        return self.A @ self.omega_B
+
+
+class MarkerKinematics:
+    """Marker quantities Q, V and their sensitivities, built lazily and cached."""
+
+    def __init__(self, marker: Marker, body: BodyKinematics, u_ns, u: ca.SX, du: ca.SX, p_ns):
+        self.marker, self.body = marker, body
+        u_B = _dm(marker.position)
+        Vt_extra = ca.SX.zeros(3, 1)
+        if marker.displacement is not None:
+            delta = ca.vec(ca.SX(marker.displacement(u_ns, p_ns)))
+            u_B = u_B + delta
+            Vt_extra = body.A @ (ca.jacobian(delta, u) @ du)
+        r, v = body.point(u_B)
+        R = body.A @ _dm(marker.rotation)
+        self.Q = ca.vertcat(r, ca.vec(R))
+        self.V = ca.vertcat(v + Vt_extra, body.omega_W)
+
+    @property
+    def r(self) -> ca.SX:
+        return self.Q[0:3]
+
+    @cached_property
+    def dQ_dx(self) -> ca.SX:
+        return ca.jacobian(self.Q, self.body.x)
+
+    @cached_property
+    def W(self) -> ca.SX:
+        """dV/dz_b (6 x n_z_b): maps body velocities to marker (v, omega) in world axes."""
+        return ca.jacobian(self.V, self.body.z)
+
+    @cached_property
+    def dV_dx(self) -> ca.SX:
+        return ca.jacobian(self.V, self.body.x)
+
+    @cached_property
+    def Vt(self) -> ca.SX:
+        """The explicit (driven) part of V, at z_b = 0."""
+        return ca.substitute(self.V, self.body.z, ca.SX.zeros(self.body.z.shape))
+
+
+def rate_of_Q(Q: ca.SX, V: ca.SX) -> ca.SX:
+    """dQ/dt for marker quantities: r' = v, axis_k' = omega x axis_k."""
+    w = V[3:6]
+    return ca.vertcat(V[0:3], *[-skew(Q[3 + 3 * k: 6 + 3 * k]) @ w for k in range(3)])

@@ -1,0 +1,55 @@
+"""Coordinate layout: where each body's coordinates sit in x and z, and their names."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class BodySlot:
+    name: str
+    x: slice
+    z: slice
+
+
+@dataclass(frozen=True)
+class Layout:
+    """Body slots in model order; x = (r, p) and z = (v, omega_B) per rigid body."""
+
+    slots: tuple[BodySlot, ...]
+    n_x: int
+    n_z: int
+
+    @classmethod
+    def of(cls, model) -> "Layout":
+        slots, ix, iz = [], 0, 0
+        for body in model.rigid_bodies:
+            slots.append(BodySlot(body.name, slice(ix, ix + body.n_x), slice(iz, iz + body.n_z)))
+            ix += body.n_x
+            iz += body.n_z
+        return cls(tuple(slots), ix, iz)
+
+    def slot(self, name: str) -> BodySlot:
+        return next(s for s in self.slots if s.name == name)
+
+    def x_names(self) -> list[str]:
+        return [f"{s.name}.{c}" for s in self.slots
+                for c in ("rx", "ry", "rz", "p0", "p1", "p2", "p3")]
+
+    def z_names(self) -> list[str]:
+        return [f"{s.name}.{c}" for s in self.slots
+                for c in ("vx", "vy", "vz", "wx", "wy", "wz")]
+
+    def quaternion_offsets(self) -> list[int]:
+        """Start index in x of each body's unit quaternion."""
+        return [s.x.start + 3 for s in self.slots]
+
+    def initial_state(self, model) -> tuple[np.ndarray, np.ndarray]:
+        """x0, z0 from the declared design pose and velocities."""
+        x0, z0 = np.zeros(self.n_x), np.zeros(self.n_z)
+        for s in self.slots:
+            b = model.bodies[s.name]
+            x0[s.x] = np.concatenate([b.position, b.quaternion])
+            z0[s.z] = np.concatenate([b.velocity, b.angular_velocity])
+        return x0, z0
