@@ -1,0 +1,126 @@
+"""SID files: NumPy ``.npz`` without pickles (format described in ``docs/sid-format.md``)."""
+from __future__ import annotations
+
+import json
+import zipfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .sid import ARRAY_FIELDS, SID, InterfaceNode, Problem, SIDError
+
+FORMAT_VERSION = 1
+FORMAT_NAME = "modeler-sid"
+_NODE_KEYS = ("node_ids", "node_origin0", "node_phi", "node_AP0")
+
+
+def save_sid(sid: SID, path: str | Path) -> None:
+    """Write ``sid`` to ``path`` (``.npz``; the name is used as given)."""
+    header = {"format": FORMAT_NAME, "name": sid.name, "nq": sid.nq,
+              "node_rotations": bool(sid.nodes) and sid.nodes[0].psi is not None,
+              "metadata": sid.metadata}
+    arrays: dict[str, np.ndarray] = {name: np.asarray(getattr(sid, name)) for name in ARRAY_FIELDS}
+    arrays["m"] = np.array(sid.m)
+    arrays["node_ids"] = np.array([n.id for n in sid.nodes], dtype=np.int64)
+    arrays["node_origin0"] = np.array([n.origin0 for n in sid.nodes]).reshape(-1, 3)
+    arrays["node_phi"] = np.array([n.phi for n in sid.nodes]).reshape(-1, 3, sid.nq)
+    arrays["node_AP0"] = np.array([n.AP0 for n in sid.nodes]).reshape(-1, 3, 3)
+    if header["node_rotations"]:
+        arrays["node_psi"] = np.array([n.psi for n in sid.nodes])
+    with open(path, "wb") as fh:
+        np.savez(fh, format_version=np.array(FORMAT_VERSION, dtype=np.int64),
+                 metadata=np.array(json.dumps(header, sort_keys=True)), **arrays)
+
+
+def load_sid(path: str | Path) -> SID:
+    """Read and validate an SID file; raises :class:`SIDError` listing every problem."""
+    raw = _read_npz(path)
+    version = raw.pop("format_version", None)
+    if version is None or version.shape != () or not np.issubdtype(version.dtype, np.integer):
+        raise SIDError([("format_version", f"integer {FORMAT_VERSION}", _describe(version))],
+                       f"{path}: not an SID file")
+    if int(version) != FORMAT_VERSION:
+        raise SIDError([("format_version", f"{FORMAT_VERSION} (the only version this modeler "
+                         "reads)", str(int(version)))], f"{path}: unsupported SID format version")
+    problems: list[Problem] = []
+    header = _header(raw.pop("metadata", None), problems)
+    expected = set(ARRAY_FIELDS) | {"m", *_NODE_KEYS}
+    if header.get("node_rotations"):
+        expected.add("node_psi")
+    for key in sorted(expected - raw.keys()):
+        problems.append((key, "present", "missing"))
+    for key in sorted(raw.keys() - expected):
+        problems.append((key, "no such field in version 1", "an unknown field"))
+    if problems:
+        raise SIDError(problems, f"{path}: invalid SID file")
+    try:
+        return SID(name=header["name"], m=_scalar(raw["m"]), nodes=_nodes(raw),
+                   metadata=header["metadata"], **{k: raw[k] for k in ARRAY_FIELDS})
+    except SIDError as exc:
+        raise SIDError(exc.problems, f"{path}: invalid SID file") from None
+
+
+def _read_npz(path: str | Path) -> dict[str, np.ndarray]:
+    try:
+        npz = np.load(path, allow_pickle=False)
+        if not isinstance(npz, np.lib.npyio.NpzFile):
+            raise SIDError([("file", "an .npz archive", "a single .npy array")],
+                           f"{path}: not an SID file")
+        with npz:
+            return {key: npz[key] for key in npz.files}
+    except SIDError:
+        raise
+    except (ValueError, zipfile.BadZipFile, EOFError) as exc:
+        what = "pickled data (refused)" if "pickle" in str(exc).lower() else str(exc)
+        raise SIDError([("file", "an .npz archive of plain numeric arrays", what)],
+                       f"{path}: cannot read SID file") from None
+    except OSError as exc:
+        raise SIDError([("file", "a readable file", str(exc))],
+                       f"{path}: cannot read SID file") from None
+
+
+def _header(value: np.ndarray | None, problems: list[Problem]) -> dict[str, Any]:
+    if value is None or value.shape != () or value.dtype.kind != "U":
+        problems.append(("metadata", "a JSON string", _describe(value)))
+        return {}
+    try:
+        header = json.loads(str(value))
+    except json.JSONDecodeError as exc:
+        problems.append(("metadata", "valid JSON", str(exc)))
+        return {}
+    if not isinstance(header, dict) or header.get("format") != FORMAT_NAME:
+        problems.append(("metadata.format", repr(FORMAT_NAME), repr(header.get("format")
+                                                                    if isinstance(header, dict) else header)))
+        return {}
+    for key, kind in (("name", str), ("metadata", dict), ("node_rotations", bool)):
+        if not isinstance(header.get(key), kind):
+            problems.append((f"metadata.{key}", kind.__name__, repr(header.get(key))))
+    return header
+
+
+def _nodes(raw: dict[str, np.ndarray]) -> tuple[InterfaceNode, ...]:
+    ids = raw["node_ids"]
+    n = ids.shape[0] if ids.ndim == 1 else -1
+    problems: list[Problem] = []
+    if n < 0 or not np.issubdtype(ids.dtype, np.integer):
+        problems.append(("node_ids", "a 1-D integer array", _describe(ids)))
+    for key in ("node_origin0", "node_phi", "node_AP0", "node_psi"):
+        if key in raw and (raw[key].ndim < 1 or raw[key].shape[0] != n):
+            problems.append((key, f"one entry per node ({n})", _describe(raw[key])))
+    if problems:
+        raise SIDError(problems)
+    psi = raw.get("node_psi")
+    return tuple(InterfaceNode(int(ids[i]), raw["node_origin0"][i], raw["node_phi"][i],
+                               None if psi is None else psi[i], raw["node_AP0"][i])
+                 for i in range(n))
+
+
+def _scalar(value: np.ndarray) -> float:
+    if value.shape != () or value.dtype.kind not in "fi":
+        raise SIDError([("m", "a scalar number", _describe(value))])
+    return float(value)
+
+
+def _describe(value: np.ndarray | None) -> str:
+    return "missing" if value is None else f"{value.dtype} array of shape {value.shape}"
