@@ -1,0 +1,215 @@
+"""Component mode synthesis: reduced bases of FE models and their SID.
+
+Two reductions (all in FE coordinates, DOF numbering of :mod:`modeler.flex.nodes`):
+
+``clamped`` — fixed-interface Craig-Bampton.  The boundary DOFs are either clamped
+(``keep_boundary=False``: basis = N fixed-interface normal modes; a cantilever root) or kept as
+physical coordinates (``keep_boundary=True``: basis = static constraint modes, unit boundary
+displacement with the interior statically condensed, followed by the N fixed-interface modes;
+q = (u_b, η)).  Body frame origin default: the FE origin.
+
+``free`` — free-floating body.  Inertia-relief attachment modes for the boundary DOFs (response
+to a unit boundary force equilibrated by the rigid-body inertia forces, solved mass-orthogonal
+to the 6 rigid-body modes) + the N lowest elastic normal modes; all made exactly M-orthogonal
+to the rigid-body modes (Buckens / mean-axis frame: Ct0 = mc1 = 0, Cr0 = 0) and then
+orthonormalised through the reduced eigenproblem, so Me = I and Ke = diag(ω²) (set exactly,
+after checking that the computed values agree to round-off).  Body frame origin default: the
+CoG, so mc0 = 0 too.
+
+Modal damping ζ: ``De = Me X diag(2 ζ ω) Xᵀ Me`` with X the Me-normalised eigenvectors of
+(Ke, Me) (= diag(2 ζ ω) when Me = I, Ke diagonal); rigid-body modes get no damping.
+"""
+from __future__ import annotations
+
+from typing import Literal, Sequence
+
+import numpy as np
+import scipy.linalg as sla
+from scipy import sparse
+from scipy.sparse import linalg as spla
+
+from .nodes import FEModel, NodeTable, rigid_body_modes
+from .sid import SID
+from .sid_build import rigid_mass_properties, sid_from_basis
+
+Mode = Literal["free", "clamped"]
+BoundaryDofs = Literal["all", "translations"]
+RIGID_TOL = 1e-10      # eigenvalue λ counts as rigid-body when λ <= RIGID_TOL * max λ
+_ROUNDOFF = 1e-8       # allowed deviation of Vᵀ M V from I and of Vᵀ K V from diagonal
+
+
+class CMSError(ValueError):
+    """The FE model or the reduction request does not allow the requested reduction."""
+
+
+def lowest_modes(K: sparse.spmatrix, M: sparse.spmatrix, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """The k lowest eigenpairs (λ ascending, M-normalised vectors) of K x = λ M x."""
+    n = K.shape[0]
+    if not 0 < k < n:
+        raise CMSError(f"requested {k} modes of a model with {n} DOFs")
+    if n <= 600 or k >= n - 1:
+        lam, X = sla.eigh(K.toarray(), M.toarray(), subset_by_index=[0, k - 1])
+    else:
+        scale = abs(K.diagonal()).sum() / max(abs(M.diagonal()).sum(), 1e-300)
+        lam, X = spla.eigsh(K.tocsc(), k=k, M=M.tocsc(), sigma=-1e-6 * scale, which="LM")
+    order = np.argsort(lam)
+    lam, X = lam[order], X[:, order]
+    X = X / np.sqrt(np.einsum("ij,ij->j", X, M @ X))
+    return lam, X
+
+
+def boundary_dof_indices(nodes: NodeTable, boundary_nodes: Sequence[int],
+                         boundary_dofs: BoundaryDofs = "all") -> np.ndarray:
+    """Global DOFs of the boundary nodes (all node DOFs or translations only)."""
+    if boundary_dofs not in ("all", "translations"):
+        raise CMSError(f"boundary_dofs: expected 'all' or 'translations', got {boundary_dofs!r}")
+    try:
+        return nodes.dofs(boundary_nodes, translations_only=boundary_dofs == "translations")
+    except KeyError as exc:
+        raise CMSError(f"boundary nodes: {exc.args[0]}") from None
+
+
+def craig_bampton(fe: FEModel, boundary: np.ndarray, n_inner: int,
+                  keep_boundary: bool) -> np.ndarray:
+    """Craig-Bampton basis (n_dofs, nq): [constraint modes (if kept)] + fixed-interface modes."""
+    n = fe.nodes.n_dofs
+    inner = np.setdiff1d(np.arange(n), boundary)
+    if boundary.size == 0:
+        raise CMSError("clamped reduction needs at least one boundary node")
+    kii = fe.K[inner][:, inner].tocsc()
+    try:
+        lam, X = lowest_modes(kii, fe.M[inner][:, inner], n_inner)
+    except (RuntimeError, sla.LinAlgError) as exc:
+        raise CMSError(f"fixed-interface eigenproblem failed ({exc}); "
+                       "do the boundary DOFs suppress all rigid-body motion?") from None
+    if lam[0] <= 0:
+        raise CMSError("the FE model with clamped boundary still has rigid-body modes")
+    normal = np.zeros((n, n_inner))
+    normal[inner] = X
+    if not keep_boundary:
+        return normal
+    constraint = np.zeros((n, boundary.size))
+    constraint[boundary] = np.eye(boundary.size)
+    kib = fe.K[inner][:, boundary].toarray()
+    constraint[inner] = -spla.splu(kii).solve(kib)
+    return np.hstack([constraint, normal])
+
+
+def free_floating(fe: FEModel, boundary: np.ndarray, n_inner: int, cog: np.ndarray) -> np.ndarray:
+    """Free-body basis (n_dofs, nq), mean-axis and orthonormalised: Vᵀ M V = I, Vᵀ K V diagonal."""
+    n = fe.nodes.n_dofs
+    R = rigid_body_modes(fe.nodes, cog)
+    MR = fe.M @ R
+    leak = np.abs(fe.K @ R).max(axis=0) / (abs(fe.K).max() * np.abs(R).max(axis=0))
+    if np.max(leak) > 1e-7:
+        raise CMSError("free reduction: rigid-body motions of the FE model produce elastic forces "
+                       f"(relative {np.max(leak):.3g}); is the model constrained or are node "
+                       "coordinates inconsistent with K?")
+    mrr_inv = np.linalg.inv(R.T @ MR)
+    F = np.zeros((n, boundary.size))
+    F[boundary] = np.eye(boundary.size)
+    F -= MR @ (mrr_inv @ (R.T @ F))                 # equilibrated by rigid-body inertia
+    bordered = sparse.bmat([[fe.K, sparse.csr_matrix(MR)], [sparse.csr_matrix(MR.T), None]]).tocsc()
+    try:
+        attach = spla.splu(bordered).solve(np.vstack([F, np.zeros((6, boundary.size))]))[:n]
+    except RuntimeError:
+        raise CMSError("free reduction: K has more zero-energy modes than the 6 rigid-body "
+                       "modes (mechanism or disconnected parts)") from None
+    lam, X = lowest_modes(fe.K, fe.M, n_inner + 6)
+    if not np.max(np.abs(lam[:6])) <= 1e-6 * lam[6]:
+        raise CMSError(f"free reduction: expected exactly 6 rigid-body modes, got lowest "
+                       f"eigenvalues {lam[:8]}")
+    V = np.hstack([attach, X[:, 6:]])
+    V = V - R @ (mrr_inv @ (MR.T @ V))
+    V = V / np.sqrt(np.einsum("ij,ij->j", V, fe.M @ V))
+    mr, kr = _reduced(fe, V)
+    try:
+        _, Y = sla.eigh(kr, mr)
+    except sla.LinAlgError:
+        raise CMSError("free reduction: boundary attachment and normal modes are linearly "
+                       "dependent (too many boundary DOFs or duplicated nodes?)") from None
+    V = V @ Y
+    return V - R @ (mrr_inv @ (MR.T @ V))
+
+
+def _reduced(fe: FEModel, V: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    mr = V.T @ (fe.M @ V)
+    kr = V.T @ (fe.K @ V)
+    return (mr + mr.T) / 2, (kr + kr.T) / 2
+
+
+def _orthonormal_matrices(fe: FEModel, V: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(I, diag(λ) ascending, column order) of an orthonormal basis, checked to round-off."""
+    mr, kr = _reduced(fe, V)
+    lam = np.diag(kr).copy()
+    off = np.max(np.abs(kr - np.diag(lam))) / max(np.max(np.abs(lam)), 1e-300)
+    if np.max(np.abs(mr - np.eye(len(lam)))) > _ROUNDOFF or off > _ROUNDOFF:
+        raise CMSError("reduced basis is not orthonormal to round-off (ill-conditioned FE model?)")
+    order = np.argsort(lam)
+    return np.eye(len(lam)), np.diag(lam[order]), order
+
+
+def modal_damping(Me: np.ndarray, Ke: np.ndarray, zeta: float) -> np.ndarray:
+    """Damping matrix with ratio ζ on every elastic mode of (Ke, Me); rigid modes undamped."""
+    lam, X = sla.eigh(Ke, Me)
+    rigid = lam <= RIGID_TOL * np.max(np.abs(lam))
+    if not np.any(Me - np.diag(np.diag(Me))) and not np.any(Ke - np.diag(np.diag(Ke))):
+        k, m = np.diag(Ke), np.diag(Me)
+        c = 2 * zeta * np.sqrt(np.clip(k, 0.0, None) * m)
+        c[k <= RIGID_TOL * np.max(np.abs(lam))] = 0.0
+        return np.diag(c)
+    omega = np.where(rigid, 0.0, np.sqrt(np.clip(lam, 0.0, None)))
+    d = Me @ X @ np.diag(2 * zeta * omega) @ X.T @ Me
+    return (d + d.T) / 2
+
+
+def sid_from_fe(M: sparse.spmatrix, K: sparse.spmatrix, nodes: NodeTable, mode: Mode,
+                boundary_nodes: Sequence[int], n_inner: int,
+                interface_nodes: Sequence[int] | None = None, damping: float | None = None,
+                keep_boundary: bool = False, boundary_dofs: BoundaryDofs = "all",
+                origin: Literal["cog", "fe"] | None = None,
+                name: str = "flexible_body") -> SID:
+    """Reduce the FE model (M, K, nodes) and return its SID.
+
+    mode:            ``"free"`` (inertia-relief + normal modes, mean axis) or ``"clamped"``
+                     (Craig-Bampton; ``keep_boundary`` keeps the boundary DOFs as coordinates).
+    boundary_nodes:  node ids whose DOFs (``boundary_dofs``: all or translations) are the boundary.
+    n_inner:         number of (fixed-interface or free) elastic normal modes.
+    interface_nodes: node ids stored as SID interface nodes (default: the boundary nodes).
+    damping:         modal damping ratio ζ (``None``: De = 0).
+    origin:          body frame origin, ``"cog"`` or ``"fe"`` (default: cog if free, fe if clamped).
+    """
+    fe = FEModel(M=M, K=K, nodes=nodes)
+    if mode not in ("free", "clamped"):
+        raise CMSError(f"mode: expected 'free' or 'clamped', got {mode!r}")
+    if n_inner < (1 if mode == "clamped" and not keep_boundary else 0):
+        raise CMSError(f"n_inner: expected a positive number of modes, got {n_inner}")
+    if damping is not None and not (np.isfinite(damping) and 0 <= damping < 1):
+        raise CMSError(f"damping: expected 0 <= zeta < 1, got {damping}")
+    boundary = boundary_dof_indices(nodes, boundary_nodes, boundary_dofs)
+    iface = list(boundary_nodes if interface_nodes is None else interface_nodes)
+    try:
+        nodes.rows(iface)
+    except KeyError as exc:
+        raise CMSError(f"interface nodes: {exc.args[0]}") from None
+    origin = origin or ("cog" if mode == "free" else "fe")
+    if origin not in ("cog", "fe"):
+        raise CMSError(f"origin: expected 'cog' or 'fe', got {origin!r}")
+    m, mc0, _ = rigid_mass_properties(fe, np.zeros(3))
+    cog = mc0 / m
+    if mode == "free":
+        V = free_floating(fe, boundary, n_inner, cog)
+    else:
+        V = craig_bampton(fe, boundary, n_inner, keep_boundary)
+    if mode == "free" or not keep_boundary:
+        Me, Ke, order = _orthonormal_matrices(fe, V)
+        V = V[:, order]
+    else:
+        Me, Ke = _reduced(fe, V)
+    De = np.zeros_like(Me) if damping is None else modal_damping(Me, Ke, damping)
+    meta = {"mode": mode, "boundary_nodes": [int(i) for i in boundary_nodes],
+            "boundary_dofs": boundary_dofs, "keep_boundary": bool(keep_boundary),
+            "n_inner": int(n_inner), "damping": damping, "dofs_per_node": nodes.dofs_per_node,
+            "n_fe_dofs": nodes.n_dofs}
+    frame = cog if origin == "cog" else np.zeros(3)
+    return sid_from_basis(fe, V, frame, Me, Ke, De, iface, name, meta)

@@ -1,0 +1,39 @@
+"""Summary of an SID: mass properties, elastic frequencies, interface nodes, Buckens residual."""
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import scipy.linalg as sla
+
+from .cms import RIGID_TOL
+from .sid import SID
+
+
+def elastic_frequencies_hz(sid: SID) -> np.ndarray:
+    """Ascending natural frequencies [Hz] of (Ke, Me); rigid-body modes
+    (λ <= ``RIGID_TOL`` · max λ) excluded."""
+    lam = sla.eigh(sid.Ke, sid.Me, eigvals_only=True)
+    lam = lam[lam > RIGID_TOL * np.max(np.abs(lam))]
+    return np.sqrt(lam) / (2 * np.pi)
+
+
+def buckens_residual(sid: SID) -> float:
+    """Largest violation of the mean-axis conditions Ct0 = mc1ᵀ = 0 and Cr0 = 0, each entry
+    relative to its Cauchy-Schwarz bound (``√(m Me_kk)``, ``√(J0_ii Me_kk)``): 0 for a Buckens
+    frame, at most 1."""
+    me = np.sqrt(np.diag(sid.Me))[:, None]
+    trans = np.abs(np.vstack([sid.Ct0, sid.mc1.T])) / (np.sqrt(sid.m) * np.vstack([me, me]))
+    rot = np.abs(sid.Cr0) / (me * np.sqrt(np.maximum(np.diag(sid.J0), 1e-300))[None, :])
+    return float(max(trans.max(), rot.max()))
+
+
+def sid_report(sid: SID) -> dict[str, Any]:
+    """JSON-serialisable summary: mass [kg], cog (in K) and cog_fe (FE frame) [m], n_modes,
+    frequencies_hz, interface_nodes, buckens_residual, frame_origin, metadata."""
+    return {"name": sid.name, "mass": sid.m, "cog": sid.cog.tolist(),
+            "cog_fe": (sid.cog + sid.frame_origin).tolist(), "n_modes": sid.nq,
+            "frequencies_hz": elastic_frequencies_hz(sid).tolist(),
+            "interface_nodes": [n.id for n in sid.nodes],
+            "buckens_residual": buckens_residual(sid),
+            "frame_origin": sid.frame_origin.tolist(), "metadata": sid.metadata}
