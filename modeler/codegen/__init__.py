@@ -1,0 +1,90 @@
+"""Code generation: a :class:`~modeler.symbolic.kernelset.KernelSet` to NumPy or C kernels.
+
+Pipeline: :func:`modeler.codegen.ir.lower` (validate, CSE, walk the SX algorithm into IR),
+then a backend's ``render`` (IR -> file name -> text via the jinja templates in
+``templates/<backend>/``). Output is byte-deterministic: the same kernel set and toolchain
+versions give the same bytes.
+"""
+from __future__ import annotations
+
+import difflib
+import importlib.util
+import itertools
+from pathlib import Path
+from types import ModuleType
+
+from modeler.codegen.backends import BACKENDS, get_backend
+from modeler.codegen.errors import CodegenError
+from modeler.codegen.ir import lower
+from modeler.symbolic.kernelset import KernelSet
+
+__all__ = ["BACKENDS", "CodegenError", "check", "generate", "load_numpy_kernels", "render"]
+
+_module_ids = itertools.count()
+
+
+def render(kernel_set: KernelSet, backend: str) -> dict[str, str]:
+    """The generated files of ``kernel_set`` for ``backend`` ("numpy" or "c"): name -> text."""
+    renderer = get_backend(backend)
+    return renderer(lower(kernel_set))
+
+
+def generate(kernel_set: KernelSet, backend: str, out_dir: Path) -> list[Path]:
+    """Write the generated files into ``out_dir`` (created if needed); returns their paths, sorted."""
+    files = render(kernel_set, backend)
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for name, text in sorted(files.items()):
+        path = out_dir / name
+        path.write_bytes(text.encode("utf-8"))  # bytes: no platform newline translation
+        paths.append(path)
+    return paths
+
+
+def check(kernel_set: KernelSet, backend: str, golden_dir: Path) -> str | None:
+    """Compare freshly rendered files with those in ``golden_dir``.
+
+    ``golden_dir`` is expected to hold exactly what :func:`generate` writes for this kernel
+    set and backend; any other top-level file there counts as extra (subdirectories such as
+    ``__pycache__`` are ignored). Returns a unified diff of every differing, missing or extra
+    file, or None when all bytes are identical.
+    """
+    golden_dir = Path(golden_dir)
+    fresh = {name: text.encode("utf-8") for name, text in render(kernel_set, backend).items()}
+    golden = {}
+    if golden_dir.is_dir():
+        golden = {p.name: p.read_bytes() for p in sorted(golden_dir.iterdir()) if p.is_file()}
+    chunks = []
+    for name in sorted(fresh.keys() | golden.keys()):
+        old, new = golden.get(name), fresh.get(name)
+        if old == new:
+            continue
+        old_name = str(golden_dir / name) if old is not None else "/dev/null"
+        new_name = f"{name} (regenerated)" if new is not None else "/dev/null"
+        chunks.append("".join(difflib.unified_diff(_lines(old), _lines(new), old_name, new_name)))
+    return "".join(chunks) or None
+
+
+def _lines(data: bytes | None) -> list[str]:
+    """Lines of ``data`` for difflib, each newline-terminated (a missing final one is marked)."""
+    lines = (data or b"").decode("utf-8", errors="replace").splitlines(keepends=True)
+    if lines and not lines[-1].endswith("\n"):
+        lines[-1] += "\n"
+        lines.append("\\ No newline at end of file\n")
+    return lines
+
+
+def load_numpy_kernels(path: Path) -> ModuleType:
+    """Import a generated ``<model>_kernels.py`` from its file path as a fresh module.
+
+    Each call gives a new module object with a unique name; ``sys.modules`` is not touched.
+    """
+    path = Path(path)
+    name = f"_modeler_generated_{path.stem}_{next(_module_ids)}"
+    spec = importlib.util.spec_from_file_location(name, path)
+    if spec is None or spec.loader is None:
+        raise CodegenError(f"cannot import generated NumPy kernels from {path}")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module

@@ -1,0 +1,185 @@
+"""C backend printer: ``<model>_kernels.h`` and ``<model>_kernels.c`` (C99, no allocation).
+
+ABI, in CasADi's style (caller owns every buffer)::
+
+    int <model>_<kernel>(const double** arg, double** res, double* w);
+
+``arg`` holds the inputs in the order t, x, z, u, du, p (a NULL entry reads as zeros), ``res``
+one pointer per output receiving its structural nonzeros in CSC order (a NULL entry is
+skipped), ``w`` work of ``<model>_<kernel>_n_w()`` doubles (currently always 0: work slots are
+locals, so ``w`` may be NULL). Returns 0. Each kernel also exports ``_n_in``, ``_n_out``,
+``_name_in``, ``_name_out``, ``_sparsity_in``, ``_sparsity_out`` (CasADi compressed: nrow,
+ncol, colind[ncol+1], row[nnz]), ``_nnz_out``, ``_n_w`` and ``_n_ops``; the model exports the
+table ``<model>_kernels`` of ``modeler_kernel`` structs, ``<model>_n_kernels()`` and
+``<model>_find_kernel(name)``.
+"""
+from __future__ import annotations
+
+import math
+from collections import Counter
+from typing import Any
+
+from modeler.codegen.errors import CodegenError
+from modeler.codegen.ir import Apply, KernelIR, ModelIR, ReadInput, SetConst, Sparsity, WriteOutput
+from modeler.codegen.templating import render_template
+from modeler.codegen.text import pack
+
+HEADER_TEMPLATE = "c/kernels.h.jinja"
+SOURCE_TEMPLATE = "c/kernels.c.jinja"
+
+#: Integer sizes taken from the model description into ``#define <MODEL>_N_X`` etc.
+META_SIZES: tuple[str, ...] = ("n_x", "n_z", "n_g", "n_u", "n_p", "n_y")
+
+# Kernel exports besides the evaluation function itself: <model>_<kernel><suffix>.
+_KERNEL_SUFFIXES = (
+    "_n_in", "_n_out", "_name_in", "_name_out", "_sparsity_in", "_sparsity_out", "_nnz_out", "_n_w", "_n_ops"
+)
+
+# IR op -> C99 expression on the operand slots {0}, {1}. Semantics as in CasADi's own codegen.
+_C_OPS: dict[str, str] = {
+    "assign": "{0}",
+    "add": "{0} + {1}",
+    "sub": "{0} - {1}",
+    "mul": "{0} * {1}",
+    "div": "{0} / {1}",
+    "neg": "-{0}",
+    "sq": "{0} * {0}",
+    "twice": "2.0 * {0}",
+    "inv": "1.0 / {0}",
+    "pow": "pow({0}, {1})",
+    "constpow": "pow({0}, {1})",
+    "sign": "{0} < 0.0 ? -1.0 : ({0} > 0.0 ? 1.0 : {0})",
+    "if_else_zero": "{0} ? {1} : 0.0",
+    "lt": "{0} < {1}",
+    "le": "{0} <= {1}",
+    "eq": "{0} == {1}",
+    "ne": "{0} != {1}",
+    "not": "!{0}",
+    "and": "{0} && {1}",
+    "or": "{0} || {1}",
+    **{op: op + "({0})" for op in (
+        "sqrt", "exp", "log", "expm1", "log1p", "sin", "cos", "tan", "asin", "acos", "atan", "sinh",
+        "cosh", "tanh", "asinh", "acosh", "atanh", "fabs", "floor", "ceil", "erf",
+    )},
+    **{op: op + "({0}, {1})" for op in ("atan2", "hypot", "fmin", "fmax", "fmod", "remainder", "copysign")},
+}
+
+SUPPORTED_OPS: frozenset[str] = frozenset(_C_OPS)
+
+
+def render(model: ModelIR) -> dict[str, str]:
+    """The C header and source of ``model``."""
+    prefix = model.model_name
+    upper = prefix.upper()
+    kernels = [_kernel(prefix, k) for k in model.kernels]
+    defines = _size_defines(model)
+    _check_unique_identifiers(model, kernels, defines)
+    header = f"{prefix}_kernels.h"
+    context: dict[str, Any] = {
+        "prefix": prefix,
+        "header": header,
+        "guard": f"{upper}_KERNELS_H",
+        "n_kernels_macro": f"{upper}_N_KERNELS",
+        "defines": defines,
+        "input_names": [p.name for p in model.kernels[0].inputs],
+        "kernels": kernels,
+    }
+    return {
+        header: render_template(HEADER_TEMPLATE, prefix, **context),
+        f"{prefix}_kernels.c": render_template(SOURCE_TEMPLATE, prefix, **context),
+    }
+
+
+def c_float(value: float) -> str:
+    """Round-trip exact C99 expression for ``value`` (``INFINITY`` / ``NAN`` from math.h)."""
+    if math.isnan(value):
+        return "NAN"
+    if math.isinf(value):
+        return "INFINITY" if value > 0 else "-INFINITY"
+    return repr(value)
+
+
+def _size_defines(model: ModelIR) -> list[tuple[str, int]]:
+    defines = []
+    for key in META_SIZES:
+        if key not in model.meta:
+            continue
+        value = model.meta[key]
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise CodegenError(f"model {model.model_name!r}: meta[{key!r}] = {value!r} is not an integer")
+        defines.append((f"{model.model_name.upper()}_{key.upper()}", value))
+    return defines
+
+
+def _kernel(prefix: str, kernel: KernelIR) -> dict[str, Any]:
+    """Template context of one kernel."""
+    symbol = f"{prefix}_{kernel.name}"
+    return {
+        "name": kernel.name,
+        "symbol": symbol,
+        "n_ops": kernel.n_ops,
+        "n_w": 0,
+        "n_in": len(kernel.inputs),
+        "n_out": len(kernel.outputs),
+        "outputs": [
+            f"{p.name} ({p.sparsity.nrow}x{p.sparsity.ncol}, {p.sparsity.nnz} nnz)" for p in kernel.outputs
+        ],
+        "output_names": [p.name for p in kernel.outputs],
+        "nnz_out": [p.sparsity.nnz for p in kernel.outputs],
+        "sparsity_in": [(f"{symbol}_sp_in{i}", _int_array(p.sparsity)) for i, p in enumerate(kernel.inputs)],
+        "sparsity_out": [(f"{symbol}_sp_out{i}", _int_array(p.sparsity)) for i, p in enumerate(kernel.outputs)],
+        "body": _body(kernel),
+    }
+
+
+def _int_array(sparsity: Sparsity) -> list[str]:
+    return pack([str(v) for v in sparsity.compressed()], indent="    ")
+
+
+def _body(kernel: KernelIR) -> list[str]:
+    """Statements of the evaluation function (without the enclosing braces)."""
+    slots = [f"w{s}" for s in range(kernel.n_slots)]
+    lines = ["double " + ", ".join(slots[i : i + 16]) + ";" for i in range(0, len(slots), 16)]
+    lines.append("(void)w;")
+    if not kernel.args_read():
+        lines.append("(void)arg;")
+    if not any(isinstance(i, WriteOutput) for i in kernel.instructions):
+        lines.append("(void)res;")
+    lines += [_statement(kernel, i) for i in kernel.instructions]
+    lines.append("return 0;")
+    return lines
+
+
+def _statement(kernel: KernelIR, instruction: ReadInput | SetConst | Apply | WriteOutput) -> str:
+    if isinstance(instruction, ReadInput):
+        a = instruction.arg
+        return f"w{instruction.slot} = arg[{a}] ? arg[{a}][{instruction.nz}] : 0.0;"
+    if isinstance(instruction, SetConst):
+        return f"w{instruction.slot} = {c_float(instruction.value)};"
+    if isinstance(instruction, WriteOutput):
+        o = instruction.out
+        return f"if (res[{o}]) res[{o}][{instruction.nz}] = w{instruction.slot};"
+    if instruction.op not in _C_OPS:
+        raise CodegenError(f"kernel {kernel.name!r}: C backend cannot print op {instruction.op!r}")
+    return f"w{instruction.slot} = {_C_OPS[instruction.op].format(*(f'w{a}' for a in instruction.args))};"
+
+
+def _check_unique_identifiers(
+    model: ModelIR, kernels: list[dict[str, Any]], defines: list[tuple[str, int]]
+) -> None:
+    """Raise if two kernels would emit the same C identifier (e.g. kernels ``f`` and ``f_n_in``)."""
+    prefix = model.model_name
+    owners: list[tuple[str, str]] = [(f"{prefix}{s}", "model") for s in ("_kernels", "_n_kernels", "_find_kernel", "_names_in")]
+    owners += [(name, "model") for name, _ in defines]
+    for k in kernels:
+        names = [k["symbol"], *(k["symbol"] + s for s in _KERNEL_SUFFIXES)]
+        names += [n for n, _ in k["sparsity_in"] + k["sparsity_out"]]
+        names += [k["symbol"] + s for s in ("_names_out", "_nnz", "_sp_in", "_sp_out")]
+        owners += [(n, f"kernel {k['name']!r}") for n in names]
+    counts = Counter(name for name, _ in owners)
+    clashes = sorted(name for name, n in counts.items() if n > 1)
+    if clashes:
+        who = sorted({owner for name, owner in owners if name in clashes})
+        raise CodegenError(
+            f"model {prefix!r}: C identifiers {', '.join(clashes)} would be defined twice (by {', '.join(who)})"
+        )

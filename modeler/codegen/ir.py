@@ -1,0 +1,264 @@
+"""Backend-neutral intermediate representation of CasADi SX kernels.
+
+:func:`lower` turns a :class:`~modeler.symbolic.kernelset.KernelSet` into a :class:`ModelIR`:
+for every kernel, the output expressions are common-subexpression-eliminated and the CasADi
+SX algorithm is walked into an ordered list of straight-line instructions on numbered work
+slots. A backend prints each instruction as one statement; slots are reused, so the
+instructions must be executed in order.
+
+Instruction semantics (``w`` is the slot array)::
+
+    ReadInput(slot, arg, nz)     w[slot] = input[arg][nz]
+    SetConst(slot, value)        w[slot] = value
+    Apply(slot, op, args)        w[slot] = op(w[args[0]], w[args[1]]?)
+    WriteOutput(out, nz, slot)   output[out][nz] = w[slot]
+
+``Apply.op`` is one of :data:`OPS` (name -> arity); the meaning of each is CasADi's (C99
+``math.h`` semantics, logic ops yield 0.0 / 1.0, ``if_else_zero(c, y) = c != 0 ? y : 0``).
+"""
+from __future__ import annotations
+
+import re
+from collections import Counter
+from dataclasses import dataclass
+from typing import Any, Union
+
+import casadi as ca
+import numpy as np
+
+from modeler.codegen.errors import CodegenError
+from modeler.symbolic.kernelset import KERNEL_ARGS, KernelSet
+
+#: Supported operation names and their arity.
+OPS: dict[str, int] = {
+    "assign": 1, "neg": 1, "twice": 1, "sq": 1, "inv": 1, "sqrt": 1, "exp": 1, "log": 1,
+    "expm1": 1, "log1p": 1, "sin": 1, "cos": 1, "tan": 1, "asin": 1, "acos": 1, "atan": 1,
+    "sinh": 1, "cosh": 1, "tanh": 1, "asinh": 1, "acosh": 1, "atanh": 1, "fabs": 1,
+    "sign": 1, "floor": 1, "ceil": 1, "erf": 1, "not": 1,
+    "add": 2, "sub": 2, "mul": 2, "div": 2, "pow": 2, "constpow": 2, "atan2": 2, "hypot": 2,
+    "fmin": 2, "fmax": 2, "fmod": 2, "remainder": 2, "copysign": 2, "if_else_zero": 2,
+    "lt": 2, "le": 2, "eq": 2, "ne": 2, "and": 2, "or": 2,
+}
+
+# CasADi op code -> IR op name. The CasADi constant is OP_<NAME upper-cased>.
+_OP_BY_CODE: dict[int, str] = {getattr(ca, "OP_" + name.upper()): name for name in OPS}
+# Every CasADi op code -> its CasADi name, for error messages.
+_CASADI_OP_NAMES: dict[int, str] = {
+    getattr(ca, n): n for n in sorted(dir(ca)) if n.startswith("OP_") and isinstance(getattr(ca, n), int)
+}
+
+_KERNEL_NAME = re.compile(r"[a-z][a-z0-9_]*\Z")
+_OUTPUT_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
+# Seed of the deterministic evaluation point used to confirm CSE kept results bit-exact.
+_CSE_CHECK_SEED = 20240611
+
+
+@dataclass(frozen=True)
+class Sparsity:
+    """CasADi column-compressed (CSC) pattern of an (nrow x ncol) matrix."""
+
+    nrow: int
+    ncol: int
+    colind: tuple[int, ...]
+    row: tuple[int, ...]
+
+    @property
+    def nnz(self) -> int:
+        return len(self.row)
+
+    def compressed(self) -> tuple[int, ...]:
+        """CasADi's compressed format: nrow, ncol, colind[ncol+1], row[nnz]."""
+        return (self.nrow, self.ncol, *self.colind, *self.row)
+
+    @classmethod
+    def of(cls, sp: ca.Sparsity) -> Sparsity:
+        return cls(sp.size1(), sp.size2(), tuple(sp.colind()), tuple(sp.row()))
+
+
+@dataclass(frozen=True)
+class Port:
+    """A named input or output of a kernel."""
+
+    name: str
+    sparsity: Sparsity
+
+
+@dataclass(frozen=True)
+class ReadInput:
+    slot: int
+    arg: int
+    nz: int
+
+
+@dataclass(frozen=True)
+class SetConst:
+    slot: int
+    value: float
+
+
+@dataclass(frozen=True)
+class Apply:
+    slot: int
+    op: str
+    args: tuple[int, ...]
+
+
+@dataclass(frozen=True)
+class WriteOutput:
+    out: int
+    nz: int
+    slot: int
+
+
+Instruction = Union[ReadInput, SetConst, Apply, WriteOutput]
+
+
+@dataclass(frozen=True)
+class KernelIR:
+    """One kernel as straight-line code on ``n_slots`` work slots."""
+
+    name: str
+    inputs: tuple[Port, ...]
+    outputs: tuple[Port, ...]
+    n_slots: int
+    instructions: tuple[Instruction, ...]
+
+    @property
+    def op_counts(self) -> dict[str, int]:
+        """Number of arithmetic operations per op name (sorted by name)."""
+        counts = Counter(i.op for i in self.instructions if isinstance(i, Apply))
+        return dict(sorted(counts.items()))
+
+    @property
+    def n_ops(self) -> int:
+        """Total number of arithmetic operations (input reads, constants, writes excluded)."""
+        return sum(1 for i in self.instructions if isinstance(i, Apply))
+
+    def ops_used(self) -> set[str]:
+        return {i.op for i in self.instructions if isinstance(i, Apply)}
+
+    def args_read(self) -> set[int]:
+        """Indices of the inputs this kernel actually reads."""
+        return {i.arg for i in self.instructions if isinstance(i, ReadInput)}
+
+
+@dataclass(frozen=True)
+class ModelIR:
+    """All kernels of one model plus its description, ready for a backend."""
+
+    model_name: str
+    meta: dict[str, Any]
+    kernels: tuple[KernelIR, ...]
+
+
+def lower(kernel_set: KernelSet) -> ModelIR:
+    """Validate ``kernel_set`` and lower each kernel to IR (after CSE)."""
+    name = kernel_set.model_name
+    if not _KERNEL_NAME.match(name):
+        raise CodegenError(f"model name {name!r} is not an identifier of the form [a-z][a-z0-9_]*")
+    if not kernel_set.functions:
+        raise CodegenError(f"model {name!r}: kernel set has no kernels")
+    seen: set[str] = set()
+    kernels = []
+    for fn in kernel_set.functions:
+        kname = fn.name()
+        if kname in seen:
+            raise CodegenError(f"model {name!r}: duplicate kernel name {kname!r}")
+        seen.add(kname)
+        kernels.append(lower_function(fn))
+    return ModelIR(name, kernel_set.meta, tuple(kernels))
+
+
+def lower_function(fn: ca.Function) -> KernelIR:
+    """Lower one SX function with the kernel argument convention to IR."""
+    name = fn.name()
+    _validate_signature(fn)
+    fn = eliminate_common_subexpressions(fn)
+    instructions = [_instruction(fn, k) for k in range(fn.n_instructions())]
+    inputs = tuple(Port(fn.name_in(i), Sparsity.of(fn.sparsity_in(i))) for i in range(fn.n_in()))
+    outputs = tuple(Port(fn.name_out(i), Sparsity.of(fn.sparsity_out(i))) for i in range(fn.n_out()))
+    instructions += _zero_unwritten(outputs, instructions, free_slot=_n_slots(instructions))
+    return KernelIR(name, inputs, outputs, _n_slots(instructions), tuple(instructions))
+
+
+def eliminate_common_subexpressions(fn: ca.Function) -> ca.Function:
+    """``fn`` rebuilt from ``casadi.cse`` of its outputs; raises unless results stay bit-exact."""
+    inputs = fn.sx_in()
+    outputs = ca.cse(fn.call(inputs))
+    try:
+        reduced = ca.Function(fn.name(), inputs, outputs, fn.name_in(), fn.name_out())
+    except RuntimeError as exc:
+        raise CodegenError(f"kernel {fn.name()!r}: rebuilding after CSE failed: {exc}") from exc
+    for i in range(fn.n_out()):
+        if reduced.sparsity_out(i) != fn.sparsity_out(i):
+            raise CodegenError(f"kernel {fn.name()!r}: CSE changed the sparsity of output {fn.name_out(i)!r}")
+    rng = np.random.default_rng(_CSE_CHECK_SEED)
+    point = [rng.uniform(-1.0, 1.0, fn.sparsity_in(i).nnz()) for i in range(fn.n_in())]
+    before, after = fn.call(point), reduced.call(point)
+    for i, (b, a) in enumerate(zip(before, after)):
+        if not np.array_equal(np.asarray(b.nonzeros()), np.asarray(a.nonzeros()), equal_nan=True):
+            raise CodegenError(f"kernel {fn.name()!r}: CSE changed the value of output {fn.name_out(i)!r}")
+    return reduced
+
+
+def _validate_signature(fn: ca.Function) -> None:
+    name = fn.name()
+    if not _KERNEL_NAME.match(name):
+        raise CodegenError(f"kernel name {name!r} is not an identifier of the form [a-z][a-z0-9_]*")
+    if not fn.is_a("SXFunction"):
+        raise CodegenError(f"kernel {name!r}: expected a CasADi SX function, got {fn.class_name()}")
+    names_in = tuple(fn.name_in())
+    if names_in != KERNEL_ARGS:
+        raise CodegenError(f"kernel {name!r}: inputs must be named {KERNEL_ARGS}, got {names_in}")
+    for i, arg in enumerate(names_in):
+        sp = fn.sparsity_in(i)
+        if sp.size2() != 1 or not sp.is_dense():
+            raise CodegenError(f"kernel {name!r}: input {arg!r} must be a dense column, got {sp.dim()}")
+    if fn.n_out() == 0:
+        raise CodegenError(f"kernel {name!r}: has no outputs")
+    names_out = fn.name_out()
+    for out in names_out:
+        if not _OUTPUT_NAME.match(out):
+            raise CodegenError(f"kernel {name!r}: output name {out!r} is not an identifier")
+    if len(set(names_out)) != len(names_out):
+        raise CodegenError(f"kernel {name!r}: duplicate output names {names_out}")
+
+
+def _instruction(fn: ca.Function, k: int) -> Instruction:
+    code = fn.instruction_id(k)
+    ins, outs = fn.instruction_input(k), fn.instruction_output(k)
+    if code == ca.OP_INPUT:
+        return ReadInput(slot=outs[0], arg=ins[0], nz=ins[1])
+    if code == ca.OP_OUTPUT:
+        return WriteOutput(out=outs[0], nz=outs[1], slot=ins[0])
+    if code == ca.OP_CONST:
+        return SetConst(slot=outs[0], value=float(fn.instruction_constant(k)))
+    op = _OP_BY_CODE.get(code)
+    if op is None:
+        casadi_name = _CASADI_OP_NAMES.get(code, f"<unknown op code {code}>")
+        raise CodegenError(
+            f"kernel {fn.name()!r}: unsupported CasADi operation {casadi_name} (code {code}) "
+            f"at instruction {k}; supported: {', '.join(sorted(OPS))}"
+        )
+    return Apply(slot=outs[0], op=op, args=tuple(ins[: OPS[op]]))
+
+
+def _n_slots(instructions: list[Instruction]) -> int:
+    """One more than the highest work slot any instruction touches."""
+    highest = -1
+    for i in instructions:
+        highest = max(highest, i.slot, *(i.args if isinstance(i, Apply) else ()))
+    return highest + 1
+
+
+def _zero_unwritten(
+    outputs: tuple[Port, ...], instructions: list[Instruction], free_slot: int
+) -> list[Instruction]:
+    """Instructions writing 0.0 to structural nonzeros CasADi did not assign (normally none)."""
+    written = {(i.out, i.nz) for i in instructions if isinstance(i, WriteOutput)}
+    missing = [
+        (o, nz) for o, port in enumerate(outputs) for nz in range(port.sparsity.nnz) if (o, nz) not in written
+    ]
+    if not missing:
+        return []
+    return [SetConst(free_slot, 0.0)] + [WriteOutput(o, nz, free_slot) for o, nz in missing]
