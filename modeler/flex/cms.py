@@ -179,7 +179,11 @@ def sid_from_fe(M: sparse.spmatrix, K: sparse.spmatrix, nodes: NodeTable, mode: 
     damping:         modal damping ratio ζ (``None``: De = 0).
     origin:          body frame origin, ``"cog"`` or ``"fe"`` (default: cog if free, fe if clamped).
     """
-    fe = FEModel(M=M, K=K, nodes=nodes)
+    try:
+        fe = FEModel(M=M, K=K, nodes=nodes)
+        m, mc0, _ = rigid_mass_properties(fe, np.zeros(3))
+    except ValueError as exc:
+        raise CMSError(str(exc)) from None
     if mode not in ("free", "clamped"):
         raise CMSError(f"mode: expected 'free' or 'clamped', got {mode!r}")
     if n_inner < (1 if mode == "clamped" and not keep_boundary else 0):
@@ -195,7 +199,6 @@ def sid_from_fe(M: sparse.spmatrix, K: sparse.spmatrix, nodes: NodeTable, mode: 
     origin = origin or ("cog" if mode == "free" else "fe")
     if origin not in ("cog", "fe"):
         raise CMSError(f"origin: expected 'cog' or 'fe', got {origin!r}")
-    m, mc0, _ = rigid_mass_properties(fe, np.zeros(3))
     cog = mc0 / m
     if mode == "free":
         V = free_floating(fe, boundary, n_inner, cog)

@@ -40,10 +40,21 @@ class BeamSection:
             raise ValueError(f"BeamSection: expected finite values > 0 for {bad}")
 
 
+def rectangular_section(b: float, h: float, E: float, nu: float, rho: float) -> BeamSection:
+    """Solid b x h rectangle [m] (b along local y, h along local z), isotropic material with
+    Young's modulus E [Pa], Poisson ratio nu, density rho [kg/m³]; torsion constant by the
+    Roark approximation ``J = a c³ (1/3 - 0.21 (c/a)(1 - c⁴/(12 a⁴)))``, a = max, c = min."""
+    a, c = max(b, h), min(b, h)
+    J = a * c**3 * (1 / 3 - 0.21 * (c / a) * (1 - c**4 / (12 * a**4)))
+    return BeamSection(E=E, G=E / (2 * (1 + nu)), A=b * h, Iy=b * h**3 / 12, Iz=h * b**3 / 12,
+                       J=J, rho=rho)
+
+
 @dataclass(frozen=True)
 class BeamElement:
     """Beam between node ids ``n1`` and ``n2``; ``orientation`` (3,) lies in the local x-y
-    plane (``None``: global z, or global y when the beam is parallel to z)."""
+    plane.  ``None``: local y = global z × local x (horizontal, so local z points as close to
+    global z as possible), or local y = global y for beams (nearly) parallel to global z."""
 
     n1: int
     n2: int
@@ -95,7 +106,7 @@ def element_frame(x1: np.ndarray, x2: np.ndarray, orientation: Sequence[float] |
         raise ValueError("beam element: the two nodes coincide")
     ex = axis / L
     if orientation is None:
-        orientation = (0.0, 0.0, 1.0) if abs(ex[2]) < 0.99 else (0.0, 1.0, 0.0)
+        orientation = np.cross((0.0, 0.0, 1.0), ex) if abs(ex[2]) < 0.99 else (0.0, 1.0, 0.0)
     v = np.asarray(orientation, float)
     ey = v - (v @ ex) * ex
     if np.linalg.norm(ey) < 1e-9 * max(np.linalg.norm(v), 1e-300):

@@ -1,0 +1,123 @@
+"""``sid`` command group: ``sid build`` (FE files -> SID file) and ``sid info`` (summary).
+
+The main CLI calls :func:`add_parser` on its subparsers and :func:`run` with the parsed
+arguments; :func:`main` runs the group standalone (``python -m modeler.flex.cli sid ...``).
+Exit codes: 0 success, 2 bad input (message on stderr, no traceback).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from typing import Sequence
+
+from .cms import CMSError, sid_from_fe
+from .fe_io import FEFileError, read_fe_model
+from .report import sid_report
+from .sid import SIDError
+from .sid_io import load_sid, save_sid
+
+
+def node_list(text: str) -> list[int]:
+    """Parse comma-separated node ids ``"1,2,3"``."""
+    try:
+        ids = [int(tok) for tok in text.split(",") if tok.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated integer node ids, got {text!r}") from None
+    if not ids:
+        raise argparse.ArgumentTypeError("expected at least one node id")
+    return ids
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    """Register the ``sid`` command group on an argparse subparsers object."""
+    sid = subparsers.add_parser("sid", help="flexible-body SID files (build from FE, inspect)")
+    sid.set_defaults(func=run)
+    cmds = sid.add_subparsers(dest="sid_command", metavar="{build,info}", required=True)
+
+    build = cmds.add_parser("build", help="reduce an FE model (M, K, nodes) to an SID file")
+    build.add_argument("--mass", required=True, metavar="M.mtx", help="mass matrix (Matrix Market)")
+    build.add_argument("--stiffness", required=True, metavar="K.mtx", help="stiffness matrix")
+    build.add_argument("--nodes", required=True, metavar="nodes.csv", help="columns node,x,y,z")
+    kind = build.add_mutually_exclusive_group(required=True)
+    kind.add_argument("--clamped", dest="mode", action="store_const", const="clamped",
+                      help="fixed-interface Craig-Bampton (boundary clamped unless --keep-boundary)")
+    kind.add_argument("--free", dest="mode", action="store_const", const="free",
+                      help="free-floating body, inertia-relief attachment modes, mean-axis frame")
+    build.add_argument("--boundary", required=True, type=node_list, metavar="NODES",
+                       help="boundary node ids, comma-separated")
+    build.add_argument("--inner-modes", required=True, type=int, metavar="N",
+                       help="number of elastic normal modes")
+    build.add_argument("--interface", type=node_list, metavar="NODES",
+                       help="interface node ids stored in the SID (default: the boundary nodes)")
+    build.add_argument("--damping", type=float, metavar="ZETA", help="modal damping ratio")
+    build.add_argument("--dofs-per-node", type=int, choices=(3, 6), default=6)
+    build.add_argument("--boundary-dofs", choices=("all", "translations"), default="all",
+                       help="which DOFs of a boundary node are boundary DOFs (default all)")
+    build.add_argument("--keep-boundary", action="store_true",
+                       help="clamped: keep boundary DOFs as physical coordinates")
+    build.add_argument("--origin", choices=("cog", "fe"),
+                       help="body frame origin (default: cog for --free, fe for --clamped)")
+    build.add_argument("--name", default="flexible_body", help="body name stored in the SID")
+    build.add_argument("--out", required=True, metavar="FILE", help="SID file to write (.npz)")
+
+    info = cmds.add_parser("info", help="summarise an SID file")
+    info.add_argument("file", metavar="FILE")
+    info.add_argument("--json", action="store_true", help="print the summary as JSON")
+    return sid
+
+
+def run(args: argparse.Namespace) -> int:
+    """Execute a parsed ``sid`` command; returns the exit code."""
+    try:
+        if args.sid_command == "build":
+            return _build(args)
+        return _info(args)
+    except (FEFileError, SIDError, CMSError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"error: {exc.filename or ''}: {exc.strerror or exc}", file=sys.stderr)
+        return 2
+
+
+def _build(args: argparse.Namespace) -> int:
+    fe = read_fe_model(args.mass, args.stiffness, args.nodes, args.dofs_per_node)
+    sid = sid_from_fe(fe.M, fe.K, fe.nodes, mode=args.mode, boundary_nodes=args.boundary,
+                      n_inner=args.inner_modes, interface_nodes=args.interface,
+                      damping=args.damping, keep_boundary=args.keep_boundary,
+                      boundary_dofs=args.boundary_dofs, origin=args.origin, name=args.name)
+    save_sid(sid, args.out)
+    rep = sid_report(sid)
+    freqs = ", ".join(f"{f:.4g}" for f in rep["frequencies_hz"][:6])
+    print(f"wrote {args.out}: {sid.nq} modes, mass {sid.m:.6g} kg, "
+          f"first frequencies [Hz] {freqs}, Buckens residual {rep['buckens_residual']:.2e}")
+    return 0
+
+
+def _info(args: argparse.Namespace) -> int:
+    rep = sid_report(load_sid(args.file))
+    if args.json:
+        print(json.dumps(rep, indent=2))
+        return 0
+    print(f"SID {rep['name']!r}: {rep['n_modes']} elastic coordinates")
+    print(f"  mass             {rep['mass']:.9g} kg")
+    print(f"  cog (body frame) {rep['cog']}")
+    print(f"  frame origin     {rep['frame_origin']} (FE frame)")
+    print(f"  frequencies [Hz] {[round(f, 6) for f in rep['frequencies_hz']]}")
+    print(f"  interface nodes  {rep['interface_nodes']}")
+    print(f"  Buckens residual {rep['buckens_residual']:.3e}")
+    print(f"  reduction        {json.dumps(rep['metadata'])}")
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Standalone entry point: ``main(["sid", "info", "body.npz"])``."""
+    parser = argparse.ArgumentParser(prog="modeler")
+    add_parser(parser.add_subparsers(dest="command", required=True))
+    args = parser.parse_args(argv)
+    return run(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
