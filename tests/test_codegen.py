@@ -69,7 +69,7 @@ def _sparse_kernel() -> ca.Function:
     args = _symbols()
     _, x, z, _, _, p = args
     f = ca.vertcat(ca.sin(x[0]) * z[1], x[2] * x[3] + p[0], ca.cos(x[0] + x[1]))
-    lower_tri = ca.SX(ca.Sparsity.lower(3))
+    lower_tri = ca.SX.zeros(ca.Sparsity.lower(3))  # six structural nonzeros
     lower_tri[0, 0] = ca.sin(x[0]) + ca.sin(x[0])  # distinct nodes, merged by CSE
     lower_tri[2, 0] = z[0] ** 2
     lower_tri[1, 1] = 0  # structural nonzero that is zero

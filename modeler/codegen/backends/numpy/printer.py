@@ -176,9 +176,7 @@ def _sparsity(kernel: KernelIR) -> dict[str, tuple[Any, ...]]:
 
 def _kernel(kernel: KernelIR) -> dict[str, Any]:
     """Template context of one kernel function: docstring and body lines."""
-    outputs = ", ".join(
-        f"{p.name} ({p.sparsity.nrow}x{p.sparsity.ncol}, {p.sparsity.nnz} nnz)" for p in kernel.outputs
-    )
+    outputs = [f"{p.name} ({p.sparsity.nrow}x{p.sparsity.ncol}, {p.sparsity.nnz} nnz)" for p in kernel.outputs]
     body = []
     for arg in sorted(kernel.args_read()):
         port = kernel.inputs[arg]
