@@ -16,7 +16,7 @@ import casadi as ca
 import numpy as np
 
 from ..model import elements as el
-from .quaternion import skew
+from .quaternion import as_sx_vector, skew
 
 
 def _r(Q):
@@ -141,7 +141,7 @@ def force_stencil(elem: el.Element, Qh: list, Vh: list, dh_of, t, u_ns, p_ns,
         return ForceStencil(d, loads, quantities, potential)
     if isinstance(elem, (el.AppliedForce, el.AppliedTorque)):
         fn = elem.force if isinstance(elem, el.AppliedForce) else elem.torque
-        vec = ca.vec(ca.SX(fn(t, u_ns, p_ns)))
+        vec = as_sx_vector(fn(t, u_ns, p_ns), f"{elem.name}.{'force' if isinstance(elem, el.AppliedForce) else 'torque'}")
         if elem.frame == "body":
             vec = _body_rotation(Qh[0], elem.markers[0]) @ vec
         zero = ca.SX.zeros(3, 1)

@@ -18,7 +18,7 @@ import casadi as ca
 import numpy as np
 
 from ..model import Marker
-from .quaternion import body_rate_matrix, rotation, skew
+from .quaternion import as_sx_vector, body_rate_matrix, rotation, skew
 
 
 def _dm(a) -> ca.DM:
@@ -68,7 +68,7 @@ class MarkerKinematics:
         u_B = _dm(marker.position)
         Vt_extra = ca.SX.zeros(3, 1)
         if marker.displacement is not None:
-            delta = ca.vec(ca.SX(marker.displacement(u_ns, p_ns)))
+            delta = as_sx_vector(marker.displacement(u_ns, p_ns), f"{marker.path}.displacement")
             u_B = u_B + delta
             Vt_extra = body.A @ (ca.jacobian(delta, u) @ du)
         r, v = body.point(u_B)

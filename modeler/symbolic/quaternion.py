@@ -27,3 +27,13 @@ def body_rate_matrix(p) -> ca.SX:
     return ca.vertcat(ca.horzcat(-e1, e0, e3, -e2),
                       ca.horzcat(-e2, -e3, e0, e1),
                       ca.horzcat(-e3, e2, -e1, e0))
+
+
+def as_sx_vector(value, what: str, n: int = 3) -> ca.SX:
+    """A user-given vector (list of numbers and expressions, or an SX) as an n x 1 SX."""
+    if isinstance(value, (list, tuple)):
+        value = ca.vertcat(*[ca.SX(v) for v in value])
+    vec = ca.vec(ca.SX(value))
+    if vec.numel() != n:
+        raise ValueError(f"{what}: expected a {n}-vector, got {vec.numel()} values")
+    return vec

@@ -1,0 +1,18 @@
+"""Errors of the simulation runtime."""
+from __future__ import annotations
+
+
+class SimulationError(RuntimeError):
+    """A simulation stopped: where (time, step) and why. ``result`` holds what was computed
+    up to the last good step."""
+
+    def __init__(self, cause: str, t: float | None = None, step: int | None = None,
+                 result=None):
+        self.cause, self.t, self.step, self.result = cause, t, step, result
+        where = "" if t is None else f" at t = {t:.6g} s (step {step})"
+        super().__init__(f"simulation stopped{where}: {cause}")
+
+
+class InitialConditionError(SimulationError):
+    """Consistent initial conditions could not be found (redundant or inconsistent
+    constraints at the initial pose); the message names the elements involved."""

@@ -1,0 +1,49 @@
+"""Options of the shared runtime (the same in the NumPy and the C implementation)."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class RuntimeOptions:
+    """h [s]: fixed step; t_end [s]: end time.
+
+    projection_weight: "mass" (W = M, the change of least kinetic-energy norm) or
+        "identity" (W = I).
+    projection_iterations: simplified Newton iterations of the position projection per step
+        (matrix factored once; fewer when the residual is already below projection_tol).
+    projection_tol [m]: stop iterating once max|g| is below this.
+    projection_fail_tol [m]: a step whose residual stays above this after the iterations
+        stops the simulation.
+    log_every: keep every n-th step in the results (the last step is always kept).
+    """
+
+    h: float = 1e-3
+    t_end: float = 1.0
+    projection_weight: str = "mass"
+    projection_iterations: int = 4
+    projection_tol: float = 1e-12
+    projection_fail_tol: float = 1e-8
+    initial_iterations: int = 50
+    initial_tol: float = 1e-12
+    log_every: int = 1
+
+    def check(self) -> None:
+        problems = []
+        if not self.h > 0:
+            problems.append(f"h: expected a positive step [s], got {self.h!r}")
+        if not self.t_end > 0:
+            problems.append(f"t_end: expected a positive end time [s], got {self.t_end!r}")
+        if self.projection_weight not in ("mass", "identity"):
+            problems.append("projection_weight: expected 'mass' or 'identity', got "
+                            f"{self.projection_weight!r}")
+        if self.projection_iterations < 1:
+            problems.append("projection_iterations: expected >= 1")
+        if self.log_every < 1:
+            problems.append("log_every: expected >= 1")
+        if problems:
+            raise ValueError("invalid runtime options: " + "; ".join(problems))
+
+    @property
+    def n_steps(self) -> int:
+        return int(round(self.t_end / self.h))

@@ -1,0 +1,139 @@
+"""The NumPy reference implementation of the shared runtime (DESIGN.md §3).
+
+Readable and dense on purpose: the C runtime is proven equal to it.
+
+One step of the linearly implicit Euler method, all blocks at (t_n, x_n, z_n):
+
+    [ I - hA   -hZ      0  ] [dx]   [ h Z z_n        ]
+    [ -hK     M - hD   G^T ] [dz] = [ h f_n          ]      (mu = h lambda)
+    [  C       G        0  ] [mu]   [ -(G z_n + g_t) ]
+
+with dx = h S Z (z_n + dz), S = (I - hA)^-1, eliminated first. Then position projection
+(simplified Newton, x <- x + Z ds with [W G^T; G 0][ds; .] = [0; -g]), quaternion
+renormalisation and velocity projection ([W G^T; G 0][dv; .] = [0; -(G z + g_t)]).
+"""
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+
+from .errors import InitialConditionError, SimulationError
+from .options import RuntimeOptions
+from .state import normalize_quaternions, saddle_solve
+
+log = logging.getLogger(__name__)
+
+
+class ReferenceRuntime:
+    """Runs a model's kernels; ``kernels(name, t, x, z, u, du, p)`` returns dense arrays."""
+
+    def __init__(self, kernels, params: np.ndarray, options: RuntimeOptions):
+        options.check()
+        self.k, self.meta, self.p, self.opt = kernels, kernels.meta, params, options
+        self.quats = self.meta["quaternions"]
+        self.n_g = self.meta["n_g"]
+
+    # ------------------------------------------------------------------ helpers
+    def inputs(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        u, du = self.k("inputs", t, np.zeros(self.meta["n_x"]), np.zeros(self.meta["n_z"]),
+                       np.zeros(self.meta["n_u"]), np.zeros(self.meta["n_u"]), self.p)
+        return np.atleast_1d(u), np.atleast_1d(du)
+
+    def constraints(self, t, x, z, u, du):
+        g, G, gt, Z = self.k("constraints", t, x, z, u, du, self.p)
+        return np.atleast_1d(g), np.atleast_2d(G).reshape(self.n_g, -1), np.atleast_1d(gt), Z
+
+    def weight(self, t, x, z, u, du) -> np.ndarray:
+        if self.opt.projection_weight == "identity":
+            return np.eye(self.meta["n_z"])
+        return self.k("dynamics", t, x, z, u, du, self.p)[0]
+
+    # ------------------------------------------------------------------ projection
+    def project_positions(self, t, x, z, u, du, W, iterations, tol) -> tuple[np.ndarray, float]:
+        """Simplified Newton on g(x) = 0 with G and Z frozen at the first iterate."""
+        x = x.copy()
+        g, G, _, Z = self.constraints(t, x, z, u, du)
+        res = float(np.max(np.abs(g), initial=0.0))
+        for _ in range(iterations):
+            if res <= tol:
+                break
+            ds, _ = saddle_solve(W, G, np.zeros(W.shape[0]), -g)
+            x += Z @ ds
+            normalize_quaternions(x, self.quats)
+            g = self.constraints(t, x, z, u, du)[0]
+            res = float(np.max(np.abs(g), initial=0.0))
+        return x, res
+
+    def project_velocities(self, t, x, z, u, du, W) -> tuple[np.ndarray, float]:
+        _, G, gt, _ = self.constraints(t, x, z, u, du)
+        dv, _ = saddle_solve(W, G, np.zeros(W.shape[0]), -(G @ z + gt))
+        z = z + dv
+        return z, float(np.max(np.abs(G @ z + gt), initial=0.0))
+
+    # ------------------------------------------------------------------ initial state
+    def initial_state(self, t0: float = 0.0, x0=None, z0=None):
+        """Consistent x0, z0: Newton on g = 0 from the declared pose (least change, W = I),
+        a rank check of G, then the velocity projection."""
+        x = np.array(self.meta["x0"] if x0 is None else x0, dtype=float)
+        z = np.array(self.meta["z0"] if z0 is None else z0, dtype=float)
+        normalize_quaternions(x, self.quats)
+        u, du = self.inputs(t0)
+        eye = np.eye(self.meta["n_z"])
+        try:
+            x, res = self.project_positions(t0, x, z, u, du, eye, self.opt.initial_iterations,
+                                            self.opt.initial_tol)
+        except np.linalg.LinAlgError:
+            res = np.inf
+        if self.n_g:
+            self.check_rank(t0, x, z, u, du)
+        if res > self.opt.projection_fail_tol:
+            g = self.constraints(t0, x, z, u, du)[0]
+            raise InitialConditionError(
+                "inconsistent constraints at the initial pose: no assembly found "
+                f"(max |g| = {res:.3g}); largest residuals in "
+                + self.describe_rows(np.argsort(-np.abs(g))[:3], g), t0, 0)
+        W = self.weight(t0, x, z, u, du)
+        z, _ = self.project_velocities(t0, x, z, u, du, W)
+        return x, z
+
+    def check_rank(self, t, x, z, u, du) -> None:
+        _, G, _, _ = self.constraints(t, x, z, u, du)
+        _, s, vt = np.linalg.svd(G.T, full_matrices=True)  # left null space of G
+        tol = max(G.shape) * np.finfo(float).eps * (s[0] if s.size else 1.0) * 1e3
+        rank = int(np.sum(s > tol))
+        if rank < self.n_g:
+            null = vt[rank:]
+            rows = np.where(np.max(np.abs(null), axis=0) > 1e-8)[0]
+            raise InitialConditionError(
+                f"redundant constraints at the initial pose: rank(G) = {rank} < {self.n_g} "
+                "equations; dependent equations in " + self.describe_rows(rows, None), t, 0)
+
+    def describe_rows(self, rows, g) -> str:
+        parts = {}
+        for r in rows:
+            for c in self.meta["constraints"]:
+                a, b = c["rows"]
+                if a <= r < b:
+                    label = f"{c['name']} ({c['kind']}) eq {r - a}"
+                    if g is not None:
+                        label += f" = {g[r]:.3g}"
+                    parts.setdefault(c["name"], []).append(label)
+        return "; ".join(", ".join(v) for v in parts.values())
+
+    # ------------------------------------------------------------------ one step
+    def step(self, t, x, z, u, du):
+        h = self.opt.h
+        M, f, Z, A, K, D = self.k("dynamics", t, x, z, u, du, self.p)
+        _, G, gt, _ = self.constraints(t, x, z, u, du)
+        (C,) = self.k("constraints_jac_x", t, x, z, u, du, self.p)
+        C = np.atleast_2d(C).reshape(self.n_g, -1)
+        SZ = np.linalg.solve(np.eye(A.shape[0]) - h * A, Z)
+        top = M - h * D - h * h * K @ SZ
+        rhs_top = h * f + h * h * K @ (SZ @ z)
+        bottom = G + h * C @ SZ
+        rhs_bottom = -(G @ z + gt) - h * C @ (SZ @ z)
+        dz, mu = saddle_solve(top, G, rhs_top, rhs_bottom, Gt=bottom)
+        x_new = x + h * SZ @ (z + dz)
+        normalize_quaternions(x_new, self.quats)
+        return x_new, z + dz, mu / h, M

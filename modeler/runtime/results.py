@@ -1,0 +1,88 @@
+"""Simulation results: arrays, CSV and summary JSON."""
+from __future__ import annotations
+
+import csv
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+
+@dataclass
+class Result:
+    """Logged trajectory of one simulation.
+
+    t (n,) [s]; x (n, n_x); z (n, n_z); y (n, n_y) outputs; lam (n, n_g) Lagrange
+    multipliers (constraint forces in the units of each equation); position_residual and
+    velocity_residual (n,) max |g| and max |G z + g_t| after projection.
+    """
+
+    meta: dict
+    t: np.ndarray
+    x: np.ndarray
+    z: np.ndarray
+    y: np.ndarray
+    lam: np.ndarray
+    position_residual: np.ndarray
+    velocity_residual: np.ndarray
+    wall_s: float = 0.0
+    steps: int = 0
+    backend: str = "numpy"
+    error: str | None = None
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def ok(self) -> bool:
+        return self.error is None
+
+    def columns(self) -> dict[str, np.ndarray]:
+        """Result columns: t, per body BODY.rx ry rz vx vy vz, then the declared outputs."""
+        cols = {"t": self.t}
+        for b in self.meta["bodies"]:
+            x0, z0 = b["x"][0], b["z"][0]
+            for k, c in enumerate(("rx", "ry", "rz")):
+                cols[f"{b['name']}.{c}"] = self.x[:, x0 + k]
+            for k, c in enumerate(("vx", "vy", "vz")):
+                cols[f"{b['name']}.{c}"] = self.z[:, z0 + k]
+        for k, out in enumerate(self.meta["outputs"]):
+            cols[out["name"]] = self.y[:, k]
+        return cols
+
+    def column(self, name: str) -> np.ndarray:
+        cols = self.columns()
+        if name not in cols:
+            raise KeyError(f"no result column {name!r}; known: {', '.join(cols)}")
+        return cols[name]
+
+    def write_csv(self, path: Path) -> None:
+        cols = self.columns()
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with path.open("w", newline="") as fh:
+            writer = csv.writer(fh)
+            writer.writerow(cols)
+            for row in zip(*cols.values()):
+                writer.writerow([f"{v:.17g}" for v in row])
+
+    def summary(self) -> dict:
+        t_sim = float(self.t[-1] - self.t[0]) if len(self.t) > 1 else 0.0
+        out = {
+            "model": self.meta["model"],
+            "backend": self.backend,
+            "status": "ok" if self.ok else "failed",
+            "error": self.error,
+            "steps": int(self.steps),
+            "t_end": float(self.t[-1]) if len(self.t) else 0.0,
+            "wall_s": float(self.wall_s),
+            "rtf": float(self.wall_s / t_sim) if t_sim > 0 else None,
+            "max_position_residual": float(np.max(self.position_residual, initial=0.0)),
+            "max_velocity_residual": float(np.max(self.velocity_residual, initial=0.0)),
+        }
+        out.update(self.extra)
+        return out
+
+    def write_summary(self, path: Path) -> None:
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(self.summary(), indent=2) + "\n")

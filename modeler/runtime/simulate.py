@@ -1,0 +1,84 @@
+"""The simulation loop of the NumPy reference runtime."""
+from __future__ import annotations
+
+import logging
+import time
+
+import numpy as np
+
+from .errors import SimulationError
+from .options import RuntimeOptions
+from .reference import ReferenceRuntime
+from .results import Result
+
+log = logging.getLogger(__name__)
+
+
+def simulate_reference(kernels, params: np.ndarray, options: RuntimeOptions,
+                       x0=None, z0=None) -> Result:
+    """Simulate with the NumPy reference runtime.
+
+    Returns a :class:`Result`. On failure raises :class:`SimulationError` whose ``result``
+    holds everything up to the last good step (and whose message names time, step, cause).
+    """
+    rt = ReferenceRuntime(kernels, params, options)
+    meta, h, n_steps = kernels.meta, options.h, options.n_steps
+    log_steps = [k for k in range(n_steps + 1) if k % options.log_every == 0 or k == n_steps]
+    n_log = len(log_steps)
+    arrays = {"t": np.zeros(n_log), "x": np.zeros((n_log, meta["n_x"])),
+              "z": np.zeros((n_log, meta["n_z"])), "y": np.zeros((n_log, meta["n_y"])),
+              "lam": np.zeros((n_log, meta["n_g"])), "pr": np.zeros(n_log),
+              "vr": np.zeros(n_log)}
+    kept = 0
+    start = time.perf_counter()
+
+    def log_row(t, x, z, u, du, lam, pr, vr):
+        nonlocal kept
+        arrays["t"][kept], arrays["x"][kept], arrays["z"][kept] = t, x, z
+        if meta["n_y"]:
+            arrays["y"][kept] = kernels("outputs", t, x, z, u, du, params)[0]
+        arrays["lam"][kept], arrays["pr"][kept], arrays["vr"][kept] = lam, pr, vr
+        kept += 1
+
+    def result(error=None, steps=0) -> Result:
+        return Result(meta, arrays["t"][:kept], arrays["x"][:kept], arrays["z"][:kept],
+                      arrays["y"][:kept], arrays["lam"][:kept], arrays["pr"][:kept],
+                      arrays["vr"][:kept], time.perf_counter() - start, steps, "numpy", error)
+
+    t = 0.0
+    try:
+        x, z = rt.initial_state(t, x0, z0)
+    except SimulationError as exc:
+        exc.result = result(str(exc))
+        raise
+    u, du = rt.inputs(t)
+    g, G, gt, _ = rt.constraints(t, x, z, u, du)
+    log_row(t, x, z, u, du, np.zeros(meta["n_g"]), np.max(np.abs(g), initial=0.0),
+            np.max(np.abs(G @ z + gt), initial=0.0))
+    for n in range(1, n_steps + 1):
+        t_new = n * h
+        try:
+            x_new, z_new, lam, M = rt.step(t, x, z, u, du)
+            u, du = rt.inputs(t_new)
+            W = M if options.projection_weight == "mass" else np.eye(meta["n_z"])
+            x_new, pr = rt.project_positions(t_new, x_new, z_new, u, du, W,
+                                             options.projection_iterations,
+                                             options.projection_tol)
+            if not pr <= options.projection_fail_tol:
+                raise SimulationError(f"position projection did not converge: max |g| = "
+                                      f"{pr:.3g} after {options.projection_iterations} "
+                                      "iterations", t_new, n)
+            z_new, vr = rt.project_velocities(t_new, x_new, z_new, u, du, W)
+            if not (np.all(np.isfinite(x_new)) and np.all(np.isfinite(z_new))):
+                raise SimulationError("non-finite state (NaN or inf)", t_new, n)
+        except np.linalg.LinAlgError as exc:
+            err = SimulationError(f"singular matrix in the step ({exc})", t_new, n)
+            err.result = result(str(err), n - 1)
+            raise err from None
+        except SimulationError as exc:
+            exc.result = result(str(exc), n - 1)
+            raise
+        t, x, z = t_new, x_new, z_new
+        if n in log_steps or n == n_steps:
+            log_row(t, x, z, u, du, lam, pr, vr)
+    return result(None, n_steps)

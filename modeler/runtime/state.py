@@ -1,0 +1,27 @@
+"""State helpers shared by the runtime parts."""
+from __future__ import annotations
+
+import numpy as np
+
+
+def normalize_quaternions(x: np.ndarray, offsets) -> None:
+    """Renormalise each body's quaternion in x (in place)."""
+    for k in offsets:
+        x[k:k + 4] /= np.linalg.norm(x[k:k + 4])
+
+
+def saddle_solve(W: np.ndarray, G: np.ndarray, rhs_top: np.ndarray, rhs_bottom: np.ndarray,
+                 Gt: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Solve [[W, G^T], [Gt, 0]] [a; b] = [rhs_top; rhs_bottom] (Gt defaults to G).
+
+    Raises numpy.linalg.LinAlgError on a singular matrix or a non-finite solution.
+    """
+    n, m = W.shape[0], G.shape[0]
+    mat = np.zeros((n + m, n + m))
+    mat[:n, :n] = W
+    mat[:n, n:] = G.T
+    mat[n:, :n] = G if Gt is None else Gt
+    sol = np.linalg.solve(mat, np.concatenate([rhs_top, rhs_bottom]))
+    if not np.all(np.isfinite(sol)):
+        raise np.linalg.LinAlgError("non-finite solution")
+    return sol[:n], sol[n:]
