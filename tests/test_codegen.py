@@ -376,8 +376,8 @@ def _digests() -> dict[str, dict[str, str]]:
     """sha256 of every generated file, per backend (also run in a subprocess)."""
     ks = kernel_set()
     return {
-        backend: {name: hashlib.sha256(text.encode()).hexdigest() for name, text in render(ks, backend).items()}
-        for backend in ("numpy", "c")
+        b: {name: hashlib.sha256(text.encode()).hexdigest() for name, text in render(ks, b).items()}
+        for b in ("numpy", "c")
     }
 
 
@@ -395,7 +395,7 @@ def test_generation_is_byte_deterministic(kernels: KernelSet) -> None:
 
 
 @pytest.mark.parametrize("backend", ["numpy", "c"])
-def test_check_detects_changed_missing_and_extra_files(kernels: KernelSet, backend: str, tmp_path: Path) -> None:
+def test_check_reports_changed_missing_and_extra(kernels: KernelSet, backend: str, tmp_path: Path) -> None:
     paths = generate(kernels, backend, tmp_path)
     (tmp_path / "__pycache__").mkdir()
     assert check(kernels, backend, tmp_path) is None

@@ -177,7 +177,7 @@ def lower_function(fn: ca.Function) -> KernelIR:
     instructions = [_instruction(fn, k) for k in range(fn.n_instructions())]
     inputs = tuple(Port(fn.name_in(i), Sparsity.of(fn.sparsity_in(i))) for i in range(fn.n_in()))
     outputs = tuple(Port(fn.name_out(i), Sparsity.of(fn.sparsity_out(i))) for i in range(fn.n_out()))
-    instructions += _zero_unwritten(outputs, instructions, free_slot=_n_slots(instructions))
+    _check_all_written(name, outputs, instructions)
     return KernelIR(name, inputs, outputs, _n_slots(instructions), tuple(instructions))
 
 
@@ -251,14 +251,10 @@ def _n_slots(instructions: list[Instruction]) -> int:
     return highest + 1
 
 
-def _zero_unwritten(
-    outputs: tuple[Port, ...], instructions: list[Instruction], free_slot: int
-) -> list[Instruction]:
-    """Instructions writing 0.0 to structural nonzeros CasADi did not assign (normally none)."""
+def _check_all_written(name: str, outputs: tuple[Port, ...], instructions: list[Instruction]) -> None:
+    """CasADi assigns every structural nonzero; backends rely on it (C leaves others untouched)."""
     written = {(i.out, i.nz) for i in instructions if isinstance(i, WriteOutput)}
-    missing = [
-        (o, nz) for o, port in enumerate(outputs) for nz in range(port.sparsity.nnz) if (o, nz) not in written
-    ]
-    if not missing:
-        return []
-    return [SetConst(free_slot, 0.0)] + [WriteOutput(o, nz, free_slot) for o, nz in missing]
+    for o, port in enumerate(outputs):
+        missing = [nz for nz in range(port.sparsity.nnz) if (o, nz) not in written]
+        if missing:
+            raise CodegenError(f"kernel {name!r}: output {port.name!r} nonzeros {missing} are never assigned")

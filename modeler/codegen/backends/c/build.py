@@ -35,6 +35,7 @@ def compile_shared(
         raise CompileError(f"cannot run compiler: {' '.join(command)}\n{exc}") from exc
     if result.returncode != 0:
         raise CompileError(
-            f"compilation failed (exit {result.returncode}): {' '.join(command)}\n{result.stdout}{result.stderr}"
+            f"compilation failed (exit {result.returncode}): {' '.join(command)}\n"
+            f"{result.stdout}{result.stderr}"
         )
     return Path(out_path)

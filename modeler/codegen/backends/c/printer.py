@@ -20,7 +20,7 @@ from collections import Counter
 from typing import Any
 
 from modeler.codegen.errors import CodegenError
-from modeler.codegen.ir import Apply, KernelIR, ModelIR, ReadInput, SetConst, Sparsity, WriteOutput
+from modeler.codegen.ir import Apply, KernelIR, ModelIR, Port, ReadInput, SetConst, WriteOutput
 from modeler.codegen.templating import render_template
 from modeler.codegen.text import pack
 
@@ -126,14 +126,15 @@ def _kernel(prefix: str, kernel: KernelIR) -> dict[str, Any]:
         ],
         "output_names": [p.name for p in kernel.outputs],
         "nnz_out": [p.sparsity.nnz for p in kernel.outputs],
-        "sparsity_in": [(f"{symbol}_sp_in{i}", _int_array(p.sparsity)) for i, p in enumerate(kernel.inputs)],
-        "sparsity_out": [(f"{symbol}_sp_out{i}", _int_array(p.sparsity)) for i, p in enumerate(kernel.outputs)],
+        "sparsity_in": [(f"{symbol}_sp_in{i}", _int_array(p)) for i, p in enumerate(kernel.inputs)],
+        "sparsity_out": [(f"{symbol}_sp_out{i}", _int_array(p)) for i, p in enumerate(kernel.outputs)],
         "body": _body(kernel),
     }
 
 
-def _int_array(sparsity: Sparsity) -> list[str]:
-    return pack([str(v) for v in sparsity.compressed()], indent="    ")
+def _int_array(port: Port) -> list[str]:
+    """Lines of the compressed sparsity of ``port`` for a C array initialiser."""
+    return pack([str(v) for v in port.sparsity.compressed()], indent="    ")
 
 
 def _body(kernel: KernelIR) -> list[str]:
@@ -169,7 +170,8 @@ def _check_unique_identifiers(
 ) -> None:
     """Raise if two kernels would emit the same C identifier (e.g. kernels ``f`` and ``f_n_in``)."""
     prefix = model.model_name
-    owners: list[tuple[str, str]] = [(f"{prefix}{s}", "model") for s in ("_kernels", "_n_kernels", "_find_kernel", "_names_in")]
+    model_level = ("_kernels", "_n_kernels", "_find_kernel", "_names_in")
+    owners: list[tuple[str, str]] = [(prefix + s, "model") for s in model_level]
     owners += [(name, "model") for name, _ in defines]
     for k in kernels:
         names = [k["symbol"], *(k["symbol"] + s for s in _KERNEL_SUFFIXES)]
@@ -181,5 +183,6 @@ def _check_unique_identifiers(
     if clashes:
         who = sorted({owner for name, owner in owners if name in clashes})
         raise CodegenError(
-            f"model {prefix!r}: C identifiers {', '.join(clashes)} would be defined twice (by {', '.join(who)})"
+            f"model {prefix!r}: C identifiers {', '.join(clashes)} would be defined twice "
+            f"(by {', '.join(who)})"
         )
