@@ -91,8 +91,13 @@ def _special_kernel() -> ca.Function:
     return _function("special", args, {"out": out})
 
 
+def _constant_kernel() -> ca.Function:
+    """Reads no input at all; one output has no nonzeros."""
+    return _function("constant", _symbols(), {"c": ca.SX([[1.0, 0.0], [-2.5, 1e-300]]), "empty": ca.SX(0, 1)})
+
+
 def kernel_set() -> KernelSet:
-    return KernelSet(MODEL, (_ops_kernel(), _sparse_kernel(), _special_kernel()), META)
+    return KernelSet(MODEL, (_ops_kernel(), _sparse_kernel(), _special_kernel(), _constant_kernel()), META)
 
 
 def _random_inputs(rng: np.random.Generator) -> list[np.ndarray]:
@@ -267,7 +272,7 @@ def test_numpy_ieee_semantics_match_casadi(kernels: KernelSet, numpy_module) -> 
 def test_numpy_module_describes_itself(kernels: KernelSet, numpy_module) -> None:
     assert numpy_module.META == META
     assert numpy_module.INPUT_NAMES == KERNEL_ARGS
-    assert numpy_module.KERNELS == ("ops", "sparse", "special")
+    assert numpy_module.KERNELS == ("ops", "sparse", "special", "constant")
     for ir in lower(kernels).kernels:
         fn = kernels.function(ir.name)
         assert numpy_module.N_OPS[ir.name] == ir.n_ops
@@ -347,7 +352,7 @@ def test_c_self_description_matches_casadi(kernels: KernelSet, c_library: ctypes
 def test_c_header_carries_model_sizes(kernels: KernelSet) -> None:
     header = render(kernels, "c")[f"{MODEL}_kernels.h"]
     for line in ("#define DEMO_N_X 4", "#define DEMO_N_Z 3", "#define DEMO_N_U 0", "#define DEMO_N_P 2",
-                 "#define DEMO_N_KERNELS 3"):
+                 "#define DEMO_N_KERNELS 4"):
         assert line in header
     assert "int demo_sparse(const double** arg, double** res, double* w);" in header
 
