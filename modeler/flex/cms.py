@@ -119,17 +119,25 @@ def free_floating(fe: FEModel, boundary: np.ndarray, n_inner: int, cog: np.ndarr
     if not np.max(np.abs(lam[:6])) <= 1e-6 * lam[6]:
         raise CMSError(f"free reduction: expected exactly 6 rigid-body modes, got lowest "
                        f"eigenvalues {lam[:8]}")
-    V = np.hstack([attach, X[:, 6:]])
-    V = V - R @ (mrr_inv @ (MR.T @ V))
-    V = V / np.sqrt(np.einsum("ij,ij->j", V, fe.M @ V))
-    mr, kr = _reduced(fe, V)
-    try:
-        _, Y = sla.eigh(kr, mr)
-    except sla.LinAlgError:
-        raise CMSError("free reduction: boundary attachment and normal modes are linearly "
-                       "dependent (too many boundary DOFs or duplicated nodes?)") from None
+    normal = X[:, 6:]
+    attach = attach - normal @ (normal.T @ (fe.M @ attach))    # residual attachment modes
+    V = np.hstack([attach, normal])
+    for _ in range(2):                                            # twice is enough
+        V = V - R @ (mrr_inv @ (MR.T @ V))
+        V = _m_orthonormalise(fe, V)
+    _, Y = np.linalg.eigh(_reduced(fe, V)[1])
     V = V @ Y
     return V - R @ (mrr_inv @ (MR.T @ V))
+
+
+def _m_orthonormalise(fe: FEModel, V: np.ndarray) -> np.ndarray:
+    """V S with (V S)ᵀ M (V S) = I (to cond · ε; call twice for round-off)."""
+    V = V / np.sqrt(np.einsum("ij,ij->j", V, fe.M @ V))
+    s, U = np.linalg.eigh(_reduced(fe, V)[0])
+    if s[0] <= 1e-12 * s[-1]:
+        raise CMSError("free reduction: boundary attachment and normal modes are linearly "
+                       "dependent (too many boundary DOFs or duplicated nodes?)")
+    return V @ (U / np.sqrt(s))
 
 
 def _reduced(fe: FEModel, V: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

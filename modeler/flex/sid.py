@@ -183,17 +183,16 @@ def validate(sid: SID) -> list[Problem]:
     if me.ndim != 2 or me.shape[0] != me.shape[1] or me.shape[0] == 0:
         problems.append(("Me", "a square (nq, nq) matrix with nq >= 1", str(me.shape)))
         return problems
-    shapes_ok = True
+    bad: set[str] = set()
     for name, shape in expected_shapes(me.shape[0]).items():
         arr = getattr(sid, name)
         if arr.shape != shape:
             problems.append((name, f"shape {shape}", f"shape {arr.shape}"))
-            shapes_ok = False
+            bad.add(name)
         elif not np.all(np.isfinite(arr)):
             problems.append((name, "finite values", f"{int(np.sum(~np.isfinite(arr)))} NaN/inf"))
-            shapes_ok = False
-    if shapes_ok:
-        problems += _matrix_problems(sid)
+            bad.add(name)
+    problems += _matrix_problems(sid, bad)
     problems += _node_problems(sid.nodes, me.shape[0])
     try:
         json.dumps(sid.metadata)
@@ -202,10 +201,13 @@ def validate(sid: SID) -> list[Problem]:
     return problems
 
 
-def _matrix_problems(sid: SID) -> list[Problem]:
+def _matrix_problems(sid: SID, bad: set[str]) -> list[Problem]:
+    """Symmetry, definiteness and consistency checks of the fields not in ``bad``."""
     problems: list[Problem] = []
     for name, definite in (("Me", "positive definite"), ("Ke", "semidefinite"),
                            ("De", "semidefinite"), ("J0", "semidefinite")):
+        if name in bad:
+            continue
         a = getattr(sid, name)
         asym = _rel_asymmetry(a)
         if asym > _SYM_TOL:
@@ -218,19 +220,21 @@ def _matrix_problems(sid: SID) -> list[Problem]:
         elif definite == "semidefinite" and eig[0] < -_PSD_TOL * scale:
             problems.append((name, "symmetric positive semidefinite",
                              f"min eigenvalue {eig[0]:.6g} (max |eig| {scale:.6g})"))
-    for l in range(sid.nq):
+    for l in range(sid.nq if "J1" not in bad else 0):
         asym = _rel_asymmetry(sid.J1[:, :, l])
         if asym > _SYM_TOL:
             problems.append((f"J1[:, :, {l}]", "a symmetric matrix", f"relative asymmetry {asym:.3g}"))
             break
-    scale = max(float(np.max(np.abs(sid.mc1))), float(np.max(np.abs(sid.Ct0))), 1e-300)
-    dev = float(np.max(np.abs(sid.Ct0 - sid.mc1.T)))
-    if dev > _SYM_TOL * scale:
-        problems.append(("Ct0", "Ct0 == mc1ᵀ (both are ∫Φ dm)", f"max deviation {dev:.3g}"))
-    ge_scale = max(float(np.max(np.abs(sid.Ge))), 1e-300)
-    ge_dev = float(np.max(np.abs(sid.Ge + np.transpose(sid.Ge, (2, 1, 0)))))
-    if ge_dev > _SYM_TOL * ge_scale:
-        problems.append(("Ge", "Ge[j,:,k] == -Ge[k,:,j]", f"max deviation {ge_dev:.3g}"))
+    if not {"Ct0", "mc1"} & bad:
+        scale = max(float(np.max(np.abs(sid.mc1))), float(np.max(np.abs(sid.Ct0))), 1e-300)
+        dev = float(np.max(np.abs(sid.Ct0 - sid.mc1.T)))
+        if dev > _SYM_TOL * scale:
+            problems.append(("Ct0", "Ct0 == mc1ᵀ (both are ∫Φ dm)", f"max deviation {dev:.3g}"))
+    if "Ge" not in bad:
+        ge_scale = max(float(np.max(np.abs(sid.Ge))), 1e-300)
+        ge_dev = float(np.max(np.abs(sid.Ge + np.transpose(sid.Ge, (2, 1, 0)))))
+        if ge_dev > _SYM_TOL * ge_scale:
+            problems.append(("Ge", "Ge[j,:,k] == -Ge[k,:,j]", f"max deviation {ge_dev:.3g}"))
     return problems
 
 
