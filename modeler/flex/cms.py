@@ -78,20 +78,21 @@ def craig_bampton(fe: FEModel, boundary: np.ndarray, n_inner: int,
         raise CMSError("clamped reduction needs at least one boundary node")
     kii = fe.K[inner][:, inner].tocsc()
     try:
-        lam, X = lowest_modes(kii, fe.M[inner][:, inner], n_inner)
+        lu = spla.splu(kii)
+        lam, X = lowest_modes(kii, fe.M[inner][:, inner], n_inner) if n_inner else (np.ones(1), None)
     except (RuntimeError, sla.LinAlgError) as exc:
-        raise CMSError(f"fixed-interface eigenproblem failed ({exc}); "
-                       "do the boundary DOFs suppress all rigid-body motion?") from None
+        raise CMSError(f"clamped reduction failed ({exc}); do the boundary DOFs suppress all "
+                       "rigid-body motion?") from None
     if lam[0] <= 0:
         raise CMSError("the FE model with clamped boundary still has rigid-body modes")
     normal = np.zeros((n, n_inner))
-    normal[inner] = X
+    if n_inner:
+        normal[inner] = X
     if not keep_boundary:
         return normal
     constraint = np.zeros((n, boundary.size))
     constraint[boundary] = np.eye(boundary.size)
-    kib = fe.K[inner][:, boundary].toarray()
-    constraint[inner] = -spla.splu(kii).solve(kib)
+    constraint[inner] = -lu.solve(fe.K[inner][:, boundary].toarray())
     return np.hstack([constraint, normal])
 
 
@@ -115,11 +116,11 @@ def free_floating(fe: FEModel, boundary: np.ndarray, n_inner: int, cog: np.ndarr
     except RuntimeError:
         raise CMSError("free reduction: K has more zero-energy modes than the 6 rigid-body "
                        "modes (mechanism or disconnected parts)") from None
-    lam, X = lowest_modes(fe.K, fe.M, n_inner + 6)
+    lam, X = lowest_modes(fe.K, fe.M, n_inner + 7)
     if not np.max(np.abs(lam[:6])) <= 1e-6 * lam[6]:
         raise CMSError(f"free reduction: expected exactly 6 rigid-body modes, got lowest "
                        f"eigenvalues {lam[:8]}")
-    normal = X[:, 6:]
+    normal = X[:, 6:6 + n_inner]
     attach = attach - normal @ (normal.T @ (fe.M @ attach))    # residual attachment modes
     V = np.hstack([attach, normal])
     for _ in range(2):                                            # twice is enough
@@ -194,8 +195,9 @@ def sid_from_fe(M: sparse.spmatrix, K: sparse.spmatrix, nodes: NodeTable, mode: 
         raise CMSError(str(exc)) from None
     if mode not in ("free", "clamped"):
         raise CMSError(f"mode: expected 'free' or 'clamped', got {mode!r}")
-    if n_inner < (1 if mode == "clamped" and not keep_boundary else 0):
-        raise CMSError(f"n_inner: expected a positive number of modes, got {n_inner}")
+    if n_inner < 0 or (n_inner == 0 and (mode == "clamped" and not keep_boundary
+                                         or mode == "free" and not boundary_nodes)):
+        raise CMSError(f"n_inner: expected a number of modes that leaves nq >= 1, got {n_inner}")
     if damping is not None and not (np.isfinite(damping) and 0 <= damping < 1):
         raise CMSError(f"damping: expected 0 <= zeta < 1, got {damping}")
     boundary = boundary_dof_indices(nodes, boundary_nodes, boundary_dofs)
