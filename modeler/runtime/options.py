@@ -10,8 +10,8 @@ class RuntimeOptions:
 
     projection_weight: "mass" (W = M, the change of least kinetic-energy norm) or
         "identity" (W = I).
-    projection_iterations: simplified Newton iterations of the position projection per step
-        (matrix factored once; fewer when the residual is already below projection_tol).
+    projection_iterations: most Newton iterations of the position projection per step
+        (fewer when the residual is already below projection_tol).
     projection_tol [m]: stop iterating once max|g| is below this.
     projection_fail_tol [m]: a step whose residual stays above this after the iterations
         stops the simulation.

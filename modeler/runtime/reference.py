@@ -9,7 +9,7 @@ One step of the linearly implicit Euler method, all blocks at (t_n, x_n, z_n):
     [  C       G        0  ] [mu]   [ -(G z_n + g_t) ]
 
 with dx = h S Z (z_n + dz), S = (I - hA)^-1, eliminated first. Then position projection
-(simplified Newton, x <- x + Z ds with [W G^T; G 0][ds; .] = [0; -g]), quaternion
+(Newton, x <- x + Z ds with [W G^T; G 0][ds; .] = [0; -g]), quaternion
 renormalisation and velocity projection ([W G^T; G 0][dv; .] = [0; -(G z + g_t)]).
 """
 from __future__ import annotations
@@ -51,7 +51,8 @@ class ReferenceRuntime:
 
     # ------------------------------------------------------------------ projection
     def project_positions(self, t, x, z, u, du, W, iterations, tol) -> tuple[np.ndarray, float]:
-        """Simplified Newton on g(x) = 0 with G and Z frozen at the first iterate."""
+        """Newton on g(x) = 0 (least W-norm correction, G and Z at each iterate), at most
+        ``iterations`` corrections, stopping once max|g| <= tol."""
         x = x.copy()
         g, G, _, Z = self.constraints(t, x, z, u, du)
         res = float(np.max(np.abs(g), initial=0.0))
@@ -61,7 +62,7 @@ class ReferenceRuntime:
             ds, _ = saddle_solve(W, G, np.zeros(W.shape[0]), -g)
             x += Z @ ds
             normalize_quaternions(x, self.quats)
-            g = self.constraints(t, x, z, u, du)[0]
+            g, G, _, Z = self.constraints(t, x, z, u, du)
             res = float(np.max(np.abs(g), initial=0.0))
         return x, res
 

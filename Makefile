@@ -1,0 +1,38 @@
+# One obvious command for each thing a developer does.
+PYTHON ?= python3
+VENV   ?= .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed
+MODELS := pendulum double_pendulum slider_crank four_bar quarter_car chain
+
+.PHONY: run test bench check-golden update-golden clean
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install --quiet --upgrade pip
+	$(BIN)/pip install --quiet -e '.[test]'
+	touch $(STAMP)
+
+## run: simulate the shipped default model, write results and plots under results/
+run: $(STAMP)
+	$(BIN)/modeler simulate quarter_car --t-end 2 --h 1e-3 --out results/quarter_car/results.csv
+
+## test: the whole test suite (2 workers)
+test: $(STAMP)
+	$(BIN)/python -m pytest -q -n 2
+
+## bench: benchmarks, tables under benchmarks/results/
+bench: $(STAMP)
+	$(BIN)/python benchmarks/run.py
+
+## check-golden: regenerate every shipped model and diff against generated/
+check-golden: $(STAMP)
+	@for m in $(MODELS); do $(BIN)/modeler generate $$m --check || exit 1; done
+
+## update-golden: rewrite generated/ from the current templates and toolchain
+update-golden: $(STAMP)
+	@for m in $(MODELS); do rm -rf generated/$$m; $(BIN)/modeler generate $$m > /dev/null || exit 1; done
+	@echo "generated/ updated; review with git diff generated/"
+
+clean:
+	rm -rf results build .pytest_cache

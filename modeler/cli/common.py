@@ -1,0 +1,53 @@
+"""Arguments and error reporting shared by the subcommands."""
+from __future__ import annotations
+
+import argparse
+import sys
+from contextlib import contextmanager
+
+from ..loader import ModelLoadError, load_model, parse_model_args
+from ..model import ModelError
+
+
+def add_model_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("model", metavar="MODEL",
+                   help="path to a model file, or the name of a model in models/")
+    p.add_argument("--model-arg", action="append", default=[], metavar="KEY=VALUE",
+                   help="structural argument of the model function (repeatable), e.g. n=20")
+
+
+def add_set_argument(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                   help="parameter value (repeatable); needs no regeneration")
+
+
+def parse_sets(pairs: list[str]) -> dict[str, float]:
+    out = {}
+    for pair in pairs:
+        name, sep, value = pair.partition("=")
+        try:
+            if not sep:
+                raise ValueError
+            out[name.strip()] = float(value)
+        except ValueError:
+            raise UserError(f"--set {pair!r}: expected NAME=NUMBER") from None
+    return out
+
+
+class UserError(Exception):
+    """A problem with what the user asked for; printed without a traceback."""
+
+
+def load(args):
+    return load_model(args.model, parse_model_args(args.model_arg))
+
+
+@contextmanager
+def reported_errors():
+    """Turn expected failures into a message on stderr and exit code 2."""
+    try:
+        yield
+    except (UserError, ModelLoadError, ModelError, KeyError) as exc:
+        msg = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
+        print(f"modeler: error: {msg}", file=sys.stderr)
+        raise SystemExit(2) from None

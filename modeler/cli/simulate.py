@@ -1,0 +1,78 @@
+"""``modeler simulate MODEL``: run a simulation, write results, summary and plots."""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from ..pipeline import build
+from ..runtime import RuntimeOptions, SimulationError, simulate_reference
+from ..symbolic import parameter_vector
+from .common import UserError, add_model_arguments, add_set_argument, load, parse_sets, \
+    reported_errors
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("simulate", help="simulate a model and write results and plots",
+                       description="Simulate with the fixed-step linearly implicit Euler "
+                       "runtime. Writes a CSV of results (t, per body BODY.rx ... BODY.vz, "
+                       "outputs), a summary JSON and a PNG plot beside the CSV. A failed run "
+                       "still writes what it computed and reports where and why it stopped.")
+    add_model_arguments(p)
+    add_set_argument(p)
+    p.add_argument("--t-end", type=float, default=2.0, help="end time [s] (default 2)")
+    p.add_argument("--h", type=float, default=1e-3, help="step size [s] (default 1e-3)")
+    p.add_argument("--backend", choices=("numpy",), default="numpy")
+    p.add_argument("--jacobian", choices=("full", "simplified"), default="full",
+                   help="simplified drops gyroscopic/Coriolis terms from K and D")
+    p.add_argument("--projection-weight", choices=("mass", "identity"), default="mass")
+    p.add_argument("--log-every", type=int, default=1, help="keep every n-th step")
+    p.add_argument("--out", type=Path, default=None,
+                   help="results CSV (default results/<model>/results.csv)")
+    p.add_argument("--summary-json", type=Path, default=None,
+                   help="summary JSON (default beside the results: summary.json)")
+    p.add_argument("--no-plot", action="store_true", help="do not write the PNG plot")
+    p.set_defaults(run=run)
+
+
+def run(args) -> int:
+    with reported_errors():
+        model = load(args)
+        overrides = parse_sets(args.set)
+        options = RuntimeOptions(h=args.h, t_end=args.t_end,
+                                 projection_weight=args.projection_weight,
+                                 log_every=args.log_every)
+        try:
+            options.check()
+        except ValueError as exc:
+            raise UserError(str(exc)) from None
+        built = build(model, args.backend, args.jacobian)
+        params = parameter_vector(built.meta, overrides)
+        problems = [f"--set {p.name}={v}: {msg}" for p in model.parameters.values()
+                    for v in [overrides.get(p.name, p.default)] if (msg := p.check(v))]
+        if problems:
+            raise UserError("; ".join(problems))
+    out = args.out or Path("results") / model.name / "results.csv"
+    summary_path = args.summary_json or out.with_name("summary.json")
+    status = 0
+    try:
+        result = simulate_reference(built.kernels, params, options)
+    except SimulationError as exc:
+        result = exc.result
+        print(f"modeler: {exc}", file=sys.stderr)
+        status = 1
+    result.extra.update({"h": args.h, "kernels_cached": built.cached,
+                         "kernel_dir": str(built.directory), "jacobian": args.jacobian,
+                         "parameters_set": overrides})
+    result.write_csv(out)
+    result.write_summary(summary_path)
+    written = [out, summary_path]
+    if not args.no_plot and len(result.t) > 1:
+        from ..plots import plot_result
+        written.append(plot_result(result, out.with_suffix(".png")))
+    s = result.summary()
+    print(f"{model.name}: {s['status']}, {s['steps']} steps to t = {s['t_end']:.4g} s, "
+          f"wall {s['wall_s']:.3g} s (rtf {s['rtf'] or float('nan'):.3g}), max residuals "
+          f"position {s['max_position_residual']:.2e}, velocity {s['max_velocity_residual']:.2e}")
+    for path in written:
+        print(f"  wrote {path}")
+    return status

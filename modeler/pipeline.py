@@ -1,0 +1,80 @@
+"""From a model to loaded kernels: derive, render, cache, load.
+
+Generated sources are cached by a hash of their content under ``MODELER_CACHE``
+(default ``~/.cache/modeler``), so an unchanged model reuses its kernels; parameters are
+kernel inputs, so ``--set`` never invalidates the cache.
+"""
+from __future__ import annotations
+
+import hashlib
+import logging
+import os
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+from . import codegen
+from .runtime import GeneratedNumpyKernels
+from .symbolic import Derivation, derive
+
+log = logging.getLogger(__name__)
+
+
+def cache_root() -> Path:
+    return Path(os.environ.get("MODELER_CACHE", Path.home() / ".cache" / "modeler"))
+
+
+@dataclass
+class BuiltKernels:
+    """Kernels of one model for one backend, ready to run."""
+
+    derivation: Derivation
+    backend: str
+    directory: Path
+    cached: bool
+    kernels: object = None
+
+    @property
+    def meta(self) -> dict:
+        return self.derivation.kernel_set.meta
+
+
+def source_digest(files: dict[str, str]) -> str:
+    h = hashlib.sha256()
+    for name in sorted(files):
+        h.update(name.encode() + b"\0" + files[name].encode() + b"\0")
+    return h.hexdigest()
+
+
+def write_sources(files: dict[str, str], directory: Path) -> bool:
+    """Write ``files`` into ``directory`` unless it already holds them; True if it did."""
+    if directory.is_dir() and all((directory / n).is_file() for n in files):
+        return False
+    directory.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(dir=directory.parent, prefix=".tmp-"))
+    for name, text in files.items():
+        (tmp / name).write_bytes(text.encode("utf-8"))
+    try:
+        tmp.rename(directory)
+    except OSError:  # another process won the race; its files are identical
+        for p in tmp.iterdir():
+            p.unlink()
+        tmp.rmdir()
+    return True
+
+
+def build(model, backend: str = "numpy", jacobian: str = "full") -> BuiltKernels:
+    """Derive ``model``, render ``backend`` sources into the cache and load the kernels."""
+    derivation = derive(model, jacobian)
+    files = codegen.render(derivation.kernel_set, backend)
+    directory = cache_root() / f"{model.name}-{backend}-{source_digest(files)[:16]}"
+    wrote = write_sources(files, directory)
+    log.info("kernels of %s (%s): %s %s", model.name, backend,
+             "generated in" if wrote else "cached in", directory)
+    built = BuiltKernels(derivation, backend, directory, cached=not wrote)
+    if backend == "numpy":
+        module = codegen.load_numpy_kernels(directory / f"{model.name}_kernels.py")
+        built.kernels = GeneratedNumpyKernels(module)
+    else:
+        raise ValueError(f"backend: expected 'numpy', got {backend!r}")
+    return built
