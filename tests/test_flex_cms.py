@@ -50,8 +50,13 @@ def test_craig_bampton_cantilever_frequencies_and_tip_deflection() -> None:
 def test_craig_bampton_kept_boundary() -> None:
     fe = beam()
     sid = sid_from_fe(fe.M, fe.K, fe.nodes, mode="clamped", boundary_nodes=[1], n_inner=16,
-                      keep_boundary=True)
+                      keep_boundary=True, damping=0.03)
     assert sid.nq == 6 + 16
+    lam, X = sla.eigh(sid.Ke, sid.Me)
+    elastic = lam > 1e-10 * lam.max()
+    c_modal = np.diag(X.T @ sid.De @ X)
+    assert np.allclose(c_modal[elastic], 2 * 0.03 * np.sqrt(lam[elastic]), rtol=1e-8)
+    assert np.allclose(c_modal[~elastic], 0.0, atol=1e-9 * c_modal.max())
     # the kept root coordinates carry the 6 rigid-body modes; elastic ones approximate free-free
     lam = sla.eigh(sid.Ke, sid.Me, eigvals_only=True)
     assert np.sum(lam <= 1e-10 * lam.max()) == 6
@@ -80,6 +85,9 @@ def test_free_floating_beam(n_el: int) -> None:
     assert np.allclose(sid.De, np.diag(2 * 0.02 * np.sqrt(np.diag(sid.Ke))), rtol=1e-14, atol=0)
     rep = sid_report(sid)
     assert rep["interface_nodes"] == ends and rep["n_modes"] == sid.nq
+    again = sid_from_fe(fe.M, fe.K, fe.nodes, mode="free", boundary_nodes=ends, n_inner=10,
+                        damping=0.02)
+    assert np.array_equal(again.Ke, sid.Ke) and np.array_equal(again.node(1).phi, sid.node(1).phi)
 
 
 def analytic_mass_properties(start, d):

@@ -43,19 +43,35 @@ class CMSError(ValueError):
 
 
 def lowest_modes(K: sparse.spmatrix, M: sparse.spmatrix, k: int) -> tuple[np.ndarray, np.ndarray]:
-    """The k lowest eigenpairs (λ ascending, M-normalised vectors) of K x = λ M x."""
+    """The k lowest eigenpairs (λ ascending, M-normalised, sign-fixed vectors) of K x = λ M x.
+
+    Deterministic: dense LAPACK for small models, otherwise ARPACK shift-invert (shift just
+    below zero, fixed start vector); M may be singular (positive semidefinite) for ARPACK.
+    """
     n = K.shape[0]
     if not 0 < k < n:
         raise CMSError(f"requested {k} modes of a model with {n} DOFs")
-    if n <= 600 or k >= n - 1:
-        lam, X = sla.eigh(K.toarray(), M.toarray(), subset_by_index=[0, k - 1])
-    else:
-        scale = abs(K.diagonal()).sum() / max(abs(M.diagonal()).sum(), 1e-300)
-        lam, X = spla.eigsh(K.tocsc(), k=k, M=M.tocsc(), sigma=-1e-6 * scale, which="LM")
+    try:
+        lam, X = sla.eigh(K.toarray(), M.toarray(), subset_by_index=[0, k - 1]) if n <= 600 else _arpack(K, M, k)
+    except sla.LinAlgError:                     # dense path needs M positive definite
+        if k >= n - 1:
+            raise CMSError("eigenproblem: mass matrix is singular and too few DOFs for ARPACK") from None
+        lam, X = _arpack(K, M, k)
     order = np.argsort(lam)
     lam, X = lam[order], X[:, order]
-    X = X / np.sqrt(np.einsum("ij,ij->j", X, M @ X))
-    return lam, X
+    return lam, fix_signs(X / np.sqrt(np.einsum("ij,ij->j", X, M @ X)))
+
+
+def _arpack(K: sparse.spmatrix, M: sparse.spmatrix, k: int) -> tuple[np.ndarray, np.ndarray]:
+    scale = abs(K.diagonal()).sum() / max(abs(M.diagonal()).sum(), 1e-300)
+    v0 = np.linspace(1.0, 2.0, K.shape[0])
+    return spla.eigsh(K.tocsc(), k=k, M=M.tocsc(), sigma=-1e-6 * scale, which="LM", v0=v0)
+
+
+def fix_signs(V: np.ndarray) -> np.ndarray:
+    """Flip columns so that each one's largest-magnitude entry is positive (reproducible SIDs)."""
+    idx = np.argmax(np.abs(V), axis=0)
+    return V * np.where(V[idx, np.arange(V.shape[1])] < 0, -1.0, 1.0)
 
 
 def boundary_dof_indices(nodes: NodeTable, boundary_nodes: Sequence[int],
@@ -160,14 +176,14 @@ def _orthonormal_matrices(fe: FEModel, V: np.ndarray) -> tuple[np.ndarray, np.nd
 
 def modal_damping(Me: np.ndarray, Ke: np.ndarray, zeta: float) -> np.ndarray:
     """Damping matrix with ratio ζ on every elastic mode of (Ke, Me); rigid modes undamped."""
-    lam, X = sla.eigh(Ke, Me)
-    rigid = lam <= RIGID_TOL * np.max(np.abs(lam))
     if not np.any(Me - np.diag(np.diag(Me))) and not np.any(Ke - np.diag(np.diag(Ke))):
         k, m = np.diag(Ke), np.diag(Me)
         c = 2 * zeta * np.sqrt(np.clip(k, 0.0, None) * m)
-        c[k <= RIGID_TOL * np.max(np.abs(lam))] = 0.0
+        c[k / m <= RIGID_TOL * np.max(np.abs(k / m))] = 0.0
         return np.diag(c)
-    omega = np.where(rigid, 0.0, np.sqrt(np.clip(lam, 0.0, None)))
+    lam, X = sla.eigh(Ke, Me)
+    omega = np.sqrt(np.clip(lam, 0.0, None))
+    omega[lam <= RIGID_TOL * np.max(np.abs(lam))] = 0.0
     d = Me @ X @ np.diag(2 * zeta * omega) @ X.T @ Me
     return (d + d.T) / 2
 
@@ -216,7 +232,7 @@ def sid_from_fe(M: sparse.spmatrix, K: sparse.spmatrix, nodes: NodeTable, mode: 
         V = craig_bampton(fe, boundary, n_inner, keep_boundary)
     if mode == "free" or not keep_boundary:
         Me, Ke, order = _orthonormal_matrices(fe, V)
-        V = V[:, order]
+        V = fix_signs(V[:, order])
     else:
         Me, Ke = _reduced(fe, V)
     De = np.zeros_like(Me) if damping is None else modal_damping(Me, Ke, damping)
