@@ -120,11 +120,11 @@ def test_pickles_refused(sid: SID, tmp_path) -> None:
     data["Ke"] = np.array([{"evil": 1}], dtype=object)
     with open(path, "wb") as fh:
         np.savez(fh, **data)
-    with pytest.raises(SIDError, match="pickled data"):
+    with pytest.raises(SIDError, match="pickled object arrays"):
         load_sid(path)
     raw = tmp_path / "raw.npz"
     raw.write_bytes(pickle.dumps({"Ke": np.eye(2)}))
-    with pytest.raises(SIDError, match="cannot read SID file"):
+    with pytest.raises(SIDError, match=r"pickled data \(refused\)"):
         load_sid(raw)
 
 
@@ -135,6 +135,10 @@ def test_not_an_sid(tmp_path) -> None:
         load_sid(npy)
     with pytest.raises(SIDError, match="readable file"):
         load_sid(tmp_path / "missing.npz")
+    text = tmp_path / "text.npz"
+    text.write_text("hello")
+    with pytest.raises(SIDError, match="neither a zip archive"):
+        load_sid(text)
     other = tmp_path / "other.npz"
     np.savez(other, format_version=np.array(FORMAT_VERSION),
              metadata=np.array(json.dumps({"format": "something-else"})))

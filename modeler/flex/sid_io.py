@@ -62,22 +62,26 @@ def load_sid(path: str | Path) -> SID:
 
 
 def _read_npz(path: str | Path) -> dict[str, np.ndarray]:
+    def fail(expected: str, got: str, what: str = "cannot read SID file") -> SIDError:
+        return SIDError([("file", expected, got)], f"{path}: {what}")
+
     try:
-        npz = np.load(path, allow_pickle=False)
-        if not isinstance(npz, np.lib.npyio.NpzFile):
-            raise SIDError([("file", "an .npz archive", "a single .npy array")],
-                           f"{path}: not an SID file")
-        with npz:
-            return {key: npz[key] for key in npz.files}
-    except SIDError:
-        raise
-    except (ValueError, zipfile.BadZipFile, EOFError) as exc:
-        what = "pickled data (refused)" if "pickle" in str(exc).lower() else str(exc)
-        raise SIDError([("file", "an .npz archive of plain numeric arrays", what)],
-                       f"{path}: cannot read SID file") from None
+        with open(path, "rb") as fh:
+            magic = fh.read(6)
     except OSError as exc:
-        raise SIDError([("file", "a readable file", str(exc))],
-                       f"{path}: cannot read SID file") from None
+        raise fail("a readable file", exc.strerror or str(exc)) from None
+    if magic.startswith(b"\x93NUMPY"):
+        raise fail("an .npz archive", "a single .npy array", "not an SID file")
+    if magic.startswith(b"\x80"):
+        raise fail("an .npz archive of plain numeric arrays", "pickled data (refused)")
+    if not magic.startswith(b"PK"):
+        raise fail("an .npz archive", "neither a zip archive nor NumPy data", "not an SID file")
+    try:
+        with np.load(path, allow_pickle=False) as npz:
+            return {key: npz[key] for key in npz.files}
+    except (ValueError, zipfile.BadZipFile, EOFError, OSError) as exc:
+        what = "pickled object arrays (refused)" if "pickle" in str(exc).lower() else str(exc)
+        raise fail("an .npz archive of plain numeric arrays", what) from None
 
 
 def _header(value: np.ndarray | None, problems: list[Problem]) -> dict[str, Any]:
