@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import importlib
 import logging
 import sys
 
@@ -18,12 +19,14 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for module in (info, generate, simulate):
         module.add_parser(sub)
-    try:
-        from ..flex import cli as flex_cli
-    except ImportError:  # flexible bodies not installed in this build
-        flex_cli = None
-    if flex_cli is not None:
-        flex_cli.add_parser(sub)
+    for optional in ("modeler.flex.cli", "modeler.audit.cli"):
+        try:
+            module = importlib.import_module(optional)
+        except ModuleNotFoundError as exc:  # part not present in this checkout
+            if exc.name is None or not optional.startswith(exc.name):
+                raise
+            continue
+        module.add_parser(sub)
     return parser
 
 
@@ -32,7 +35,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")
-    return int(args.run(args) or 0)
+    run = getattr(args, "run", None) or args.func
+    return int(run(args) or 0)
 
 
 if __name__ == "__main__":

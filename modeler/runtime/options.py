@@ -10,19 +10,19 @@ class RuntimeOptions:
 
     projection_weight: "mass" (W = M, the change of least kinetic-energy norm) or
         "identity" (W = I).
-    projection_iterations: most Newton iterations of the position projection per step
-        (fewer when the residual is already below projection_tol).
-    projection_tol [m]: stop iterating once max|g| is below this.
+    projection_iterations: Newton iterations of the position projection per step, always
+        all of them (fixed work per step).
     projection_fail_tol [m]: a step whose residual stays above this after the iterations
         stops the simulation.
+    initial_iterations, initial_tol [m]: Newton on g = 0 for the initial conditions stops
+        at max|g| <= initial_tol or after initial_iterations.
     log_every: keep every n-th step in the results (the last step is always kept).
     """
 
     h: float = 1e-3
     t_end: float = 1.0
     projection_weight: str = "mass"
-    projection_iterations: int = 4
-    projection_tol: float = 1e-12
+    projection_iterations: int = 2
     projection_fail_tol: float = 1e-8
     initial_iterations: int = 50
     initial_tol: float = 1e-12

@@ -50,14 +50,17 @@ class ReferenceRuntime:
         return self.k("dynamics", t, x, z, u, du, self.p)[0]
 
     # ------------------------------------------------------------------ projection
-    def project_positions(self, t, x, z, u, du, W, iterations, tol) -> tuple[np.ndarray, float]:
-        """Newton on g(x) = 0 (least W-norm correction, G and Z at each iterate), at most
-        ``iterations`` corrections, stopping once max|g| <= tol."""
+    def project_positions(self, t, x, z, u, du, W, iterations, tol=None) -> tuple[np.ndarray, float]:
+        """Newton on g(x) = 0 (least W-norm correction, G and Z at each iterate).
+
+        In a step it makes exactly ``iterations`` corrections (fixed work per step, as the C
+        runtime); with ``tol`` (initial conditions) it stops once max|g| <= tol.
+        """
         x = x.copy()
         g, G, _, Z = self.constraints(t, x, z, u, du)
         res = float(np.max(np.abs(g), initial=0.0))
         for _ in range(iterations):
-            if res <= tol:
+            if tol is not None and res <= tol:
                 break
             ds, _ = saddle_solve(W, G, np.zeros(W.shape[0]), -g)
             x += Z @ ds

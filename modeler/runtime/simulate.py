@@ -62,8 +62,7 @@ def simulate_reference(kernels, params: np.ndarray, options: RuntimeOptions,
             u, du = rt.inputs(t_new)
             W = M if options.projection_weight == "mass" else np.eye(meta["n_z"])
             x_new, pr = rt.project_positions(t_new, x_new, z_new, u, du, W,
-                                             options.projection_iterations,
-                                             options.projection_tol)
+                                             options.projection_iterations)
             if not pr <= options.projection_fail_tol:
                 raise SimulationError(f"position projection did not converge: max |g| = "
                                       f"{pr:.3g} after {options.projection_iterations} "
