@@ -17,8 +17,9 @@ def add_parser(sub) -> None:
 
 def describe(model) -> dict:
     model.validate()
-    bodies = [{"name": b.name, "kind": "rigid", "mass": b.mass.default,
-               "cog": [float(v) for v in b.position]} for b in model.rigid_bodies]
+    bodies = [{"name": b.name, "kind": "flexible" if hasattr(b, "sid") else "rigid",
+               "mass": b.mass_kg, "cog": [float(v) for v in b.cog_world],
+               "n_elastic": int(getattr(b, "nq", 0))} for b in model.rigid_bodies]
     n_x = sum(b.n_x for b in model.rigid_bodies)
     n_z = sum(b.n_z for b in model.rigid_bodies)
     cons = [{"name": c.name, "kind": c.kind, "equations": c.n_equations,
@@ -28,6 +29,7 @@ def describe(model) -> dict:
         "model": model.name, "bodies": bodies, "n_bodies": len(bodies),
         "n_x": n_x, "n_z": n_z, "constraints": cons, "n_constraints": len(cons),
         "n_constraint_equations": n_g, "dof": n_z - n_g,
+        "n_elastic": sum(b["n_elastic"] for b in bodies),
         "forces": [{"name": f.name, "kind": f.kind} for f in model.forces],
         "parameters": len(model.parameters), "inputs": list(model.inputs),
         "outputs": list(model.outputs),

@@ -24,6 +24,9 @@ class Marker:
     displacement: optional driven offset: callable ``displacement(u, p)`` returning a
                3-vector added to ``position`` (body coordinates) — e.g. the steering rack end,
                driven by an input. ``u`` and ``p`` are namespaces of inputs and parameters.
+    node:      on a flexible body, the SID interface node the marker sits on; ``position``
+               is then the undeformed node position plus the marker's offset (body frame K),
+               and the marker moves and turns with the node's mode shapes.
     """
 
     body: "Body"
@@ -31,6 +34,7 @@ class Marker:
     position: np.ndarray
     rotation: np.ndarray
     displacement: Callable[[Any, Any], Any] | None = None
+    node: Any = None
 
     @property
     def path(self) -> str:
@@ -108,6 +112,16 @@ class RigidBody(Body):
     n_z = 6
 
     @property
+    def mass_kg(self) -> float:
+        """Mass [kg] (the default value of the mass parameter)."""
+        return float(self.mass.default)
+
+    @property
+    def cog_world(self) -> np.ndarray:
+        """CoG in world coordinates at the design pose [m]."""
+        return np.asarray(self.position, dtype=float)
+
+    @property
     def quaternion(self) -> np.ndarray:
         return quaternion_from_rotation(self.rotation)
 
@@ -122,3 +136,59 @@ class RigidBody(Body):
         if arr.shape == (3, 3):
             return arr
         return None
+
+
+@dataclass(eq=False)
+class FlexibleBody(RigidBody):
+    """A flexible body in the floating frame of reference, described by SID data.
+
+    The body frame K is the SID frame (for a free body reduced in a Buckens frame: at the
+    CoG with mean axes). Coordinates: x_b = (r_W_K, p_WK, q), z_b = (v_W_K, omega_K, q').
+    sid:      :class:`modeler.flex.SID`; q0 (nq) initial elastic coordinates.
+    Markers sit on interface nodes (:meth:`node_marker`).
+    """
+
+    sid: Any = None
+    q0: np.ndarray | None = None
+
+    @property
+    def nq(self) -> int:
+        return self.sid.nq
+
+    @property
+    def n_x(self) -> int:  # type: ignore[override]
+        return 7 + self.nq
+
+    @property
+    def n_z(self) -> int:  # type: ignore[override]
+        return 6 + self.nq
+
+    def node_marker(self, name: str, node_id: int, offset=(0.0, 0.0, 0.0),
+                    rotation=None, displacement=None) -> Marker:
+        """A marker on interface node ``node_id``, ``offset`` [m] from it in K axes
+        (turning with the node), frame ``rotation`` relative to the node frame."""
+        try:
+            node = self.sid.node(int(node_id))
+        except (KeyError, TypeError, ValueError):
+            node = None
+            self._bad_nodes.append((name, node_id))
+        base = np.zeros(3) if node is None else node.origin0
+        mk = self.marker(name, base + np.asarray(offset, dtype=float), rotation, displacement)
+        mk.node = node
+        mk.node_offset = np.asarray(offset, dtype=float)
+        return mk
+
+    @property
+    def mass_kg(self) -> float:
+        return float(self.sid.m)
+
+    @property
+    def cog_world(self) -> np.ndarray:
+        return self.position + self.rotation @ self.sid.cog
+
+    def node_marker_at(self, name: str, node_id: int) -> Marker:
+        """A marker exactly at interface node ``node_id``."""
+        return self.node_marker(name, node_id)
+
+    def __post_init__(self):
+        self._bad_nodes: list = []

@@ -8,7 +8,7 @@ from typing import Any, Callable
 import numpy as np
 
 from . import elements as el
-from .bodies import Body, Ground, Marker, RigidBody
+from .bodies import Body, FlexibleBody, Ground, Marker, RigidBody
 from .errors import ModelError, Problem
 from .geometry import as_vector, frame_with_z, is_rotation
 from .parameters import Input, Output, Parameter, Value
@@ -120,6 +120,51 @@ class Model:
         body.inertia_params = {
             key: self._param(name, key, tensor[i, j], "kg m^2")
             for key, (i, j) in _INERTIA_KEYS.items()}
+        self._register(self.bodies, name, body, "body")
+        return body
+
+    def flexible_body(self, name: str, sid, position=(0.0, 0.0, 0.0), orientation=None,
+                      velocity=(0.0, 0.0, 0.0), angular_velocity=(0.0, 0.0, 0.0),
+                      q0=None) -> FlexibleBody:
+        """Add a flexible body from SID data (:class:`modeler.flex.SID`, or a path to an SID
+        file). ``position`` and ``orientation`` place the SID frame K (r_W_K, A_WK) at t = 0;
+        ``velocity`` v_W_K [m/s], ``angular_velocity`` omega_K [rad/s]; ``q0`` initial
+        elastic coordinates (default 0)."""
+        from pathlib import Path
+
+        if isinstance(sid, (str, Path)):
+            from ..flex import SIDError, load_sid
+            try:
+                sid = load_sid(sid)
+            except (SIDError, OSError, ValueError) as exc:
+                self._early.append(Problem(name, "sid", f"could not load SID data: {exc}"))
+                sid = None
+        if sid is None or not hasattr(sid, "Me"):
+            if sid is not None:
+                self._early.append(Problem(name, "sid", f"expected SID data, got {sid!r}"))
+            sid = _placeholder_sid(name)
+        rot = RigidBody.rotation_of(orientation)
+        if rot is None or not is_rotation(rot, 1e-6):
+            self._early.append(Problem(name, "orientation", "expected a rotation matrix or a "
+                                       "non-zero quaternion"))
+            rot = np.eye(3)
+        vectors = {}
+        for fname, value in (("position", position), ("velocity", velocity),
+                             ("angular_velocity", angular_velocity)):
+            vec = as_vector(value)
+            if vec is None:
+                self._early.append(Problem(name, fname, f"expected a finite 3-vector, got {value!r}"))
+                vec = np.zeros(3)
+            vectors[fname] = vec
+        q_init = np.zeros(sid.nq) if q0 is None else as_vector(q0, sid.nq)
+        if q_init is None:
+            self._early.append(Problem(name, "q0", f"expected {sid.nq} finite values"))
+            q_init = np.zeros(sid.nq)
+        body = FlexibleBody(name, vectors["position"], rot, mass=0.0, inertia=sid.J0,
+                            velocity=vectors["velocity"],
+                            angular_velocity=vectors["angular_velocity"], sid=sid, q0=q_init)
+        body.mass = Parameter(f"{name}.mass", sid.m, "kg")  # documentation only: SID data
+        body.inertia_params = {}
         self._register(self.bodies, name, body, "body")
         return body
 
@@ -285,6 +330,19 @@ def _inertia_tensor(value) -> np.ndarray | None:
         xx, yy, zz, xy, yz, xz = arr
         return np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
     return None
+
+
+def _placeholder_sid(name: str):
+    """A valid one-mode SID standing in for unusable data, so validation can go on and
+    report every problem (the model is rejected anyway)."""
+    from ..flex import SID
+
+    nq = 1
+    z = np.zeros
+    return SID(name=name, m=1.0, mc0=z(3), mc1=z((3, nq)), J0=np.eye(3), J1=z((3, 3, nq)),
+               Ct0=z((nq, 3)), Cr0=z((nq, 3)), Cr1=z((nq, 3, nq)), Me=np.eye(nq),
+               Ke=np.eye(nq), De=z((nq, nq)), Gr=z((3, 3, nq)), Ge=z((nq, 3, nq)),
+               Oe0=z((nq, 6)), Oe1=z((nq, 6, nq)), nodes=())
 
 
 def _design_distance(P, Q) -> float:

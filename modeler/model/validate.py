@@ -45,6 +45,12 @@ def _body_problems(body) -> list[Problem]:
             out.append(Problem(mk.path, "rotation", "expected a rotation matrix"))
     if body.is_ground:
         return out
+    for marker, node_id in getattr(body, "_bad_nodes", []):
+        out.append(Problem(f"{body.name}.{marker}", "node",
+                           f"unknown interface node {node_id!r} of the SID; known: "
+                           f"{', '.join(str(n.id) for n in body.sid.nodes)}"))
+    if getattr(body, "sid", None) is not None:
+        return out  # SID data is validated when it is built or loaded
     J = body.inertia
     if not np.all(np.isfinite(J)):
         out.append(Problem(body.name, "inertia", "expected finite values"))

@@ -42,7 +42,7 @@ class ReferenceRuntime:
 
     def constraints(self, t, x, z, u, du):
         g, G, gt, Z = self.k("constraints", t, x, z, u, du, self.p)
-        return np.atleast_1d(g), np.atleast_2d(G).reshape(self.n_g, -1), np.atleast_1d(gt), Z
+        return np.atleast_1d(g), np.reshape(G, (self.n_g, self.meta["n_z"])), np.atleast_1d(gt), Z
 
     def weight(self, t, x, z, u, du) -> np.ndarray:
         if self.opt.projection_weight == "identity":
@@ -131,7 +131,7 @@ class ReferenceRuntime:
         M, f, Z, A, K, D = self.k("dynamics", t, x, z, u, du, self.p)
         _, G, gt, _ = self.constraints(t, x, z, u, du)
         (C,) = self.k("constraints_jac_x", t, x, z, u, du, self.p)
-        C = np.atleast_2d(C).reshape(self.n_g, -1)
+        C = np.reshape(C, (self.n_g, self.meta["n_x"]))
         SZ = np.linalg.solve(np.eye(A.shape[0]) - h * A, Z)
         top = M - h * D - h * h * K @ SZ
         rhs_top = h * f + h * h * K @ (SZ @ z)

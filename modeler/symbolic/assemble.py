@@ -16,7 +16,8 @@ import casadi as ca
 
 from ..model import elements as el
 from .element_laws import constraint_residual, force_stencil
-from .kinematics import BodyKinematics, MarkerKinematics, rate_of_Q
+from .flexible import flexible_terms
+from .kinematics import BodyKinematics, FlexibleBodyKinematics, MarkerKinematics, rate_of_Q
 from .layout import Layout
 from .laws import user_law
 
@@ -72,7 +73,9 @@ class Assembler:
                                                         slice(0, 0), slice(0, 0))
             else:
                 s = layout.slot(body.name)
-                self.bodies[body.name] = BodyKinematics(body, sym.x[s.x], sym.z[s.z], s.x, s.z)
+                kind = FlexibleBodyKinematics if getattr(body, "sid", None) is not None \
+                    else BodyKinematics
+                self.bodies[body.name] = kind(body, sym.x[s.x], sym.z[s.z], s.x, s.z)
         self._markers: dict[int, MarkerKinematics] = {}
         self._marker_loads: dict[int, ca.SX] = {}
         n_x, n_z = layout.n_x, layout.n_z
@@ -97,24 +100,45 @@ class Assembler:
         for body in self.model.rigid_bodies:
             bk = self.bodies[body.name]
             xs, zs = bk.x_slice, bk.z_slice
-            m = self.sym.p_ns[body.mass.name]
-            ip = {k: self.sym.p_ns[prm.name] for k, prm in body.inertia_params.items()}
-            J = ca.vertcat(ca.horzcat(ip["Ixx"], ip["Ixy"], ip["Ixz"]),
-                           ca.horzcat(ip["Ixy"], ip["Iyy"], ip["Iyz"]),
-                           ca.horzcat(ip["Ixz"], ip["Iyz"], ip["Izz"]))
-            Mb = ca.SX(6, 6)
-            Mb[0:3, 0:3] = m * ca.SX.eye(3)
-            Mb[3:6, 3:6] = J
-            w = bk.omega_B
-            fb = ca.vertcat(m * gvec, -ca.cross(w, J @ w))
-            self.M[zs, zs] = Mb
-            self.f[zs] += fb
-            if self.jacobian == "full":  # gyroscopic term: dropped by the simplified variant
-                self.D[zs, zs] += ca.jacobian(fb, bk.z)
+            if isinstance(bk, FlexibleBodyKinematics):
+                self._add_flexible_body(bk, gvec)
+            else:
+                self._add_rigid_body(body, bk, gvec)
             Zb = bk.Z()
             self.Z[xs, zs] = Zb
             self.A[xs, xs] = ca.jacobian(Zb @ bk.z, bk.x)
-            self.potential -= m * ca.dot(gvec, bk.r)
+
+    def _add_rigid_body(self, body, bk, gvec) -> None:
+        zs = bk.z_slice
+        m = self.sym.p_ns[body.mass.name]
+        ip = {k: self.sym.p_ns[prm.name] for k, prm in body.inertia_params.items()}
+        J = ca.vertcat(ca.horzcat(ip["Ixx"], ip["Ixy"], ip["Ixz"]),
+                       ca.horzcat(ip["Ixy"], ip["Iyy"], ip["Iyz"]),
+                       ca.horzcat(ip["Ixz"], ip["Iyz"], ip["Izz"]))
+        Mb = ca.SX(6, 6)
+        Mb[0:3, 0:3] = m * ca.SX.eye(3)
+        Mb[3:6, 3:6] = J
+        w = bk.omega_B
+        fb = ca.vertcat(m * gvec, -ca.cross(w, J @ w))
+        self.M[zs, zs] = Mb
+        self.f[zs] += fb
+        if self.jacobian == "full":  # gyroscopic term: dropped by the simplified variant
+            self.D[zs, zs] += ca.jacobian(fb, bk.z)
+        self.potential -= m * ca.dot(gvec, bk.r)
+
+    def _add_flexible_body(self, bk, gvec) -> None:
+        """SID body terms; the simplified Jacobian keeps only the elastic and gravity
+        parts (it drops Coriolis, centrifugal and gyroscopic terms)."""
+        xs, zs = bk.x_slice, bk.z_slice
+        terms = flexible_terms(bk, gvec)
+        self.M[zs, zs] = terms.M
+        self.f[zs] += terms.inertial + terms.elastic + terms.gravity
+        kept = terms.elastic + terms.gravity
+        if self.jacobian == "full":
+            kept = kept + terms.inertial
+        self.K[zs, xs] += ca.jacobian(kept, bk.x)
+        self.D[zs, zs] += ca.jacobian(kept, bk.z)
+        self.potential += terms.potential
 
     # ---------------------------------------------------------------- forces
     def add_force(self, elem: el.Element) -> None:

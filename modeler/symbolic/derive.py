@@ -92,13 +92,16 @@ def model_meta(model, layout: Layout, eq: Equations, jacobian: str) -> dict:
     """JSON-serialisable description of the model embedded in every generated file."""
     x0, z0 = layout.initial_state(model)
     n_g = sum(c.n_equations for c in model.constraints)
+    n_elastic = sum(int(getattr(b, "nq", 0)) for b in model.rigid_bodies)
     return {
         "model": model.name,
         "jacobian": jacobian,
         "n_x": layout.n_x, "n_z": layout.n_z, "n_g": n_g,
         "n_u": len(model.inputs), "n_p": len(model.parameters), "n_y": len(model.outputs),
-        "bodies": [{"name": b.name, "kind": "rigid", "mass": b.mass.default,
-                    "cog": [float(v) for v in b.position],
+        "n_elastic": n_elastic,
+        "bodies": [{"name": b.name, "kind": "flexible" if hasattr(b, "sid") else "rigid",
+                    "mass": b.mass_kg, "cog": [float(v) for v in b.cog_world],
+                    "n_elastic": int(getattr(b, "nq", 0)),
                     "x": [layout.slot(b.name).x.start, layout.slot(b.name).x.stop],
                     "z": [layout.slot(b.name).z.start, layout.slot(b.name).z.stop]}
                    for b in model.rigid_bodies],

@@ -51,13 +51,52 @@ class BodyKinematics:
         Z[3:7, 3:6] = 0.5 * body_rate_matrix(self.p).T
         return Z
 
-    def point(self, u_B) -> tuple[ca.SX, ca.SX]:
-        """World position and velocity of the body point u_B (body coordinates)."""
-        return self.r + self.A @ u_B, self.v + self.A @ ca.cross(self.omega_B, u_B)
+    def marker_state(self, marker: Marker, delta: ca.SX, ddelta: ca.SX):
+        """World position, velocity, frame and angular velocity of a marker whose body
+        position is shifted by the driven offset ``delta`` (rate ``ddelta``)."""
+        s = _dm(marker.position) + delta
+        r = self.r + self.A @ s
+        v = self.v + self.A @ (ca.cross(self.omega_B, s) + ddelta)
+        return r, v, self.A @ _dm(marker.rotation), self.omega_W
 
     @property
     def omega_W(self) -> ca.SX:
         return self.A @ self.omega_B
+
+
+class FlexibleBodyKinematics(BodyKinematics):
+    """A flexible body: x_b = (r, p, q), z_b = (v, omega_K, q'); markers on interface nodes
+    move with the node's translational (phi) and rotational (psi) mode shapes."""
+
+    def __init__(self, body, x_b, z_b, x_slice, z_slice):
+        super().__init__(body, x_b, z_b, x_slice, z_slice)
+        self.sid = body.sid
+        self.q, self.qd = x_b[7:], z_b[6:]
+
+    def Z(self) -> ca.SX:
+        nq = self.sid.nq
+        Z = ca.SX.zeros(7 + nq, 6 + nq)
+        Z[0:3, 0:3] = ca.SX.eye(3)
+        Z[3:7, 3:6] = 0.5 * body_rate_matrix(self.p).T
+        Z[7:, 6:] = ca.SX.eye(nq)
+        return Z
+
+    def marker_state(self, marker: Marker, delta: ca.SX, ddelta: ca.SX):
+        node = marker.node
+        if node is None:  # a point of the reference frame K itself
+            return super().marker_state(marker, delta, ddelta)
+        offset = _dm(marker.node_offset) + delta
+        u_el = _dm(node.phi) @ self.q
+        theta = _dm(node.psi) @ self.q if node.psi is not None else ca.SX.zeros(3, 1)
+        theta_d = _dm(node.psi) @ self.qd if node.psi is not None else ca.SX.zeros(3, 1)
+        turn = ca.SX.eye(3) + skew(theta)  # first-order node rotation (SID convention)
+        s = _dm(node.origin0) + u_el + turn @ offset
+        s_rate = _dm(node.phi) @ self.qd + ca.cross(theta_d, offset) + turn @ ddelta
+        r = self.r + self.A @ s
+        v = self.v + self.A @ (ca.cross(self.omega_B, s) + s_rate)
+        R = self.A @ turn @ _dm(marker.rotation)
+        w = self.A @ (self.omega_B + theta_d)
+        return r, v, R, w
 
 
 class MarkerKinematics:
@@ -65,16 +104,13 @@ class MarkerKinematics:
 
     def __init__(self, marker: Marker, body: BodyKinematics, u_ns, u: ca.SX, du: ca.SX, p_ns):
         self.marker, self.body = marker, body
-        u_B = _dm(marker.position)
-        Vt_extra = ca.SX.zeros(3, 1)
+        delta = ddelta = ca.SX.zeros(3, 1)
         if marker.displacement is not None:
             delta = as_sx_vector(marker.displacement(u_ns, p_ns), f"{marker.path}.displacement")
-            u_B = u_B + delta
-            Vt_extra = body.A @ (ca.jacobian(delta, u) @ du)
-        r, v = body.point(u_B)
-        R = body.A @ _dm(marker.rotation)
+            ddelta = ca.jacobian(delta, u) @ du
+        r, v, R, w = body.marker_state(marker, delta, ddelta)
         self.Q = ca.vertcat(r, ca.vec(R))
-        self.V = ca.vertcat(v + Vt_extra, body.omega_W)
+        self.V = ca.vertcat(v, w)
 
     @property
     def r(self) -> ca.SX:

@@ -34,12 +34,16 @@ class Layout:
         return next(s for s in self.slots if s.name == name)
 
     def x_names(self) -> list[str]:
+        """rx ry rz p0..p3 per body, then q0.. of flexible bodies."""
         return [f"{s.name}.{c}" for s in self.slots
-                for c in ("rx", "ry", "rz", "p0", "p1", "p2", "p3")]
+                for c in ["rx", "ry", "rz", "p0", "p1", "p2", "p3"]
+                + [f"q{k}" for k in range(s.x.stop - s.x.start - 7)]]
 
     def z_names(self) -> list[str]:
+        """vx vy vz wx wy wz per body (omega in body axes), then qd0.. of flexible bodies."""
         return [f"{s.name}.{c}" for s in self.slots
-                for c in ("vx", "vy", "vz", "wx", "wy", "wz")]
+                for c in ["vx", "vy", "vz", "wx", "wy", "wz"]
+                + [f"qd{k}" for k in range(s.z.stop - s.z.start - 6)]]
 
     def quaternion_offsets(self) -> list[int]:
         """Start index in x of each body's unit quaternion."""
@@ -50,6 +54,8 @@ class Layout:
         x0, z0 = np.zeros(self.n_x), np.zeros(self.n_z)
         for s in self.slots:
             b = model.bodies[s.name]
-            x0[s.x] = np.concatenate([b.position, b.quaternion])
-            z0[s.z] = np.concatenate([b.velocity, b.angular_velocity])
+            q0 = getattr(b, "q0", None)
+            q0 = np.zeros(0) if q0 is None else q0
+            x0[s.x] = np.concatenate([b.position, b.quaternion, q0])
+            z0[s.z] = np.concatenate([b.velocity, b.angular_velocity, np.zeros(q0.size)])
         return x0, z0

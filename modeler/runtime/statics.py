@@ -1,0 +1,49 @@
+"""Static equilibrium: f(x, 0) - G^T lambda = 0, g(x) = 0 (NumPy reference).
+
+Newton-type iteration on the positions (x <- x + Z ds) and multipliers with the structured
+stiffness K Z; the constraint-curvature term d(G^T lambda)/dx is not in the kernels, so the
+iteration converges linearly where constraint forces turn with the geometry. A small
+Levenberg-Marquardt term (mu W) makes directions without stiffness (a free rolling wheel,
+a free-floating body) take minimal steps instead of making the matrix singular.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .errors import InitialConditionError
+from .state import normalize_quaternions, saddle_solve
+
+
+def static_equilibrium(rt, t0: float, x: np.ndarray, max_iterations: int = 200,
+                       tol: float = 1e-9, regularisation: float = 1e-8):
+    """Equilibrium positions from ``x`` (consistent or nearly so) for the runtime ``rt``.
+
+    Returns (x, lam, residual). ``tol`` is on max|f - G^T lambda| relative to the largest
+    applied generalized force and on max|g| [m]. Raises InitialConditionError if it does
+    not converge.
+    """
+    meta = rt.meta
+    n_z = meta["n_z"]
+    z = np.zeros(n_z)
+    u, du = rt.inputs(t0)
+    lam = np.zeros(meta["n_g"])
+    scale = None
+    for it in range(max_iterations):
+        M, f, Z, _, K, _ = rt.k("dynamics", t0, x, z, u, du, rt.p)
+        g, G, _, _ = rt.constraints(t0, x, z, u, du)
+        r_force = f - G.T @ lam
+        if scale is None:
+            scale = max(1.0, float(np.max(np.abs(f))))
+        res = max(float(np.max(np.abs(r_force), initial=0.0)) / scale,
+                  float(np.max(np.abs(g), initial=0.0)))
+        if res <= tol:
+            return x, lam, res
+        stiffness = -K @ Z
+        mu = regularisation * max(1.0, float(np.max(np.abs(np.diag(stiffness)))))
+        ds, dlam = saddle_solve(stiffness + mu * np.diag(np.diag(M)), G, r_force, -g, Gt=G)
+        # linearised: -K Z ds + G^T dlam = f - G^T lam,  G ds = -g
+        x = x + Z @ ds
+        normalize_quaternions(x, rt.quats)
+        lam = lam + dlam
+    raise InitialConditionError(f"static equilibrium not found after {max_iterations} "
+                                f"iterations (residual {res:.3g})", t0, 0)

@@ -1,0 +1,88 @@
+"""Equations of motion of a flexible body from its SID (DESIGN.md §4, floating frame).
+
+Coordinates z_b = (v_W_K, omega_K, q'). With s(q) = R + Phi q the body-fixed position of a
+material point in K, the velocity is v_P = v + A (omega x s + Phi q'), so the mass matrix is
+
+    M_b = [ m I         A (m c~)^T   A Ct^T ]
+          [ (m c~) A^T  J(q)         Cr^T   ]
+          [ Ct A^T      Cr(q)        Me     ]
+
+and the generalized forces are (SID rows, K components; the translational row rotated to W)
+
+    f_v = A ( -(w~ w~ mc + 2 w~ Ct^T q') ) + m g
+    f_w = -(w~ J w + Gr(q') w) + mc~ A^T g
+    f_q = -(Ge(q') w + Oe(q) Omega) - Ke q - De q' + Ct A^T g
+
+Taylor order 1 in q for mc, J, Cr, Oe (as the SID stores them).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from .quaternion import skew
+
+
+def _dm(a) -> ca.DM:
+    return ca.DM(np.asarray(a, dtype=float))
+
+
+def _order1(X0, X1, q, rows: int, cols: int) -> ca.SX:
+    """X0 + sum_l X1[..., l] q_l for an array X1 of shape (rows, cols, nq) (C order)."""
+    nq = X1.shape[-1]
+    flat = _dm(np.asarray(X1).reshape(rows * cols, nq)) @ q
+    return _dm(X0) + ca.reshape(flat, cols, rows).T
+
+
+def _velocity_linear(X1, qd, rows: int, cols: int) -> ca.SX:
+    nq = X1.shape[-1]
+    flat = _dm(np.asarray(X1).reshape(rows * cols, nq)) @ qd
+    return ca.reshape(flat, cols, rows).T
+
+
+@dataclass
+class FlexibleTerms:
+    """Mass matrix and generalized forces of one flexible body, split by origin."""
+
+    M: ca.SX
+    inertial: ca.SX      # quadratic velocity terms (Coriolis, centrifugal, gyroscopic)
+    elastic: ca.SX       # -Ke q - De q'
+    gravity: ca.SX
+    potential: ca.SX     # gravity + strain energy [J]
+
+
+def flexible_terms(bk, gvec: ca.SX) -> FlexibleTerms:
+    sid = bk.sid
+    nq = sid.nq
+    A, w, q, qd = bk.A, bk.omega_B, bk.q, bk.qd
+    mc = _dm(sid.mc0) + _dm(sid.mc1) @ q
+    J = _order1(sid.J0, sid.J1, q, 3, 3)
+    Ct = _dm(sid.Ct0)
+    Cr = _order1(sid.Cr0, sid.Cr1, q, nq, 3)
+    Oe = _order1(sid.Oe0, sid.Oe1, q, nq, 6)
+    Gr = _velocity_linear(sid.Gr, qd, 3, 3)
+    Ge = _velocity_linear(sid.Ge, qd, nq, 3)
+    Omega = ca.vertcat(w[0] ** 2, w[1] ** 2, w[2] ** 2, w[0] * w[1], w[1] * w[2], w[0] * w[2])
+
+    n = 6 + nq
+    M = ca.SX(n, n)
+    M[0:3, 0:3] = sid.m * ca.SX.eye(3)
+    M_vw = -A @ skew(mc)
+    M_vq = A @ Ct.T
+    M[0:3, 3:6], M[3:6, 0:3] = M_vw, M_vw.T
+    M[0:3, 6:], M[6:, 0:3] = M_vq, M_vq.T
+    M[3:6, 3:6] = J
+    M[3:6, 6:], M[6:, 3:6] = Cr.T, Cr
+    M[6:, 6:] = _dm(sid.Me)
+
+    wt = skew(w)
+    inertial = ca.vertcat(-A @ (wt @ wt @ mc + 2 * wt @ (Ct.T @ qd)),
+                          -(wt @ (J @ w) + Gr @ w),
+                          -(Ge @ w + Oe @ Omega))
+    elastic = ca.vertcat(ca.SX.zeros(6, 1), -(_dm(sid.Ke) @ q + _dm(sid.De) @ qd))
+    g_K = A.T @ gvec
+    gravity = ca.vertcat(sid.m * gvec, skew(mc) @ g_K, Ct @ g_K)
+    potential = -ca.dot(gvec, sid.m * bk.r + A @ mc) + 0.5 * ca.dot(q, _dm(sid.Ke) @ q)
+    return FlexibleTerms(M, inertial, elastic, gravity, potential)
