@@ -1,0 +1,155 @@
+"""Accuracy of the NumPy reference runtime against independent truth.
+
+- Pendulum period against the elliptic-integral value, first-order convergence in h.
+- Constraint residuals after projection at round-off on every shipped model over 2 s,
+  recomputed from the constraint kernels (not taken from the runtime's own log).
+- Energy of conservative models: never increases, and its drift vanishes at first order.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.special import ellipk
+
+from modeler.loader import load_model
+from modeler.pipeline import build
+from modeler.runtime import CasadiKernels, RuntimeOptions, simulate_reference
+from modeler.symbolic import parameter_vector
+
+_RUNS: dict = {}
+
+
+def run(name: str, args: dict, h: float, t_end: float):
+    """(built kernels, params, result) of one simulation, cached within a worker."""
+    key = (name, tuple(sorted(args.items())), h, t_end)
+    if key not in _RUNS:
+        built = build(load_model(name, args), "numpy")
+        params = parameter_vector(built.meta)
+        result = simulate_reference(built.kernels, params, RuntimeOptions(h=h, t_end=t_end))
+        _RUNS[key] = built, params, result
+    return _RUNS[key]
+
+
+# ------------------------------------------------------------------ pendulum period
+def crossings(t: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Times where y changes sign, linearly interpolated within the step (t > t[0])."""
+    i = np.where(np.sign(y[1:-1]) * np.sign(y[2:]) < 0)[0] + 1
+    return t[i] - y[i] * (t[i + 1] - t[i]) / (y[i + 1] - y[i])
+
+
+def pendulum_truth() -> tuple[float, float]:
+    """Exact period [s] of the shipped pendulum from its own parameters, and theta0."""
+    model = load_model("pendulum")
+    link = model.bodies["link"]
+    hinge = model.element("hinge")
+    m = link.mass.default
+    J_yy = link.inertia_params["Iyy"].default
+    g = -model.gravity[2].default
+    pivot_W = hinge.markers[0].body.position + hinge.markers[0].position
+    arm = link.position - pivot_W
+    l = float(np.linalg.norm(arm))
+    theta0 = float(np.arctan2(arm[0], -arm[2]))      # from the hanging position
+    I_O = J_yy + m * l * l
+    k = np.sin(theta0 / 2)
+    return 4 * np.sqrt(I_O / (m * g * l)) * ellipk(k * k), theta0
+
+
+def measured_period(h: float, T_exact: float) -> tuple[float, float]:
+    """First full period: release (omega = 0) to the second zero of omega_y after it; and
+    the same from the angle: twice the time between its first two zeros."""
+    built, _, res = run("pendulum", {}, h, 1.1 * T_exact)
+    omega_y = res.z[:, 4]                       # body y = hinge axis = world y
+    by_omega = crossings(res.t, omega_y)
+    angle = res.column("angle")
+    by_angle = crossings(res.t, angle)
+    assert len(by_omega) >= 2 and len(by_angle) >= 2, (by_omega, by_angle)
+    return float(by_omega[1]), float(2 * (by_angle[1] - by_angle[0]))
+
+
+def test_pendulum_period_first_order_and_below_0p1_percent():
+    T, theta0 = pendulum_truth()
+    assert theta0 == pytest.approx(np.pi / 2, abs=1e-12)
+    assert T == pytest.approx(1.933939, abs=1e-6)    # hand value: 4 sqrt(0.33354/4.905) K
+    errors = {}
+    for h in (1e-2, 1e-3, 1e-4):
+        by_omega, by_angle = measured_period(h, T)
+        errors[h] = abs(by_omega - T) / T
+        # both measurements see the same discrete period
+        assert abs(by_angle - by_omega) / T < 0.1 * errors[h] + 2e-5, (h, by_omega, by_angle)
+    ratios = errors[1e-2] / errors[1e-3], errors[1e-3] / errors[1e-4]
+    print(f"pendulum period errors {errors}, ratios per decade {ratios}")
+    for r in ratios:
+        assert 8.0 < r < 13.0, (errors, ratios)
+    assert errors[1e-4] < 1e-3, errors
+
+
+# ------------------------------------------------------------------ residuals
+SHIPPED = [("pendulum", {}), ("double_pendulum", {}), ("slider_crank", {}), ("four_bar", {}),
+           ("quarter_car", {}), ("chain", {})]
+
+
+@pytest.mark.parametrize("name,args", SHIPPED, ids=[m for m, _ in SHIPPED])
+def test_constraint_residuals_after_projection(name, args):
+    built, params, res = run(name, args, 1e-3, 2.0)
+    assert res.ok and res.steps == 2000 and res.t[-1] == pytest.approx(2.0)
+    ref = CasadiKernels(built.derivation.kernel_set)       # independent of the runtime
+    meta, n_g = built.meta, built.meta["n_g"]
+    worst_g = worst_v = 0.0
+    zeros = np.zeros(meta["n_u"])
+    for t, x, z in zip(res.t, res.x, res.z):
+        u, du = ref("inputs", t, x, z, zeros, zeros, params)
+        g, G, gt, _ = ref("constraints", t, x, z, np.atleast_1d(u), np.atleast_1d(du), params)
+        worst_g = max(worst_g, np.max(np.abs(g)))
+        worst_v = max(worst_v, np.max(np.abs(G.reshape(n_g, -1) @ z + gt)))
+        for k in meta["quaternions"]:
+            assert abs(np.linalg.norm(x[k:k + 4]) - 1.0) < 1e-14
+    print(f"{name}: max |g| = {worst_g:.2e}, max |G z + g_t| = {worst_v:.2e}")
+    assert worst_g <= 1e-10 and worst_v <= 1e-10
+    # the motion is not trivial: something moved by more than a centimetre
+    assert np.max(np.abs(res.x[:, :3] - res.x[0, :3])) > 1e-2
+
+
+# ------------------------------------------------------------------ energy
+CONSERVATIVE = [("pendulum", {}), ("double_pendulum", {}),
+                ("chain", {"n": "2", "damping": "0"}), ("four_bar", {})]
+ENERGY_T = 1.0
+
+
+def energy(built, params, res) -> tuple[np.ndarray, np.ndarray]:
+    """Total energy T + V and kinetic energy T along a result [J]."""
+    zeros = np.zeros(built.meta["n_u"])
+    E, T = [], []
+    for t, x, z in zip(res.t, res.x, res.z):
+        kin, pot = built.kernels("energy", t, x, z, zeros, zeros, params)
+        E.append(float(np.sum(kin) + np.sum(pot)))
+        T.append(float(np.sum(kin)))
+    return np.array(E), np.array(T)
+
+
+@pytest.mark.parametrize("name,args", CONSERVATIVE, ids=[m for m, _ in CONSERVATIVE])
+def test_energy_drift_vanishes_at_first_order(name, args):
+    drift, scale = {}, {}
+    for h in (1e-3, 1e-4):
+        E, T = energy(*run(name, args, h, ENERGY_T))
+        drift[h] = np.max(np.abs(E - E[0]))
+        scale[h] = np.max(T)
+    ratio = drift[1e-3] / drift[1e-4]
+    print(f"{name}: max |E - E0| over {ENERGY_T} s: {drift}, ratio {ratio:.3g}, "
+          f"max kinetic {scale[1e-4]:.3g} J")
+    assert 7.0 < ratio < 14.0, drift
+    assert drift[1e-4] < 2e-2 * scale[1e-4]     # measured 0.09 % .. 1.1 % of max kinetic
+
+
+@pytest.mark.parametrize("name,args", CONSERVATIVE, ids=[m for m, _ in CONSERVATIVE])
+def test_energy_never_increases(name, args):
+    """Implicit Euler should only dissipate. Fails today: the C block of the linearly
+    implicit step lets the constraint forces do work of order +h^2 per step (see the
+    report); the energy then grows at first order in h."""
+    built, params, res = run(name, args, 1e-3, ENERGY_T)
+    E, T = energy(built, params, res)
+    increase = np.diff(E)
+    slack = 1e-9 * np.max(T)
+    worst = int(np.argmax(increase))
+    assert increase[worst] <= slack, (
+        f"{name}: energy rose by {increase[worst]:.3g} J in step {worst + 1} "
+        f"(t = {res.t[worst + 1]:.4g} s); E(end) - E(0) = {E[-1] - E[0]:.3g} J")
