@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
-MODELS := pendulum double_pendulum slider_crank four_bar quarter_car chain
+MODELS := pendulum double_pendulum slider_crank four_bar quarter_car chain cantilever free_flex
 
 .PHONY: run test bench check-golden update-golden clean
 

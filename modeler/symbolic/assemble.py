@@ -4,8 +4,8 @@ Structured (default) Jacobians follow the chain rule through each element's inte
 variables: ∂L/∂x = ∂L/∂d · (∂d/∂Q · ∂Q/∂x + ∂d/∂V · ∂V/∂x) + ∂L/∂Q · ∂Q/∂x, with the marker
 sensitivities ∂Q/∂x, ∂V/∂x, W = ∂V/∂z of :mod:`.kinematics` shared by all elements, and one
 geometric term ∂(W^T L̂)/∂x per marker for the summed marker loads. Constraints use the
-same marker sensitivities through γ(Q, V) = ∂g/∂Q · Q'(Q, V) + ∂g/∂u · du, whose partials
-give G, g_t and C. The full-AD reference (:func:`full_ad`) differentiates the global f,
+marker sensitivities through γ(Q, Q') = ∂g/∂Q · Q' + ∂g/∂u · du with the exact marker rate
+Q' = T z + ∂Q/∂u du (T = ∂Q/∂x Z): its partials give G = g_x Z, g_t and C. The full-AD reference (:func:`full_ad`) differentiates the global f,
 g and Z z directly.
 """
 from __future__ import annotations
@@ -17,7 +17,7 @@ import casadi as ca
 from ..model import elements as el
 from .element_laws import constraint_residual, force_stencil
 from .flexible import flexible_terms
-from .kinematics import BodyKinematics, FlexibleBodyKinematics, MarkerKinematics, rate_of_Q
+from .kinematics import BodyKinematics, FlexibleBodyKinematics, MarkerKinematics
 from .layout import Layout
 from .laws import user_law
 
@@ -220,23 +220,25 @@ class Assembler:
             row += ne
             markers = [self.marker(mk) for mk in elem.markers]
             Qh = [ca.SX.sym(f"Q{j}", 12) for j in range(len(markers))]
-            Vh = [ca.SX.sym(f"V{j}", 6) for j in range(len(markers))]
+            Qdh = [ca.SX.sym(f"Qd{j}", 12) for j in range(len(markers))]
             ge = constraint_residual(elem, Qh, self.sym.u_ns, self.sym.p_ns)
-            Qall, Qdot = ca.vertcat(*Qh), ca.vertcat(*[rate_of_Q(q, v) for q, v in zip(Qh, Vh)])
-            gamma = ca.jtimes(ge, Qall, Qdot) + ca.jacobian(ge, self.sym.u) @ self.sym.du
-            pieces = [ge, ca.substitute(gamma, ca.vertcat(*Vh),
-                                        ca.vertcat(*[m.Vt for m in markers]))]
+            # gamma = dg/dQ Q' + dg/du du = G z + g_t, written on placeholders
+            gamma = (ca.jtimes(ge, ca.vertcat(*Qh), ca.vertcat(*Qdh))
+                     + ca.jacobian(ge, self.sym.u) @ self.sym.du)
+            pieces = [ge, ca.substitute(gamma, ca.vertcat(*Qdh),
+                                        ca.densify(ca.vertcat(*[m.Qt_dot for m in markers])))]
             for j in range(len(markers)):
-                pieces += [ca.jacobian(gamma, Vh[j]), ca.jacobian(gamma, Qh[j])]
-            actual = ([m.Q for m in markers], [m.V for m in markers])
-            pieces = ca.substitute(pieces, Qh + Vh, actual[0] + actual[1])
+                pieces += [ca.jacobian(gamma, Qdh[j]), ca.jacobian(gamma, Qh[j])]
+            pieces = ca.substitute(pieces, Qh + Qdh,
+                                   [ca.densify(m.Q) for m in markers]
+                                   + [ca.densify(m.Q_dot) for m in markers])
             g[rs], gt[rs] = pieces[0], pieces[1]
             for j, mj in enumerate(markers):
                 if not mj.body.has_coordinates:
                     continue
-                dgam_dV, dgam_dQ = pieces[2 + 2 * j], pieces[3 + 2 * j]
-                G[rs, mj.body.z_slice] += dgam_dV @ mj.W
-                C[rs, mj.body.x_slice] += dgam_dQ @ mj.dQ_dx + dgam_dV @ mj.dV_dx
+                dgam_dQd, dgam_dQ = pieces[2 + 2 * j], pieces[3 + 2 * j]
+                G[rs, mj.body.z_slice] += dgam_dQd @ mj.T
+                C[rs, mj.body.x_slice] += dgam_dQ @ mj.dQ_dx + dgam_dQd @ mj.dQdot_dx
         return g, G, gt, C, rows
 
     # ---------------------------------------------------------------- all

@@ -7,8 +7,9 @@ z_b = (v_W_B, omega_B). Per marker P the **marker quantities** are
     V_P = (v_W_P, omega_W)      6 velocity-level values, world components
 
 with V_P = W_P z_b + Vt_P (Vt_P from driven displacements). The sensitivities dQ_P/dx_b,
-W_P = dV_P/dz_b and dV_P/dx_b are computed once per marker and shared by every element
-that uses the marker: they are the ∂d/∂x factors of the chain rule.
+W_P = dV_P/dz_b and dV_P/dx_b (for forces) and T_P = dQ_P/dx_b Z_b with the rate
+Q_P' = T_P z_b + dQ_P/du du (for constraints) are computed once per marker and shared by
+every element that uses the marker: they are the ∂d/∂x factors of the chain rule.
 """
 from __future__ import annotations
 
@@ -40,12 +41,19 @@ class BodyKinematics:
             self.A = rotation(self.p)
             self.v, self.omega_B = z_b[0:3], z_b[3:6]
 
+    @cached_property
+    def Zb(self) -> ca.SX:
+        """Z_b, built once."""
+        return self.Z()
+
     @property
     def has_coordinates(self) -> bool:
         return not self.body.is_ground
 
     def Z(self) -> ca.SX:
-        """x_b' = Z_b z_b (7 x 6)."""
+        """x_b' = Z_b z_b (7 x 6; 0 x 0 for ground)."""
+        if not self.has_coordinates:
+            return ca.SX(0, 0)
         Z = ca.SX.zeros(7, 6)
         Z[0:3, 0:3] = ca.SX.eye(3)
         Z[3:7, 3:6] = 0.5 * body_rate_matrix(self.p).T
@@ -104,6 +112,7 @@ class MarkerKinematics:
 
     def __init__(self, marker: Marker, body: BodyKinematics, u_ns, u: ca.SX, du: ca.SX, p_ns):
         self.marker, self.body = marker, body
+        self._u, self._du = u, du
         delta = ddelta = ca.SX.zeros(3, 1)
         if marker.displacement is not None:
             delta = as_sx_vector(marker.displacement(u_ns, p_ns), f"{marker.path}.displacement")
@@ -134,8 +143,20 @@ class MarkerKinematics:
         """The explicit (driven) part of V, at z_b = 0."""
         return ca.substitute(self.V, self.body.z, ca.SX.zeros(self.body.z.shape))
 
+    @cached_property
+    def T(self) -> ca.SX:
+        """dQ/dx_b Z_b (12 x n_z_b): Q' = T z_b + Qt_dot, the exact rate of Q."""
+        return self.dQ_dx @ self.body.Zb
 
-def rate_of_Q(Q: ca.SX, V: ca.SX) -> ca.SX:
-    """dQ/dt for marker quantities: r' = v, axis_k' = omega x axis_k."""
-    w = V[3:6]
-    return ca.vertcat(V[0:3], *[-skew(Q[3 + 3 * k: 6 + 3 * k]) @ w for k in range(3)])
+    @cached_property
+    def Qt_dot(self) -> ca.SX:
+        """The explicit (driven) part of Q', dQ/du du."""
+        return ca.jacobian(self.Q, self._u) @ self._du
+
+    @cached_property
+    def Q_dot(self) -> ca.SX:
+        return self.T @ self.body.z + self.Qt_dot
+
+    @cached_property
+    def dQdot_dx(self) -> ca.SX:
+        return ca.jacobian(self.Q_dot, self.body.x)

@@ -74,7 +74,7 @@ int chain_dynamics_nnz_out(int i);
 int chain_dynamics_n_w(void);
 int chain_dynamics_n_ops(void);
 
-/* Kernel constraints: 786 operations; outputs g (25x1, 25 nnz), G (25x30, 133 nnz), gt (25x1, 0 nnz), Z (35x30, 75 nnz). */
+/* Kernel constraints: 1446 operations; outputs g (25x1, 25 nnz), G (25x30, 162 nnz), gt (25x1, 0 nnz), Z (35x30, 75 nnz). */
 int chain_constraints(const double** arg, double** res, double* w);
 int chain_constraints_n_in(void);
 int chain_constraints_n_out(void);
@@ -86,7 +86,7 @@ int chain_constraints_nnz_out(int i);
 int chain_constraints_n_w(void);
 int chain_constraints_n_ops(void);
 
-/* Kernel constraints_jac_x: 1793 operations; outputs C (25x35, 180 nnz). */
+/* Kernel constraints_jac_x: 2539 operations; outputs C (25x35, 180 nnz). */
 int chain_constraints_jac_x(const double** arg, double** res, double* w);
 int chain_constraints_jac_x_n_in(void);
 int chain_constraints_jac_x_n_out(void);

@@ -74,7 +74,7 @@ int quarter_car_dynamics_nnz_out(int i);
 int quarter_car_dynamics_n_w(void);
 int quarter_car_dynamics_n_ops(void);
 
-/* Kernel constraints: 779 operations; outputs g (10x1, 10 nnz), G (10x12, 68 nnz), gt (10x1, 0 nnz), Z (14x12, 30 nnz). */
+/* Kernel constraints: 1422 operations; outputs g (10x1, 10 nnz), G (10x12, 71 nnz), gt (10x1, 0 nnz), Z (14x12, 30 nnz). */
 int quarter_car_constraints(const double** arg, double** res, double* w);
 int quarter_car_constraints_n_in(void);
 int quarter_car_constraints_n_out(void);
@@ -86,7 +86,7 @@ int quarter_car_constraints_nnz_out(int i);
 int quarter_car_constraints_n_w(void);
 int quarter_car_constraints_n_ops(void);
 
-/* Kernel constraints_jac_x: 1965 operations; outputs C (10x14, 82 nnz). */
+/* Kernel constraints_jac_x: 3453 operations; outputs C (10x14, 82 nnz). */
 int quarter_car_constraints_jac_x(const double** arg, double** res, double* w);
 int quarter_car_constraints_jac_x_n_in(void);
 int quarter_car_constraints_jac_x_n_out(void);
