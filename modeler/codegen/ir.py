@@ -182,7 +182,10 @@ def lower_function(fn: ca.Function) -> KernelIR:
 
 
 def eliminate_common_subexpressions(fn: ca.Function) -> ca.Function:
-    """``fn`` rebuilt from ``casadi.cse`` of its outputs; raises unless results stay bit-exact."""
+    """``fn`` rebuilt from ``casadi.cse`` of its outputs.
+
+    CSE may change the association of a few operations (round-off), so the check is that
+    the outputs agree at a seeded random point to 1e-12 of their scale."""
     inputs = fn.sx_in()
     outputs = ca.cse(fn.call(inputs))
     try:
@@ -196,7 +199,9 @@ def eliminate_common_subexpressions(fn: ca.Function) -> ca.Function:
     point = [rng.uniform(-1.0, 1.0, fn.sparsity_in(i).nnz()) for i in range(fn.n_in())]
     before, after = fn.call(point), reduced.call(point)
     for i, (b, a) in enumerate(zip(before, after)):
-        if not np.array_equal(np.asarray(b.nonzeros()), np.asarray(a.nonzeros()), equal_nan=True):
+        b, a = np.asarray(b.nonzeros()), np.asarray(a.nonzeros())
+        scale = max(1.0, float(np.max(np.abs(b[np.isfinite(b)]), initial=0.0)))
+        if not np.allclose(a, b, rtol=0.0, atol=1e-12 * scale, equal_nan=True):
             raise CodegenError(f"kernel {fn.name()!r}: CSE changed the value of output {fn.name_out(i)!r}")
     return reduced
 
