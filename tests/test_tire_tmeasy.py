@@ -215,7 +215,8 @@ def _fd_check(f, x, rtol, step=1e-6):
     Js, Es = np.abs(J) * scale, np.abs(J - J_fd) * scale
     row = Js.max(axis=1, keepdims=True) + 1e-300
     rel = Es / row
-    assert rel.max() <= rtol, (f"worst rel {rel.max():.2e} at {np.unravel_index(rel.argmax(), rel.shape)}"
+    worst = np.unravel_index(rel.argmax(), rel.shape)
+    assert rel.max() <= rtol, (f"worst rel {rel.max():.2e} at (row, input) {worst}"
                                f"\nanalytic\n{J}\nnumeric\n{J_fd}")
     # and entry-wise where the entry is significant
     sig = Js > 1e-3 * row

@@ -260,7 +260,7 @@ def tmeasy_loads(r_W_C, A_W_R, v_W_C, omega_W, prm: Mapping, road_height=0.0):
     r_CP = -r_S * e_n
     P = r + r_CP
     pen = p["r0"] - r_S
-    # d/dt of the penetration (exact for a unit spin axis: ė_yR = ω × e_yR, cos_g = √(1−a²)).
+    # d/dt of the penetration (exact for a unit spin axis: ė_yR = ω × e_yR, cos_g = √(1−a²))
     a_dot = ca.dot(e_z, ca.cross(w, e_yR))
     cos_g_dot = -a * a_dot / cos_g
     pen_dot = -(v[2] / cos_g - height * cos_g_dot / (cos_g * cos_g))
