@@ -5,10 +5,11 @@ positions, random unit quaternions, random velocities, inputs, input rates and p
 parameters) the structured K, D, A, G, g_t must equal ``Derivation.reference`` to 1e-12
 relative and central differences to 1e-6 relative.
 
-C = ∂(G z + g_t)/∂x: the structured G is the chain rule through marker velocities and the AD
-G is (∂g/∂x) Z; they agree on the unit-quaternion sphere but not off it, so their x
-derivatives differ in the direction normal to the sphere. C is therefore compared with AD on
-the tangent directions (C Z), and in full with central differences of the structured G z + g_t.
+C = ∂(G z + g_t)/∂x: a structured G built from marker velocities and the AD G = (∂g/∂x) Z
+need only agree on the unit-quaternion sphere, so their x derivatives may differ in the
+direction normal to it. C is therefore compared with AD on the tangent directions (C Z), and
+in full with central differences of the structured G z + g_t. (Since the marker rate is taken
+as Q' = (∂Q/∂x) Z z, the two agree in full as well; the test does not rely on it.)
 """
 from __future__ import annotations
 
@@ -352,14 +353,3 @@ def test_checker_detects_a_wrong_jacobian():
     s = ev.structured(*state)
     assert rel_err(s["D"], ev.reference("D", *state)) > 1e-2
     assert rel_err(s["D"], ev.finite_differences(*state)["D"]) > 1e-2
-
-
-def test_structured_and_ad_C_differ_only_off_the_sphere():
-    """The documented subtlety, measured: on a revolute the full C differs from AD (normal
-    direction), while C Z agrees to round-off."""
-    ev = Evaluator(derive(_case(_revolute)("c_subtlety")))
-    state = next(random_states(ev.meta, seed=11))
-    s = ev.structured(*state)
-    C_ad = ev.reference("C", *state)
-    assert rel_err(s["C"], C_ad) > 1e-6
-    assert rel_err(s["C"] @ s["Z"], C_ad @ s["Z"]) <= AD_TOL
