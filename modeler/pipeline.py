@@ -2,7 +2,9 @@
 
 Generated sources are cached by a hash of their content under ``MODELER_CACHE``
 (default ``~/.cache/modeler``), so an unchanged model reuses its kernels; parameters are
-kernel inputs, so ``--set`` never invalidates the cache.
+kernel inputs, so ``--set`` never invalidates the cache. The C backend also compiles the
+sources with the shared C runtime into a library cached beside them
+(:mod:`modeler.runtime.c.build`): a second build of an unchanged model does not recompile.
 """
 from __future__ import annotations
 
@@ -10,11 +12,12 @@ import hashlib
 import logging
 import os
 import tempfile
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
 from . import codegen
-from .runtime import GeneratedNumpyKernels
+from .runtime import GeneratedNumpyKernels, RuntimeOptions, Result, simulate_reference
 from .symbolic import Derivation, derive
 
 log = logging.getLogger(__name__)
@@ -33,6 +36,10 @@ class BuiltKernels:
     directory: Path
     cached: bool
     kernels: object = None
+    compiled: bool = False       # C: this build ran the compiler
+    compile_s: float = 0.0       # C: compiler wall time [s]
+    library: Path | None = None  # C: the shared library
+    generate_s: float = 0.0      # derivation + rendering wall time [s]
 
     @property
     def meta(self) -> dict:
@@ -64,17 +71,35 @@ def write_sources(files: dict[str, str], directory: Path) -> bool:
 
 
 def build(model, backend: str = "numpy", jacobian: str = "full") -> BuiltKernels:
-    """Derive ``model``, render ``backend`` sources into the cache and load the kernels."""
+    """Derive ``model``, render ``backend`` sources into the cache and load the kernels
+    (for "c": compile them with the shared runtime, or reuse the cached library)."""
+    if backend not in ("numpy", "c"):
+        raise ValueError(f"backend: expected 'numpy' or 'c', got {backend!r}")
+    start = time.perf_counter()
     derivation = derive(model, jacobian)
     files = codegen.render(derivation.kernel_set, backend)
+    generate_s = time.perf_counter() - start
     directory = cache_root() / f"{model.name}-{backend}-{source_digest(files)[:16]}"
     wrote = write_sources(files, directory)
     log.info("kernels of %s (%s): %s %s", model.name, backend,
              "generated in" if wrote else "cached in", directory)
-    built = BuiltKernels(derivation, backend, directory, cached=not wrote)
+    built = BuiltKernels(derivation, backend, directory, cached=not wrote, generate_s=generate_s)
     if backend == "numpy":
         module = codegen.load_numpy_kernels(directory / f"{model.name}_kernels.py")
         built.kernels = GeneratedNumpyKernels(module)
     else:
-        raise ValueError(f"backend: expected 'numpy', got {backend!r}")
+        from .runtime.c import CModel, build_library
+
+        lib = build_library(directory, model.name, files)
+        built.compiled, built.compile_s, built.library = lib.compiled, lib.seconds, lib.path
+        built.kernels = CModel(lib.path, derivation.kernel_set.meta)
     return built
+
+
+def simulate(built: BuiltKernels, params, options: RuntimeOptions, x0=None, z0=None) -> Result:
+    """Run ``built`` with its backend's runtime (NumPy reference or C)."""
+    if built.backend == "c":
+        from .runtime.c import simulate_c
+
+        return simulate_c(built.kernels, params, options, x0, z0)
+    return simulate_reference(built.kernels, params, options, x0, z0)

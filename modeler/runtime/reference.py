@@ -98,7 +98,11 @@ class ReferenceRuntime:
                 f"(max |g| = {res:.3g}); largest residuals in "
                 + self.describe_rows(np.argsort(-np.abs(g))[:3], g), t0, 0)
         W = self.weight(t0, x, z, u, du)
-        z, _ = self.project_velocities(t0, x, z, u, du, W)
+        try:
+            z, _ = self.project_velocities(t0, x, z, u, du, W)
+        except np.linalg.LinAlgError as exc:  # e.g. a NaN parameter in M
+            raise InitialConditionError(
+                f"singular matrix in the initial velocity projection ({exc})", t0, 0) from None
         return x, z
 
     def check_rank(self, t, x, z, u, du) -> None:
@@ -114,16 +118,7 @@ class ReferenceRuntime:
                 "equations; dependent equations in " + self.describe_rows(rows, None), t, 0)
 
     def describe_rows(self, rows, g) -> str:
-        parts = {}
-        for r in rows:
-            for c in self.meta["constraints"]:
-                a, b = c["rows"]
-                if a <= r < b:
-                    label = f"{c['name']} ({c['kind']}) eq {r - a}"
-                    if g is not None:
-                        label += f" = {g[r]:.3g}"
-                    parts.setdefault(c["name"], []).append(label)
-        return "; ".join(", ".join(v) for v in parts.values())
+        return describe_rows(self.meta, rows, g)
 
     # ------------------------------------------------------------------ one step
     def step(self, t, x, z, u, du):
@@ -141,3 +136,18 @@ class ReferenceRuntime:
         x_new = x + h * SZ @ (z + dz)
         normalize_quaternions(x_new, self.quats)
         return x_new, z + dz, mu / h, M
+
+
+def describe_rows(meta: dict, rows, g) -> str:
+    """Name constraint equations ``rows`` by element (with their residual g[row] if given);
+    shared with the C runtime's error messages."""
+    parts = {}
+    for r in rows:
+        for c in meta["constraints"]:
+            a, b = c["rows"]
+            if a <= r < b:
+                label = f"{c['name']} ({c['kind']}) eq {r - a}"
+                if g is not None:
+                    label += f" = {g[r]:.3g}"
+                parts.setdefault(c["name"], []).append(label)
+    return "; ".join(", ".join(v) for v in parts.values())

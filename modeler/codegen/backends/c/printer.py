@@ -27,6 +27,10 @@ from modeler.codegen.text import pack
 HEADER_TEMPLATE = "c/kernels.h.jinja"
 SOURCE_TEMPLATE = "c/kernels.c.jinja"
 
+#: Kernels a model needs for the shared C runtime (modeler.runtime.c.glue.RUNTIME_KERNELS).
+RUNTIME_KERNELS: tuple[str, ...] = ("inputs", "dynamics", "constraints", "constraints_jac_x",
+                                    "outputs")
+
 #: Integer sizes taken from the model description into ``#define <MODEL>_N_X`` etc.
 META_SIZES: tuple[str, ...] = ("n_x", "n_z", "n_g", "n_u", "n_p", "n_y")
 
@@ -84,10 +88,16 @@ def render(model: ModelIR) -> dict[str, str]:
         "input_names": [p.name for p in model.kernels[0].inputs],
         "kernels": kernels,
     }
-    return {
+    files = {
         header: render_template(HEADER_TEMPLATE, prefix, **context),
         f"{prefix}_kernels.c": render_template(SOURCE_TEMPLATE, prefix, **context),
     }
+    if set(RUNTIME_KERNELS) <= {k.name for k in model.kernels}:
+        # a simulation model: also the glue of the shared C runtime (<model>_model.{h,c})
+        from modeler.runtime.c.glue import render_glue
+
+        files.update(render_glue(model))
+    return files
 
 
 def c_float(value: float) -> str:

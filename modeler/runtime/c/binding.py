@@ -1,0 +1,134 @@
+"""ctypes binding of the shared C runtime: one call per simulation.
+
+:func:`simulate_c` mirrors :func:`modeler.runtime.simulate.simulate_reference`: the same
+:class:`~modeler.runtime.results.Result` (``backend="c"``) and, on failure, the same
+:class:`SimulationError` / :class:`InitialConditionError` message with ``.result`` holding
+the rows up to the last good step. Messages are formatted here, from the status code and
+numbers the C runtime returns, with the reference's own wording and helpers.
+"""
+from __future__ import annotations
+
+import ctypes
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InitialConditionError, SimulationError
+from ..options import RuntimeOptions
+from ..reference import describe_rows
+from ..results import Result
+
+RUNTIME_VERSION = 1
+_dp = ctypes.POINTER(ctypes.c_double)
+
+# status codes (modeler_runtime.h)
+OK, SINGULAR, NONFINITE_SOLUTION, PROJECTION, NONFINITE_STATE = 0, 1, 2, 3, 4
+INCONSISTENT, REDUNDANT, BAD_ARGUMENT, NO_MEMORY = 5, 6, 7, 8
+
+
+class Options(ctypes.Structure):
+    _fields_ = [("h", ctypes.c_double), ("n_steps", ctypes.c_int),
+                ("weight_identity", ctypes.c_int), ("projection_iterations", ctypes.c_int),
+                ("projection_fail_tol", ctypes.c_double), ("initial_iterations", ctypes.c_int),
+                ("initial_tol", ctypes.c_double), ("log_every", ctypes.c_int)]
+
+
+class Status(ctypes.Structure):
+    _fields_ = [("code", ctypes.c_int), ("step", ctypes.c_int), ("phase", ctypes.c_int),
+                ("t", ctypes.c_double), ("steps_done", ctypes.c_int),
+                ("n_logged", ctypes.c_int), ("index", ctypes.c_int), ("rank", ctypes.c_int),
+                ("value", ctypes.c_double), ("message", ctypes.c_char * 256)]
+
+
+class Log(ctypes.Structure):
+    _fields_ = [("capacity", ctypes.c_int)] + [(n, _dp) for n in
+                                               ("t", "x", "z", "y", "lam", "pr", "vr")]
+
+
+class CModel:
+    """A loaded model library: ``lib<model>_<key>.so`` with ``<model>_model()``."""
+
+    def __init__(self, path: Path, meta: dict):
+        self.path, self.meta = Path(path), meta
+        self.lib = ctypes.CDLL(str(self.path))
+        if self.lib.modeler_runtime_version() != RUNTIME_VERSION:
+            raise RuntimeError(f"{path}: C runtime version mismatch")
+        getter = getattr(self.lib, f"{meta['model']}_model")
+        getter.restype = ctypes.c_void_p
+        self.model = ctypes.c_void_p(getter())
+        self.lib.modeler_simulate.restype = ctypes.c_int
+        self.lib.modeler_simulate.argtypes = [ctypes.c_void_p, ctypes.POINTER(Options), _dp, _dp,
+                                              _dp, ctypes.POINTER(Log), _dp,
+                                              ctypes.POINTER(Status)]
+
+
+def _ptr(a: np.ndarray | None):
+    return None if a is None else a.ctypes.data_as(_dp)
+
+
+def _error(meta: dict, options: RuntimeOptions, st: Status, diag: np.ndarray) -> SimulationError:
+    """The reference runtime's exception for a C status."""
+    code, t, step = st.code, st.t, st.step
+    if code == REDUNDANT:
+        rows = np.where(diag > 0.5)[0]
+        return InitialConditionError(
+            f"redundant constraints at the initial pose: rank(G) = {st.rank} < {meta['n_g']} "
+            "equations; dependent equations in " + describe_rows(meta, rows, None), t, 0)
+    if code == INCONSISTENT:
+        return InitialConditionError(
+            "inconsistent constraints at the initial pose: no assembly found "
+            f"(max |g| = {st.value:.3g}); largest residuals in "
+            + describe_rows(meta, np.argsort(-np.abs(diag))[:3], diag), t, 0)
+    if code in (SINGULAR, NONFINITE_SOLUTION):
+        why = "Singular matrix" if code == SINGULAR else "non-finite solution"
+        if st.phase == 0:
+            return InitialConditionError(
+                f"singular matrix in the initial velocity projection ({why})", t, 0)
+        return SimulationError(f"singular matrix in the step ({why})", t, step)
+    if code == PROJECTION:
+        return SimulationError(f"position projection did not converge: max |g| = "
+                               f"{st.value:.3g} after {options.projection_iterations} "
+                               "iterations", t, step)
+    if code == NONFINITE_STATE:
+        return SimulationError("non-finite state (NaN or inf)", t, step)
+    raise RuntimeError(f"C runtime: {st.message.decode(errors='replace')} (code {code})")
+
+
+def simulate_c(cmodel: CModel, params: np.ndarray, options: RuntimeOptions,
+               x0=None, z0=None) -> Result:
+    """Simulate with the C runtime (one call); same contract as ``simulate_reference``."""
+    options.check()
+    meta, n_steps = cmodel.meta, options.n_steps
+    n_log = len([k for k in range(n_steps + 1) if k % options.log_every == 0 or k == n_steps])
+    arrays = {"t": np.zeros(n_log), "x": np.zeros((n_log, meta["n_x"])),
+              "z": np.zeros((n_log, meta["n_z"])), "y": np.zeros((n_log, meta["n_y"])),
+              "lam": np.zeros((n_log, meta["n_g"])), "pr": np.zeros(n_log),
+              "vr": np.zeros(n_log)}
+    log = Log(n_log, *(_ptr(arrays[k]) for k in ("t", "x", "z", "y", "lam", "pr", "vr")))
+    opts = Options(options.h, n_steps, int(options.projection_weight == "identity"),
+                   options.projection_iterations, options.projection_fail_tol,
+                   options.initial_iterations, options.initial_tol, options.log_every)
+    p = np.ascontiguousarray(params, dtype=float)
+    if p.shape != (meta["n_p"],):
+        raise ValueError(f"params: expected {meta['n_p']} values, got shape {p.shape}")
+    x0 = None if x0 is None else np.ascontiguousarray(x0, dtype=float)
+    z0 = None if z0 is None else np.ascontiguousarray(z0, dtype=float)
+    diag = np.zeros(max(meta["n_g"], 1))
+    st = Status()
+    start = time.perf_counter()
+    cmodel.lib.modeler_simulate(cmodel.model, ctypes.byref(opts), _ptr(p), _ptr(x0), _ptr(z0),
+                                ctypes.byref(log), _ptr(diag), ctypes.byref(st))
+    wall = time.perf_counter() - start
+    kept = st.n_logged
+
+    def result(error=None) -> Result:
+        return Result(meta, arrays["t"][:kept], arrays["x"][:kept], arrays["z"][:kept],
+                      arrays["y"][:kept], arrays["lam"][:kept], arrays["pr"][:kept],
+                      arrays["vr"][:kept], wall, st.steps_done, "c", error)
+
+    if st.code != OK:
+        err = _error(meta, options, st, diag[:meta["n_g"]])
+        err.result = result(str(err))
+        raise err
+    return result()

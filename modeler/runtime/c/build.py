@@ -1,0 +1,147 @@
+"""Compile a model's generated C with the shared runtime into a cached shared library.
+
+Compiler: ``$CC`` (default ``cc``, else ``gcc``). Flags: ``$MODELER_CFLAGS`` (split like a
+shell word list) replaces the optimisation flags :data:`DEFAULT_CFLAGS`; ``-std=c99 -fPIC``
+and, for the link, ``-shared ... -lm`` are always added. ``-std=c99`` also keeps GCC from
+contracting a*b+c into FMAs, so results stay close to NumPy's.
+
+The library is cached next to the generated sources under a key hashing the generated
+files, the runtime sources, the compiler identity (``$CC --version``), the flags and, for
+``-march=native``, the CPU model: an unchanged model never recompiles. Compiler failures
+raise :class:`~modeler.codegen.backends.c.build.CompileError` with the command and output.
+"""
+from __future__ import annotations
+
+import functools
+import hashlib
+import logging
+import os
+import platform
+import shlex
+import shutil
+import subprocess
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from modeler.codegen.backends.c.build import CompileError
+from modeler.codegen.templating import TEMPLATE_DIR
+
+log = logging.getLogger(__name__)
+
+RUNTIME_DIR: Path = TEMPLATE_DIR / "c" / "runtime"
+#: Optimisation flags unless MODELER_CFLAGS is set. -O1 compiles the large straight-line
+#: kernels 2-3x faster than -O2 and runs them as fast (benchmarks/README.md).
+DEFAULT_CFLAGS: tuple[str, ...] = ("-O1", "-march=native")
+BASE_FLAGS: tuple[str, ...] = ("-std=c99", "-fPIC")
+
+
+@dataclass(frozen=True)
+class Library:
+    """A compiled model library: path, whether this call compiled it, and how long it took."""
+
+    path: Path
+    compiled: bool
+    seconds: float
+    key: str
+
+
+def compiler() -> str:
+    cc = os.environ.get("CC")
+    if cc:
+        return cc
+    return "cc" if shutil.which("cc") else "gcc"
+
+
+def cflags() -> tuple[str, ...]:
+    env = os.environ.get("MODELER_CFLAGS")
+    extra = tuple(shlex.split(env)) if env is not None else DEFAULT_CFLAGS
+    return BASE_FLAGS + extra
+
+
+@functools.lru_cache(maxsize=8)
+def compiler_identity(cc: str) -> str:
+    """``cc --version`` output (the first line names compiler and version)."""
+    try:
+        out = subprocess.run([cc, "--version"], capture_output=True, text=True, check=False)
+    except OSError as exc:
+        raise CompileError(f"cannot run compiler: {cc} --version\n{exc}") from exc
+    return out.stdout + out.stderr
+
+
+@functools.lru_cache(maxsize=1)
+def _cpu() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+def runtime_sources() -> dict[str, str]:
+    """The shared runtime's C sources and headers (file name -> text)."""
+    return {p.name: p.read_text() for p in sorted(RUNTIME_DIR.iterdir())
+            if p.suffix in (".c", ".h")}
+
+
+def build_key(files: dict[str, str], cc: str, flags: tuple[str, ...]) -> str:
+    h = hashlib.sha256()
+    for group in (files, runtime_sources()):
+        for name in sorted(group):
+            h.update(name.encode() + b"\0" + group[name].encode() + b"\0")
+    h.update(compiler_identity(cc).encode() + b"\0" + "\0".join(flags).encode())
+    if any("native" in f for f in flags):
+        h.update(_cpu().encode())
+    return h.hexdigest()
+
+
+def _run_all(commands: list[list[str]]) -> None:
+    """Run compiler commands in parallel; raise CompileError for the first that fails."""
+    procs = []
+    for cmd in commands:
+        try:
+            procs.append((cmd, subprocess.Popen(cmd, stdout=subprocess.PIPE,
+                                                stderr=subprocess.STDOUT, text=True)))
+        except OSError as exc:
+            for _, p in procs:
+                p.kill()
+            raise CompileError(f"cannot run compiler: {shlex.join(cmd)}\n{exc}") from exc
+    failures = []
+    for cmd, p in procs:
+        out, _ = p.communicate()
+        if p.returncode != 0:
+            failures.append(f"compilation failed (exit {p.returncode}): {shlex.join(cmd)}\n{out}")
+    if failures:
+        raise CompileError("\n".join(failures))
+
+
+def build_library(directory: Path, model_name: str, files: dict[str, str]) -> Library:
+    """The shared library of ``model_name`` whose generated ``files`` are in ``directory``."""
+    cc, flags = compiler(), cflags()
+    key = build_key(files, cc, flags)
+    lib = Path(directory) / f"lib{model_name}_{key[:16]}.so"
+    if lib.is_file():
+        log.info("C library of %s cached: %s", model_name, lib)
+        return Library(lib, False, 0.0, key)
+    start = time.perf_counter()
+    tmp = Path(tempfile.mkdtemp(dir=directory, prefix=".build-"))
+    try:
+        for name, text in runtime_sources().items():
+            (tmp / name).write_text(text)
+        sources = sorted(Path(directory) / n for n in files if n.endswith(".c"))
+        sources += sorted(tmp / n for n in runtime_sources() if n.endswith(".c"))
+        include = ["-I", str(directory), "-I", str(tmp)]
+        objects = [tmp / (s.stem + ".o") for s in sources]
+        _run_all([[cc, *flags, *include, "-c", str(s), "-o", str(o)]
+                  for s, o in zip(sources, objects)])
+        out = tmp / lib.name
+        _run_all([[cc, *flags, "-shared", *(str(o) for o in objects), "-o", str(out), "-lm"]])
+        os.replace(out, lib)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    seconds = time.perf_counter() - start
+    log.info("compiled %s in %.1f s: %s", model_name, seconds, lib)
+    return Library(lib, True, seconds, key)

@@ -1,0 +1,86 @@
+"""Per-model glue of the C runtime: ``<model>_model.h`` / ``<model>_model.c``.
+
+Rendered with the kernels by the C code generation backend (so ``modeler generate --check``
+and the golden files cover it) from ``templates/c/model.{c,h}.jinja``: the model's sizes,
+design state, kernel table entries and the generation-time :class:`~.plan.Plan` as static
+index arrays, exported as ``const modeler_model* <model>_model(void)``.
+"""
+from __future__ import annotations
+
+from typing import Any
+
+from modeler.codegen.errors import CodegenError
+from modeler.codegen.templating import render_template
+from modeler.codegen.text import pack
+
+from .plan import Factor, Pattern, Plan, make_plan
+
+#: Kernels the runtime calls, in the order of the modeler_model fields.
+RUNTIME_KERNELS: tuple[str, ...] = ("inputs", "dynamics", "constraints", "constraints_jac_x",
+                                    "outputs")
+
+
+def patterns_of_ir(model_ir) -> dict[str, dict[str, Pattern]]:
+    """Output patterns per kernel from a :class:`modeler.codegen.ir.ModelIR`."""
+    return {k.name: {p.name: Pattern(p.sparsity.nrow, p.sparsity.ncol, tuple(p.sparsity.colind),
+                                     tuple(p.sparsity.row)) for p in k.outputs}
+            for k in model_ir.kernels}
+
+
+def render_glue(model_ir) -> dict[str, str]:
+    """The glue files of ``model_ir`` (file name -> text)."""
+    from modeler.codegen.backends.c.printer import c_float
+
+    prefix, meta = model_ir.model_name, model_ir.meta
+    names = [k.name for k in model_ir.kernels]
+    missing = [k for k in RUNTIME_KERNELS if k not in names]
+    if missing:
+        raise CodegenError(f"model {prefix!r}: the C runtime needs kernels {', '.join(missing)}")
+    plan = make_plan(meta, patterns_of_ir(model_ir))
+    arrays: list[tuple[str, str, list[str]]] = []
+
+    def array(name: str, values, ctype: str = "int") -> str:
+        """Declare a static array; an empty one becomes a null pointer."""
+        values = list(values)
+        if not values:
+            return "0"
+        symbol = f"{prefix}_{name}"
+        text = [c_float(float(v)) for v in values] if ctype == "double" else [str(int(v)) for v in values]
+        arrays.append((ctype, symbol, pack(text, indent="    ")))
+        return symbol
+
+    def factor(name: str, f: Factor) -> dict[str, Any]:
+        return {"n": f.n, "nnz": f.nnz, "flops": f.flops, "perm": array(f"{name}_perm", f.perm),
+                "rowptr": array(f"{name}_rowptr", f.rowptr), "col": array(f"{name}_col", f.col),
+                "diag": array(f"{name}_diag", f.diag)}
+
+    flat = lambda triples: [v for t in triples for v in t]  # noqa: E731
+    context = {
+        "header": f"{prefix}_model.h",
+        "kernels_header": f"{prefix}_kernels.h",
+        "guard": f"{prefix.upper()}_MODEL_H",
+        "prefix": prefix,
+        "sizes": {k: meta[k] for k in ("n_x", "n_z", "n_g", "n_u", "n_p", "n_y")},
+        "n_quat": len(meta["quaternions"]),
+        "quat": array("quat", meta["quaternions"]),
+        "x0": array("x0", meta["x0"], "double"),
+        "z0": array("z0", meta["z0"], "double"),
+        "kernel_index": {k: names.index(k) for k in RUNTIME_KERNELS},
+        "n_blk": len(plan.blk_ptr) - 1, "n_sz": plan.n_sz, "n_ablk": plan.n_ablk,
+        "blk": {k: array(k, getattr(plan, k)) for k in (
+            "blk_ptr", "blk_rows", "blk_cols_ptr", "blk_cols", "blk_sz", "blk_a", "a_dest",
+            "z_dest", "sz_row", "sz_col", "m_step", "d_step", "g_step_b", "g_step_t", "m_proj",
+            "eye_proj", "g_proj_b", "g_proj_t")},
+        "step": factor("step", plan.step),
+        "proj": factor("proj", plan.proj),
+        "n_ksz": len(plan.ksz), "ksz": array("ksz", flat(plan.ksz)),
+        "n_csz": len(plan.csz), "csz": array("csz", flat(plan.csz)),
+    }
+    context["arrays"] = arrays
+    return {
+        f"{prefix}_model.h": render_template("c/model.h.jinja", prefix, **context),
+        f"{prefix}_model.c": render_template("c/model.c.jinja", prefix, **context),
+    }
+
+
+__all__ = ["RUNTIME_KERNELS", "Plan", "patterns_of_ir", "render_glue"]

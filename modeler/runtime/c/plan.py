@@ -1,0 +1,261 @@
+"""Generation-time analysis for the C runtime: fixed sparse patterns and elimination order.
+
+Everything here depends only on the kernels' sparsity patterns, never on values, so it is
+computed once when the C sources are generated and emitted as static index arrays
+(``<model>_model.c``). The C runtime then does a fixed amount of work per step.
+
+Two saddle systems are factored (unknowns: velocity coordinates, then constraint rows)::
+
+    step        [ T  G^T ]   T = M - h D - h^2 K S Z     (n_z x n_z)
+                [ B   0  ]   B = G + h C S Z             (n_g x n_z)
+    projection  [ W  G^T ]   W = M or I
+                [ G   0  ]
+
+S = (I - h A)^-1 is block diagonal: A only couples the coordinates of each quaternion, so
+the blocks are the connected components of A's pattern (4x4 per body, 1x1 elsewhere) and
+S Z is stored as one small dense block per component.
+
+Each saddle matrix is factored as P A P^T = L U without pivoting, on the fill pattern of a
+symbolic elimination in a fixed order: minimum degree, except that a constraint row may only
+be eliminated after every velocity coordinate it touches. The (1,1) block is a perturbed
+mass matrix, so the velocity pivots are nonzero, and a constraint row's pivot is then an
+entry of -B T^-1 G^T, nonzero while the constraints are independent. The runtime still
+checks every pivot and reports a singular matrix.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+
+@dataclass(frozen=True)
+class Pattern:
+    """Column-compressed (CSC) pattern of an (nrow x ncol) matrix, CasADi's order."""
+
+    nrow: int
+    ncol: int
+    colind: tuple[int, ...]
+    row: tuple[int, ...]
+
+    @property
+    def nnz(self) -> int:
+        return len(self.row)
+
+    def entries(self) -> list[tuple[int, int]]:
+        """(row, col) of each structural nonzero, in storage order."""
+        return [(self.row[k], j) for j in range(self.ncol)
+                for k in range(self.colind[j], self.colind[j + 1])]
+
+
+@dataclass
+class Factor:
+    """Fill pattern of P A P^T = L U for an n x n matrix, rows in pivot order (CSR).
+
+    perm[k]: original index of the k-th pivot; rowptr/col: pattern of L + U (columns sorted,
+    permuted indices); diag[k]: position of the pivot in col; flops: multiply-adds of one
+    factorisation.
+    """
+
+    n: int
+    perm: list[int]
+    rowptr: list[int]
+    col: list[int]
+    diag: list[int]
+    flops: int
+    position: dict[tuple[int, int], int] = field(repr=False)
+
+    @property
+    def nnz(self) -> int:
+        return len(self.col)
+
+    def pos(self, i: int, j: int) -> int:
+        """Storage position of original entry (i, j); it must be in the pattern."""
+        return self.position[(i, j)]
+
+
+@dataclass
+class Plan:
+    """All index arrays the C runtime needs for one model (see module docstring)."""
+
+    n_x: int
+    n_z: int
+    n_g: int
+    # S Z: dense blocks per component of A
+    blk_ptr: list[int]          # rows of block b: blk_rows[blk_ptr[b]:blk_ptr[b+1]]
+    blk_rows: list[int]
+    blk_cols_ptr: list[int]     # columns of Z touching block b
+    blk_cols: list[int]
+    blk_sz: list[int]           # first S Z entry of block b (column-major r x c block)
+    blk_a: list[int]            # first entry of block b in the dense (I - hA) storage
+    a_dest: list[int]           # A nonzero -> position in the dense block storage
+    z_dest: list[int]           # Z nonzero -> S Z entry
+    sz_row: list[int]
+    sz_col: list[int]
+    step: Factor
+    proj: Factor
+    # step matrix assembly: positions in step-factor storage
+    m_step: list[int]
+    d_step: list[int]
+    g_step_b: list[int]         # G (i, j) -> B entry (n_z + i, j)
+    g_step_t: list[int]         # G (i, j) -> G^T entry (j, n_z + i)
+    ksz: list[tuple[int, int, int]]   # (dest, K nonzero, S Z entry): T -= h^2 K SZ
+    csz: list[tuple[int, int, int]]   # (dest, C nonzero, S Z entry): B += h C SZ
+    # projection matrix assembly
+    m_proj: list[int]
+    eye_proj: list[int]         # diagonal (i, i), i < n_z
+    g_proj_b: list[int]
+    g_proj_t: list[int]
+
+    @property
+    def n_sz(self) -> int:
+        return len(self.sz_row)
+
+    @property
+    def n_ablk(self) -> int:
+        return self.blk_a[-1]
+
+
+def _components(n: int, pattern: Pattern) -> list[list[int]]:
+    """Connected components of the symmetrised pattern of an n x n matrix, sorted."""
+    parent = list(range(n))
+
+    def find(a: int) -> int:
+        while parent[a] != a:
+            parent[a] = parent[parent[a]]
+            a = parent[a]
+        return a
+
+    for i, j in pattern.entries():
+        ri, rj = find(i), find(j)
+        if ri != rj:
+            parent[max(ri, rj)] = min(ri, rj)
+    groups: dict[int, list[int]] = {}
+    for i in range(n):
+        groups.setdefault(find(i), []).append(i)
+    return sorted(groups.values())
+
+
+def order_and_fill(n: int, n_z: int, entries: set[tuple[int, int]]) -> Factor:
+    """Constrained minimum-degree order and the fill pattern of an n x n saddle matrix.
+
+    Unknowns < n_z are velocity coordinates, the rest constraint rows; a constraint row
+    becomes eligible once every velocity coordinate adjacent to it in the original matrix
+    has been eliminated. Ties go to the lowest index, so the result is deterministic.
+    """
+    adj: list[set[int]] = [set() for _ in range(n)]
+    for i, j in entries:
+        if i != j:
+            adj[i].add(j)
+            adj[j].add(i)
+    waiting = [sum(1 for j in adj[i] if j < n_z) if i >= n_z else 0 for i in range(n)]
+    touches = [[c for c in adj[i] if c >= n_z] for i in range(n_z)]
+    alive = [True] * n
+    order: list[int] = []
+    later: list[list[int]] = []
+    for _ in range(n):
+        best = min((len(adj[i]), i) for i in range(n) if alive[i] and waiting[i] == 0)[1]
+        nbrs = sorted(adj[best])
+        order.append(best)
+        later.append(nbrs)
+        alive[best] = False
+        for a in nbrs:
+            adj[a].discard(best)
+            adj[a].update(b for b in nbrs if b != a)
+        if best < n_z:
+            for c in touches[best]:
+                waiting[c] -= 1
+    rank = {v: k for k, v in enumerate(order)}
+    rows: list[set[int]] = [{k} for k in range(n)]
+    for k, nbrs in enumerate(later):
+        for v in nbrs:
+            rows[k].add(rank[v])      # U part of row k
+            rows[rank[v]].add(k)      # L part of row rank[v]
+    rowptr, col, diag = [0], [], []
+    for k in range(n):
+        cols = sorted(rows[k])
+        diag.append(len(col) + cols.index(k))
+        col += cols
+        rowptr.append(len(col))
+    n_upper = [rowptr[k + 1] - diag[k] - 1 for k in range(n)]
+    flops = sum(n_upper[j] for k in range(n) for j in col[rowptr[k]:diag[k]])
+    position = {}
+    for k in range(n):
+        for p in range(rowptr[k], rowptr[k + 1]):
+            position[(order[k], order[col[p]])] = p
+    return Factor(n, order, rowptr, col, diag, flops, position)
+
+
+def make_plan(meta: dict, sparsity: dict[str, dict[str, Pattern]]) -> Plan:
+    """The plan of a model from its size description and kernel output patterns."""
+    n_x, n_z, n_g = meta["n_x"], meta["n_z"], meta["n_g"]
+    dyn, con = sparsity["dynamics"], sparsity["constraints"]
+    A, Z, M, D, K = dyn["A"], dyn["Z"], dyn["M"], dyn["D"], dyn["K"]
+    G, C = con["G"], sparsity["constraints_jac_x"]["C"]
+
+    # S Z blocks
+    blocks = _components(n_x, A)
+    block_of = {r: b for b, rows in enumerate(blocks) for r in rows}
+    z_by_block: dict[int, set[int]] = {}
+    for i, j in Z.entries():
+        z_by_block.setdefault(block_of[i], set()).add(j)
+    blk_ptr, blk_rows, blk_cols_ptr, blk_cols, blk_sz, blk_a = [0], [], [0], [], [0], [0]
+    sz_index: dict[tuple[int, int], int] = {}
+    sz_row, sz_col = [], []
+    for b, rows in enumerate(blocks):
+        cols = sorted(z_by_block.get(b, ()))
+        blk_rows += rows
+        blk_ptr.append(len(blk_rows))
+        blk_cols += cols
+        blk_cols_ptr.append(len(blk_cols))
+        for j in cols:
+            for i in rows:
+                sz_index[(i, j)] = len(sz_row)
+                sz_row.append(i)
+                sz_col.append(j)
+        blk_sz.append(len(sz_row))
+        blk_a.append(blk_a[-1] + len(rows) ** 2)
+    a_dest = []
+    for i, j in A.entries():
+        b = block_of[i]
+        rows = blocks[b]
+        a_dest.append(blk_a[b] + rows.index(j) * len(rows) + rows.index(i))  # column-major
+    z_dest = [sz_index[e] for e in Z.entries()]
+    sz_by_row: dict[int, list[int]] = {}
+    for s, (i, j) in enumerate(zip(sz_row, sz_col)):
+        sz_by_row.setdefault(i, []).append(s)
+
+    def product(P: Pattern, row_offset: int) -> list[tuple[int, int, int]]:
+        return [(row_offset + i, k, s) for k, (i, m) in enumerate(P.entries())
+                for s in sz_by_row.get(m, ())]
+
+    ksz, csz = product(K, 0), product(C, n_z)
+    g_entries = G.entries()
+
+    # step matrix pattern and factor
+    step_entries = {(i, i) for i in range(n_z)}
+    step_entries |= set(M.entries()) | set(D.entries())
+    step_entries |= {(i, sz_col[s]) for i, _, s in ksz} | {(i, sz_col[s]) for i, _, s in csz}
+    step_entries |= {(n_z + i, j) for i, j in g_entries} | {(j, n_z + i) for i, j in g_entries}
+    step = order_and_fill(n_z + n_g, n_z, step_entries)
+
+    proj_entries = {(i, i) for i in range(n_z)} | set(M.entries())
+    proj_entries |= {(n_z + i, j) for i, j in g_entries} | {(j, n_z + i) for i, j in g_entries}
+    proj = order_and_fill(n_z + n_g, n_z, proj_entries)
+
+    def triples(prod: list[tuple[int, int, int]], f: Factor) -> list[tuple[int, int, int]]:
+        return sorted((f.pos(i, sz_col[s]), k, s) for i, k, s in prod)
+
+    return Plan(
+        n_x=n_x, n_z=n_z, n_g=n_g,
+        blk_ptr=blk_ptr, blk_rows=blk_rows, blk_cols_ptr=blk_cols_ptr, blk_cols=blk_cols,
+        blk_sz=blk_sz, blk_a=blk_a, a_dest=a_dest, z_dest=z_dest, sz_row=sz_row,
+        sz_col=sz_col, step=step, proj=proj,
+        m_step=[step.pos(i, j) for i, j in M.entries()],
+        d_step=[step.pos(i, j) for i, j in D.entries()],
+        g_step_b=[step.pos(n_z + i, j) for i, j in g_entries],
+        g_step_t=[step.pos(j, n_z + i) for i, j in g_entries],
+        ksz=triples(ksz, step), csz=triples(csz, step),
+        m_proj=[proj.pos(i, j) for i, j in M.entries()],
+        eye_proj=[proj.pos(i, i) for i in range(n_z)],
+        g_proj_b=[proj.pos(n_z + i, j) for i, j in g_entries],
+        g_proj_t=[proj.pos(j, n_z + i) for i, j in g_entries],
+    )

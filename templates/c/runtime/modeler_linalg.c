@@ -1,0 +1,172 @@
+/* Linear algebra of the modeler C runtime; see modeler_linalg.h. C99, no allocation. */
+#include "modeler_linalg.h"
+
+#include <float.h>
+#include <math.h>
+
+int modeler_lu_factor(const modeler_factor_plan* f, double* val, double* w) {
+    const int* rowptr = f->rowptr;
+    const int* col = f->col;
+    const int* diag = f->diag;
+    int i, p, q;
+    for (i = 0; i < f->n; ++i) {
+        const int start = rowptr[i], end = rowptr[i + 1], d = diag[i];
+        double scale = 0.0, pivot;
+        for (p = start; p < end; ++p) {
+            w[col[p]] = val[p];
+            if (fabs(val[p]) > scale) scale = fabs(val[p]);
+        }
+        /* row i of L: eliminate with the earlier rows k, in increasing order */
+        for (p = start; p < d; ++p) {
+            const int k = col[p];
+            const int kend = rowptr[k + 1];
+            const double lik = w[k] / val[diag[k]];
+            w[k] = lik;
+            for (q = diag[k] + 1; q < kend; ++q) {
+                w[col[q]] -= lik * val[q];
+            }
+        }
+        for (p = start; p < end; ++p) {
+            val[p] = w[col[p]];
+            w[col[p]] = 0.0;
+        }
+        for (p = d; p < end; ++p) {
+            if (fabs(val[p]) > scale) scale = fabs(val[p]);
+        }
+        pivot = fabs(val[d]);
+        if (pivot <= 1e-14 * scale) return f->perm[i];
+    }
+    return -1;
+}
+
+void modeler_lu_solve(const modeler_factor_plan* f, const double* val, const double* b,
+                      double* x, double* y) {
+    const int* rowptr = f->rowptr;
+    const int* col = f->col;
+    const int* diag = f->diag;
+    int i, p;
+    for (i = 0; i < f->n; ++i) {
+        double s = b[f->perm[i]];
+        for (p = rowptr[i]; p < diag[i]; ++p) s -= val[p] * y[col[p]];
+        y[i] = s;
+    }
+    for (i = f->n - 1; i >= 0; --i) {
+        double s = y[i];
+        for (p = diag[i] + 1; p < rowptr[i + 1]; ++p) s -= val[p] * y[col[p]];
+        y[i] = s / val[diag[i]];
+    }
+    for (i = 0; i < f->n; ++i) x[f->perm[i]] = y[i];
+}
+
+int modeler_dense_solve(int r, int c, double* a, double* b) {
+    int k, i, j;
+    for (k = 0; k < r; ++k) {
+        int piv = k;
+        double best = fabs(a[k * r + k]);
+        for (i = k + 1; i < r; ++i) {
+            if (fabs(a[k * r + i]) > best) {
+                best = fabs(a[k * r + i]);
+                piv = i;
+            }
+        }
+        if (best == 0.0) return 1;
+        if (piv != k) {
+            for (j = 0; j < r; ++j) {
+                double tmp = a[j * r + k];
+                a[j * r + k] = a[j * r + piv];
+                a[j * r + piv] = tmp;
+            }
+            for (j = 0; j < c; ++j) {
+                double tmp = b[j * r + k];
+                b[j * r + k] = b[j * r + piv];
+                b[j * r + piv] = tmp;
+            }
+        }
+        for (i = k + 1; i < r; ++i) {
+            const double l = a[k * r + i] / a[k * r + k];
+            for (j = k + 1; j < r; ++j) a[j * r + i] -= l * a[j * r + k];
+            for (j = 0; j < c; ++j) b[j * r + i] -= l * b[j * r + k];
+        }
+    }
+    for (j = 0; j < c; ++j) {
+        double* x = b + j * r;
+        for (i = r - 1; i >= 0; --i) {
+            double s = x[i];
+            for (k = i + 1; k < r; ++k) s -= a[k * r + i] * x[k];
+            x[i] = s / a[i * r + i];
+        }
+    }
+    return 0;
+}
+
+int modeler_rank(int nr, int nc, double* a, int* perm, double* flags) {
+    const int kmax = nr < nc ? nr : nc;
+    double tol = 0.0;
+    int rank = kmax, i, j, k;
+    for (j = 0; j < nc; ++j) {
+        perm[j] = j;
+        flags[j] = 0.0;
+    }
+    for (k = 0; k < kmax; ++k) {
+        int best = k;
+        double best_norm = -1.0, alpha, beta, vnorm, *ak;
+        for (j = k; j < nc; ++j) {
+            double s = 0.0;
+            for (i = k; i < nr; ++i) s += a[j * nr + i] * a[j * nr + i];
+            if (s > best_norm) {
+                best_norm = s;
+                best = j;
+            }
+        }
+        if (best != k) {
+            int t = perm[k];
+            perm[k] = perm[best];
+            perm[best] = t;
+            for (i = 0; i < nr; ++i) {
+                double tmp = a[k * nr + i];
+                a[k * nr + i] = a[best * nr + i];
+                a[best * nr + i] = tmp;
+            }
+        }
+        alpha = sqrt(best_norm);
+        if (k == 0) tol = (nr > nc ? nr : nc) * DBL_EPSILON * alpha * 1e3;
+        if (!(alpha > tol)) {
+            rank = k;
+            break;
+        }
+        /* Householder reflector v = a_k - beta e_k, applied to the later columns */
+        ak = a + k * nr;
+        beta = ak[k] >= 0.0 ? -alpha : alpha;
+        ak[k] -= beta;
+        vnorm = 0.0;
+        for (i = k; i < nr; ++i) vnorm += ak[i] * ak[i];
+        for (j = k + 1; j < nc; ++j) {
+            double* aj = a + j * nr;
+            double dot = 0.0;
+            for (i = k; i < nr; ++i) dot += ak[i] * aj[i];
+            dot *= 2.0 / vnorm;
+            for (i = k; i < nr; ++i) aj[i] -= dot * ak[i];
+        }
+        ak[k] = beta;
+        for (i = k + 1; i < nr; ++i) ak[i] = 0.0;
+    }
+    if (rank < nc) {
+        /* null vectors [-R11^-1 R12 e_j; e_j], column j >= rank; R12 e_j is overwritten */
+        for (j = rank; j < nc; ++j) {
+            double* c = a + j * nr;
+            double norm = 1.0;
+            for (i = rank - 1; i >= 0; --i) {
+                double s = c[i];
+                for (k = i + 1; k < rank; ++k) s -= a[k * nr + i] * c[k];
+                c[i] = s / a[i * nr + i];
+                norm += c[i] * c[i];
+            }
+            norm = sqrt(norm);
+            for (i = 0; i < rank; ++i) {
+                if (fabs(c[i]) / norm > 1e-8) flags[perm[i]] = 1.0;
+            }
+            flags[perm[j]] = 1.0;
+        }
+    }
+    return rank;
+}

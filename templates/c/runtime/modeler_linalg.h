@@ -1,0 +1,33 @@
+/* Linear algebra of the modeler C runtime (internal header).
+ *
+ * Sparse LU on a fill pattern fixed at generation time (no pivoting: the order makes the
+ * pivots nonzero, each is still checked), tiny dense solves with partial pivoting, and the
+ * rank check of the constraint Jacobian (Householder QR with column pivoting, initial
+ * conditions only). No function allocates.
+ */
+#ifndef MODELER_LINALG_H
+#define MODELER_LINALG_H
+
+#include "modeler_runtime.h"
+
+/* Factor the matrix whose entries sit in val (the plan's storage order) in place.
+ * w: n zeroed doubles, returned zeroed. Returns -1, or the original index of the first
+ * pivot that is zero relative to its row (|pivot| <= 1e-14 max |row entry|). A NaN pivot
+ * is not reported here; it shows up as a non-finite solution. */
+int modeler_lu_factor(const modeler_factor_plan* f, double* val, double* w);
+
+/* Solve with the factors: x = A^-1 b (original order); y: n doubles of work. */
+void modeler_lu_solve(const modeler_factor_plan* f, const double* val, const double* b,
+                      double* x, double* y);
+
+/* Solve the r x r system a X = b for c right-hand sides in place (both column-major),
+ * partial pivoting; returns 0, or 1 for an exactly singular a. */
+int modeler_dense_solve(int r, int c, double* a, double* b);
+
+/* Numerical rank of the nr x nc column-major matrix a (overwritten), with the tolerance
+ * of numpy.linalg.matrix_rank scaled by 1e3: max(nr, nc) eps |r_00| 1e3. When the rank is
+ * below nc, flags[j] = 1 for every column j in the support of the null space (entries of
+ * the normalised null vectors above 1e-8), else 0. perm: nc ints of work. */
+int modeler_rank(int nr, int nc, double* a, int* perm, double* flags);
+
+#endif /* MODELER_LINALG_H */

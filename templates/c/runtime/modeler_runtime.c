@@ -1,0 +1,567 @@
+/* modeler shared C runtime: the simulation loop; see modeler_runtime.h. C99. */
+#include "modeler_runtime.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "modeler_linalg.h"
+
+#define MODELER_RUNTIME_VERSION 1
+
+int modeler_runtime_version(void) { return MODELER_RUNTIME_VERSION; }
+
+/* ------------------------------------------------------------------ small helpers */
+
+/* CasADi compressed pattern: nrow, ncol, colind[ncol + 1], row[nnz]. */
+static int sp_nnz(const int* sp) { return sp[2 + sp[1]]; }
+static const int* sp_colind(const int* sp) { return sp + 2; }
+static const int* sp_row(const int* sp) { return sp + 3 + sp[1]; }
+
+/* dense (n) <- column vector nonzeros */
+static void scatter(const int* sp, const double* nz, double* dense, int n) {
+    const int* row = sp_row(sp);
+    int k, nnz = sp_nnz(sp);
+    for (k = 0; k < n; ++k) dense[k] = 0.0;
+    for (k = 0; k < nnz; ++k) dense[row[k]] = nz[k];
+}
+
+/* y += alpha A v for a CSC matrix A */
+static void matvec_add(const int* sp, const double* nz, double alpha, const double* v,
+                       double* y) {
+    const int* colind = sp_colind(sp);
+    const int* row = sp_row(sp);
+    int j, k;
+    for (j = 0; j < sp[1]; ++j) {
+        for (k = colind[j]; k < colind[j + 1]; ++k) y[row[k]] += alpha * nz[k] * v[j];
+    }
+}
+
+/* max |v_i|, NaN if any entry is NaN (as numpy's max) */
+static double max_abs(const double* v, int n) {
+    double m = 0.0;
+    int i;
+    for (i = 0; i < n; ++i) {
+        if (v[i] != v[i]) return NAN;
+        if (fabs(v[i]) > m) m = fabs(v[i]);
+    }
+    return m;
+}
+
+static int all_finite(const double* v, int n) {
+    int i;
+    for (i = 0; i < n; ++i) {
+        if (!isfinite(v[i])) return 0;
+    }
+    return 1;
+}
+
+static void normalize_quaternions(const modeler_model* m, double* x) {
+    int k;
+    for (k = 0; k < m->n_quat; ++k) {
+        double* q = x + m->quat[k];
+        const double n = sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
+        q[0] /= n;
+        q[1] /= n;
+        q[2] /= n;
+        q[3] /= n;
+    }
+}
+
+static void eval(const modeler_sim* s, const modeler_kernel* k, double t, const double* x,
+                 const double* z, double** res) {
+    const double* arg[6];
+    arg[0] = &t;
+    arg[1] = x;
+    arg[2] = z;
+    arg[3] = s->u;
+    arg[4] = s->du;
+    arg[5] = s->p;
+    k->eval(arg, res, s->kw);
+}
+
+static void eval_constraints(const modeler_sim* s, double t, const double* x, const double* z) {
+    double* res[4];
+    res[0] = s->g;
+    res[1] = s->G;
+    res[2] = s->gt;
+    res[3] = s->Zc;
+    eval(s, s->m->constraints, t, x, z, res);
+}
+
+static void eval_inputs(modeler_sim* s, double t) {
+    double* res[2];
+    const double* arg[6];
+    const int n_u = s->m->n_u;
+    res[0] = s->un;
+    res[1] = s->un + n_u;
+    arg[0] = &t;
+    arg[1] = 0;
+    arg[2] = 0;
+    arg[3] = 0;
+    arg[4] = 0;
+    arg[5] = s->p;
+    s->m->inputs->eval(arg, res, s->kw);
+    scatter(s->sp_u, res[0], s->u, n_u);
+    scatter(s->sp_du, res[1], s->du, n_u);
+}
+
+static int fail(modeler_status* st, int code, int phase, int step, double t, int index,
+                double value, const char* what) {
+    st->code = code;
+    st->phase = phase;
+    st->step = step;
+    st->t = t;
+    st->index = index;
+    st->value = value;
+    snprintf(st->message, sizeof st->message, "simulation stopped at t = %.6g s (step %d): %s",
+             t, step, what);
+    return code;
+}
+
+/* ------------------------------------------------------------------ workspace */
+
+/* Lay the views out in work (or, with base NULL, only count); returns doubles used. */
+static size_t carve(modeler_sim* s, const modeler_model* m, double* base) {
+    const modeler_plan* pl = m->plan;
+    const size_t n = (size_t)m->n_z + (size_t)m->n_g;
+    size_t off = 0;
+    int i, kw = 0;
+    const modeler_kernel* ks[5];
+    ks[0] = m->inputs;
+    ks[1] = m->dynamics;
+    ks[2] = m->constraints;
+    ks[3] = m->constraints_jac_x;
+    ks[4] = m->outputs;
+    for (i = 0; i < 5; ++i) {
+        if (ks[i]->n_w() > kw) kw = ks[i]->n_w();
+    }
+#define TAKE(ptr, count) do { (ptr) = base ? base + off : 0; off += (size_t)(count); } while (0)
+    TAKE(s->x, m->n_x);
+    TAKE(s->xs, m->n_x);
+    TAKE(s->z, m->n_z);
+    TAKE(s->zs, m->n_z);
+    TAKE(s->u, m->n_u);
+    TAKE(s->du, m->n_u);
+    TAKE(s->un, 2 * m->n_u);
+    TAKE(s->lam, m->n_g);
+    TAKE(s->lam_new, m->n_g);
+    TAKE(s->vx, m->n_x);
+    TAKE(s->vz, m->n_z);
+    TAKE(s->vg, m->n_g);
+    TAKE(s->y, m->n_y);
+    TAKE(s->yn, m->n_y);
+    TAKE(s->M, m->dynamics->nnz_out(0));
+    TAKE(s->f, m->dynamics->nnz_out(1));
+    TAKE(s->Z, m->dynamics->nnz_out(2));
+    TAKE(s->A, m->dynamics->nnz_out(3));
+    TAKE(s->K, m->dynamics->nnz_out(4));
+    TAKE(s->D, m->dynamics->nnz_out(5));
+    TAKE(s->g, m->constraints->nnz_out(0));
+    TAKE(s->G, m->constraints->nnz_out(1));
+    TAKE(s->gt, m->constraints->nnz_out(2));
+    TAKE(s->Zc, m->constraints->nnz_out(3));
+    TAKE(s->C, m->constraints_jac_x->nnz_out(0));
+    TAKE(s->ablk, pl->n_ablk);
+    TAKE(s->sz, pl->n_sz);
+    TAKE(s->fs, pl->step.nnz);
+    TAKE(s->fp, pl->proj.nnz);
+    TAKE(s->w, n);
+    TAKE(s->ly, n);
+    TAKE(s->rhs, n);
+    TAKE(s->sol, n);
+    TAKE(s->dense_g, (size_t)m->n_z * (size_t)m->n_g);
+    TAKE(s->kw, kw);
+#undef TAKE
+    return off;
+}
+
+size_t modeler_work_size(const modeler_model* m) {
+    modeler_sim s;
+    return carve(&s, m, 0) * sizeof(double) + (size_t)m->n_g * sizeof(int);
+}
+
+int modeler_init(modeler_sim* s, const modeler_model* m, const modeler_options* opt,
+                 const double* p, void* work, size_t work_bytes, modeler_status* st) {
+    size_t n_d;
+    memset(st, 0, sizeof *st);
+    memset(s, 0, sizeof *s);
+    if (work == 0 || work_bytes < modeler_work_size(m)) {
+        return fail(st, MODELER_BAD_ARGUMENT, 0, 0, 0.0, -1, 0.0, "work buffer too small");
+    }
+    if (!(opt->h > 0.0) || opt->n_steps < 0 || opt->projection_iterations < 1
+        || opt->log_every < 1 || opt->initial_iterations < 0) {
+        return fail(st, MODELER_BAD_ARGUMENT, 0, 0, 0.0, -1, 0.0, "invalid runtime options");
+    }
+    memset(work, 0, work_bytes);
+    s->m = m;
+    s->opt = *opt;
+    s->p = p;
+    n_d = carve(s, m, (double*)work);
+    s->iw = (int*)((double*)work + n_d);
+    s->sp_f = m->dynamics->sparsity_out(1);
+    s->sp_Z = m->dynamics->sparsity_out(2);
+    s->sp_A = m->dynamics->sparsity_out(3);
+    s->sp_K = m->dynamics->sparsity_out(4);
+    s->sp_g = m->constraints->sparsity_out(0);
+    s->sp_G = m->constraints->sparsity_out(1);
+    s->sp_gt = m->constraints->sparsity_out(2);
+    s->sp_Zc = m->constraints->sparsity_out(3);
+    s->sp_C = m->constraints_jac_x->sparsity_out(0);
+    s->sp_y = m->outputs->sparsity_out(0);
+    s->sp_u = m->inputs->sparsity_out(0);
+    s->sp_du = m->inputs->sparsity_out(1);
+    return MODELER_OK;
+}
+
+/* ------------------------------------------------------------------ linear algebra steps */
+
+/* S Z = (I - hA)^-1 Z into s->sz; returns nonzero when a block is singular */
+static int make_sz(modeler_sim* s) {
+    const modeler_plan* pl = s->m->plan;
+    const double h = s->opt.h;
+    const int n_a = sp_nnz(s->sp_A), n_zz = sp_nnz(s->sp_Z);
+    int b, k;
+    for (k = 0; k < pl->n_ablk; ++k) s->ablk[k] = 0.0;
+    for (b = 0; b < pl->n_blk; ++b) {
+        const int r = pl->blk_ptr[b + 1] - pl->blk_ptr[b];
+        for (k = 0; k < r; ++k) s->ablk[pl->blk_a[b] + k * r + k] = 1.0;
+    }
+    for (k = 0; k < n_a; ++k) s->ablk[pl->a_dest[k]] -= h * s->A[k];
+    for (k = 0; k < pl->n_sz; ++k) s->sz[k] = 0.0;
+    for (k = 0; k < n_zz; ++k) s->sz[pl->z_dest[k]] = s->Z[k];
+    for (b = 0; b < pl->n_blk; ++b) {
+        const int r = pl->blk_ptr[b + 1] - pl->blk_ptr[b];
+        const int c = pl->blk_cols_ptr[b + 1] - pl->blk_cols_ptr[b];
+        if (c > 0 && modeler_dense_solve(r, c, s->ablk + pl->blk_a[b], s->sz + pl->blk_sz[b])) {
+            return 1;
+        }
+    }
+    return 0;
+}
+
+/* out (n_x) = S Z v */
+static void sz_times(const modeler_sim* s, const double* v, double* out) {
+    const modeler_plan* pl = s->m->plan;
+    int k;
+    for (k = 0; k < s->m->n_x; ++k) out[k] = 0.0;
+    for (k = 0; k < pl->n_sz; ++k) out[pl->sz_row[k]] += s->sz[k] * v[pl->sz_col[k]];
+}
+
+/* the projection matrix [W G^T; G 0] in s->fp (W = M or I) */
+static void assemble_projection(modeler_sim* s) {
+    const modeler_plan* pl = s->m->plan;
+    const int n_g = sp_nnz(s->sp_G);
+    int k;
+    for (k = 0; k < pl->proj.nnz; ++k) s->fp[k] = 0.0;
+    if (s->opt.weight_identity) {
+        for (k = 0; k < s->m->n_z; ++k) s->fp[pl->eye_proj[k]] = 1.0;
+    } else {
+        const int n_m = s->m->dynamics->nnz_out(0);
+        for (k = 0; k < n_m; ++k) s->fp[pl->m_proj[k]] += s->M[k];
+    }
+    for (k = 0; k < n_g; ++k) {
+        s->fp[pl->g_proj_b[k]] += s->G[k];
+        s->fp[pl->g_proj_t[k]] += s->G[k];
+    }
+}
+
+/* Solve [W G^T; G 0][a; .] = [0; -c] (c in s->vg, n_g) with W and s->G; a -> s->sol.
+ * Returns MODELER_OK, MODELER_SINGULAR (*index: unknown) or MODELER_NONFINITE_SOLUTION. */
+static int projection_solve(modeler_sim* s, int* index) {
+    const int n_z = s->m->n_z, n = n_z + s->m->n_g;
+    int k;
+    assemble_projection(s);
+    *index = modeler_lu_factor(&s->m->plan->proj, s->fp, s->w);
+    if (*index >= 0) return MODELER_SINGULAR;
+    for (k = 0; k < n_z; ++k) s->rhs[k] = 0.0;
+    for (k = 0; k < s->m->n_g; ++k) s->rhs[n_z + k] = -s->vg[k];
+    modeler_lu_solve(&s->m->plan->proj, s->fp, s->rhs, s->sol, s->ly);
+    if (!all_finite(s->sol, n)) return MODELER_NONFINITE_SOLUTION;
+    return MODELER_OK;
+}
+
+/* s->vg = G z + g_t with the current constraint values */
+static void velocity_residual(modeler_sim* s, const double* z) {
+    scatter(s->sp_gt, s->gt, s->vg, s->m->n_g);
+    matvec_add(s->sp_G, s->G, 1.0, z, s->vg);
+}
+
+/* ------------------------------------------------------------------ one step */
+
+/* The step matrix and right-hand side from the kernel values at the start of the step. */
+static void assemble_step(modeler_sim* s) {
+    const modeler_model* m = s->m;
+    const modeler_plan* pl = m->plan;
+    const double h = s->opt.h, h2 = h * h;
+    const int n_z = m->n_z, n_g = m->n_g;
+    const int n_m = m->dynamics->nnz_out(0), n_d = m->dynamics->nnz_out(5);
+    const int n_G = sp_nnz(s->sp_G);
+    double* fs = s->fs;
+    int k;
+    for (k = 0; k < pl->step.nnz; ++k) fs[k] = 0.0;
+    for (k = 0; k < n_m; ++k) fs[pl->m_step[k]] += s->M[k];
+    for (k = 0; k < n_d; ++k) fs[pl->d_step[k]] -= h * s->D[k];
+    for (k = 0; k < n_G; ++k) {
+        fs[pl->g_step_b[k]] += s->G[k];
+        fs[pl->g_step_t[k]] += s->G[k];
+    }
+    for (k = 0; k < pl->n_ksz; ++k) {
+        const int* t = pl->ksz + 3 * k;
+        fs[t[0]] -= h2 * (s->K[t[1]] * s->sz[t[2]]);
+    }
+    for (k = 0; k < pl->n_csz; ++k) {
+        const int* t = pl->csz + 3 * k;
+        fs[t[0]] += h * (s->C[t[1]] * s->sz[t[2]]);
+    }
+    /* rhs = [h f + h^2 K (S Z z); -(G z + g_t) - h C (S Z z)] */
+    sz_times(s, s->z, s->vx);
+    scatter(s->sp_f, s->f, s->rhs, n_z);
+    for (k = 0; k < n_z; ++k) s->rhs[k] *= h;
+    matvec_add(s->sp_K, s->K, h2, s->vx, s->rhs);
+    velocity_residual(s, s->z);
+    for (k = 0; k < n_g; ++k) s->rhs[n_z + k] = -s->vg[k];
+    matvec_add(s->sp_C, s->C, -h, s->vx, s->rhs + n_z);
+}
+
+int modeler_step(modeler_sim* s, modeler_status* st) {
+    const modeler_model* m = s->m;
+    const double h = s->opt.h;
+    const int n_x = m->n_x, n_z = m->n_z, n_g = m->n_g, step = s->n + 1;
+    const double t = s->t, t_new = step * h;
+    double* res[6];
+    int code = MODELER_OK, index, it, k;
+
+    res[0] = s->M;
+    res[1] = s->f;
+    res[2] = s->Z;
+    res[3] = s->A;
+    res[4] = s->K;
+    res[5] = s->D;
+    eval(s, m->dynamics, t, s->x, s->z, res);
+    eval_constraints(s, t, s->x, s->z);
+    res[0] = s->C;
+    eval(s, m->constraints_jac_x, t, s->x, s->z, res);
+    if (make_sz(s)) {
+        return fail(st, MODELER_SINGULAR, 1, step, t_new, -1, 0.0,
+                    "singular matrix in the step (Singular matrix)");
+    }
+    assemble_step(s);
+    index = modeler_lu_factor(&m->plan->step, s->fs, s->w);
+    if (index >= 0) {
+        return fail(st, MODELER_SINGULAR, 1, step, t_new, index, 0.0,
+                    "singular matrix in the step (Singular matrix)");
+    }
+    modeler_lu_solve(&m->plan->step, s->fs, s->rhs, s->sol, s->ly);
+    if (!all_finite(s->sol, n_z + n_g)) {
+        return fail(st, MODELER_NONFINITE_SOLUTION, 1, step, t_new, -1, 0.0,
+                    "singular matrix in the step (non-finite solution)");
+    }
+    /* x+ = x + h S Z (z + dz), z+ = z + dz, lambda = mu / h */
+    for (k = 0; k < n_z; ++k) s->zs[k] = s->z[k] + s->sol[k];
+    sz_times(s, s->zs, s->vx);
+    for (k = 0; k < n_x; ++k) s->xs[k] = s->x[k] + h * s->vx[k];
+    normalize_quaternions(m, s->xs);
+    for (k = 0; k < n_g; ++k) s->lam_new[k] = s->sol[n_z + k] / h;
+
+    /* projection at t_new: W = M of this step (still in s->M) or I */
+    eval_inputs(s, t_new);
+    eval_constraints(s, t_new, s->xs, s->zs);
+    for (it = 0; it < s->opt.projection_iterations; ++it) {
+        scatter(s->sp_g, s->g, s->vg, n_g);
+        code = projection_solve(s, &index);
+        if (code != MODELER_OK) break;
+        for (k = 0; k < n_x; ++k) s->vx[k] = 0.0;
+        matvec_add(s->sp_Zc, s->Zc, 1.0, s->sol, s->vx);
+        for (k = 0; k < n_x; ++k) s->xs[k] += s->vx[k];
+        normalize_quaternions(m, s->xs);
+        eval_constraints(s, t_new, s->xs, s->zs);
+    }
+    if (code == MODELER_OK) {
+        scatter(s->sp_g, s->g, s->vg, n_g);
+        s->pr = max_abs(s->vg, n_g);
+        if (!(s->pr <= s->opt.projection_fail_tol)) {
+            char what[160];
+            snprintf(what, sizeof what, "position projection did not converge: max |g| = %.3g "
+                     "after %d iterations", s->pr, s->opt.projection_iterations);
+            return fail(st, MODELER_PROJECTION, 1, step, t_new, -1, s->pr, what);
+        }
+        velocity_residual(s, s->zs);
+        code = projection_solve(s, &index);
+    }
+    if (code == MODELER_SINGULAR) {
+        return fail(st, code, 1, step, t_new, index, 0.0,
+                    "singular matrix in the step (Singular matrix)");
+    }
+    if (code == MODELER_NONFINITE_SOLUTION) {
+        return fail(st, code, 1, step, t_new, -1, 0.0,
+                    "singular matrix in the step (non-finite solution)");
+    }
+    for (k = 0; k < n_z; ++k) s->zs[k] += s->sol[k];
+    velocity_residual(s, s->zs);
+    s->vr = max_abs(s->vg, n_g);
+    if (!(all_finite(s->xs, n_x) && all_finite(s->zs, n_z))) {
+        return fail(st, MODELER_NONFINITE_STATE, 1, step, t_new, -1, 0.0,
+                    "non-finite state (NaN or inf)");
+    }
+    memcpy(s->x, s->xs, sizeof(double) * (size_t)n_x);
+    memcpy(s->z, s->zs, sizeof(double) * (size_t)n_z);
+    if (n_g) memcpy(s->lam, s->lam_new, sizeof(double) * (size_t)n_g);
+    s->t = t_new;
+    s->n = step;
+    return MODELER_OK;
+}
+
+/* ------------------------------------------------------------------ initial conditions */
+
+int modeler_initial_state(modeler_sim* s, double t0, const double* x0, const double* z0,
+                          modeler_status* st) {
+    const modeler_model* m = s->m;
+    const int n_x = m->n_x, n_z = m->n_z, n_g = m->n_g;
+    double res;
+    int it, k, code = MODELER_OK, index = -1, weight_identity = s->opt.weight_identity;
+    memcpy(s->x, x0 ? x0 : m->x0, sizeof(double) * (size_t)n_x);
+    memcpy(s->z, z0 ? z0 : m->z0, sizeof(double) * (size_t)n_z);
+    normalize_quaternions(m, s->x);
+    eval_inputs(s, t0);
+    /* positions: Newton on g = 0 with W = I (least change), from the declared pose */
+    memcpy(s->xs, s->x, sizeof(double) * (size_t)n_x);
+    eval_constraints(s, t0, s->x, s->z);
+    scatter(s->sp_g, s->g, s->vg, n_g);
+    res = max_abs(s->vg, n_g);
+    s->opt.weight_identity = 1;
+    for (it = 0; it < s->opt.initial_iterations; ++it) {
+        if (res <= s->opt.initial_tol) break;
+        code = projection_solve(s, &index);
+        if (code != MODELER_OK) break;
+        for (k = 0; k < n_x; ++k) s->vx[k] = 0.0;
+        matvec_add(s->sp_Zc, s->Zc, 1.0, s->sol, s->vx);
+        for (k = 0; k < n_x; ++k) s->x[k] += s->vx[k];
+        normalize_quaternions(m, s->x);
+        eval_constraints(s, t0, s->x, s->z);
+        scatter(s->sp_g, s->g, s->vg, n_g);
+        res = max_abs(s->vg, n_g);
+    }
+    s->opt.weight_identity = weight_identity;
+    if (code != MODELER_OK) {  /* a failed solve leaves the declared pose */
+        res = INFINITY;
+        memcpy(s->x, s->xs, sizeof(double) * (size_t)n_x);
+    }
+    eval_constraints(s, t0, s->x, s->z);
+    if (n_g) {
+        /* rank of G at the pose: QR with column pivoting of G^T (n_z x n_g) */
+        const int* colind = sp_colind(s->sp_G);
+        const int* row = sp_row(s->sp_G);
+        int j, rank;
+        for (k = 0; k < n_z * n_g; ++k) s->dense_g[k] = 0.0;
+        for (j = 0; j < n_z; ++j) {
+            for (k = colind[j]; k < colind[j + 1]; ++k) s->dense_g[row[k] * n_z + j] = s->G[k];
+        }
+        rank = modeler_rank(n_z, n_g, s->dense_g, s->iw, s->vg);
+        if (rank < n_g) {
+            char what[160];
+            st->rank = rank;
+            snprintf(what, sizeof what, "redundant constraints at the initial pose: rank(G) = "
+                     "%d < %d equations", rank, n_g);
+            return fail(st, MODELER_REDUNDANT, 0, 0, t0, -1, 0.0, what);
+        }
+    }
+    if (res > s->opt.projection_fail_tol) {
+        char what[160];
+        scatter(s->sp_g, s->g, s->vg, n_g);
+        snprintf(what, sizeof what, "inconsistent constraints at the initial pose: no assembly "
+                 "found (max |g| = %.3g)", res);
+        return fail(st, MODELER_INCONSISTENT, 0, 0, t0, -1, res, what);
+    }
+    /* velocities: projection with W = M (or I) at the assembled pose */
+    if (!weight_identity) {
+        double* out[6];
+        out[0] = s->M;
+        out[1] = s->f;
+        out[2] = s->Z;
+        out[3] = s->A;
+        out[4] = s->K;
+        out[5] = s->D;
+        eval(s, m->dynamics, t0, s->x, s->z, out);
+    }
+    velocity_residual(s, s->z);
+    code = projection_solve(s, &index);
+    if (code == MODELER_SINGULAR) {
+        return fail(st, code, 0, 0, t0, index, 0.0,
+                    "singular matrix in the initial velocity projection (Singular matrix)");
+    }
+    if (code == MODELER_NONFINITE_SOLUTION) {
+        return fail(st, code, 0, 0, t0, -1, 0.0,
+                    "singular matrix in the initial velocity projection (non-finite solution)");
+    }
+    for (k = 0; k < n_z; ++k) s->z[k] += s->sol[k];
+    /* residuals of the first logged row */
+    eval_constraints(s, t0, s->x, s->z);
+    scatter(s->sp_g, s->g, s->vg, n_g);
+    s->pr = max_abs(s->vg, n_g);
+    velocity_residual(s, s->z);
+    s->vr = max_abs(s->vg, n_g);
+    for (k = 0; k < n_g; ++k) s->lam[k] = 0.0;
+    s->t = t0;
+    s->n = 0;
+    return MODELER_OK;
+}
+
+/* ------------------------------------------------------------------ whole simulation */
+
+void modeler_outputs(modeler_sim* s, double* y) {
+    double* res[1];
+    res[0] = s->yn;
+    eval(s, s->m->outputs, s->t, s->x, s->z, res);
+    scatter(s->sp_y, s->yn, y, s->m->n_y);
+}
+
+static void log_row(modeler_sim* s, modeler_log* log, modeler_status* st) {
+    const modeler_model* m = s->m;
+    const size_t r = (size_t)st->n_logged;
+    if (st->n_logged >= log->capacity) return;
+    log->t[r] = s->t;
+    memcpy(log->x + r * (size_t)m->n_x, s->x, sizeof(double) * (size_t)m->n_x);
+    memcpy(log->z + r * (size_t)m->n_z, s->z, sizeof(double) * (size_t)m->n_z);
+    if (m->n_y) modeler_outputs(s, log->y + r * (size_t)m->n_y);
+    if (m->n_g) memcpy(log->lam + r * (size_t)m->n_g, s->lam, sizeof(double) * (size_t)m->n_g);
+    log->pr[r] = s->pr;
+    log->vr[r] = s->vr;
+    st->n_logged += 1;
+}
+
+int modeler_simulate(const modeler_model* m, const modeler_options* opt, const double* p,
+                     const double* x0, const double* z0, modeler_log* log, double* diag,
+                     modeler_status* st) {
+    modeler_sim s;
+    const size_t bytes = modeler_work_size(m);
+    void* work = malloc(bytes > 0 ? bytes : 1);
+    int n, code;
+    if (work == 0) {
+        memset(st, 0, sizeof *st);
+        return fail(st, MODELER_NO_MEMORY, 0, 0, 0.0, -1, 0.0, "out of memory");
+    }
+    code = modeler_init(&s, m, opt, p, work, bytes, st);
+    if (code == MODELER_OK) code = modeler_initial_state(&s, 0.0, x0, z0, st);
+    if (code == MODELER_REDUNDANT || code == MODELER_INCONSISTENT) {
+        if (diag && m->n_g) memcpy(diag, s.vg, sizeof(double) * (size_t)m->n_g);
+    }
+    if (code == MODELER_OK) {
+        log_row(&s, log, st);
+        for (n = 1; n <= opt->n_steps; ++n) {
+            code = modeler_step(&s, st);
+            if (code != MODELER_OK) break;
+            if (n % opt->log_every == 0 || n == opt->n_steps) log_row(&s, log, st);
+        }
+    }
+    st->steps_done = s.n;
+    if (code == MODELER_OK) {
+        st->code = MODELER_OK;
+        st->t = s.t;
+        st->step = s.n;
+        snprintf(st->message, sizeof st->message, "ok: %d steps to t = %.6g s", s.n, s.t);
+    }
+    free(work);
+    return code;
+}
