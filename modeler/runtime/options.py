@@ -17,6 +17,12 @@ class RuntimeOptions:
     initial_iterations, initial_tol [m]: Newton on g = 0 for the initial conditions stops
         at max|g| <= initial_tol or after initial_iterations.
     log_every: keep every n-th step in the results (the last step is always kept).
+    velocity_constraint: "tangent" (default) imposes G(x_n) z_{n+1} + g_t = 0 in the step,
+        the same G as the constraint forces G^T lambda, so they do no work within a step and
+        the energy of a conservative model never increases; "linearised" adds the C dx term
+        of DESIGN.md §3 (G(x_{n+1}) z_{n+1} + g_t linearised at x_n): the velocity constraint
+        then holds at the new position, but forces along G(x_n)^T do work of O(h^2) per step
+        and the energy of conservative models grows at O(h). Projection follows either way.
     """
 
     h: float = 1e-3
@@ -27,6 +33,7 @@ class RuntimeOptions:
     initial_iterations: int = 50
     initial_tol: float = 1e-12
     log_every: int = 1
+    velocity_constraint: str = "tangent"
 
     def check(self) -> None:
         problems = []
@@ -39,6 +46,9 @@ class RuntimeOptions:
                             f"{self.projection_weight!r}")
         if self.projection_iterations < 1:
             problems.append("projection_iterations: expected >= 1")
+        if self.velocity_constraint not in ("tangent", "linearised"):
+            problems.append("velocity_constraint: expected 'tangent' or 'linearised', got "
+                            f"{self.velocity_constraint!r}")
         if self.log_every < 1:
             problems.append("log_every: expected >= 1")
         if problems:

@@ -8,7 +8,9 @@ One step of the linearly implicit Euler method, all blocks at (t_n, x_n, z_n):
     [ -hK     M - hD   G^T ] [dz] = [ h f_n          ]      (mu = h lambda)
     [  C       G        0  ] [mu]   [ -(G z_n + g_t) ]
 
-with dx = h S Z (z_n + dz), S = (I - hA)^-1, eliminated first. Then position projection
+with dx = h S Z (z_n + dz), S = (I - hA)^-1, eliminated first. The C block is used only with
+``velocity_constraint="linearised"``; by default ("tangent") it is left out so that the
+constraint forces, along G(x_n)^T, do no work within the step (see RuntimeOptions). Then position projection
 (Newton, x <- x + Z ds with [W G^T; G 0][ds; .] = [0; -g]), quaternion
 renormalisation and velocity projection ([W G^T; G 0][dv; .] = [0; -(G z + g_t)]).
 """
@@ -125,13 +127,17 @@ class ReferenceRuntime:
         h = self.opt.h
         M, f, Z, A, K, D = self.k("dynamics", t, x, z, u, du, self.p)
         _, G, gt, _ = self.constraints(t, x, z, u, du)
-        (C,) = self.k("constraints_jac_x", t, x, z, u, du, self.p)
-        C = np.reshape(C, (self.n_g, self.meta["n_x"]))
+        if self.opt.velocity_constraint == "linearised":
+            (C,) = self.k("constraints_jac_x", t, x, z, u, du, self.p)
+            C = np.reshape(C, (self.n_g, self.meta["n_x"]))
         SZ = np.linalg.solve(np.eye(A.shape[0]) - h * A, Z)
         top = M - h * D - h * h * K @ SZ
         rhs_top = h * f + h * h * K @ (SZ @ z)
-        bottom = G + h * C @ SZ
-        rhs_bottom = -(G @ z + gt) - h * C @ (SZ @ z)
+        if self.opt.velocity_constraint == "linearised":
+            bottom = G + h * C @ SZ
+            rhs_bottom = -(G @ z + gt) - h * C @ (SZ @ z)
+        else:  # "tangent": no C dx term, see RuntimeOptions
+            bottom, rhs_bottom = G, -(G @ z + gt)
         dz, mu = saddle_solve(top, G, rhs_top, rhs_bottom, Gt=bottom)
         x_new = x + h * SZ @ (z + dz)
         normalize_quaternions(x_new, self.quats)
