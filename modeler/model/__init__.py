@@ -1,9 +1,9 @@
 """Model description: bodies, markers, constraints, force elements, parameters, inputs and
 outputs. Pure data, validated as a whole by :meth:`Model.validate`; no CasADi here."""
-from .bodies import Body, Ground, Marker, RigidBody
+from .bodies import Body, FlexibleBody, Ground, Marker, RigidBody
 from .elements import (AppliedForce, AppliedTorque, Bushing, ConnectionRod, DriveTorque,
                        Element, Fixed, ForceLaw, PointOnAxis, Prismatic, Revolute, Spherical,
-                       SpringDamper)
+                       SpringDamper, Tire)
 from .errors import ModelError, Problem
 from .inertia import box_inertia, cylinder_inertia, sphere_inertia
 from .model import Model
@@ -11,7 +11,7 @@ from .parameters import Input, Output, Parameter
 
 __all__ = [
     "AppliedForce", "AppliedTorque", "Body", "Bushing", "ConnectionRod", "DriveTorque",
-    "Element", "Fixed", "ForceLaw", "Ground", "Input", "Marker", "Model", "ModelError",
+    "Element", "FlexibleBody", "Fixed", "ForceLaw", "Ground", "Input", "Marker", "Model", "ModelError",
     "Output", "Parameter", "PointOnAxis", "Prismatic", "Problem", "Revolute", "RigidBody",
-    "Spherical", "SpringDamper", "box_inertia", "cylinder_inertia", "sphere_inertia",
+    "Spherical", "SpringDamper", "Tire", "box_inertia", "cylinder_inertia", "sphere_inertia",
 ]

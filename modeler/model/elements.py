@@ -184,3 +184,17 @@ class DriveTorque(Element):
     joint: str = ""
     torque: Callable[..., Any] | None = None
     kind: ClassVar[str] = "drive_torque"
+
+
+@dataclass(eq=False, repr=False)
+class Tire(Element):
+    """A TMeasy tire (:mod:`modeler.tires`) on a wheel-centre marker on a flat road.
+
+    The marker's y axis is the wheel spin axis. The road is the plane z = road_height [m]
+    (parameter ``<name>.road_height``); every TMeasy parameter is a parameter
+    ``<name>.<key>`` (defaults: 215/55 R17, docs/tire.md). The element's intermediate
+    variables are the marker quantities (position, axes, velocity, angular velocity); the
+    loads are the contact force and its moment about the wheel centre.
+    """
+
+    kind: ClassVar[str] = "tire"

@@ -264,6 +264,26 @@ class Model:
         """Torque ``torque(t, u, p)`` [N m] (or a number) about revolute ``joint``'s axis."""
         return self._add(el.DriveTorque(name, (), joint=joint, torque=_as_signal(torque)))
 
+    def tire(self, name: str, wheel_centre, parameters: dict[str, Value] | None = None,
+             road_height: Value = 0.0) -> el.Tire:
+        """A TMeasy tire on the wheel-centre marker (its y axis is the spin axis) running on
+        the road plane z = road_height [m]. ``parameters`` override the 215/55 R17 defaults
+        of :data:`modeler.tires.TMEASY_215_55_R17` by key."""
+        from ..tires import PARAMETER_UNITS, TMEASY_215_55_R17
+
+        elem = el.Tire(name, (wheel_centre,))
+        values = dict(TMEASY_215_55_R17)
+        for key, value in (parameters or {}).items():
+            if key not in values:
+                self._early.append(Problem(name, key, "unknown tire parameter; known: "
+                                           + ", ".join(TMEASY_215_55_R17)))
+                continue
+            values[key] = value
+        for key, value in values.items():
+            elem.params[key] = self._param(name, key, value, PARAMETER_UNITS.get(key, ""))
+        elem.params["road_height"] = self._param(name, "road_height", road_height, "m")
+        return self._add(elem)
+
     def _add(self, elem):
         if any(e.name == elem.name for e in self.elements):
             self._duplicates.append(Problem(elem.name, "name", "duplicate element name"))

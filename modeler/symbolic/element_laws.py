@@ -147,6 +147,16 @@ def force_stencil(elem: el.Element, Qh: list, Vh: list, dh_of, t, u_ns, p_ns,
         zero = ca.SX.zeros(3, 1)
         load = ca.vertcat(vec, zero) if isinstance(elem, el.AppliedForce) else ca.vertcat(zero, vec)
         return ForceStencil(ca.SX.zeros(0, 1), [load])
+    if isinstance(elem, el.Tire):
+        from ..tires import tmeasy_loads
+
+        d = ca.vertcat(Qh[0], Vh[0])            # r_W_C, vec(A_WR), v_W_C, omega_W
+        dh = dh_of(d)
+        tire_prm = {k: v for k, v in prm.items() if k != "road_height"}
+        F, T, q = tmeasy_loads(dh[0:3], _R(dh), dh[12:15], dh[15:18], tire_prm,
+                               prm["road_height"])
+        keys = ("Fx", "Fy", "Fz", "sx", "sy", "penetration", "r_S", "Omega")
+        return ForceStencil(d, [ca.vertcat(F, T)], {k: q[k] for k in keys if k in q})
     if isinstance(elem, el.DriveTorque):
         joint = elem.joint_element
         axis = _frame(Qh[0], joint.markers[0], joint.frame_P)[:, 2]
