@@ -107,6 +107,7 @@ class Check:
     entry: tuple[str, str] = ("", "")
     per_state: dict[str, float] = field(default_factory=dict)
     matrix: np.ndarray | None = None   # entrywise relative error, max over states
+    support: np.ndarray | None = None  # max |a| + |b| over states (where the block lives)
     rows: list[str] = field(default_factory=list)
     cols: list[str] = field(default_factory=list)
     informational: bool = False
@@ -124,6 +125,8 @@ class Check:
             err = math.inf
         self.per_state[label] = err
         self.matrix = rel if self.matrix is None else np.maximum(self.matrix, rel)
+        sup = np.abs(np.atleast_2d(a)) + np.abs(np.atleast_2d(b))
+        self.support = sup if self.support is None else np.maximum(self.support, sup)
         if err > self.error or not self.state:
             self.error, self.state = err, label
             if rel.size and self.rows:
@@ -427,7 +430,7 @@ def completeness(inst: Instrumentation, states: list[State], p: np.ndarray,
     return res
 
 
-def audit(model, options: AuditOptions | None = None, *, assembler: type = Assembler,
+def audit(model, options: AuditOptions | None = None, *, assembler: type | None = None,
           params: dict[str, float] | None = None, model_args: dict | None = None,
           states: list[State] | None = None) -> AuditResult:
     """Audit every element of ``model`` (see the module docstring).
@@ -440,6 +443,7 @@ def audit(model, options: AuditOptions | None = None, *, assembler: type = Assem
     from .states import sample_states
 
     options = options or AuditOptions()
+    assembler = assembler or Assembler  # looked up at call time (tests substitute it)
     inst = instrument(model, "full", assembler)
     meta_params = [{"name": n, "default": prm.default} for n, prm in model.parameters.items()]
     p = parameter_vector({"model": model.name, "parameters": meta_params}, params)
@@ -449,7 +453,8 @@ def audit(model, options: AuditOptions | None = None, *, assembler: type = Assem
         states, run, note = sample_states(model, p, options)
     else:
         note = "states given by the caller"
-    sweep_state = states[0]
+    # the sweep at a perturbed state if there is one (nonzero velocities exercise D)
+    sweep_state = next((s for s in states if not s.consistent), states[0])
     elements, sweep = [], {}
     for rec in inst.records:
         res, sw = check_record(inst, rec, states, p, options, param_values, sweep_state)

@@ -244,7 +244,7 @@ def _dynamics_blocks(asm, f: ca.SX, K: ca.SX, D: ca.SX, A: ca.SX | None = None) 
     ]
     if A is not None:
         Zz = asm.Z @ sym.z
-        xdot = labelled(asm.layout.x_names(), {k: f"{v}/s" for k, v in X_UNITS.items()})
+        xdot = labelled(asm.layout.x_names(), {k: ("1/s" if v == "-" else f"{v}/s") for k, v in X_UNITS.items()})
         blocks.append(Block("A", "∂(Z z)/∂x", A, ca.jacobian(Zz, sym.x), Zz, "x", xdot, xl))
     return blocks
 
@@ -259,7 +259,7 @@ def _body_record(asm, c) -> ElementRecord:
     Zz_b[body_kin.x_slice] = (asm.Z @ asm.sym.z)[body_kin.x_slice]
     blocks = _dynamics_blocks(asm, b["f"], b["K"], b["D"])
     xl, _, _ = _names(asm)
-    xdot = labelled(asm.layout.x_names(), {k: f"{v}/s" for k, v in X_UNITS.items()})
+    xdot = labelled(asm.layout.x_names(), {k: ("1/s" if v == "-" else f"{v}/s") for k, v in X_UNITS.items()})
     blocks.append(Block("A", "∂(Z z)/∂x", A, ca.jacobian(Zz_b, asm.sym.x), Zz_b, "x",
                         xdot, xl))
     return ElementRecord(c["name"], c["kind"], "body", [c["name"]], b, blocks,

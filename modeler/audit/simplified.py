@@ -76,8 +76,9 @@ def _block_matrix(rt, t, x, z, u, du):
     h = rt.opt.h
     M, f, Z, A, K, D = rt.k("dynamics", t, x, z, u, du, rt.p)
     _, G, gt, _ = rt.constraints(t, x, z, u, du)
+    G = np.asarray(G, float).reshape(rt.n_g, z.size)
     (C,) = rt.k("constraints_jac_x", t, x, z, u, du, rt.p)
-    C = np.atleast_2d(C).reshape(rt.n_g, -1)
+    C = np.asarray(C, float).reshape(rt.n_g, x.size)
     n_x, n_z, n_g = x.size, z.size, rt.n_g
     J = np.zeros((n_x + n_z + n_g,) * 2)
     J[:n_x, :n_x] = np.eye(n_x) - h * A

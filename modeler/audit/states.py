@@ -12,6 +12,7 @@ from ..runtime import CasadiKernels, RuntimeOptions, SimulationError, simulate_r
 from ..runtime.reference import ReferenceRuntime
 from ..runtime.state import normalize_quaternions
 from ..symbolic import derive
+from .instrument import X_UNITS, Z_UNITS
 
 log = logging.getLogger(__name__)
 
@@ -61,11 +62,20 @@ def sample_states(model, p: np.ndarray, options, kernels=None):
     is_w = np.zeros(n_z, bool)
     for b in meta["bodies"]:
         is_w[b["z"][0] + 3:b["z"][0] + 6] = True
+    sig_x = np.where(is_q, options.sigma_p, options.sigma_r)
+    sig_z = np.where(is_w, options.sigma_w, options.sigma_v)
+    # other coordinates (elastic q, q' of flexible bodies, ...) have no common scale: a
+    # uniform σ would excite stiff modes to unphysical forces (and FD round-off with
+    # them); perturb them by half their largest magnitude over the sampled states instead
+    other_x = ~np.isin([n.rsplit(".", 1)[-1] for n in meta["x_names"]], list(X_UNITS))
+    other_z = ~np.isin([n.rsplit(".", 1)[-1] for n in meta["z_names"]], list(Z_UNITS))
+    sig_x[other_x] = 0.5 * np.max(np.abs([s.x[other_x] for s in base]), axis=0)
+    sig_z[other_z] = 0.5 * np.max(np.abs([s.z[other_z] for s in base]), axis=0)
     for k in range(options.n_random):
         src = base[k % len(base)]
-        x = src.x + np.where(is_q, options.sigma_p, options.sigma_r) * rng.standard_normal(n_x)
+        x = src.x + sig_x * rng.standard_normal(n_x)
         normalize_quaternions(x, quats)
-        z = src.z + np.where(is_w, options.sigma_w, options.sigma_v) * rng.standard_normal(n_z)
+        z = src.z + sig_z * rng.standard_normal(n_z)
         states.append(State(f"random{k}({src.label})", src.t, x, z, src.u.copy(),
                             src.du.copy(), consistent=False))
     return states, run, note
