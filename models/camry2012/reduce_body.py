@@ -86,7 +86,8 @@ def report(body: body_fe.BodyFE, sid: SID) -> str:
     lines += [f"    [{r[0]:10.3f} {r[1]:10.3f} {r[2]:10.3f}]" for r in inertia]
     lines.append("  first elastic free-free modes (FE):")
     for i, mode in enumerate(body_fe.classify_modes(10, body), start=1):
-        lines.append(f"    {i:2d} {mode.freq_hz:7.2f} Hz  {mode.kind:28s} sym {mode.symmetric:.2f} "
+        lines.append(f"    {i:2d} {mode.freq_hz:7.2f} Hz  {mode.kind:28s} nodes {mode.nodes} "
+                     f"sym {mode.symmetric:.2f} "
                      f"beam {mode.beam:.2f} twist/heave/sway {mode.twist:.2f}/{mode.heave:.2f}/"
                      f"{mode.sway:.2f}")
     f = elastic_frequencies_hz(sid)
