@@ -11,9 +11,10 @@ from . import elements as el
 from .bodies import Body, FlexibleBody, Ground, Marker, RigidBody
 from .errors import ModelError, Problem
 from .geometry import as_vector, frame_with_z, is_rotation
-from .parameters import Input, Output, Parameter, Value
+from .parameters import Controller, Input, Output, Parameter, Value
 
 _NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+STEP_PARAMETER = "runtime.h"   # set by the runtime to the step size [s]
 
 
 class Model:
@@ -31,6 +32,7 @@ class Model:
         self.parameters: dict[str, Parameter] = {}
         self.inputs: dict[str, Input] = {}
         self.outputs: dict[str, Output] = {}
+        self.controllers: dict[str, Controller] = {}
         self._duplicates: list[Problem] = []
         self._early: list[Problem] = []
         g = as_vector(gravity)
@@ -70,6 +72,31 @@ class Model:
         inp = Input(name, signal, unit, description)
         self._register(self.inputs, name, inp, "input")
         return inp
+
+    def controller(self, name: str, states: dict[str, float], outputs: dict[str, float],
+                   law: Callable[..., Any], description: str = "") -> Controller:
+        """Declare a discrete controller (see :class:`Controller`); its outputs are inputs
+        of the model by name, so elements use them as ``u.NAME``."""
+        if STEP_PARAMETER not in self.parameters:
+            self.parameter(STEP_PARAMETER, 1e-3, "s", positive=True,
+                           description="step size seen by controllers; the runtime sets it")
+        ctrl = Controller(name, {k: float(v) for k, v in states.items()},
+                          {k: float(v) for k, v in outputs.items()}, law, description)
+        self._register(self.controllers, name, ctrl, "controller")
+        for key in list(ctrl.outputs) + list(ctrl.states):
+            if key in self.inputs or any(key in c.outputs or key in c.states
+                                         for c in self.controllers.values() if c is not ctrl):
+                self._duplicates.append(Problem(name, key, "duplicate input name"))
+        if not callable(law):
+            self._early.append(Problem(name, "law", "expected a callable law(s, c, p, h)"))
+        return ctrl
+
+    def input_names(self) -> list[str]:
+        """The kernel input vector u: signals, then controller outputs, then states."""
+        names = list(self.inputs)
+        names += [k for c in self.controllers.values() for k in c.outputs]
+        names += [k for c in self.controllers.values() for k in c.states]
+        return names
 
     def output(self, name: str, expr: Callable[[Any], Any], unit: str = "",
                description: str = "") -> Output:

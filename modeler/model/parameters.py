@@ -72,3 +72,25 @@ class Output:
     expr: Callable[[Any], Any]
     unit: str = ""
     description: str = ""
+
+
+@dataclass(frozen=True)
+class Controller:
+    """A discrete controller, evaluated once per step at the start of the step.
+
+    states:  name -> initial value of the controller's internal states.
+    outputs: name -> initial value of the signals it drives; they are inputs of the model
+             (``u.NAME`` in element callables) that reach their new value at the end of the
+             step, changing linearly over it.
+    law:     callable ``law(s, c, p, h) -> (new_states, new_outputs)`` (two dicts by name)
+             with ``s`` an :class:`modeler.symbolic.outputs.OutputContext` at the start of the
+             step, ``c`` the controller's current states and outputs (``c.NAME``), ``p``
+             parameters and ``h`` the step size [s]. Written with :mod:`modeler.signals`
+             functions, it is generated into both backends like every other kernel.
+    """
+
+    name: str
+    states: dict
+    outputs: dict
+    law: Callable[..., Any]
+    description: str = ""

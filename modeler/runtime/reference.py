@@ -27,20 +27,56 @@ from .state import normalize_quaternions, saddle_solve
 log = logging.getLogger(__name__)
 
 
+def with_step_size(meta: dict, params: np.ndarray, h: float) -> np.ndarray:
+    """Parameters with the controllers' step-size parameter (if any) set to h."""
+    p = np.array(params, dtype=float)
+    for k, prm in enumerate(meta["parameters"]):
+        if prm["name"] == "runtime.h":
+            p[k] = h
+    return p
+
+
 class ReferenceRuntime:
     """Runs a model's kernels; ``kernels(name, t, x, z, u, du, p)`` returns dense arrays."""
 
     def __init__(self, kernels, params: np.ndarray, options: RuntimeOptions):
         options.check()
-        self.k, self.meta, self.p, self.opt = kernels, kernels.meta, params, options
+        self.k, self.meta, self.opt = kernels, kernels.meta, options
+        self.p = with_step_size(self.meta, params, options.h)
         self.quats = self.meta["quaternions"]
         self.n_g = self.meta["n_g"]
+        self.n_s = self.meta.get("n_signals", self.meta["n_u"])
+        # controller part of u: outputs then states; its rates over the current step
+        self.u_ctrl = np.array(self.meta.get("u0_controllers", []), dtype=float)
+        self.du_ctrl = np.zeros_like(self.u_ctrl)
+        self._pending = None
 
     # ------------------------------------------------------------------ helpers
     def inputs(self, t: float) -> tuple[np.ndarray, np.ndarray]:
-        u, du = self.k("inputs", t, np.zeros(self.meta["n_x"]), np.zeros(self.meta["n_z"]),
-                       np.zeros(self.meta["n_u"]), np.zeros(self.meta["n_u"]), self.p)
-        return np.atleast_1d(u), np.atleast_1d(du)
+        """u and du at time t: signals from the inputs kernel, then controller values."""
+        n_u = self.meta["n_u"]
+        sig, dsig = self.k("inputs", t, np.zeros(self.meta["n_x"]), np.zeros(self.meta["n_z"]),
+                           np.zeros(n_u), np.zeros(n_u), self.p)
+        return (np.concatenate([np.atleast_1d(sig), self.u_ctrl]),
+                np.concatenate([np.atleast_1d(dsig), self.du_ctrl]))
+
+    def update_controllers(self, t, x, z) -> None:
+        """Evaluate the controllers at the start of a step: their outputs ramp linearly to
+        the new values over the step (du = change / h); states jump at the end."""
+        if not self.u_ctrl.size:
+            return
+        u, du = self.inputs(t)
+        outs, states = self.k("controllers", t, x, z, u, du, self.p)
+        target = np.concatenate([np.atleast_1d(outs), np.atleast_1d(states)])
+        n_out = np.atleast_1d(outs).size
+        self.du_ctrl = np.zeros_like(self.u_ctrl)
+        self.du_ctrl[:n_out] = (target[:n_out] - self.u_ctrl[:n_out]) / self.opt.h
+        self._pending = target
+
+    def commit_controllers(self) -> None:
+        """The end of the step: controller outputs and states take their new values."""
+        if self._pending is not None:
+            self.u_ctrl, self._pending = self._pending, None
 
     def constraints(self, t, x, z, u, du):
         g, G, gt, Z = self.k("constraints", t, x, z, u, du, self.p)

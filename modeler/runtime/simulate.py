@@ -22,6 +22,7 @@ def simulate_reference(kernels, params: np.ndarray, options: RuntimeOptions,
     holds everything up to the last good step (and whose message names time, step, cause).
     """
     rt = ReferenceRuntime(kernels, params, options)
+    params = rt.p
     meta, h, n_steps = kernels.meta, options.h, options.n_steps
     log_steps = [k for k in range(n_steps + 1) if k % options.log_every == 0 or k == n_steps]
     n_log = len(log_steps)
@@ -58,7 +59,10 @@ def simulate_reference(kernels, params: np.ndarray, options: RuntimeOptions,
     for n in range(1, n_steps + 1):
         t_new = n * h
         try:
+            rt.update_controllers(t, x, z)
+            u, du = rt.inputs(t)
             x_new, z_new, lam, M = rt.step(t, x, z, u, du)
+            rt.commit_controllers()
             u, du = rt.inputs(t_new)
             W = M if options.projection_weight == "mass" else np.eye(meta["n_z"])
             x_new, pr = rt.project_positions(t_new, x_new, z_new, u, du, W,

@@ -23,6 +23,7 @@ KERNEL_OUTPUTS: dict[str, tuple[str, ...]] = {
     "constraints_jac_x": ("C",),
     "outputs": ("y",),
     "energy": ("kinetic", "potential"),
+    "controllers": ("outputs", "states"),
 }
 
 
@@ -43,12 +44,12 @@ class Derivation:
 
 def make_symbols(model) -> Symbols:
     layout = Layout.of(model)
-    n_u, n_p = len(model.inputs), len(model.parameters)
+    n_u, n_p = len(model.input_names()), len(model.parameters)
     sx = {
         "t": ca.SX.sym("t", 1), "x": ca.SX.sym("x", layout.n_x), "z": ca.SX.sym("z", layout.n_z),
         "u": ca.SX.sym("u", n_u), "du": ca.SX.sym("du", n_u), "p": ca.SX.sym("p", n_p)}
     p_ns = Namespace({name: sx["p"][i] for i, name in enumerate(model.parameters)}, "parameter")
-    u_ns = Namespace({name: sx["u"][i] for i, name in enumerate(model.inputs)}, "input")
+    u_ns = Namespace({name: sx["u"][i] for i, name in enumerate(model.input_names())}, "input")
     return Symbols(sx["t"], sx["x"], sx["z"], sx["u"], sx["du"], sx["p"], u_ns, p_ns)
 
 
@@ -70,6 +71,7 @@ def derive(model, jacobian: str = "full") -> Derivation:
     u_expr = ca.vertcat(*u_sig) if u_sig else ca.SX(0, 1)
     du_expr = ca.jacobian(u_expr, sym.t) if u_sig else ca.SX(0, 1)
     ctx = OutputContext(asm)
+    ctrl_out, ctrl_states = controller_expressions(model, ctx, sym)
     y = [ca.SX(out.expr(ctx)) for out in model.outputs.values()]
     y_expr = ca.vertcat(*y) if y else ca.SX(0, 1)
 
@@ -80,12 +82,34 @@ def derive(model, jacobian: str = "full") -> Derivation:
         _function("constraints_jac_x", sym, [eq.C]),
         _function("outputs", sym, [y_expr]),
         _function("energy", sym, [eq.kinetic, eq.potential]),
-    )
+    ) + ((_function("controllers", sym, [ctrl_out, ctrl_states]),) if model.controllers else ())
     ref = full_ad(eq, sym)
     reference = {key: ca.Function(f"{key}_ad", sym.args(), [ca.densify(val)], list(KERNEL_ARGS),
                                   [key]) for key, val in ref.items()}
     meta = model_meta(model, layout, eq, jacobian)
     return Derivation(model, layout, sym, eq, KernelSet(model.name, functions, meta), reference)
+
+
+def controller_expressions(model, ctx, sym) -> tuple[ca.SX, ca.SX]:
+    """New controller outputs and states (in u order) from each controller's law."""
+    from ..model.model import STEP_PARAMETER
+
+    outs, states = {}, {}
+    for ctrl in model.controllers.values():
+        own = {k: sym.u_ns[k] for k in list(ctrl.outputs) + list(ctrl.states)}
+        new_states, new_outputs = ctrl.law(ctx, Namespace(own, f"state of {ctrl.name}"),
+                                           sym.p_ns, sym.p_ns[STEP_PARAMETER])
+        for kind, given, declared, table in (("states", new_states, ctrl.states, states),
+                                             ("outputs", new_outputs, ctrl.outputs, outs)):
+            if set(given) != set(declared):
+                raise ValueError(f"{ctrl.name}.law: expected new {kind} "
+                                 f"{sorted(declared)}, got {sorted(given)}")
+            table.update({k: ca.SX(v) for k, v in given.items()})
+    order = model.input_names()
+    out_vec = [outs[k] for k in order if k in outs]
+    state_vec = [states[k] for k in order if k in states]
+    return (ca.vertcat(*out_vec) if out_vec else ca.SX(0, 1),
+            ca.vertcat(*state_vec) if state_vec else ca.SX(0, 1))
 
 
 def model_meta(model, layout: Layout, eq: Equations, jacobian: str) -> dict:
@@ -112,6 +136,14 @@ def model_meta(model, layout: Layout, eq: Equations, jacobian: str) -> dict:
                         "positive": p.positive, "lower": p.lower}
                        for p in model.parameters.values()],
         "inputs": [{"name": i.name, "unit": i.unit} for i in model.inputs.values()],
+        "n_signals": len(model.inputs),
+        "u_names": model.input_names(),
+        "controllers": [{"name": c.name, "outputs": list(c.outputs), "states": list(c.states)}
+                        for c in model.controllers.values()],
+        "u0_controllers": [float(v) for c in model.controllers.values()
+                           for v in c.outputs.values()]
+                          + [float(v) for c in model.controllers.values()
+                             for v in c.states.values()],
         "outputs": [{"name": o.name, "unit": o.unit} for o in model.outputs.values()],
         "constraints": eq.constraint_rows,
         "forces": [{"name": e.name, "kind": e.kind} for e in model.forces],
