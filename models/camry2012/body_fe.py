@@ -188,7 +188,7 @@ PANEL_THICKNESS: dict[str, float] = {
     "windshield": 0.50e-3,
     "backlight": 0.50e-3,
 }
-PANEL_G = STEEL_E / (2 * (1 + STEEL_NU))    # steel shear modulus for all panels (t is effective)
+PANEL_G = STEEL_E / (2 * (1 + STEEL_NU))    # steel shear modulus (t is steel-equivalent)
 PANEL_RHO = 1.0                              # [kg/m³] nominal (mass is in NSM_ITEMS)
 
 # --- non-structural mass ---------------------------------------------------------------------
@@ -303,10 +303,6 @@ class _Frame:
             self.elements.append(BeamElement(n1, n2, sec))
             self.element_family.append(family)
             self.members.append((family, d))
-
-    def sym_panel(self, family: str, corners: Sequence[Sequence[float]]) -> None:
-        self.panel(family, corners)
-        self.panel(family, [(x, -y, z) for x, y, z in corners])
 
     def sym(self, family: str, points: Iterable[Sequence[float]]) -> None:
         """The member on the left (as given, y >= 0) and its mirror image on the right."""
