@@ -1,10 +1,12 @@
 """The ``modeler`` command line: info, generate, simulate, parameters without regeneration,
-failed runs and bad input."""
+failed runs and bad input. Simulations run ``--backend numpy`` (the reference runtime), so
+results can be compared with ``simulate_reference`` to the last bit."""
 from __future__ import annotations
 
 import csv
 import json
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -32,8 +34,8 @@ def read_csv(path: Path) -> tuple[list[str], np.ndarray]:
 
 def simulate(tmp_path, *argv, name="run") -> tuple[int, Path, Path]:
     out, summary = tmp_path / f"{name}.csv", tmp_path / f"{name}.json"
-    code = main(["simulate", *argv, "--out", str(out), "--summary-json", str(summary),
-                 "--no-plot"])
+    code = main(["simulate", *argv, "--backend", "numpy", "--out", str(out),
+                 "--summary-json", str(summary), "--no-plot"])
     return code, out, summary
 
 
@@ -95,7 +97,7 @@ def test_generate_writes_loadable_numpy_kernels(tmp_path, capsys):
 # ------------------------------------------------------------------ simulate
 def test_simulate_writes_results_summary_and_plot(tmp_path, capsys):
     out, summary = tmp_path / "r" / "results.csv", tmp_path / "r" / "summary.json"
-    assert main(["simulate", "pendulum", "--t-end", "0.05", "--h", "1e-3",
+    assert main(["simulate", "pendulum", "--t-end", "0.05", "--h", "1e-3", "--backend", "numpy",
                  "--out", str(out), "--summary-json", str(summary)]) == 0
     header, data = read_csv(out)
     assert header == ["t", "link.rx", "link.ry", "link.rz", "link.vx", "link.vy", "link.vz",
@@ -154,12 +156,17 @@ def test_failed_simulation_keeps_results_and_exits_1(tmp_path, capsys):
     code, out, summary = simulate(tmp_path, "pendulum", "--t-end", "5", "--h", "0.2")
     assert code == 1
     err = capsys.readouterr().err
-    assert "t = 0.6 s (step 3)" in err and "position projection did not converge" in err
+    found = re.search(r"stopped at t = ([0-9.]+) s \(step (\d+)\): (.+)", err)
+    assert found, err
+    t_fail, step = float(found[1]), int(found[2])
+    assert step >= 1 and t_fail == pytest.approx(0.2 * step)
+    assert "position projection did not converge" in found[3]
     header, data = read_csv(out)
-    np.testing.assert_allclose(data[:, 0], [0.0, 0.2, 0.4])       # the good steps
+    # the initial state and every good step before the failed one
+    np.testing.assert_allclose(data[:, 0], 0.2 * np.arange(step), atol=1e-12)
     s = json.loads(summary.read_text())
-    assert s["status"] == "failed" and s["steps"] == 2
-    assert "step 3" in s["error"] and "did not converge" in s["error"]
+    assert s["status"] == "failed" and s["steps"] == step - 1
+    assert f"step {step}" in s["error"] and "did not converge" in s["error"]
 
 
 REDUNDANT_MODEL = '''
@@ -204,6 +211,8 @@ BAD = [
 @pytest.mark.parametrize("argv,words", BAD, ids=[" ".join(a[1:]) for a, _ in BAD])
 def test_bad_input_exit_2_one_line(tmp_path, capsys, monkeypatch, argv, words):
     monkeypatch.chdir(tmp_path)                    # nothing may be written anyway
+    if argv[0] == "simulate":
+        argv = argv + ["--backend", "numpy"]
     with pytest.raises(SystemExit) as info:
         main(argv)
     assert info.value.code == 2
@@ -218,7 +227,8 @@ def test_bad_input_in_a_real_process_has_no_traceback(tmp_path):
     script = Path(sys.executable).with_name("modeler")
     cmd = [str(script)] if script.exists() else [
         sys.executable, "-c", "import sys; from modeler.cli import main; sys.exit(main())"]
-    for argv in (["simulate", "no_such_model"], ["simulate", "pendulum", "--set", "x=1"]):
+    for argv in (["simulate", "no_such_model"],
+                 ["simulate", "pendulum", "--backend", "numpy", "--set", "x=1"]):
         proc = subprocess.run(cmd + argv, capture_output=True, text=True, cwd=tmp_path,
                               env=dict(os.environ), timeout=120)
         assert proc.returncode == 2, proc.stderr

@@ -142,9 +142,7 @@ def test_energy_drift_vanishes_at_first_order(name, args):
 
 @pytest.mark.parametrize("name,args", CONSERVATIVE, ids=[m for m, _ in CONSERVATIVE])
 def test_energy_never_increases(name, args):
-    """Implicit Euler should only dissipate. Fails today: the C block of the linearly
-    implicit step lets the constraint forces do work of order +h^2 per step (see the
-    report); the energy then grows at first order in h."""
+    """The step only dissipates: no step raises the energy by more than round-off."""
     built, params, res = run(name, args, 1e-3, ENERGY_T)
     E, T = energy(built, params, res)
     increase = np.diff(E)
@@ -153,3 +151,19 @@ def test_energy_never_increases(name, args):
     assert increase[worst] <= slack, (
         f"{name}: energy rose by {increase[worst]:.3g} J in step {worst + 1} "
         f"(t = {res.t[worst + 1]:.4g} s); E(end) - E(0) = {E[-1] - E[0]:.3g} J")
+    assert E[-1] < E[0] - 1e-4 * np.max(T)            # and it does dissipate
+
+
+def test_linearised_velocity_constraint_gains_energy_as_documented():
+    """RuntimeOptions(velocity_constraint="linearised") keeps DESIGN's C dx term; its
+    constraint forces do work mu^T C dx = O(h^2) per step, so the pendulum gains energy."""
+    built = build(load_model("pendulum"), "numpy")
+    params = parameter_vector(built.meta)
+    gains = {}
+    for h in (1e-3, 2e-4):
+        res = simulate_reference(built.kernels, params, RuntimeOptions(
+            h=h, t_end=0.5, velocity_constraint="linearised"))
+        E, _ = energy(built, params, res)
+        gains[h] = E[-1] - E[0]
+    assert gains[1e-3] > 1e-2 and gains[2e-4] > 0, gains
+    assert 4.0 < gains[1e-3] / gains[2e-4] < 6.0, gains        # first order in h
