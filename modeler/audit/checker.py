@@ -129,7 +129,8 @@ class Check:
         self.support = sup if self.support is None else np.maximum(self.support, sup)
         if err > self.error or not self.state:
             self.error, self.state = err, label
-            if rel.size and self.rows:
+            self.entry = ("", "")
+            if rel.size and self.rows and err > 0:
                 i, j = np.unravel_index(int(np.argmax(rel)), rel.shape)
                 self.entry = (self.rows[i] if i < len(self.rows) else str(i),
                               self.cols[j] if j < len(self.cols) else str(j))
