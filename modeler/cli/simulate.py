@@ -4,8 +4,9 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from ..pipeline import build
-from ..runtime import RuntimeOptions, SimulationError, simulate_reference
+from ..codegen.backends.c.build import CompileError
+from ..pipeline import build, simulate
+from ..runtime import RuntimeOptions, SimulationError
 from ..symbolic import parameter_vector
 from .common import UserError, add_model_arguments, add_set_argument, load, parse_sets, \
     reported_errors
@@ -21,7 +22,9 @@ def add_parser(sub) -> None:
     add_set_argument(p)
     p.add_argument("--t-end", type=float, default=2.0, help="end time [s] (default 2)")
     p.add_argument("--h", type=float, default=1e-3, help="step size [s] (default 1e-3)")
-    p.add_argument("--backend", choices=("numpy",), default="numpy")
+    p.add_argument("--backend", choices=("c", "numpy"), default="c",
+                   help="c: generated C kernels and the shared C runtime, compiled with $CC "
+                   "and $MODELER_CFLAGS and cached (default); numpy: the reference runtime")
     p.add_argument("--jacobian", choices=("full", "simplified"), default="full",
                    help="simplified drops gyroscopic/Coriolis terms from K and D")
     p.add_argument("--projection-weight", choices=("mass", "identity"), default="mass")
@@ -45,7 +48,10 @@ def run(args) -> int:
             options.check()
         except ValueError as exc:
             raise UserError(str(exc)) from None
-        built = build(model, args.backend, args.jacobian)
+        try:
+            built = build(model, args.backend, args.jacobian)
+        except CompileError as exc:
+            raise UserError(str(exc)) from None
         params = parameter_vector(built.meta, overrides)
         problems = [f"--set {p.name}={v}: {msg}" for p in model.parameters.values()
                     for v in [overrides.get(p.name, p.default)] if (msg := p.check(v))]
@@ -55,7 +61,7 @@ def run(args) -> int:
     summary_path = args.summary_json or out.with_name("summary.json")
     status = 0
     try:
-        result = simulate_reference(built.kernels, params, options)
+        result = simulate(built, params, options)
     except SimulationError as exc:
         result = exc.result
         print(f"modeler: {exc}", file=sys.stderr)
@@ -63,6 +69,9 @@ def run(args) -> int:
     result.extra.update({"h": args.h, "kernels_cached": built.cached,
                          "kernel_dir": str(built.directory), "jacobian": args.jacobian,
                          "parameters_set": overrides})
+    if built.backend == "c":
+        result.extra.update({"compiled": built.compiled, "compile_s": built.compile_s,
+                             "library": str(built.library)})
     result.write_csv(out)
     result.write_summary(summary_path)
     written = [out, summary_path]

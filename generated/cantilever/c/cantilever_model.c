@@ -289,12 +289,14 @@ static const modeler_plan cantilever_plan = {
 static const modeler_model cantilever_model_data = {
     "cantilever",
     19, 18, 6, 0, 4, 1,
+    0, 0, 0, 0,
     1, cantilever_quat, cantilever_x0, cantilever_z0,
     &cantilever_kernels[0],  /* inputs */
     &cantilever_kernels[1],  /* dynamics */
     &cantilever_kernels[2],  /* constraints */
     &cantilever_kernels[3],  /* constraints_jac_x */
     &cantilever_kernels[4],  /* outputs */
+    0,  /* no controllers */
     &cantilever_plan,
 };
 

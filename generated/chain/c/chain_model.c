@@ -619,12 +619,14 @@ static const modeler_plan chain_plan = {
 static const modeler_model chain_model_data = {
     "chain",
     35, 30, 25, 0, 98, 1,
+    0, 0, 0, 0,
     5, chain_quat, chain_x0, chain_z0,
     &chain_kernels[0],  /* inputs */
     &chain_kernels[1],  /* dynamics */
     &chain_kernels[2],  /* constraints */
     &chain_kernels[3],  /* constraints_jac_x */
     &chain_kernels[4],  /* outputs */
+    0,  /* no controllers */
     &chain_plan,
 };
 

@@ -209,12 +209,14 @@ static const modeler_plan double_pendulum_plan = {
 static const modeler_model double_pendulum_model_data = {
     "double_pendulum",
     14, 12, 10, 0, 17, 2,
+    0, 0, 0, 0,
     2, double_pendulum_quat, double_pendulum_x0, double_pendulum_z0,
     &double_pendulum_kernels[0],  /* inputs */
     &double_pendulum_kernels[1],  /* dynamics */
     &double_pendulum_kernels[2],  /* constraints */
     &double_pendulum_kernels[3],  /* constraints_jac_x */
     &double_pendulum_kernels[4],  /* outputs */
+    0,  /* no controllers */
     &double_pendulum_plan,
 };
 

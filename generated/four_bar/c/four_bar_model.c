@@ -260,12 +260,14 @@ static const modeler_plan four_bar_plan = {
 static const modeler_model four_bar_model_data = {
     "four_bar",
     21, 18, 17, 0, 24, 1,
+    0, 0, 0, 0,
     3, four_bar_quat, four_bar_x0, four_bar_z0,
     &four_bar_kernels[0],  /* inputs */
     &four_bar_kernels[1],  /* dynamics */
     &four_bar_kernels[2],  /* constraints */
     &four_bar_kernels[3],  /* constraints_jac_x */
     &four_bar_kernels[4],  /* outputs */
+    0,  /* no controllers */
     &four_bar_plan,
 };
 

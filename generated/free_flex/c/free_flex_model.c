@@ -309,12 +309,14 @@ static const modeler_plan free_flex_plan = {
 static const modeler_model free_flex_model_data = {
     "free_flex",
     23, 22, 0, 0, 3, 2,
+    0, 0, 0, 0,
     1, free_flex_quat, free_flex_x0, free_flex_z0,
     &free_flex_kernels[0],  /* inputs */
     &free_flex_kernels[1],  /* dynamics */
     &free_flex_kernels[2],  /* constraints */
     &free_flex_kernels[3],  /* constraints_jac_x */
     &free_flex_kernels[4],  /* outputs */
+    0,  /* no controllers */
     &free_flex_plan,
 };
 

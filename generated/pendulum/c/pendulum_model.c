@@ -154,12 +154,14 @@ static const modeler_plan pendulum_plan = {
 static const modeler_model pendulum_model_data = {
     "pendulum",
     7, 6, 5, 0, 10, 1,
+    0, 0, 0, 0,
     1, pendulum_quat, pendulum_x0, pendulum_z0,
     &pendulum_kernels[0],  /* inputs */
     &pendulum_kernels[1],  /* dynamics */
     &pendulum_kernels[2],  /* constraints */
     &pendulum_kernels[3],  /* constraints_jac_x */
     &pendulum_kernels[4],  /* outputs */
+    0,  /* no controllers */
     &pendulum_plan,
 };
 

@@ -287,12 +287,14 @@ static const modeler_plan quarter_car_plan = {
 static const modeler_model quarter_car_model_data = {
     "quarter_car",
     14, 12, 10, 1, 30, 5,
+    1, 0, 0, 0,
     2, quarter_car_quat, quarter_car_x0, quarter_car_z0,
     &quarter_car_kernels[0],  /* inputs */
     &quarter_car_kernels[1],  /* dynamics */
     &quarter_car_kernels[2],  /* constraints */
     &quarter_car_kernels[3],  /* constraints_jac_x */
     &quarter_car_kernels[4],  /* outputs */
+    0,  /* no controllers */
     &quarter_car_plan,
 };
 

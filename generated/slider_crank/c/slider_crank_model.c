@@ -237,12 +237,14 @@ static const modeler_plan slider_crank_plan = {
 static const modeler_model slider_crank_model_data = {
     "slider_crank",
     21, 18, 16, 0, 29, 2,
+    0, 0, 0, 0,
     3, slider_crank_quat, slider_crank_x0, slider_crank_z0,
     &slider_crank_kernels[0],  /* inputs */
     &slider_crank_kernels[1],  /* dynamics */
     &slider_crank_kernels[2],  /* constraints */
     &slider_crank_kernels[3],  /* constraints_jac_x */
     &slider_crank_kernels[4],  /* outputs */
+    0,  /* no controllers */
     &slider_crank_plan,
 };
 

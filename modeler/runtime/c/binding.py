@@ -16,7 +16,7 @@ import numpy as np
 
 from ..errors import InitialConditionError, SimulationError
 from ..options import RuntimeOptions
-from ..reference import describe_rows
+from ..reference import describe_rows, with_step_size
 from ..results import Result
 
 RUNTIME_VERSION = 1
@@ -31,7 +31,8 @@ class Options(ctypes.Structure):
     _fields_ = [("h", ctypes.c_double), ("n_steps", ctypes.c_int),
                 ("weight_identity", ctypes.c_int), ("projection_iterations", ctypes.c_int),
                 ("projection_fail_tol", ctypes.c_double), ("initial_iterations", ctypes.c_int),
-                ("initial_tol", ctypes.c_double), ("log_every", ctypes.c_int)]
+                ("initial_tol", ctypes.c_double), ("log_every", ctypes.c_int),
+                ("velocity_linearised", ctypes.c_int)]
 
 
 class Status(ctypes.Structure):
@@ -108,8 +109,9 @@ def simulate_c(cmodel: CModel, params: np.ndarray, options: RuntimeOptions,
     log = Log(n_log, *(_ptr(arrays[k]) for k in ("t", "x", "z", "y", "lam", "pr", "vr")))
     opts = Options(options.h, n_steps, int(options.projection_weight == "identity"),
                    options.projection_iterations, options.projection_fail_tol,
-                   options.initial_iterations, options.initial_tol, options.log_every)
-    p = np.ascontiguousarray(params, dtype=float)
+                   options.initial_iterations, options.initial_tol, options.log_every,
+                   int(options.velocity_constraint == "linearised"))
+    p = np.ascontiguousarray(with_step_size(meta, params, options.h), dtype=float)
     if p.shape != (meta["n_p"],):
         raise ValueError(f"params: expected {meta['n_p']} values, got shape {p.shape}")
     x0 = None if x0 is None else np.ascontiguousarray(x0, dtype=float)

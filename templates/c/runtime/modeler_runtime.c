@@ -90,10 +90,12 @@ static void eval_constraints(const modeler_sim* s, double t, const double* x, co
     eval(s, s->m->constraints, t, x, z, res);
 }
 
+/* u, du at t: the signals of the inputs kernel, then the controller values and rates */
 static void eval_inputs(modeler_sim* s, double t) {
     double* res[2];
     const double* arg[6];
-    const int n_u = s->m->n_u;
+    const int n_u = s->m->n_signals, n_c = s->m->n_u - s->m->n_signals;
+    int k;
     res[0] = s->un;
     res[1] = s->un + n_u;
     arg[0] = &t;
@@ -105,6 +107,28 @@ static void eval_inputs(modeler_sim* s, double t) {
     s->m->inputs->eval(arg, res, s->kw);
     scatter(s->sp_u, res[0], s->u, n_u);
     scatter(s->sp_du, res[1], s->du, n_u);
+    for (k = 0; k < n_c; ++k) {
+        s->u[n_u + k] = s->u_ctrl[k];
+        s->du[n_u + k] = s->du_ctrl[k];
+    }
+}
+
+/* Controllers at the start of a step (t, x, z): targets and the outputs' ramp rates. */
+static void update_controllers(modeler_sim* s) {
+    const modeler_model* m = s->m;
+    const int n_c = m->n_u - m->n_signals, n_o = m->n_ctrl_out;
+    double* res[2];
+    int k;
+    if (m->controllers == 0 || n_c == 0) return;
+    eval_inputs(s, s->t);
+    res[0] = s->un;
+    res[1] = s->un + n_o;
+    eval(s, m->controllers, s->t, s->x, s->z, res);
+    scatter(m->controllers->sparsity_out(0), res[0], s->ctrl_new, n_o);
+    scatter(m->controllers->sparsity_out(1), res[1], s->ctrl_new + n_o, m->n_ctrl_states);
+    for (k = 0; k < n_c; ++k) {
+        s->du_ctrl[k] = k < n_o ? (s->ctrl_new[k] - s->u_ctrl[k]) / s->opt.h : 0.0;
+    }
 }
 
 static int fail(modeler_status* st, int code, int phase, int step, double t, int index,
@@ -145,6 +169,9 @@ static size_t carve(modeler_sim* s, const modeler_model* m, double* base) {
     TAKE(s->u, m->n_u);
     TAKE(s->du, m->n_u);
     TAKE(s->un, 2 * m->n_u);
+    TAKE(s->u_ctrl, m->n_u - m->n_signals);
+    TAKE(s->du_ctrl, m->n_u - m->n_signals);
+    TAKE(s->ctrl_new, m->n_u - m->n_signals);
     TAKE(s->lam, m->n_g);
     TAKE(s->lam_new, m->n_g);
     TAKE(s->vx, m->n_x);
@@ -311,7 +338,7 @@ static void assemble_step(modeler_sim* s) {
         const int* t = pl->ksz + 3 * k;
         fs[t[0]] -= h2 * (s->K[t[1]] * s->sz[t[2]]);
     }
-    for (k = 0; k < pl->n_csz; ++k) {
+    for (k = 0; k < pl->n_csz && s->opt.velocity_linearised; ++k) {
         const int* t = pl->csz + 3 * k;
         fs[t[0]] += h * (s->C[t[1]] * s->sz[t[2]]);
     }
@@ -322,7 +349,7 @@ static void assemble_step(modeler_sim* s) {
     matvec_add(s->sp_K, s->K, h2, s->vx, s->rhs);
     velocity_residual(s, s->z);
     for (k = 0; k < n_g; ++k) s->rhs[n_z + k] = -s->vg[k];
-    matvec_add(s->sp_C, s->C, -h, s->vx, s->rhs + n_z);
+    if (s->opt.velocity_linearised) matvec_add(s->sp_C, s->C, -h, s->vx, s->rhs + n_z);
 }
 
 int modeler_step(modeler_sim* s, modeler_status* st) {
@@ -333,6 +360,10 @@ int modeler_step(modeler_sim* s, modeler_status* st) {
     double* res[6];
     int code = MODELER_OK, index, it, k;
 
+    if (m->controllers) {
+        update_controllers(s);
+        eval_inputs(s, t);
+    }
     res[0] = s->M;
     res[1] = s->f;
     res[2] = s->Z;
@@ -341,8 +372,10 @@ int modeler_step(modeler_sim* s, modeler_status* st) {
     res[5] = s->D;
     eval(s, m->dynamics, t, s->x, s->z, res);
     eval_constraints(s, t, s->x, s->z);
-    res[0] = s->C;
-    eval(s, m->constraints_jac_x, t, s->x, s->z, res);
+    if (s->opt.velocity_linearised) {
+        res[0] = s->C;
+        eval(s, m->constraints_jac_x, t, s->x, s->z, res);
+    }
     if (make_sz(s)) {
         return fail(st, MODELER_SINGULAR, 1, step, t_new, -1, 0.0,
                     "singular matrix in the step (Singular matrix)");
@@ -365,7 +398,10 @@ int modeler_step(modeler_sim* s, modeler_status* st) {
     normalize_quaternions(m, s->xs);
     for (k = 0; k < n_g; ++k) s->lam_new[k] = s->sol[n_z + k] / h;
 
-    /* projection at t_new: W = M of this step (still in s->M) or I */
+    /* controllers take their new values; projection at t_new with W = M (still in s->M) */
+    if (m->controllers) {
+        for (k = 0; k < m->n_u - m->n_signals; ++k) s->u_ctrl[k] = s->ctrl_new[k];
+    }
     eval_inputs(s, t_new);
     eval_constraints(s, t_new, s->xs, s->zs);
     for (it = 0; it < s->opt.projection_iterations; ++it) {
@@ -424,6 +460,10 @@ int modeler_initial_state(modeler_sim* s, double t0, const double* x0, const dou
     memcpy(s->x, x0 ? x0 : m->x0, sizeof(double) * (size_t)n_x);
     memcpy(s->z, z0 ? z0 : m->z0, sizeof(double) * (size_t)n_z);
     normalize_quaternions(m, s->x);
+    for (k = 0; k < m->n_u - m->n_signals; ++k) {
+        s->u_ctrl[k] = m->u0_ctrl[k];
+        s->du_ctrl[k] = 0.0;
+    }
     eval_inputs(s, t0);
     /* positions: Newton on g = 0 with W = I (least change), from the declared pose */
     memcpy(s->xs, s->x, sizeof(double) * (size_t)n_x);

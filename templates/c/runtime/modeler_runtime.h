@@ -10,7 +10,8 @@
  *     [ M - hD - h^2 K S Z   G^T ] [dz]   [ h f + h^2 K S Z z         ]
  *     [ G + h C S Z           0  ] [mu] = [ -(G z + g_t) - h C S Z z  ]
  *     x+ = x + h S Z (z + dz), quaternions renormalised, z+ = z + dz, lambda = mu / h;
- * then exactly `projection_iterations` position corrections x += Z ds with
+ * (the C S Z terms only with velocity_linearised; by default the velocity constraint is
+ * G(x_n) z+ + g_t = 0); then exactly `projection_iterations` position corrections x += Z ds with
  * [W G^T; G 0][ds; .] = [0; -g] (G, Z re-evaluated each time), and the velocity
  * projection [W G^T; G 0][dv; .] = [0; -(G z + g_t)], W = M (start of step) or I.
  *
@@ -93,6 +94,9 @@ typedef struct modeler_plan {
 typedef struct modeler_model {
     const char* name;
     int n_x, n_z, n_g, n_u, n_p, n_y;
+    int n_signals;         /* u = [signals (inputs kernel), controller outputs, states] */
+    int n_ctrl_out, n_ctrl_states;
+    const double* u0_ctrl; /* initial controller outputs and states */
     int n_quat;
     const int* quat;       /* start index in x of each unit quaternion */
     const double* x0;      /* declared initial pose (n_x) */
@@ -102,6 +106,7 @@ typedef struct modeler_model {
     const modeler_kernel* constraints;
     const modeler_kernel* constraints_jac_x;
     const modeler_kernel* outputs;
+    const modeler_kernel* controllers;  /* NULL without controllers */
     const modeler_plan* plan;
 } modeler_model;
 
@@ -115,6 +120,7 @@ typedef struct modeler_options {
     int initial_iterations;
     double initial_tol;
     int log_every;
+    int velocity_linearised;     /* 1: "linearised" (C S Z terms), 0: "tangent" */
 } modeler_options;
 
 /* Status codes. */
@@ -164,6 +170,7 @@ typedef struct modeler_sim {
     int n;                 /* steps done */
     double t;
     double *x, *z, *u, *du, *un, *lam, *lam_new, *xs, *zs, *y, *yn;
+    double *u_ctrl, *du_ctrl, *ctrl_new;   /* controller values, ramp rates, targets */
     double pr, vr;
     /* kernel outputs (nonzeros) */
     double *M, *f, *Z, *A, *K, *D, *g, *G, *gt, *Zc, *C;
@@ -187,7 +194,9 @@ int modeler_init(modeler_sim* s, const modeler_model* m, const modeler_options* 
 int modeler_initial_state(modeler_sim* s, double t0, const double* x0, const double* z0,
                           modeler_status* st);
 
-/* One step t -> t + h with projection: fixed work, no allocation. */
+/* One step t -> t + h with projection: fixed work, no allocation. Controllers (if any)
+ * are evaluated at the start: their outputs ramp to the new values over the step
+ * (du = change / h) and outputs and states take the new values at its end. */
 int modeler_step(modeler_sim* s, modeler_status* st);
 
 /* Outputs y (n_y) at the current state. */
