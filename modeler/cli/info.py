@@ -47,7 +47,7 @@ def run(args) -> int:
     print("\nbodies")
     print(f"  {'name':<16} {'mass [kg]':>10}   cog [m]")
     for b in d["bodies"]:
-        print(f"  {b['name']:<16} {b['mass']:>10.4g}   ({', '.join(f'{v:.3f}' for v in b['cog'])})")
+        print(f"  {b['name']:<16} {b['mass']:>10.6g}   ({', '.join(f'{v:.3f}' for v in b['cog'])})")
     print("\nconstraints")
     print(f"  {'name':<20} {'kind':<16} {'equations':>9}   bodies")
     for c in d["constraints"]:

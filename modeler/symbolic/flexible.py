@@ -29,6 +29,28 @@ def _dm(a) -> ca.DM:
     return ca.DM(np.asarray(a, dtype=float))
 
 
+class CleanSID:
+    """SID arrays with round-off entries set to exact zeros, so the generated code skips
+    them: the Buckens (mean-axis) conditions make mc1, Ct0 and Cr0 vanish only to round-off.
+    An entry counts as round-off below 1e-12 of its field's physical scale: sqrt(m) for mc1
+    and Ct0, sqrt(m) times the body size for Cr0, the field's largest entry otherwise."""
+
+    _ABSOLUTE = {"mc1": "mass", "Ct0": "mass", "Cr0": "moment"}
+
+    def __init__(self, sid):
+        self._sid = sid
+        size = max([1.0] + [float(np.linalg.norm(n.origin0)) for n in sid.nodes])
+        self._scales = {"mass": np.sqrt(sid.m), "moment": np.sqrt(sid.m) * size}
+
+    def __getattr__(self, name):
+        value = getattr(self._sid, name)
+        if not isinstance(value, np.ndarray) or value.dtype.kind != "f" or value.ndim == 0:
+            return value
+        kind = self._ABSOLUTE.get(name)
+        scale = self._scales[kind] if kind else float(np.max(np.abs(value), initial=0.0))
+        return np.where(np.abs(value) > 1e-12 * scale, value, 0.0)
+
+
 def _order1(X0, X1, q, rows: int, cols: int) -> ca.SX:
     """X0 + sum_l X1[..., l] q_l for an array X1 of shape (rows, cols, nq) (C order)."""
     nq = X1.shape[-1]
@@ -54,7 +76,7 @@ class FlexibleTerms:
 
 
 def flexible_terms(bk, gvec: ca.SX) -> FlexibleTerms:
-    sid = bk.sid
+    sid = CleanSID(bk.sid)
     nq = sid.nq
     A, w, q, qd = bk.A, bk.omega_B, bk.q, bk.qd
     mc = _dm(sid.mc0) + _dm(sid.mc1) @ q

@@ -1,0 +1,225 @@
+"""The 2012 Toyota Camry with a flexible car body (../shared/CAMRY.md).
+
+10 bodies (car body, 4 wheel carriers, 4 wheels, engine), 21 constraints / 41 equations:
+per front carrier two lower rods to one ball joint, the tie rod (its inner end on the
+steering rack) and a McPherson constraint; per rear carrier two lateral links, the strut
+rod and a McPherson constraint; a revolute joint per wheel; the engine torque rod. Force
+elements: struts, three engine mounts (3-D bushings), four TMeasy tires, drive torque on
+the front wheels. A speed controller (PI on drive torque, saturation, anti-windup) and a
+lane controller (single-point preview, pure pursuit) close the loop.
+
+Model arguments: ``flexible`` (car body from the 40-coordinate SID, else rigid),
+``maneuver`` (straight | dlc | step_steer, see maneuvers.py), ``calibrate`` (struts
+replaced by rods of fixed length: their multipliers give the strut preloads, see
+calibrate.py).
+"""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+if str(HERE) not in sys.path:
+    sys.path.insert(0, str(HERE))
+
+import body_fe  # noqa: E402
+import maneuvers as mv  # noqa: E402
+import vehicle_data as vd  # noqa: E402
+
+from modeler.model import Model  # noqa: E402
+from modeler.signals import clip, smooth_step  # noqa: E402
+
+CORNERS = ("fl", "fr", "rl", "rr")
+# strut preloads [N] (compression < 0) for static equilibrium in the design pose; from
+# `python models/camry2012/calibrate.py` (multipliers of rigid struts at equilibrium,
+# flexible body; the rigid variant gives the same within 1.6 N)
+STRUT_PRELOAD = {"fl": -3882.8, "fr": -3884.4, "rl": -2558.2, "rr": -2556.7}
+
+
+def _side(corner: str, point):
+    return point if corner[1] == "l" else vd.mirror(point)
+
+
+def road_height() -> float:
+    """Road plane z [m]: wheel centres at their given heights with the static tire deflection
+    of the given corner loads (mean of front and rear)."""
+    loads = vd.corner_loads()
+    k, r0 = vd.TIRE_VERTICAL_STIFFNESS, vd.TIRE_RADIUS
+    front = vd.FRONT["wheel_centre"][2] - (r0 - loads["fl"] / k)
+    rear = vd.REAR["wheel_centre"][2] - (r0 - loads["rl"] / k)
+    return 0.5 * (front + rear)
+
+
+def rolling_radius(corner: str) -> float:
+    """TMeasy dynamic rolling radius (2 r0 + r_S) / 3 at the static load [m]."""
+    r_s = vd.TIRE_RADIUS - vd.corner_loads()[corner] / vd.TIRE_VERTICAL_STIFFNESS
+    return (2 * vd.TIRE_RADIUS + r_s) / 3
+
+
+def model(flexible: bool = True, maneuver: str = "dlc", calibrate: bool = False) -> Model:
+    if maneuver not in mv.MANEUVERS:
+        raise ValueError(f"maneuver: expected one of {', '.join(mv.MANEUVERS)}, got {maneuver!r}")
+    man = mv.MANEUVERS[maneuver]
+    speed = man.speed_kmh * mv.KMH                       # [m/s] initial and target speed
+    m = Model("camry2012", gravity=(0.0, 0.0, -vd.G))
+    start = np.array([speed, 0.0, 0.0])
+
+    # ---------------------------------------------------------------- car body
+    if flexible:
+        body = m.flexible_body("car_body", str(body_fe.SID_FILE), position=vd.CAR_BODY_COG,
+                               velocity=start)
+        ids = body_fe.interface_node_ids()
+
+        def body_point(name, displacement=None):
+            return body.node_marker(name, ids[name], displacement=displacement)
+    else:
+        body = m.rigid_body("car_body", vd.CAR_BODY_MASS, body_fe.car_body_inertia(),
+                            position=vd.CAR_BODY_COG, velocity=start)
+
+        def body_point(name, displacement=None):
+            return body.marker_at(name, body_fe.INTERFACE_POINTS[name], displacement=displacement)
+
+    # ---------------------------------------------------------------- steering input
+    m.parameter("rack_limit", 0.080, "m", description="rack travel limit (estimate)")
+    if maneuver == "step_steer":
+        m.parameter("rack_step", 0.0060, "m", description="rack step for ~4 m/s^2 at 80 km/h")
+        m.input("rack", lambda t, p: smooth_step(t, 1.0, 1.15, 1.0) * p.rack_step, unit="m")
+    rack = lambda u, p: [0.0, u.rack, 0.0]  # noqa: E731  both inner tie-rod ends move in +y
+
+    # ---------------------------------------------------------------- corners
+    for corner in CORNERS:
+        front = corner[0] == "f"
+        data = vd.FRONT if front else vd.REAR
+        P = lambda key: _side(corner, data[key])  # noqa: E731
+        c_mass = vd.FRONT_CARRIER_MASS if front else vd.REAR_CARRIER_MASS
+        c_cog = vd.FRONT_CARRIER_COG if front else vd.REAR_CARRIER_COG
+        w_mass = vd.FRONT_WHEEL_MASS if front else vd.REAR_WHEEL_MASS
+        w_cog = vd.FRONT_WHEEL_COG if front else vd.REAR_WHEEL_COG
+        carrier = m.rigid_body(f"carrier_{corner}", c_mass,
+                               vd.FRONT_CARRIER_INERTIA if front else vd.REAR_CARRIER_INERTIA,
+                               position=_side(corner, c_cog), velocity=start)
+        spin = np.array([0.0, speed / rolling_radius(corner), 0.0])
+        wheel = m.rigid_body(f"wheel_{corner}", w_mass,
+                             vd.FRONT_WHEEL_INERTIA if front else vd.REAR_WHEEL_INERTIA,
+                             position=_side(corner, w_cog), velocity=start,
+                             angular_velocity=spin)
+        if front:
+            ball = carrier.marker_at("ball_joint", P("ball_joint"))
+            m.connection_rod(f"lower_rod1_{corner}", body_point(f"lower_rod1_{corner}"), ball)
+            m.connection_rod(f"lower_rod2_{corner}", body_point(f"lower_rod2_{corner}"), ball)
+            m.connection_rod(f"tie_rod_{corner}", body_point(f"tie_rod_{corner}", rack),
+                             carrier.marker_at("steering_arm", P("tie_rod_outer")))
+        else:
+            for k in (1, 2):
+                m.connection_rod(f"lateral_link{k}_{corner}",
+                                 body_point(f"lateral_link{k}_{corner}"),
+                                 carrier.marker_at(f"link{k}", P(f"lateral_link{k}_outer")))
+            m.connection_rod(f"strut_rod_{corner}", body_point(f"strut_rod_{corner}"),
+                             carrier.marker_at("strut_rod", P("strut_rod_carrier")))
+        dome = body_point(f"dome_{corner}")
+        strut_lower = carrier.marker_at("strut_lower", P("strut_lower"))
+        axis = np.subtract(P("dome"), P("strut_lower"))
+        m.mcpherson(f"mcpherson_{corner}", dome, strut_lower, axis=axis)
+        axle = "front" if front else "rear"
+        if calibrate:
+            m.connection_rod(f"strut_{corner}", dome, strut_lower)
+        else:
+            m.spring_damper(f"strut_{corner}", dome, strut_lower,
+                            stiffness=vd.STRUT_STIFFNESS[axle], damping=vd.STRUT_DAMPING[axle],
+                            preload=STRUT_PRELOAD[corner])
+        hub = m.revolute(f"hub_{corner}", wheel.marker_at("centre", P("wheel_centre")),
+                         carrier.marker_at("hub", P("wheel_centre")), axis=(0.0, 1.0, 0.0))
+        m.tire(f"tire_{corner}", wheel.markers["centre"], road_height=road_height())
+        if front:
+            m.drive_torque(f"drive_{corner}", hub.name, lambda t, u, p: 0.5 * u.drive_torque)
+
+    # ---------------------------------------------------------------- engine
+    engine = m.rigid_body("engine", vd.ENGINE_MASS, vd.ENGINE_INERTIA, position=vd.ENGINE_COG,
+                          velocity=start)
+    for name, (point, k) in vd.ENGINE_MOUNTS.items():
+        c = tuple(vd.MOUNT_LOSS_FACTOR * ki / (2 * np.pi * vd.MOUNT_FREQUENCY) for ki in k)
+        m.bushing(name, engine.marker_at(name, point), body_point(name), stiffness=k, damping=c)
+    m.connection_rod("torque_rod", engine.marker_at("torque_rod", vd.TORQUE_ROD["engine"]),
+                     body_point("torque_rod"))
+
+    _controllers(m, maneuver, speed)
+    _outputs(m)
+    return m
+
+
+def _heading(s):
+    A = s.rotation("car_body")
+    return ca.atan2(A[1, 0], A[0, 0])
+
+
+def _forward_speed(s):
+    A = s.rotation("car_body")
+    return ca.dot(A[:, 0], s.velocity("car_body"))
+
+
+def _controllers(m: Model, maneuver: str, speed: float) -> None:
+    # speed: PI on the total front drive torque, K_p in the CAMRY.md range 240-470 N m/(m/s)
+    m.parameter("v_ref", speed, "m/s", description="target speed")
+    m.parameter("speed_kp", 400.0, "N m s/m")
+    m.parameter("speed_ki", 150.0, "N m/m")
+    m.parameter("drive_torque_max", 2500.0, "N m", description="at the wheels, both fronts")
+
+    def speed_law(s, c, p, h):
+        err = p.v_ref - _forward_speed(s)
+        integral = c.speed_integral + err * h
+        raw = p.speed_kp * err + p.speed_ki * integral
+        torque = clip(raw, -p.drive_torque_max, p.drive_torque_max)
+        # anti-windup: integrate only while the output is not saturated
+        return ({"speed_integral": ca.if_else(raw == torque, integral, c.speed_integral)},
+                {"drive_torque": torque})
+
+    m.controller("speed", states={"speed_integral": 0.0}, outputs={"drive_torque": 0.0},
+                 law=speed_law, description="PI speed control with saturation and anti-windup")
+    if maneuver == "step_steer":
+        return
+    # lane keeping: single-point preview, pure pursuit to the path point ahead
+    m.parameter("preview_time", 0.6, "s", description="look-ahead distance = v * time")
+    m.parameter("preview_min", 5.0, "m")
+    m.parameter("wheelbase", vd.FRONT["wheel_centre"][0] - vd.REAR["wheel_centre"][0], "m")
+    m.parameter("steering_arm", vd.STEERING_ARM, "m", description="rack travel per rad")
+    m.parameter("rack_rate", 0.25, "m/s", description="rack speed limit (estimate)")
+    path = mv.dlc_path if maneuver == "dlc" else (lambda x: 0.0 * x)
+
+    def lane_law(s, c, p, h):
+        r = s.position("car_body")
+        psi = _heading(s)
+        look = ca.fmax(p.preview_min, p.preview_time * _forward_speed(s))
+        target_x = r[0] + look
+        dx, dy = target_x - r[0], path(target_x) - r[1]
+        local_y = -ca.sin(psi) * dx + ca.cos(psi) * dy
+        local_x = ca.cos(psi) * dx + ca.sin(psi) * dy
+        alpha = ca.atan2(local_y, local_x)
+        delta = ca.atan(2 * p.wheelbase * ca.sin(alpha) / look)     # road-wheel angle
+        target = clip(p.steering_arm * delta, -p.rack_limit, p.rack_limit)
+        step = clip(target - c.rack, -p.rack_rate * h, p.rack_rate * h)
+        return {}, {"rack": c.rack + step}
+
+    m.controller("lane", states={}, outputs={"rack": 0.0}, law=lane_law,
+                 description="single-point preview (pure pursuit) lane controller")
+
+
+def _outputs(m: Model) -> None:
+    m.output("speed", _forward_speed, unit="m/s")
+    m.output("yaw", _heading, unit="rad")
+    m.output("yaw_rate", lambda s: (s.rotation("car_body") @ s.omega("car_body"))[2], unit="rad/s")
+    m.output("roll", lambda s: ca.asin(s.rotation("car_body")[2, 1]), unit="rad",
+             description="roll angle ~ asin(A_zy), positive right side down")
+    m.output("rack", lambda s: s.u.rack, unit="m")
+    m.output("steering_wheel_angle", lambda s: s.u.rack / vd.STEERING_ARM * vd.STEERING_RATIO,
+             unit="rad", description="rack / steering arm x steering ratio (estimate)")
+    m.output("drive_torque", lambda s: s.u.drive_torque, unit="N m")
+    for corner in CORNERS:
+        m.output(f"strut_force_{corner}", lambda s, c=corner: -s.quantity(f"strut_{c}", "tension")
+                 if f"strut_{c}" in s._asm.quantities else 0.0 * s.t, unit="N",
+                 description="strut compression force")
+        for key in ("Fx", "Fy", "Fz"):
+            m.output(f"tire_{key}_{corner}",
+                     lambda s, c=corner, k=key: s.quantity(f"tire_{c}", k), unit="N")
