@@ -34,6 +34,7 @@ class RuntimeOptions:
     initial_tol: float = 1e-12
     log_every: int = 1
     velocity_constraint: str = "tangent"
+    static_start: bool = False
 
     def check(self) -> None:
         problems = []

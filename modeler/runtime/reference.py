@@ -135,6 +135,9 @@ class ReferenceRuntime:
                 "inconsistent constraints at the initial pose: no assembly found "
                 f"(max |g| = {res:.3g}); largest residuals in "
                 + self.describe_rows(np.argsort(-np.abs(g))[:3], g), t0, 0)
+        if self.opt.static_start:
+            from .statics import static_equilibrium
+            x, _, _ = static_equilibrium(self, t0, x)
         W = self.weight(t0, x, z, u, du)
         try:
             z, _ = self.project_velocities(t0, x, z, u, du, W)
