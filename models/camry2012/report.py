@@ -1,0 +1,155 @@
+"""Manoeuvre figures and plots of a Camry simulation (used by ``modeler simulate``).
+
+The CLI calls :func:`summarize` and :func:`plot` of a model folder's ``report.py`` when it
+has one. Figures (summary JSON): ``speed_error_kmh`` (straight), ``cones_hit`` and
+``min_cone_clearance_m`` (dlc), ``yaw_rate_gain`` [1/s per rad of steering-wheel angle] and
+``yaw_rate_response_time_s`` (step_steer, ISO 7401: from 50 % of the steering input to 90 %
+of the steady yaw rate), plus ``max_lateral_acceleration`` for every manoeuvre.
+"""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+if str(HERE) not in sys.path:
+    sys.path.insert(0, str(HERE))
+
+import maneuvers as mv  # noqa: E402
+import vehicle_data as vd  # noqa: E402
+
+SETTLE_TIME = 3.0   # [s] the speed controller has settled after this (straight run)
+
+
+def _col(result, name):
+    return result.column(name)
+
+
+def lateral_acceleration(result) -> np.ndarray:
+    """Acceleration of the car-body CoG along the heading's left axis [m/s^2]."""
+    t = result.t
+    ax = np.gradient(_col(result, "car_body.vx"), t)
+    ay = np.gradient(_col(result, "car_body.vy"), t)
+    psi = _col(result, "yaw")
+    return -np.sin(psi) * ax + np.cos(psi) * ay
+
+
+def footprint_clearance(x, y, psi, cone) -> float:
+    """Distance [m] from a cone to the car's rectangular footprint (0 if inside)."""
+    dx, dy = cone[0] - x, cone[1] - y
+    along = np.cos(psi) * dx + np.sin(psi) * dy
+    across = -np.sin(psi) * dx + np.cos(psi) * dy
+    centre = vd.FRONT_OVERHANG - 0.5 * vd.VEHICLE_LENGTH      # footprint centre ahead of CoG
+    ex = np.maximum(np.abs(along - centre) - 0.5 * vd.VEHICLE_LENGTH, 0.0)
+    ey = np.maximum(np.abs(across) - 0.5 * vd.VEHICLE_WIDTH, 0.0)
+    return np.hypot(ex, ey)
+
+
+def summarize(result, maneuver: str) -> dict:
+    out = {"maneuver": maneuver}
+    if len(result.t) < 3:
+        return out
+    a_y = lateral_acceleration(result)
+    out["max_lateral_acceleration"] = float(np.max(np.abs(a_y)))
+    t, v = result.t, _col(result, "speed")
+    v_ref = mv.MANEUVERS[maneuver].speed_kmh * mv.KMH
+    if maneuver == "straight":
+        late = t >= SETTLE_TIME
+        out["speed_error_kmh"] = (float(np.max(np.abs(v[late] - v_ref)) * 3.6)
+                                  if np.any(late) else None)
+    if maneuver == "dlc":
+        x, y, psi = _col(result, "car_body.rx"), _col(result, "car_body.ry"), _col(result, "yaw")
+        clearance = [float(np.min(footprint_clearance(x, y, psi, c)))
+                     for c in mv.dlc_cones(vd.VEHICLE_WIDTH)]
+        out["cones_hit"] = int(sum(c <= 0.0 for c in clearance))
+        out["min_cone_clearance_m"] = float(min(clearance))
+        out["completed_course"] = bool(x[-1] >= mv.dlc_gates(vd.VEHICLE_WIDTH)[-1][1])
+    if maneuver == "step_steer":
+        delta = _col(result, "steering_wheel_angle")
+        r = _col(result, "yaw_rate")
+        steady = t >= t[-1] - 1.0
+        r_ss, d_ss = float(np.mean(r[steady])), float(np.mean(delta[steady]))
+        out["steady_lateral_acceleration"] = float(np.mean(a_y[steady]))
+        out["steady_yaw_rate"] = r_ss
+        out["yaw_rate_gain"] = r_ss / d_ss if d_ss else None
+        t50 = t[np.argmax(np.abs(delta) >= 0.5 * abs(d_ss))]
+        t90 = t[np.argmax(np.abs(r) >= 0.9 * abs(r_ss))]
+        out["yaw_rate_response_time_s"] = float(t90 - t50)
+    return out
+
+
+def plot(result, maneuver: str, out_dir: Path) -> list[Path]:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out_dir = Path(out_dir)
+    t = result.t
+    paths = []
+    corners = ("fl", "fr", "rl", "rr")
+
+    fig, ax = plt.subplots(figsize=(10, 3.6))
+    x, y = _col(result, "car_body.rx"), _col(result, "car_body.ry")
+    ax.plot(x, y, label="car-body CoG path")
+    if maneuver == "dlc":
+        xs = np.linspace(x.min(), max(x.max(), mv.dlc_gates(1.82)[-1][1]), 600)
+        ax.plot(xs, [float(mv.dlc_path(v)) for v in xs], "k--", lw=0.8, label="reference path")
+        for x0, x1, yc, w in mv.dlc_gates(vd.VEHICLE_WIDTH):
+            for edge in (yc - w / 2, yc + w / 2):
+                ax.plot([x0, x1], [edge, edge], color="tab:orange", lw=1.5)
+        cones = np.array(mv.dlc_cones(vd.VEHICLE_WIDTH))
+        ax.plot(cones[:, 0], cones[:, 1], "^", color="tab:orange", label="cones")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_title(f"camry2012 {maneuver}: trajectory")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize="small")
+    fig.tight_layout()
+    paths.append(out_dir / "trajectory.png")
+    fig.savefig(paths[-1], dpi=110)
+    plt.close(fig)
+
+    panels = [
+        ("lateral acceleration [m/s²]", [("a_y", lateral_acceleration(result))]),
+        ("yaw rate [deg/s]", [("yaw rate", np.degrees(_col(result, "yaw_rate")))]),
+        ("roll angle [deg]", [("roll", np.degrees(_col(result, "roll")))]),
+        ("steering-wheel angle [deg]", [("steering", np.degrees(_col(result, "steering_wheel_angle")))]),
+        ("speed [km/h]", [("speed", 3.6 * _col(result, "speed"))]),
+        ("drive torque [N m]", [("front axle", _col(result, "drive_torque"))]),
+        ("strut force [N]", [(c, _col(result, f"strut_force_{c}")) for c in corners]),
+        ("tire vertical force [N]", [(c, _col(result, f"tire_Fz_{c}")) for c in corners]),
+        ("tire lateral force [N]", [(c, _col(result, f"tire_Fy_{c}")) for c in corners]),
+    ]
+    fig, axes = plt.subplots(len(panels), 1, figsize=(9, 2.0 * len(panels)), sharex=True)
+    for ax, (label, lines) in zip(axes, panels):
+        for name, values in lines:
+            ax.plot(t, values, label=name)
+        ax.set_ylabel(label, fontsize="small")
+        ax.grid(True, alpha=0.3)
+        if len(lines) > 1:
+            ax.legend(fontsize="x-small", ncol=4, loc="upper right")
+    axes[-1].set_xlabel("time t [s]")
+    fig.suptitle(f"camry2012 {maneuver} ({result.backend} runtime)")
+    fig.tight_layout()
+    paths.append(out_dir / "signals.png")
+    fig.savefig(paths[-1], dpi=100)
+    plt.close(fig)
+
+    names = result.meta["x_names"]
+    q_idx = [i for i, n in enumerate(names) if n.startswith("car_body.q")]
+    if q_idx:
+        fig, ax = plt.subplots(figsize=(9, 3.6))
+        for i in q_idx[:12]:
+            ax.plot(t, result.x[:, i], lw=0.8, label=names[i].split(".")[1])
+        ax.set_xlabel("time t [s]")
+        ax.set_ylabel("elastic coordinate [kg^0.5 m]")
+        ax.set_title(f"car body: elastic coordinates (first 12 of {len(q_idx)})")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize="x-small", ncol=6)
+        fig.tight_layout()
+        paths.append(out_dir / "elastic.png")
+        fig.savefig(paths[-1], dpi=110)
+        plt.close(fig)
+    return paths
