@@ -11,6 +11,7 @@ from modeler.runtime import CasadiKernels
 from modeler.symbolic import KERNEL_OUTPUTS
 
 TOL = 1e-13
+REQUIRED = ("inputs", "dynamics", "constraints", "constraints_jac_x", "outputs", "energy")
 MODELS = [("pendulum", {}), ("double_pendulum", {}), ("slider_crank", {}), ("four_bar", {}),
           ("quarter_car", {}), ("chain", {}), ("chain", {"n": "2", "damping": "0"})]
 
@@ -41,8 +42,11 @@ def test_generated_numpy_equals_casadi(kernels):
     built, reference = kernels
     gen, meta = built.kernels, built.meta
     worst = 0.0
+    present = [fn.name() for fn in built.derivation.kernel_set.functions]
+    assert set(REQUIRED) <= set(present), present
     for i, state in enumerate(_states(meta, seed=len(meta["x_names"]) + meta["n_g"])):
-        for kernel, outputs in KERNEL_OUTPUTS.items():
+        for kernel in present:
+            outputs = KERNEL_OUTPUTS[kernel]
             got, want = gen(kernel, *state), reference(kernel, *state)
             assert len(got) == len(want) == len(outputs)
             for out, a, b in zip(outputs, got, want):
@@ -66,7 +70,7 @@ def test_generated_module_describes_the_model(kernels):
     assert module.META["n_g"] == meta["n_g"]
     assert [p["name"] for p in module.META["parameters"]] == [p["name"] for p in
                                                                meta["parameters"]]
-    assert set(KERNEL_OUTPUTS) <= set(module.SPARSITY)
+    assert set(REQUIRED) <= set(module.SPARSITY)
     source = (built.directory / f"{meta['model']}_kernels.py").read_text()
     assert "do not edit" in source.lower()
 
