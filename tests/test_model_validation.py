@@ -71,8 +71,7 @@ def test_derive_rejects_an_invalid_model_before_any_derivation():
 
 def test_duplicate_body_name_keeps_the_first_bodys_own_problems():
     """A duplicate body name must not hide the first body's problems, nor turn its markers
-    into 'belongs to another model'. Fails today: the second body replaces the first in
-    ``Model.bodies`` and in ``Model.parameters`` (``a.mass``), see the final report."""
+    into 'belongs to another model': the first keeps the name, the second is kept aside."""
     m = Model("dup")
     a = m.rigid_body("a", mass=0.0, inertia=np.eye(3), position=(1, 0, 0))
     m.rigid_body("a", mass=1.0, inertia=np.eye(3), position=(2, 0, 0))

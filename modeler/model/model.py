@@ -34,6 +34,7 @@ class Model:
         self.outputs: dict[str, Output] = {}
         self.controllers: dict[str, Controller] = {}
         self._duplicates: list[Problem] = []
+        self._shadowed: list = []      # objects whose name was taken already
         self._early: list[Problem] = []
         g = as_vector(gravity)
         if g is None:
@@ -63,7 +64,7 @@ class Model:
             number = float("nan")
         # automatic parameters of a duplicate element are not reported again
         prm = Parameter(f"{owner}.{field}", number, unit, positive=positive)
-        self.parameters[prm.name] = prm
+        self.parameters.setdefault(prm.name, prm)
         return prm
 
     def input(self, name: str, signal: Callable[[Any, Any], Any], unit: str = "",
@@ -106,8 +107,12 @@ class Model:
         return out
 
     def _register(self, table: dict, name: str, obj, what: str) -> None:
+        """Add ``obj`` by name; a duplicate is reported and kept aside (the first keeps its
+        name, so neither hides the other's problems)."""
         if name in table:
             self._duplicates.append(Problem(name, "name", f"duplicate {what} name"))
+            self._shadowed.append(obj)
+            return
         table[name] = obj
 
     # ------------------------------------------------------------ bodies

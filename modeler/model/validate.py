@@ -18,8 +18,12 @@ def collect_problems(model) -> list[Problem]:
     problems = list(model._early) + list(model._duplicates)
     if not _NAME.match(model.name or ""):
         problems.append(Problem("model", "name", f"expected an identifier, got {model.name!r}"))
-    for body in model.bodies.values():
+    shadowed_bodies = [b for b in model._shadowed if hasattr(b, "markers")]
+    for body in list(model.bodies.values()) + shadowed_bodies:
         problems += _body_problems(body)
+        mass = getattr(body, "mass", None)
+        if hasattr(mass, "check") and body in shadowed_bodies and mass.check(mass.default):
+            problems.append(Problem(body.name, "mass", mass.check(mass.default)))
     for prm in model.parameters.values():
         msg = prm.check(prm.default)
         if msg:
@@ -75,7 +79,11 @@ def _element_problems(model, elem: el.Element) -> list[Problem]:
             out.append(Problem(elem.name, field, f"unknown body or marker {ref!r}"))
             continue
         if model.bodies.get(mk.body.name) is not mk.body:
-            out.append(Problem(elem.name, field, f"marker {mk.path} belongs to another model"))
+            if any(mk.body is b for b in model._shadowed):
+                out.append(Problem(elem.name, field, f"marker {mk.path} is on the second body "
+                                   f"named {mk.body.name!r} (duplicate name)"))
+            else:
+                out.append(Problem(elem.name, field, f"marker {mk.path} belongs to another model"))
             continue
         resolved.append(mk)
     if len(resolved) != len(elem.markers):
