@@ -70,6 +70,8 @@ class AuditOptions:
     sigma_v: float = 0.5
     sigma_w: float = 2.0
     fd_step: float = SQRT_EPS
+    #: fallback step where round-off dominates at fd_step (the optimal central step ε^(1/3))
+    fd_fallback_step: float | None = EPS ** (1.0 / 3.0)
     sweep: tuple[float, ...] = SWEEP_STEPS
     simplified: bool = True
     tolerances: Tolerances = field(default_factory=Tolerances)
@@ -113,6 +115,7 @@ class Check:
     informational: bool = False
     note: str = ""
     kind_of_block: str = "jacobian"
+    steps: dict[str, float] = field(default_factory=dict)  # FD step used per state
 
     @property
     def passed(self) -> bool:
@@ -134,6 +137,19 @@ class Check:
                 i, j = np.unravel_index(int(np.argmax(rel)), rel.shape)
                 self.entry = (self.rows[i] if i < len(self.rows) else str(i),
                               self.cols[j] if j < len(self.cols) else str(j))
+
+    def update_fd(self, label: str, a: np.ndarray, fd_at, options) -> None:
+        """FD comparison at h = fd_step; if that misses the tolerance, also at the fallback
+        step (round-off-dominated differences of badly scaled functions) and keep the better
+        one. A wrong Jacobian is wrong at every step, so this only removes FD noise."""
+        b = fd_at(options.fd_step)
+        h = options.fd_step
+        if options.fd_fallback_step and relative_error(a, b) > self.tolerance:
+            b2 = fd_at(options.fd_fallback_step)
+            if relative_error(a, b2) < relative_error(a, b):
+                b, h = b2, options.fd_fallback_step
+        self.steps[label] = h
+        self.update(label, a, b)
 
     def describe(self) -> str:
         verdict = "ok" if self.passed else "FAILED"
@@ -365,11 +381,12 @@ def check_record(inst: Instrumentation, rec: ElementRecord, states: list[State],
             if a is not None:
                 checks[(b.name, "ad")].update(st.label, s, a)
             if b.fd_of is not None:
-                checks[(b.name, "fd")].update(st.label, s, ev.fd(k, args, options.fd_step))
+                checks[(b.name, "fd")].update_fd(st.label, s,
+                                                 lambda h: ev.fd(k, args, h), options)
         for j, lb in enumerate(rec.law_blocks):
             vals, _, jac = ev.law(j, args, p)
-            checks[(lb.name, "fd")].update(st.label, jac,
-                                           ev.law_fd(j, vals, st.t, st.u, p, options.fd_step))
+            checks[(lb.name, "fd")].update_fd(
+                st.label, jac, lambda h: ev.law_fd(j, vals, st.t, st.u, p, h), options)
             if (lb.name, "sympy") in checks:
                 ref = sympy_ref.evaluate(vals, param_values)[lb.name]
                 checks[(lb.name, "sympy")].update(st.label, jac, ref)

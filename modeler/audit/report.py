@@ -39,6 +39,7 @@ def _check_json(c: Check) -> dict:
             "error": c.error if math.isfinite(c.error) else None, "tolerance": c.tolerance,
             "passed": c.passed, "informational": c.informational, "state": c.state,
             "entry": list(c.entry), "per_state": c.per_state, "note": c.note,
+            "fd_steps": c.steps,
             "kind": c.kind_of_block}
 
 
@@ -58,7 +59,8 @@ def to_json(result: AuditResult, files: dict | None = None) -> dict:
         "measure": MEASURE,
         "tolerances": {k: getattr(opt.tolerances, k) for k in ("ad", "fd", "sympy", "sum")},
         "options": {"t_end": opt.t_end, "h": opt.h, "n_trajectory": opt.n_trajectory,
-                    "n_random": opt.n_random, "seed": opt.seed, "fd_step": opt.fd_step},
+                    "n_random": opt.n_random, "seed": opt.seed, "fd_step": opt.fd_step,
+                    "fd_fallback_step": opt.fd_fallback_step},
         "states": [{"label": s.label, "t": s.t, "consistent": s.consistent}
                    for s in result.states],
         "elements": [{"name": e.name, "kind": e.kind, "category": e.category,
@@ -222,7 +224,7 @@ def trajectory_plot(result: AuditResult, path: Path) -> Path | None:
 
 
 # ---------------------------------------------------------------------- Markdown
-def _element_table(e) -> list[str]:
+def _element_table(e, fd_step: float) -> list[str]:
     lines = ["| block | meaning | reference | error | tolerance | worst at | entry (row, column) "
              "| |", "|---|---|---|---|---|---|---|---|"]
     for c in e.checks:
@@ -231,6 +233,11 @@ def _element_table(e) -> list[str]:
         lines.append(f"| {c.block} | {c.label} | {REFERENCE_NAMES[c.reference]} | "
                      f"{_fmt(c.error)} | {c.tolerance:.0e} | {c.state} | {entry} | {mark} |")
     notes = sorted({c.note for c in e.checks if c.note})
+    fallback = sorted({f"{c.block} at {st}" for c in e.checks for st, h in c.steps.items()
+                       if h != fd_step})
+    if fallback:
+        notes.append("round-off dominated the differences at h = √ε; the optimal central step "
+                     "ε^(1/3) was used for: " + ", ".join(fallback))
     lines += [""] + [f"- {n}" for n in notes]
     return lines
 
@@ -274,7 +281,7 @@ def markdown(result: AuditResult, files: dict) -> str:
         out += [f"### {e.name} ({e.kind}, {e.category})", ""]
         if e.bodies:
             out += [f"Bodies: {', '.join(e.bodies)}.", ""]
-        out += _element_table(e) + [""]
+        out += _element_table(e, opt.fd_step) + [""]
         hm = files.get("heatmaps", {}).get(e.name)
         if hm:
             out += [f"![relative error of {e.name}]({hm})", ""]
