@@ -1,0 +1,285 @@
+"""The shared C runtime against the NumPy reference: kernels, trajectories, errors, cache."""
+from __future__ import annotations
+
+import ctypes
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from modeler.cli import main
+from modeler.codegen.backends.c.build import CompileError
+from modeler.loader import MODELS_DIR, load_model
+from modeler.pipeline import build, simulate
+from modeler.runtime import CasadiKernels, InitialConditionError, RuntimeOptions, SimulationError
+from modeler.runtime.reference import with_step_size
+from modeler.symbolic import parameter_vector
+from modeler.symbolic.kernelset import KERNEL_ARGS
+
+MODELS = sorted(p.stem for p in MODELS_DIR.glob("*.py") if not p.name.startswith("_"))
+KERNELS = ("inputs", "dynamics", "constraints", "constraints_jac_x", "outputs", "energy")
+
+CONTROLLED = '''
+import numpy as np
+from modeler.model import Model
+
+def model():
+    m = Model("ctrl_test", gravity=(0.0, 0.0, -9.81))
+    b = m.rigid_body("mass", 1.0, np.eye(3) * 0.01, position=(0.0, 0.0, 0.0))
+    m.prismatic("guide", b.marker("g"), m.ground.marker_at("g", (0.0, 0.0, 0.0)), axis=(0, 0, 1))
+
+    def law(s, c, p, h):
+        err = 0.0 - s.position("mass")[2]
+        integ = c.integ + h * err
+        return {"integ": integ}, {"lift": 40.0 * err + 30.0 * integ}
+
+    m.controller("pi", states={"integ": 0.0}, outputs={"lift": 0.0}, law=law)
+    anchor = m.ground.marker("anchor", (0.0, 0.0, 0.0), displacement=lambda u, p: [0.0, 0.0, u.lift])
+    m.bushing("spring", b.marker("c"), anchor, stiffness=(0.0, 0.0, 1000.0),
+              damping=(0.0, 0.0, 5.0))
+    m.output("z", lambda s: s.position("mass")[2], unit="m")
+    return m
+'''
+
+REDUNDANT = '''
+import numpy as np
+from modeler.model import Model
+
+def model():
+    m = Model("two_rods")
+    b = m.rigid_body("bar", 1.0, np.eye(3) * 0.01, position=(0.5, 0, 0))
+    m.spherical("ball", m.ground.marker("o"), b.marker("o", (-0.5, 0, 0)))
+    anchor, tip = m.ground.marker("anchor", (0.5, 0, 1.0)), b.marker("tip", (0.5, 0, 0))
+    m.connection_rod("rod_a", anchor, tip)
+    m.connection_rod("rod_b", anchor, tip)
+    return m
+'''
+
+
+@pytest.fixture(scope="module")
+def built():
+    """C and NumPy builds of every shipped model (default arguments)."""
+    out = {}
+    for name in MODELS:
+        model = load_model(name)
+        out[name] = (build(model, "c"), build(model, "numpy"))
+    return out
+
+
+def _model_file(tmp_path: Path, text: str, name: str) -> Path:
+    path = tmp_path / f"{name}.py"
+    path.write_text(text)
+    return path
+
+
+# ------------------------------------------------------------------ kernels
+def _c_kernel(lib, model: str, kernel: str, fn, args: list[np.ndarray]) -> list[np.ndarray]:
+    arg = (ctypes.POINTER(ctypes.c_double) * 6)(
+        *(a.ctypes.data_as(ctypes.POINTER(ctypes.c_double)) for a in args))
+    outs = [np.full(fn.sparsity_out(i).nnz(), np.nan) for i in range(fn.n_out())]
+    res = (ctypes.POINTER(ctypes.c_double) * len(outs))(
+        *(o.ctypes.data_as(ctypes.POINTER(ctypes.c_double)) for o in outs))
+    assert getattr(lib, f"{model}_{kernel}")(arg, res, None) == 0
+    return outs
+
+
+@pytest.mark.parametrize("name", MODELS)
+def test_c_kernels_equal_numpy_and_casadi(built, name):
+    c_built, np_built = built[name]
+    lib, meta = c_built.kernels.lib, c_built.meta
+    casadi = CasadiKernels(c_built.derivation.kernel_set)
+    rng = np.random.default_rng(20240611)
+    p0 = parameter_vector(meta)
+    n_u = c_built.derivation.kernel_set.functions[0].size1_in(3)
+    for _ in range(5):
+        x = np.array(meta["x0"]) + 0.05 * rng.standard_normal(meta["n_x"])
+        args = [np.array([rng.uniform(0, 2)]), x, rng.standard_normal(meta["n_z"]),
+                rng.standard_normal(n_u), rng.standard_normal(n_u),
+                p0 * (1 + 0.1 * rng.uniform(-1, 1, p0.size))]
+        for kernel in KERNELS:
+            fn = c_built.derivation.kernel_set.function(kernel)
+            c_nz = _c_kernel(lib, name, kernel, fn, args)
+            ref = fn(*args)
+            ref = ref if isinstance(ref, (list, tuple)) else [ref]
+            dense_np = np_built.kernels(kernel, *args)
+            dense_ca = casadi(kernel, *args)
+            for i, (got, want) in enumerate(zip(c_nz, ref)):
+                want = np.array(want.nonzeros())
+                scale = max(1.0, float(np.max(np.abs(want), initial=0.0)))
+                assert np.max(np.abs(got - want), initial=0.0) <= 1e-12 * scale, (kernel, i)
+                np.testing.assert_allclose(np.asarray(dense_np[i]), np.asarray(dense_ca[i]),
+                                           rtol=0, atol=1e-12 * scale)
+
+
+# ------------------------------------------------------------------ trajectories
+@pytest.mark.parametrize("name", MODELS)
+def test_c_and_numpy_trajectories_agree_over_2s(built, name):
+    c_built, np_built = built[name]
+    params, options = parameter_vector(c_built.meta), RuntimeOptions(h=1e-3, t_end=2.0)
+    rc, rn = simulate(c_built, params, options), simulate(np_built, params, options)
+    assert rc.backend == "c" and rn.backend == "numpy" and rc.steps == rn.steps == 2000
+    np.testing.assert_array_equal(rc.t, rn.t)
+    assert np.max(np.abs(rc.x - rn.x)) <= 1e-9
+    assert np.max(np.abs(rc.z - rn.z)) <= 1e-9
+    for a, b in ((rc.y, rn.y), (rc.lam, rn.lam)):
+        assert np.max(np.abs(a - b), initial=0.0) <= 1e-9 * max(1.0, np.max(np.abs(b), initial=0))
+    assert np.max(rc.position_residual) <= 1e-8
+    assert set(rc.summary()) == set(rn.summary())
+
+
+@pytest.mark.parametrize("opts", [dict(projection_weight="identity", log_every=7),
+                                  dict(velocity_constraint="linearised",
+                                       projection_iterations=3)])
+def test_options_agree_with_the_reference(built, opts):
+    c_built, np_built = built["quarter_car"]
+    params, options = parameter_vector(c_built.meta), RuntimeOptions(h=2e-3, t_end=1.0, **opts)
+    rc, rn = simulate(c_built, params, options), simulate(np_built, params, options)
+    np.testing.assert_array_equal(rc.t, rn.t)
+    assert np.max(np.abs(rc.x - rn.x)) <= 1e-9 and np.max(np.abs(rc.z - rn.z)) <= 1e-9
+
+
+def test_controllers_agree_with_the_reference(tmp_path):
+    model = load_model(str(_model_file(tmp_path, CONTROLLED, "ctrl_test")))
+    c_built, np_built = build(model, "c"), build(model, "numpy")
+    params, options = parameter_vector(c_built.meta), RuntimeOptions(h=1e-3, t_end=1.0)
+    rc, rn = simulate(c_built, params, options), simulate(np_built, params, options)
+    assert np.max(np.abs(rc.z - rn.z)) <= 1e-12
+    assert np.max(np.abs(rc.y - rn.y)) <= 1e-12
+    assert abs(rc.y[-1, 0]) < abs(rc.y[len(rc.t) // 10, 0])   # the PI loop acts
+
+
+def test_c_runs_are_bitwise_deterministic(built):
+    c_built, _ = built["chain"]
+    params, options = parameter_vector(c_built.meta), RuntimeOptions(h=1e-3, t_end=0.3)
+    a, b = simulate(c_built, params, options), simulate(c_built, params, options)
+    np.testing.assert_array_equal(a.x, b.x)
+    np.testing.assert_array_equal(a.lam, b.lam)
+
+
+# ------------------------------------------------------------------ errors
+def _both_fail(c_built, np_built, params, options):
+    with pytest.raises(SimulationError) as ec:
+        simulate(c_built, params, options)
+    with pytest.raises(SimulationError) as en:
+        simulate(np_built, params, options)
+    return ec.value, en.value
+
+
+def _same_error(ec, en):
+    assert type(ec) is type(en)
+    assert str(ec) == str(en)
+    assert (ec.t, ec.step) == (en.t, en.step)
+    assert ec.result is not None and ec.result.backend == "c"
+    assert ec.result.steps == en.result.steps and len(ec.result.t) == len(en.result.t)
+    np.testing.assert_allclose(ec.result.x, en.result.x, rtol=0, atol=1e-9)
+    assert ec.result.summary()["status"] == "failed"
+
+
+def test_projection_failure_with_huge_step(built):
+    c_built, np_built = built["pendulum"]
+    ec, en = _both_fail(c_built, np_built, parameter_vector(c_built.meta),
+                        RuntimeOptions(h=0.2, t_end=5.0))
+    _same_error(ec, en)
+    assert "position projection did not converge" in str(ec) and "(step 2)" in str(ec)
+    np.testing.assert_allclose(ec.result.t, [0.0, 0.2])
+
+
+def test_nan_parameter_gives_non_finite_solution(built):
+    c_built, np_built = built["pendulum"]
+    params = parameter_vector(c_built.meta, {"gravity.z": float("nan")})
+    ec, en = _both_fail(c_built, np_built, params, RuntimeOptions(h=1e-3, t_end=0.1))
+    _same_error(ec, en)
+    assert "non-finite solution" in str(ec) and "(step 1)" in str(ec)
+
+
+def test_singular_step_matrix(built):
+    c_built, np_built = built["pendulum"]
+    zero = {p["name"]: 0.0 for p in c_built.meta["parameters"]
+            if p["name"].startswith("link.") and p["name"][5:] in ("mass", "Ixx", "Iyy", "Izz")}
+    params = parameter_vector(c_built.meta, zero)
+    options = RuntimeOptions(h=1e-3, t_end=0.1, projection_weight="identity")
+    ec, en = _both_fail(c_built, np_built, params, options)
+    _same_error(ec, en)
+    assert "singular matrix in the step (Singular matrix)" in str(ec)
+
+
+def test_singular_initial_velocity_projection(built):
+    c_built, np_built = built["pendulum"]
+    params = parameter_vector(c_built.meta, {"link.mass": float("nan")})
+    ec, en = _both_fail(c_built, np_built, params, RuntimeOptions(h=1e-3, t_end=0.1))
+    _same_error(ec, en)
+    assert isinstance(ec, InitialConditionError) and "initial velocity projection" in str(ec)
+
+
+def test_redundant_constraints_named_like_the_reference(tmp_path):
+    model = load_model(str(_model_file(tmp_path, REDUNDANT, "two_rods")))
+    c_built, np_built = build(model, "c"), build(model, "numpy")
+    ec, en = _both_fail(c_built, np_built, parameter_vector(c_built.meta),
+                        RuntimeOptions(h=1e-3, t_end=0.1))
+    _same_error(ec, en)
+    assert isinstance(ec, InitialConditionError) and "rod_a" in str(ec) and "rod_b" in str(ec)
+    assert len(ec.result.t) == 0
+
+
+# ------------------------------------------------------------------ build and CLI
+def test_second_build_hits_the_cache(tmp_path, monkeypatch):
+    monkeypatch.setenv("MODELER_CACHE", str(tmp_path / "cache"))
+    first = build(load_model("pendulum"), "c")
+    mtime = first.library.stat().st_mtime_ns
+    second = build(load_model("pendulum"), "c")
+    assert first.compiled and not second.compiled and second.cached
+    assert second.library == first.library and second.library.stat().st_mtime_ns == mtime
+    monkeypatch.setenv("MODELER_CFLAGS", "-O0")            # other flags: another library
+    third = build(load_model("pendulum"), "c")
+    assert third.compiled and third.library != first.library
+
+
+def test_compiler_error_shows_command_and_output(tmp_path, monkeypatch):
+    monkeypatch.setenv("MODELER_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setenv("MODELER_CFLAGS", "-O1 -fno-such-flag-for-modeler")
+    with pytest.raises(CompileError) as exc:
+        build(load_model("pendulum"), "c")
+    text = str(exc.value)
+    assert "compilation failed" in text and "-fno-such-flag-for-modeler" in text
+    assert "pendulum_kernels.c" in text and "error" in text.lower()
+
+
+def test_cli_defaults_to_c_and_reports_the_cache(tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("MODELER_CACHE", str(tmp_path / "cache"))
+    summaries = []
+    for run in ("a", "b"):
+        out = tmp_path / run / "results.csv"
+        assert main(["simulate", "pendulum", "--t-end", "0.1", "--no-plot", "--out", str(out)]) == 0
+        summaries.append(json.loads(out.with_name("summary.json").read_text()))
+    assert summaries[0]["backend"] == "c" and summaries[0]["compiled"] is True
+    assert summaries[1]["compiled"] is False and summaries[1]["kernels_cached"] is True
+    assert (tmp_path / "a" / "results.csv").read_text() == (tmp_path / "b" / "results.csv").read_text()
+    out = tmp_path / "n" / "results.csv"
+    assert main(["simulate", "pendulum", "--t-end", "0.1", "--no-plot", "--backend", "numpy",
+                 "--out", str(out)]) == 0
+    numpy_summary = json.loads(out.with_name("summary.json").read_text())
+    assert numpy_summary["backend"] == "numpy"
+    assert set(summaries[0]) - set(numpy_summary) == {"compiled", "compile_s", "library"}
+
+
+def test_generation_is_independent_of_the_hash_seed(tmp_path):
+    code = ("import sys; from modeler.codegen import render; from modeler.loader import "
+            "load_model; from modeler.symbolic import derive; import hashlib; "
+            "f = render(derive(load_model('chain')).kernel_set, 'c'); "
+            "print(hashlib.sha256(repr(sorted(f.items())).encode()).hexdigest())")
+    digests = {subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                              env=dict(os.environ, PYTHONHASHSEED=seed), check=True).stdout
+               for seed in ("1", "2")}
+    assert len(digests) == 1
+
+
+def test_step_size_parameter_is_set_for_controllers(tmp_path):
+    model = load_model(str(_model_file(tmp_path, CONTROLLED, "ctrl_test")))
+    meta = build(model, "numpy").meta
+    p = with_step_size(meta, parameter_vector(meta), 2e-3)
+    assert p[[q["name"] for q in meta["parameters"]].index("runtime.h")] == 2e-3
+    assert KERNEL_ARGS[3] == "u"
