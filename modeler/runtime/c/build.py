@@ -31,8 +31,9 @@ from modeler.codegen.templating import TEMPLATE_DIR
 log = logging.getLogger(__name__)
 
 RUNTIME_DIR: Path = TEMPLATE_DIR / "c" / "runtime"
-#: Optimisation flags unless MODELER_CFLAGS is set. -O1 compiles the large straight-line
-#: kernels 2-3x faster than -O2 and runs them as fast (benchmarks/README.md).
+#: Optimisation flags unless MODELER_CFLAGS is set. Measured on chain N=20: -O1 compiles the
+#: large straight-line kernels 2-3x faster than -O2 (12 s vs 30 s) and runs them as fast;
+#: -march=native makes the dynamics kernel ~20 % faster (the key then includes the CPU).
 DEFAULT_CFLAGS: tuple[str, ...] = ("-O1", "-march=native")
 BASE_FLAGS: tuple[str, ...] = ("-std=c99", "-fPIC")
 

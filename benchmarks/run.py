@@ -1,0 +1,223 @@
+"""Benchmarks (``make bench``): Markdown tables in ``benchmarks/results/bench.md``.
+
+(a) issue 2 baseline: derivation + generation time and NumPy-runtime time per step;
+(b) issue 3: C vs NumPy runtime time per step in the same run, real-time factor, growth of
+    the C time per step with the chain length, generation and compile time cold vs cached;
+(c) peer: the same 3-D chain in Exudyn (optional ``bench`` extra) with its index-2
+    trapezoidal solver (generalized-alpha, Newmark, spectral radius 1) and sparse solver.
+
+Times are wall-clock seconds, the best of a few repeats (the machine may be shared); per-step
+times of the C runtime are differences of two run lengths, so the one-off initial
+conditions and library loading cancel. Ratios come from one run; no absolute time is
+asserted anywhere.
+"""
+from __future__ import annotations
+
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from modeler import codegen
+from modeler.loader import load_model
+from modeler.pipeline import build, simulate
+from modeler.runtime import RuntimeOptions
+from modeler.runtime.c.build import cflags, compiler
+from modeler.symbolic import derive, parameter_vector
+
+H = 1e-3
+OUT = Path(__file__).resolve().parent / "results" / "bench.md"
+REPEATS = 3
+
+
+def best(fn, repeats: int = REPEATS) -> float:
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - start)
+    return min(times)
+
+
+def model_of(name: str, n: int | None, **extra):
+    args = {} if n is None else {"n": str(n)}
+    args.update({k: str(v) for k, v in extra.items()})
+    return load_model(name, args)
+
+
+def label(name: str, n: int | None) -> str:
+    return name if n is None else f"{name} N={n}"
+
+
+def per_step_c(built, params, steps=(200, 1200)) -> float:
+    def run(k):
+        return lambda: simulate(built, params, RuntimeOptions(h=H, t_end=k * H))
+    a, b = best(run(steps[0])), best(run(steps[1]))
+    return max(b - a, 1e-12) / (steps[1] - steps[0])
+
+
+def per_step_numpy(built, params, steps: int) -> float:
+    result = []
+
+    def run():
+        result.append(simulate(built, params, RuntimeOptions(h=H, t_end=steps * H)))
+    return best(run, 2) / steps
+
+
+def table(header: list[str], rows: list[list[str]]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
+    lines += ["| " + " | ".join(r) + " |" for r in rows]
+    return "\n".join(lines)
+
+
+def section_a() -> str:
+    rows = []
+    for name, n in [("chain", 2), ("chain", 5), ("chain", 10), ("chain", 20), ("quarter_car", None)]:
+        model = model_of(name, n)
+        start = time.perf_counter()
+        kernel_set = derive(model).kernel_set
+        t_derive = time.perf_counter() - start
+        start = time.perf_counter()
+        codegen.render(kernel_set, "numpy")
+        t_render = time.perf_counter() - start
+        built = build(model, "numpy")
+        step = per_step_numpy(built, parameter_vector(built.meta), 100)
+        rows.append([label(name, n), f"{t_derive:.2f}", f"{t_render:.2f}", f"{step * 1e3:.2f}"])
+        print("a", rows[-1], flush=True)
+    return table(["model", "derive [s]", "generate NumPy [s]", "NumPy runtime [ms/step]"], rows)
+
+
+def section_b() -> tuple[str, str, dict]:
+    rows, build_rows, c_chain = [], [], {}
+    cases = [("quarter_car", None)] + [("chain", n) for n in (5, 10, 20, 40, 80)]
+    for name, n in cases:
+        model = model_of(name, n)
+        start = time.perf_counter()
+        cold = build(model, "c")
+        t_cold = time.perf_counter() - start
+        start = time.perf_counter()
+        warm = build(model, "c")
+        t_warm = time.perf_counter() - start
+        params = parameter_vector(cold.meta)
+        c_step = per_step_c(warm, params)
+        np_built = build(model, "numpy")
+        np_step = per_step_numpy(np_built, params, 100 if (n or 0) < 40 else 30)
+        if name == "chain":
+            c_chain[n] = c_step
+        rows.append([label(name, n), f"{c_step * 1e6:.1f}", f"{np_step * 1e3:.2f}",
+                     f"{np_step / c_step:.0f}x", f"{c_step / H:.3f}"])
+        build_rows.append([label(name, n), f"{cold.generate_s:.2f}",
+                           f"{cold.compile_s:.1f}" if cold.compiled else "(cached)",
+                           f"{t_cold:.1f}", f"{t_warm:.2f}", str(warm.compiled).lower()])
+        print("b", rows[-1], build_rows[-1], flush=True)
+    ns = np.array(sorted(c_chain), dtype=float)
+    slope = np.polyfit(np.log(ns), np.log([c_chain[int(k)] for k in ns]), 1)[0]
+    steps = table(["model", "C [us/step]", "NumPy [ms/step]", "NumPy / C", "RTF C (h = 1 ms)"],
+                  rows)
+    steps += (f"\n\nGrowth of the C time per step with chain length N = "
+              f"{', '.join(str(int(k)) for k in ns)}: fitted exponent **{slope:.2f}** "
+              "(t ~ N^p, least squares in log-log).")
+    builds = table(["model", "derive + generate [s]", "compile [s]", "cold build total [s]",
+                    "cached build [s]", "recompiled when cached"], build_rows)
+    return steps, builds, {"slope": slope, "c_chain": c_chain}
+
+
+def exudyn_chain(n: int, steps: int, link_length=0.1, link_mass=0.1) -> float:
+    """Wall time of Exudyn on the chain: boxes 0.1 x 0.01 x 0.01 m, 0.1 kg, revolute joints
+    about world y, released horizontally, gravity -9.81 z; no damping."""
+    import exudyn as exu
+    from exudyn.utilities import InertiaCuboid
+
+    SC = exu.SystemContainer()
+    mbs = SC.AddSystem()
+    ground = mbs.CreateGround(referencePosition=[0, 0, 0])
+    prev = ground
+    volume = link_length * 0.01 * 0.01
+    for i in range(n):
+        body = mbs.CreateRigidBody(
+            inertia=InertiaCuboid(density=link_mass / volume, sideLengths=[link_length, 0.01, 0.01]),
+            referencePosition=[link_length * (i + 0.5), 0, 0], gravity=[0, 0, -9.81])
+        mbs.CreateRevoluteJoint(itemNumbers=[prev, body], position=[link_length * i, 0, 0],
+                                axis=[0, 1, 0], useGlobalFrame=True, show=False)
+        prev = body
+    mbs.Assemble()
+    s = exu.SimulationSettings()
+    s.timeIntegration.numberOfSteps = steps
+    s.timeIntegration.endTime = steps * H
+    s.timeIntegration.verboseMode = 0
+    s.timeIntegration.generalizedAlpha.useIndex2Constraints = True
+    s.timeIntegration.generalizedAlpha.useNewmark = True
+    s.timeIntegration.generalizedAlpha.spectralRadius = 1.0   # trapezoidal rule
+    s.linearSolverType = exu.LinearSolverType.EigenSparse
+    s.solutionSettings.writeSolutionToFile = False
+    s.solutionSettings.sensorsWritePeriod = 1e9
+    s.displayComputationTime = False
+    s.displayStatistics = False
+    start = time.perf_counter()
+    exu.SolveDynamic(mbs, s)
+    return time.perf_counter() - start
+
+
+def section_c() -> str:
+    try:
+        import exudyn  # noqa: F401
+    except ImportError:
+        return ("Exudyn is not installed (`pip install -e '.[bench]'`); peer comparison "
+                "skipped.")
+    rows = []
+    steps = (100, 500)
+    for n in (10, 20, 40):
+        built = build(model_of("chain", n, damping=0), "c")
+        params = parameter_vector(built.meta)
+        simulate(built, params, RuntimeOptions(h=H, t_end=steps[1] * H))  # stable: no error
+        ours = per_step_c(built, params, steps)
+        a = min(exudyn_chain(n, steps[0]) for _ in range(2))
+        b = min(exudyn_chain(n, steps[1]) for _ in range(2))
+        theirs = (b - a) / (steps[1] - steps[0])
+        rows.append([f"chain N={n}", f"{ours * 1e6:.1f}", f"{theirs * 1e6:.1f}",
+                     f"{theirs / ours:.1f}x"])
+        print("c", rows[-1], flush=True)
+    note = ("Both undamped (`--model-arg damping=0`; Exudyn has no hinge dampers either), "
+            f"h = 1 ms, {steps[1]} steps, same geometry, masses, inertia and gravity. Ours: "
+            "linearly implicit Euler, 2 projection iterations (fixed work). Exudyn "
+            f"{__import__('exudyn').__version__}: generalized-alpha with useNewmark and "
+            "index-2 constraints, spectral radius 1 (trapezoidal), EigenSparse, Newton "
+            "iterations as its defaults need (data-dependent).")
+    return table(["model", "ours C [us/step]", "Exudyn [us/step]", "Exudyn / ours"], rows) \
+        + "\n\n" + note
+
+
+def machine() -> str:
+    cc = compiler()
+    version = subprocess.run([cc, "--version"], capture_output=True, text=True).stdout
+    load = os.getloadavg() if hasattr(os, "getloadavg") else ("?",)
+    return (f"- {platform.platform()}, {platform.processor() or platform.machine()}, "
+            f"{os.cpu_count()} cores, load average at start {load[0]:.2f}\n"
+            f"- compiler `{cc}`: {version.splitlines()[0] if version else '?'}; flags "
+            f"`{' '.join(cflags())}`\n- Python {sys.version.split()[0]}, h = 1 ms")
+
+
+def main() -> int:
+    os.environ.setdefault("MODELER_CACHE", tempfile.mkdtemp(prefix="modeler-bench-"))
+    head = machine()
+    a = section_a()
+    b_steps, b_builds, _ = section_b()
+    c = section_c()
+    text = (f"# Benchmarks\n\n{head}\n\n## (a) Issue 2 baseline: derivation, generation, "
+            f"NumPy runtime\n\n{a}\n\n## (b) C runtime vs NumPy runtime (same run)\n\n"
+            f"{b_steps}\n\n### Generation and compile time, cold vs cached\n\n{b_builds}\n\n"
+            f"## (c) Peer: Exudyn on the same chain\n\n{c}\n")
+    OUT.parent.mkdir(parents=True, exist_ok=True)
+    OUT.write_text(text)
+    print(text)
+    print(f"wrote {OUT}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
