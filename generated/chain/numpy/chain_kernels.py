@@ -785,6 +785,10 @@ META = {
         },
     ],
     "inputs": [],
+    "n_signals": 0,
+    "u_names": [],
+    "controllers": [],
+    "u0_controllers": [],
     "outputs": [{"name": "tip_z", "unit": "m"}],
     "constraints": [
         {

@@ -178,6 +178,10 @@ META = {
         },
     ],
     "inputs": [],
+    "n_signals": 0,
+    "u_names": [],
+    "controllers": [],
+    "u0_controllers": [],
     "outputs": [{"name": "tip_z", "unit": "m"}, {"name": "upper_angle", "unit": "rad"}],
     "constraints": [
         {

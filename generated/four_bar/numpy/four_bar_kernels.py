@@ -247,6 +247,10 @@ META = {
         },
     ],
     "inputs": [],
+    "n_signals": 0,
+    "u_names": [],
+    "controllers": [],
+    "u0_controllers": [],
     "outputs": [{"name": "crank_tip_x", "unit": "m"}],
     "constraints": [
         {

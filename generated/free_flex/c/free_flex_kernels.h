@@ -62,7 +62,7 @@ int free_flex_inputs_nnz_out(int i);
 int free_flex_inputs_n_w(void);
 int free_flex_inputs_n_ops(void);
 
-/* Kernel dynamics: 12390 operations; outputs M (22x22, 236 nnz), f (22x1, 22 nnz), Z (23x22, 31 nnz), A (23x23, 12 nnz), K (22x23, 440 nnz), D (22x22, 386 nnz). */
+/* Kernel dynamics: 2619 operations; outputs M (22x22, 114 nnz), f (22x1, 22 nnz), Z (23x22, 31 nnz), A (23x23, 12 nnz), K (22x23, 218 nnz), D (22x22, 210 nnz). */
 int free_flex_dynamics(const double** arg, double** res, double* w);
 int free_flex_dynamics_n_in(void);
 int free_flex_dynamics_n_out(void);
@@ -110,7 +110,7 @@ int free_flex_outputs_nnz_out(int i);
 int free_flex_outputs_n_w(void);
 int free_flex_outputs_n_ops(void);
 
-/* Kernel energy: 2458 operations; outputs kinetic (1x1, 1 nnz), potential (1x1, 1 nnz). */
+/* Kernel energy: 606 operations; outputs kinetic (1x1, 1 nnz), potential (1x1, 1 nnz). */
 int free_flex_energy(const double** arg, double** res, double* w);
 int free_flex_energy_n_in(void);
 int free_flex_energy_n_out(void);

@@ -113,6 +113,10 @@ META = {
         },
     ],
     "inputs": [],
+    "n_signals": 0,
+    "u_names": [],
+    "controllers": [],
+    "u0_controllers": [],
     "outputs": [{"name": "angle", "unit": "rad"}],
     "constraints": [
         {

@@ -269,6 +269,10 @@ META = {
         },
     ],
     "inputs": [{"name": "road", "unit": "m"}],
+    "n_signals": 1,
+    "u_names": ["road"],
+    "controllers": [],
+    "u0_controllers": [],
     "outputs": [
         {"name": "strut_force", "unit": "N"},
         {"name": "tire_force", "unit": "N"},

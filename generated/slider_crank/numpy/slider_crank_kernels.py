@@ -280,6 +280,10 @@ META = {
         },
     ],
     "inputs": [],
+    "n_signals": 0,
+    "u_names": [],
+    "controllers": [],
+    "u0_controllers": [],
     "outputs": [{"name": "slider_x", "unit": "m"}, {"name": "crank_angle", "unit": "rad"}],
     "constraints": [
         {
