@@ -111,4 +111,8 @@ def load_model(ref: str, model_args: dict[str, str] | None = None) -> Model:
         raise ModelLoadError(f"{path.stem}: {exc}") from exc
     if not isinstance(model, Model):
         raise ModelLoadError(f"{path}: model() returned {type(model).__name__}, expected Model")
+    # optional hooks of the model file, used by the CLI: simulation_defaults(args) -> dict,
+    # summarize(result, args) -> dict, plot(result, args, out_dir) -> list of paths
+    model.source_module = module
+    model.source_args = dict(kwargs)
     return model

@@ -16,6 +16,8 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 from . import codegen
 from .runtime import GeneratedNumpyKernels, RuntimeOptions, Result, simulate_reference
 from .symbolic import Derivation, derive
@@ -97,9 +99,28 @@ def build(model, backend: str = "numpy", jacobian: str = "full") -> BuiltKernels
 
 
 def simulate(built: BuiltKernels, params, options: RuntimeOptions, x0=None, z0=None) -> Result:
-    """Run ``built`` with its backend's runtime (NumPy reference or C)."""
+    """Run ``built`` with its backend's runtime (NumPy reference or C).
+
+    With ``options.static_start`` the C path finds the static equilibrium with the reference
+    algorithm evaluating the compiled kernels, then starts the C runtime from it.
+    """
     if built.backend == "c":
         from .runtime.c import simulate_c
+        from .runtime.c.kernels import CKernels
 
+        if options.static_start and x0 is None:
+            from .runtime.errors import SimulationError
+            from .runtime.reference import ReferenceRuntime
+            rt = ReferenceRuntime(CKernels(built.kernels, built.derivation.kernel_set),
+                                  params, options)
+            try:
+                x0, z0 = rt.initial_state(0.0, None, z0)
+            except SimulationError as exc:
+                meta, empty = built.meta, np.zeros((0, 1))
+                exc.result = Result(meta, np.zeros(0), empty.reshape(0, meta["n_x"]),
+                                    empty.reshape(0, meta["n_z"]), empty.reshape(0, meta["n_y"]),
+                                    empty.reshape(0, meta["n_g"]), np.zeros(0), np.zeros(0),
+                                    backend="c", error=str(exc))
+                raise
         return simulate_c(built.kernels, params, options, x0, z0)
     return simulate_reference(built.kernels, params, options, x0, z0)

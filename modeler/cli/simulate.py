@@ -1,6 +1,7 @@
 """``modeler simulate MODEL``: run a simulation, write results, summary and plots."""
 from __future__ import annotations
 
+import argparse
 import sys
 from pathlib import Path
 
@@ -20,7 +21,11 @@ def add_parser(sub) -> None:
                        "still writes what it computed and reports where and why it stopped.")
     add_model_arguments(p)
     add_set_argument(p)
-    p.add_argument("--t-end", type=float, default=2.0, help="end time [s] (default 2)")
+    p.add_argument("--maneuver", default=None, metavar="NAME",
+                   help="manoeuvre of models that have them (sets --model-arg maneuver=NAME), "
+                   "e.g. camry2012: straight, dlc, step_steer")
+    p.add_argument("--t-end", type=float, default=None,
+                   help="end time [s] (default: the model's, else 2)")
     p.add_argument("--h", type=float, default=1e-3, help="step size [s] (default 1e-3)")
     p.add_argument("--backend", choices=("c", "numpy"), default="c",
                    help="c: generated C kernels and the shared C runtime, compiled with $CC "
@@ -33,17 +38,28 @@ def add_parser(sub) -> None:
                    help="results CSV (default results/<model>/results.csv)")
     p.add_argument("--summary-json", type=Path, default=None,
                    help="summary JSON (default beside the results: summary.json)")
-    p.add_argument("--no-plot", action="store_true", help="do not write the PNG plot")
+    p.add_argument("--static-start", default=None, action=argparse.BooleanOptionalAction,
+                   help="start from static equilibrium, then the declared velocities "
+                   "(default: the model's choice, else off)")
+    p.add_argument("--no-plot", action="store_true", help="do not write the PNG plots")
     p.set_defaults(run=run)
 
 
 def run(args) -> int:
     with reported_errors():
+        if args.maneuver is not None:
+            args.model_arg = list(args.model_arg) + [f"maneuver={args.maneuver}"]
         model = load(args)
+        hooks = getattr(model, "source_module", None)
+        defaults = (hooks.simulation_defaults(model.source_args)
+                    if hasattr(hooks, "simulation_defaults") else {})
         overrides = parse_sets(args.set)
-        options = RuntimeOptions(h=args.h, t_end=args.t_end,
+        t_end = args.t_end if args.t_end is not None else defaults.get("t_end", 2.0)
+        static = (args.static_start if args.static_start is not None
+                  else defaults.get("static_start", False))
+        options = RuntimeOptions(h=args.h, t_end=t_end,
                                  projection_weight=args.projection_weight,
-                                 log_every=args.log_every)
+                                 log_every=args.log_every, static_start=static)
         try:
             options.check()
         except ValueError as exc:
@@ -72,12 +88,17 @@ def run(args) -> int:
     if built.backend == "c":
         result.extra.update({"compiled": built.compiled, "compile_s": built.compile_s,
                              "library": str(built.library)})
+    result.extra["static_start"] = static
+    if hasattr(hooks, "summarize"):
+        result.extra.update(hooks.summarize(result, model.source_args))
     result.write_csv(out)
     result.write_summary(summary_path)
     written = [out, summary_path]
     if not args.no_plot and len(result.t) > 1:
         from ..plots import plot_result
         written.append(plot_result(result, out.with_suffix(".png")))
+        if hasattr(hooks, "plot"):
+            written += hooks.plot(result, model.source_args, out.parent)
     s = result.summary()
     print(f"{model.name}: {s['status']}, {s['steps']} steps to t = {s['t_end']:.4g} s, "
           f"wall {s['wall_s']:.3g} s (rtf {s['rtf'] or float('nan'):.3g}), max residuals "

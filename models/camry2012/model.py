@@ -33,6 +33,23 @@ from modeler.model import Model  # noqa: E402
 from modeler.signals import clip, smooth_step  # noqa: E402
 
 CORNERS = ("fl", "fr", "rl", "rr")
+
+
+# ---------------------------------------------------------------- CLI hooks (modeler simulate)
+def simulation_defaults(args: dict) -> dict:
+    """Every run starts from static equilibrium; the manoeuvre sets the duration."""
+    return {"static_start": True,
+            "t_end": mv.MANEUVERS[args.get("maneuver", "dlc")].duration}
+
+
+def summarize(result, args: dict) -> dict:
+    import report
+    return report.summarize(result, args.get("maneuver", "dlc"))
+
+
+def plot(result, args: dict, out_dir) -> list:
+    import report
+    return report.plot(result, args.get("maneuver", "dlc"), out_dir)
 # strut preloads [N] (compression < 0) for static equilibrium in the design pose; from
 # `python models/camry2012/calibrate.py` (multipliers of rigid struts at equilibrium,
 # flexible body; the rigid variant gives the same within 1.6 N)
@@ -85,9 +102,12 @@ def model(flexible: bool = True, maneuver: str = "dlc", calibrate: bool = False)
     # ---------------------------------------------------------------- steering input
     m.parameter("rack_limit", 0.080, "m", description="rack travel limit (estimate)")
     if maneuver == "step_steer":
-        m.parameter("rack_step", 0.0060, "m", description="rack step for ~4 m/s^2 at 80 km/h")
+        m.parameter("rack_step", -0.0060, "m",
+                    description="rack step (to the right: a left turn), ~4 m/s^2 at 80 km/h")
         m.input("rack", lambda t, p: smooth_step(t, 1.0, 1.15, 1.0) * p.rack_step, unit="m")
-    rack = lambda u, p: [0.0, u.rack, 0.0]  # noqa: E731  both inner tie-rod ends move in +y
+    # both inner tie-rod ends move by the rack travel in +y (left); the steering arms are
+    # behind the axle, so a positive rack steers the wheels to the right
+    rack = lambda u, p: [0.0, u.rack, 0.0]  # noqa: E731
 
     # ---------------------------------------------------------------- corners
     for corner in CORNERS:
@@ -181,11 +201,15 @@ def _controllers(m: Model, maneuver: str, speed: float) -> None:
     if maneuver == "step_steer":
         return
     # lane keeping: single-point preview, pure pursuit to the path point ahead
-    m.parameter("preview_time", 0.6, "s", description="look-ahead distance = v * time")
+    # preview time and gain tuned on the DLC (rigid variant): 0 cones in a region
+    # preview 0.4-0.5 s x gain 3-4 (scan with --set, no regeneration)
+    m.parameter("preview_time", 0.45, "s", description="look-ahead distance = v * time")
     m.parameter("preview_min", 5.0, "m")
     m.parameter("wheelbase", vd.FRONT["wheel_centre"][0] - vd.REAR["wheel_centre"][0], "m")
     m.parameter("steering_arm", vd.STEERING_ARM, "m", description="rack travel per rad")
     m.parameter("rack_rate", 0.25, "m/s", description="rack speed limit (estimate)")
+    m.parameter("driver_gain", 3.5, "-", description="steering gain over pure pursuit "
+                "(compensates understeer)")
     path = mv.dlc_path if maneuver == "dlc" else (lambda x: 0.0 * x)
 
     def lane_law(s, c, p, h):
@@ -197,8 +221,9 @@ def _controllers(m: Model, maneuver: str, speed: float) -> None:
         local_y = -ca.sin(psi) * dx + ca.cos(psi) * dy
         local_x = ca.cos(psi) * dx + ca.sin(psi) * dy
         alpha = ca.atan2(local_y, local_x)
-        delta = ca.atan(2 * p.wheelbase * ca.sin(alpha) / look)     # road-wheel angle
-        target = clip(p.steering_arm * delta, -p.rack_limit, p.rack_limit)
+        delta = p.driver_gain * ca.atan(2 * p.wheelbase * ca.sin(alpha) / look)  # road wheels
+        # the steering arms sit behind the axle: a rack moving left (+y) steers right
+        target = clip(-p.steering_arm * delta, -p.rack_limit, p.rack_limit)
         step = clip(target - c.rack, -p.rack_rate * h, p.rack_rate * h)
         return {}, {"rack": c.rack + step}
 
@@ -213,8 +238,9 @@ def _outputs(m: Model) -> None:
     m.output("roll", lambda s: ca.asin(s.rotation("car_body")[2, 1]), unit="rad",
              description="roll angle ~ asin(A_zy), positive right side down")
     m.output("rack", lambda s: s.u.rack, unit="m")
-    m.output("steering_wheel_angle", lambda s: s.u.rack / vd.STEERING_ARM * vd.STEERING_RATIO,
-             unit="rad", description="rack / steering arm x steering ratio (estimate)")
+    m.output("steering_wheel_angle", lambda s: -s.u.rack / vd.STEERING_ARM * vd.STEERING_RATIO,
+             unit="rad", description="-rack / steering arm x steering ratio (estimate), "
+             "positive to the left")
     m.output("drive_torque", lambda s: s.u.drive_torque, unit="N m")
     for corner in CORNERS:
         m.output(f"strut_force_{corner}", lambda s, c=corner: -s.quantity(f"strut_{c}", "tension")

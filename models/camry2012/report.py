@@ -65,7 +65,17 @@ def summarize(result, maneuver: str) -> dict:
                      for c in mv.dlc_cones(vd.VEHICLE_WIDTH)]
         out["cones_hit"] = int(sum(c <= 0.0 for c in clearance))
         out["min_cone_clearance_m"] = float(min(clearance))
+        margins = []
+        for x0, x1, yc, w in mv.dlc_gates(vd.VEHICLE_WIDTH):
+            inside = (x >= x0) & (x <= x1)
+            if np.any(inside):   # lane half-width minus CoG offset and half the car width
+                margins.append(float(np.min(0.5 * w - np.abs(y[inside] - yc)
+                                            - 0.5 * vd.VEHICLE_WIDTH)))
         out["completed_course"] = bool(x[-1] >= mv.dlc_gates(vd.VEHICLE_WIDTH)[-1][1])
+        out["min_lane_margin_m"] = min(margins) if len(margins) == 3 else None
+        out["passed"] = bool(out["cones_hit"] == 0 and out["completed_course"]
+                             and out["min_lane_margin_m"] is not None
+                             and out["min_lane_margin_m"] >= 0.0)
     if maneuver == "step_steer":
         delta = _col(result, "steering_wheel_angle")
         r = _col(result, "yaw_rate")

@@ -1,0 +1,47 @@
+"""Single kernels of a compiled model library, as a kernel source for the NumPy reference
+algorithms (e.g. static equilibrium before a C simulation, or C-vs-NumPy checks)."""
+from __future__ import annotations
+
+import ctypes
+
+import numpy as np
+
+from ..kernels import _scatter
+
+_dp = ctypes.POINTER(ctypes.c_double)
+
+
+class CKernels:
+    """``kernels(name, t, x, z, u, du, p)`` -> dense arrays, evaluated by the C library."""
+
+    def __init__(self, cmodel, kernel_set):
+        self.meta = kernel_set.meta
+        self._lib = cmodel.lib
+        self._fns = {}
+        model = kernel_set.model_name
+        for fn in kernel_set.functions:
+            c_fn = getattr(self._lib, f"{model}_{fn.name()}")
+            c_fn.restype = ctypes.c_int
+            c_fn.argtypes = [ctypes.POINTER(_dp), ctypes.POINTER(_dp), _dp]
+            outs = []
+            for i in range(fn.n_out()):
+                sp = fn.sparsity_out(i)
+                rows, cols = _scatter(sp.size1(), sp.size2(), sp.colind(), sp.row())
+                outs.append((sp.size1(), sp.size2(), rows, cols, np.zeros(sp.nnz())))
+            sizes = [fn.size1_in(i) for i in range(fn.n_in())]
+            self._fns[fn.name()] = (c_fn, outs, sizes)
+
+    def __call__(self, name, t, x, z, u, du, p):
+        c_fn, outs, sizes = self._fns[name]
+        args = [np.ascontiguousarray(np.resize(np.atleast_1d(np.asarray(a, dtype=float)), n))
+                for a, n in zip((t, x, z, u, du, p), sizes)]
+        arg = (_dp * len(args))(*[a.ctypes.data_as(_dp) for a in args])
+        res = (_dp * len(outs))(*[o[4].ctypes.data_as(_dp) for o in outs])
+        if c_fn(arg, res, None) != 0:
+            raise RuntimeError(f"C kernel {name} failed")
+        dense = []
+        for nrow, ncol, rows, cols, nz in outs:
+            out = np.zeros((nrow, ncol))
+            out[rows, cols] = nz
+            dense.append(out[:, 0] if ncol == 1 else out)
+        return dense
