@@ -102,7 +102,7 @@ def model(flexible: bool = True, maneuver: str = "dlc", calibrate: bool = False)
     # ---------------------------------------------------------------- steering input
     m.parameter("rack_limit", 0.080, "m", description="rack travel limit (estimate)")
     if maneuver == "step_steer":
-        m.parameter("rack_step", -0.0060, "m",
+        m.parameter("rack_step", -0.0115, "m",
                     description="rack step (to the right: a left turn), ~4 m/s^2 at 80 km/h")
         m.input("rack", lambda t, p: smooth_step(t, 1.0, 1.15, 1.0) * p.rack_step, unit="m")
     # both inner tie-rod ends move by the rack travel in +y (left); the steering arms are
