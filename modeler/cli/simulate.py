@@ -53,7 +53,7 @@ def run(args) -> int:
         hooks = getattr(model, "source_module", None)
         defaults = (hooks.simulation_defaults(model.source_args)
                     if hasattr(hooks, "simulation_defaults") else {})
-        overrides = parse_sets(args.set)
+        overrides = {**defaults.get("parameters", {}), **parse_sets(args.set)}
         t_end = args.t_end if args.t_end is not None else defaults.get("t_end", 2.0)
         static = (args.static_start if args.static_start is not None
                   else defaults.get("static_start", False))

@@ -11,7 +11,9 @@ lane controller (single-point preview, pure pursuit) close the loop.
 Model arguments: ``flexible`` (car body from the 40-coordinate SID, else rigid),
 ``maneuver`` (straight | dlc | step_steer, see maneuvers.py), ``calibrate`` (struts
 replaced by rods of fixed length: their multipliers give the strut preloads, see
-calibrate.py).
+calibrate.py). The manoeuvre is not structural: all three are in the same kernels and the
+parameter ``maneuver_id`` (0 straight, 1 dlc, 2 step_steer) selects one, so one compiled
+library serves every manoeuvre; ``--maneuver`` sets it (simulation_defaults).
 """
 from __future__ import annotations
 
@@ -33,13 +35,15 @@ from modeler.model import Model  # noqa: E402
 from modeler.signals import clip, smooth_step  # noqa: E402
 
 CORNERS = ("fl", "fr", "rl", "rr")
+MANEUVER_IDS = {"straight": 0, "dlc": 1, "step_steer": 2}
 
 
 # ---------------------------------------------------------------- CLI hooks (modeler simulate)
 def simulation_defaults(args: dict) -> dict:
     """Every run starts from static equilibrium; the manoeuvre sets the duration."""
-    return {"static_start": True,
-            "t_end": mv.MANEUVERS[args.get("maneuver", "dlc")].duration}
+    name = args.get("maneuver", "dlc")
+    return {"static_start": True, "t_end": mv.MANEUVERS[name].duration,
+            "parameters": {"maneuver_id": float(MANEUVER_IDS[name])}}
 
 
 def summarize(result, args: dict) -> dict:
@@ -79,8 +83,7 @@ def rolling_radius(corner: str) -> float:
 def model(flexible: bool = True, maneuver: str = "dlc", calibrate: bool = False) -> Model:
     if maneuver not in mv.MANEUVERS:
         raise ValueError(f"maneuver: expected one of {', '.join(mv.MANEUVERS)}, got {maneuver!r}")
-    man = mv.MANEUVERS[maneuver]
-    speed = man.speed_kmh * mv.KMH                       # [m/s] initial and target speed
+    speed = 80.0 * mv.KMH            # [m/s] initial and target speed of every manoeuvre
     m = Model("camry2012", gravity=(0.0, 0.0, -vd.G))
     start = np.array([speed, 0.0, 0.0])
 
@@ -101,10 +104,9 @@ def model(flexible: bool = True, maneuver: str = "dlc", calibrate: bool = False)
 
     # ---------------------------------------------------------------- steering input
     m.parameter("rack_limit", 0.080, "m", description="rack travel limit (estimate)")
-    if maneuver == "step_steer":
-        m.parameter("rack_step", -0.0115, "m",
-                    description="rack step (to the right: a left turn), ~4 m/s^2 at 80 km/h")
-        m.input("rack", lambda t, p: smooth_step(t, 1.0, 1.15, 1.0) * p.rack_step, unit="m")
+    m.parameter("maneuver_id", 1.0, "-", description="0 straight, 1 dlc, 2 step_steer")
+    m.parameter("rack_step", -0.0115, "m",
+                description="step-steer rack step (to the right: a left turn), ~4 m/s^2")
     # both inner tie-rod ends move by the rack travel in +y (left); the steering arms are
     # behind the axle, so a positive rack steers the wheels to the right
     rack = lambda u, p: [0.0, u.rack, 0.0]  # noqa: E731
@@ -165,7 +167,7 @@ def model(flexible: bool = True, maneuver: str = "dlc", calibrate: bool = False)
     m.connection_rod("torque_rod", engine.marker_at("torque_rod", vd.TORQUE_ROD["engine"]),
                      body_point("torque_rod"))
 
-    _controllers(m, maneuver, speed)
+    _controllers(m, speed)
     _outputs(m)
     return m
 
@@ -180,7 +182,7 @@ def _forward_speed(s):
     return ca.dot(A[:, 0], s.velocity("car_body"))
 
 
-def _controllers(m: Model, maneuver: str, speed: float) -> None:
+def _controllers(m: Model, speed: float) -> None:
     # speed: PI on the total front drive torque, K_p in the CAMRY.md range 240-470 N m/(m/s)
     m.parameter("v_ref", speed, "m/s", description="target speed")
     m.parameter("speed_kp", 400.0, "N m s/m")
@@ -198,8 +200,6 @@ def _controllers(m: Model, maneuver: str, speed: float) -> None:
 
     m.controller("speed", states={"speed_integral": 0.0}, outputs={"drive_torque": 0.0},
                  law=speed_law, description="PI speed control with saturation and anti-windup")
-    if maneuver == "step_steer":
-        return
     # lane keeping: single-point preview, pure pursuit to the path point ahead
     # preview time and gain tuned on the DLC (rigid variant): 0 cones in a region
     # preview 0.4-0.5 s x gain 3-4 (scan with --set, no regeneration)
@@ -210,20 +210,23 @@ def _controllers(m: Model, maneuver: str, speed: float) -> None:
     m.parameter("rack_rate", 0.25, "m/s", description="rack speed limit (estimate)")
     m.parameter("driver_gain", 3.5, "-", description="steering gain over pure pursuit "
                 "(compensates understeer)")
-    path = mv.dlc_path if maneuver == "dlc" else (lambda x: 0.0 * x)
 
     def lane_law(s, c, p, h):
         r = s.position("car_body")
         psi = _heading(s)
         look = ca.fmax(p.preview_min, p.preview_time * _forward_speed(s))
         target_x = r[0] + look
-        dx, dy = target_x - r[0], path(target_x) - r[1]
+        y_ref = ca.if_else(p.maneuver_id == 1, mv.dlc_path(target_x), 0.0)
+        dx, dy = target_x - r[0], y_ref - r[1]
         local_y = -ca.sin(psi) * dx + ca.cos(psi) * dy
         local_x = ca.cos(psi) * dx + ca.sin(psi) * dy
         alpha = ca.atan2(local_y, local_x)
         delta = p.driver_gain * ca.atan(2 * p.wheelbase * ca.sin(alpha) / look)  # road wheels
         # the steering arms sit behind the axle: a rack moving left (+y) steers right
         target = clip(-p.steering_arm * delta, -p.rack_limit, p.rack_limit)
+        # step steer: the driver holds the wheel, the rack follows an open-loop step
+        target = ca.if_else(p.maneuver_id == 2,
+                            smooth_step(s.t, 1.0, 1.15, 1.0) * p.rack_step, target)
         step = clip(target - c.rack, -p.rack_rate * h, p.rack_rate * h)
         return {}, {"rack": c.rack + step}
 
