@@ -13,13 +13,14 @@ $(STAMP): pyproject.toml
 	$(BIN)/pip install --quiet -e '.[test]'
 	touch $(STAMP)
 
-## run: simulate the shipped default model, write results and plots under results/
+## run: the flexible Camry through the ISO 3888-1 double lane change (C runtime);
+##      results, summary and plots under results/camry2012/
 run: $(STAMP)
-	$(BIN)/modeler simulate quarter_car --t-end 2 --h 1e-3 --out results/quarter_car/results.csv
+	$(BIN)/modeler simulate camry2012 --maneuver dlc --h 1e-3 --out results/camry2012/results.csv
 
 ## test: the whole test suite (2 workers)
 test: $(STAMP)
-	$(BIN)/python -m pytest -q -n 2
+	$(BIN)/python -m pytest -q -n 2 --dist loadgroup
 
 ## bench: benchmarks, tables under benchmarks/results/
 bench: $(STAMP)
