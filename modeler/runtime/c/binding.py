@@ -9,6 +9,7 @@ numbers the C runtime returns, with the reference's own wording and helpers.
 from __future__ import annotations
 
 import ctypes
+import os
 import time
 from pathlib import Path
 
@@ -19,7 +20,7 @@ from ..options import RuntimeOptions
 from ..reference import describe_rows, with_step_size
 from ..results import Result
 
-RUNTIME_VERSION = 1
+RUNTIME_VERSION = 2
 _dp = ctypes.POINTER(ctypes.c_double)
 
 # status codes (modeler_runtime.h)
@@ -32,14 +33,19 @@ class Options(ctypes.Structure):
                 ("weight_identity", ctypes.c_int), ("projection_iterations", ctypes.c_int),
                 ("projection_fail_tol", ctypes.c_double), ("initial_iterations", ctypes.c_int),
                 ("initial_tol", ctypes.c_double), ("log_every", ctypes.c_int),
-                ("velocity_linearised", ctypes.c_int)]
+                ("velocity_linearised", ctypes.c_int), ("profile", ctypes.c_int)]
+
+#: Phases of MODELER_T_* (modeler_runtime.h), the keys of ``Result.extra["timing"]``.
+TIMERS = ("controllers", "kernels", "assembly", "factor", "solve", "projection_kernels",
+          "projection_factor", "projection_solve", "step")
 
 
 class Status(ctypes.Structure):
     _fields_ = [("code", ctypes.c_int), ("step", ctypes.c_int), ("phase", ctypes.c_int),
                 ("t", ctypes.c_double), ("steps_done", ctypes.c_int),
                 ("n_logged", ctypes.c_int), ("index", ctypes.c_int), ("rank", ctypes.c_int),
-                ("value", ctypes.c_double), ("message", ctypes.c_char * 256)]
+                ("value", ctypes.c_double), ("message", ctypes.c_char * 256),
+                ("timing", ctypes.c_double * len(TIMERS))]
 
 
 class Log(ctypes.Structure):
@@ -96,10 +102,27 @@ def _error(meta: dict, options: RuntimeOptions, st: Status, diag: np.ndarray) ->
     raise RuntimeError(f"C runtime: {st.message.decode(errors='replace')} (code {code})")
 
 
+def timing_of(st: Status) -> dict:
+    """Profile of a run: mean seconds per step of each phase (TIMERS), ``other`` (the rest of
+    the step) and ``steps``; the phases without ``step`` sum to ``step``."""
+    n = max(st.steps_done, 1)
+    out = {name: st.timing[k] / n for k, name in enumerate(TIMERS)}
+    out["other"] = max(out["step"] - sum(v for k, v in out.items() if k != "step"), 0.0)
+    out["steps"] = int(st.steps_done)
+    return out
+
+
 def simulate_c(cmodel: CModel, params: np.ndarray, options: RuntimeOptions,
-               x0=None, z0=None) -> Result:
-    """Simulate with the C runtime (one call); same contract as ``simulate_reference``."""
+               x0=None, z0=None, profile: bool | None = None) -> Result:
+    """Simulate with the C runtime (one call); same contract as ``simulate_reference``.
+
+    ``profile`` (default: environment variable ``MODELER_PROFILE`` set to 1) times the phases
+    of every step in C (clock_gettime, a few tens of ns per phase) and puts the mean
+    seconds per step into ``Result.extra["timing"]`` (see :func:`timing_of`).
+    """
     options.check()
+    if profile is None:
+        profile = os.environ.get("MODELER_PROFILE", "") not in ("", "0")
     meta, n_steps = cmodel.meta, options.n_steps
     n_log = len([k for k in range(n_steps + 1) if k % options.log_every == 0 or k == n_steps])
     arrays = {"t": np.zeros(n_log), "x": np.zeros((n_log, meta["n_x"])),
@@ -110,7 +133,7 @@ def simulate_c(cmodel: CModel, params: np.ndarray, options: RuntimeOptions,
     opts = Options(options.h, n_steps, int(options.projection_weight == "identity"),
                    options.projection_iterations, options.projection_fail_tol,
                    options.initial_iterations, options.initial_tol, options.log_every,
-                   int(options.velocity_constraint == "linearised"))
+                   int(options.velocity_constraint == "linearised"), int(bool(profile)))
     p = np.ascontiguousarray(with_step_size(meta, params, options.h), dtype=float)
     if p.shape != (meta["n_p"],):
         raise ValueError(f"params: expected {meta['n_p']} values, got shape {p.shape}")
@@ -125,9 +148,12 @@ def simulate_c(cmodel: CModel, params: np.ndarray, options: RuntimeOptions,
     kept = st.n_logged
 
     def result(error=None) -> Result:
-        return Result(meta, arrays["t"][:kept], arrays["x"][:kept], arrays["z"][:kept],
-                      arrays["y"][:kept], arrays["lam"][:kept], arrays["pr"][:kept],
-                      arrays["vr"][:kept], wall, st.steps_done, "c", error)
+        out = Result(meta, arrays["t"][:kept], arrays["x"][:kept], arrays["z"][:kept],
+                     arrays["y"][:kept], arrays["lam"][:kept], arrays["pr"][:kept],
+                     arrays["vr"][:kept], wall, st.steps_done, "c", error)
+        if profile:
+            out.extra["timing"] = timing_of(st)
+        return out
 
     if st.code != OK:
         err = _error(meta, options, st, diag[:meta["n_g"]])

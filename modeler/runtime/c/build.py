@@ -1,9 +1,12 @@
 """Compile a model's generated C with the shared runtime into a cached shared library.
 
 Compiler: ``$CC`` (default ``cc``, else ``gcc``). Flags: ``$MODELER_CFLAGS`` (split like a
-shell word list) replaces the optimisation flags :data:`DEFAULT_CFLAGS`; ``-std=c99 -fPIC``
-and, for the link, ``-shared ... -lm`` are always added. ``-std=c99`` also keeps GCC from
-contracting a*b+c into FMAs, so results stay close to NumPy's.
+shell word list) replaces the optimisation flags :data:`DEFAULT_CFLAGS` of the generated
+kernels, ``$MODELER_RUNTIME_CFLAGS`` those of the shared runtime
+(:data:`DEFAULT_RUNTIME_CFLAGS`: it is small, so it gets -O3, whose vectoriser the sparse LU
+needs); ``-std=c99 -fPIC`` and, for the link, ``-shared ... -lm`` are always added.
+``-std=c99`` also keeps GCC from contracting a*b+c into FMAs, so results stay close to
+NumPy's. The sources (the kernels may be split into several files) compile in parallel.
 
 The library is cached next to the generated sources under a key hashing the generated
 files, the runtime sources, the compiler identity (``$CC --version``), the flags and, for
@@ -35,6 +38,9 @@ RUNTIME_DIR: Path = TEMPLATE_DIR / "c" / "runtime"
 #: large straight-line kernels 2-3x faster than -O2 (12 s vs 30 s) and runs them as fast;
 #: -march=native makes the dynamics kernel ~20 % faster (the key then includes the CPU).
 DEFAULT_CFLAGS: tuple[str, ...] = ("-O1", "-march=native")
+#: The runtime (sparse LU, assembly): -O3 vectorises the LU's update loops; measured on chain
+#: N=20 the step factorisation takes ~25 % less time than at -O1 (benchmarks/README.md).
+DEFAULT_RUNTIME_CFLAGS: tuple[str, ...] = ("-O3", "-march=native")
 BASE_FLAGS: tuple[str, ...] = ("-std=c99", "-fPIC")
 
 
@@ -58,6 +64,12 @@ def compiler() -> str:
 def cflags() -> tuple[str, ...]:
     env = os.environ.get("MODELER_CFLAGS")
     extra = tuple(shlex.split(env)) if env is not None else DEFAULT_CFLAGS
+    return BASE_FLAGS + extra
+
+
+def runtime_cflags() -> tuple[str, ...]:
+    env = os.environ.get("MODELER_RUNTIME_CFLAGS")
+    extra = tuple(shlex.split(env)) if env is not None else DEFAULT_RUNTIME_CFLAGS
     return BASE_FLAGS + extra
 
 
@@ -99,30 +111,48 @@ def build_key(files: dict[str, str], cc: str, flags: tuple[str, ...]) -> str:
     return h.hexdigest()
 
 
+def jobs() -> int:
+    """Parallel compiler processes: ``$MODELER_JOBS``, default the number of CPUs."""
+    env = os.environ.get("MODELER_JOBS")
+    return max(1, int(env)) if env else max(1, os.cpu_count() or 1)
+
+
 def _run_all(commands: list[list[str]]) -> None:
-    """Run compiler commands in parallel; raise CompileError for the first that fails."""
-    procs = []
-    for cmd in commands:
-        try:
-            procs.append((cmd, subprocess.Popen(cmd, stdout=subprocess.PIPE,
-                                                stderr=subprocess.STDOUT, text=True)))
-        except OSError as exc:
-            for _, p in procs:
-                p.kill()
-            raise CompileError(f"cannot run compiler: {shlex.join(cmd)}\n{exc}") from exc
-    failures = []
-    for cmd, p in procs:
-        out, _ = p.communicate()
-        if p.returncode != 0:
-            failures.append(f"compilation failed (exit {p.returncode}): {shlex.join(cmd)}\n{out}")
+    """Run compiler commands, at most jobs() at a time (the next starts when any finishes);
+    raise CompileError listing every failure with its command and output."""
+    pending, running, failures = list(commands), [], []
+    limit = jobs()
+    while pending or running:
+        while pending and len(running) < limit:
+            cmd = pending.pop(0)
+            log_file = tempfile.TemporaryFile(mode="w+")
+            try:
+                proc = subprocess.Popen(cmd, stdout=log_file, stderr=subprocess.STDOUT, text=True)
+            except OSError as exc:
+                for _, p, _ in running:
+                    p.kill()
+                raise CompileError(f"cannot run compiler: {shlex.join(cmd)}\n{exc}") from exc
+            running.append((cmd, proc, log_file))
+        done = [r for r in running if r[1].poll() is not None]
+        if not done:
+            time.sleep(0.01)
+            continue
+        for cmd, proc, log_file in done:
+            running.remove((cmd, proc, log_file))
+            log_file.seek(0)
+            out = log_file.read()
+            log_file.close()
+            if proc.returncode != 0:
+                failures.append(f"compilation failed (exit {proc.returncode}): "
+                                f"{shlex.join(cmd)}\n{out}")
     if failures:
         raise CompileError("\n".join(failures))
 
 
 def build_library(directory: Path, model_name: str, files: dict[str, str]) -> Library:
     """The shared library of ``model_name`` whose generated ``files`` are in ``directory``."""
-    cc, flags = compiler(), cflags()
-    key = build_key(files, cc, flags)
+    cc, flags, rt_flags = compiler(), cflags(), runtime_cflags()
+    key = build_key(files, cc, flags + ("--runtime",) + rt_flags)
     lib = Path(directory) / f"lib{model_name}_{key[:16]}.so"
     if lib.is_file():
         log.info("C library of %s cached: %s", model_name, lib)
@@ -133,11 +163,13 @@ def build_library(directory: Path, model_name: str, files: dict[str, str]) -> Li
         for name, text in runtime_sources().items():
             (tmp / name).write_text(text)
         sources = sorted(Path(directory) / n for n in files if n.endswith(".c"))
-        sources += sorted(tmp / n for n in runtime_sources() if n.endswith(".c"))
+        rt_sources = sorted(tmp / n for n in runtime_sources() if n.endswith(".c"))
         include = ["-I", str(directory), "-I", str(tmp)]
-        objects = [tmp / (s.stem + ".o") for s in sources]
-        _run_all([[cc, *flags, *include, "-c", str(s), "-o", str(o)]
-                  for s, o in zip(sources, objects)])
+        # largest first, so the long compiles start early on the cores
+        sources.sort(key=lambda s: -len(files[s.name]))
+        objects = [tmp / (s.stem + ".o") for s in sources + rt_sources]
+        _run_all([[cc, *(rt_flags if s in rt_sources else flags), *include, "-c", str(s),
+                   "-o", str(o)] for s, o in zip(sources + rt_sources, objects)])
         out = tmp / lib.name
         _run_all([[cc, *flags, "-shared", *(str(o) for o in objects), "-o", str(out), "-lm"]])
         os.replace(out, lib)

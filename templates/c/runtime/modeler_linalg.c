@@ -4,37 +4,65 @@
 #include <float.h>
 #include <math.h>
 
+#if defined(__STDC_VERSION__) && __STDC_VERSION__ >= 199901L
+#define MODELER_RESTRICT restrict
+#else
+#define MODELER_RESTRICT
+#endif
+
 int modeler_lu_factor(const modeler_factor_plan* f, double* val, double* w) {
     const int* rowptr = f->rowptr;
-    const int* col = f->col;
     const int* diag = f->diag;
-    int i, p, q;
+    const int* run_ptr = f->run_ptr;
+    const int* runs = f->runs;
+    const int* tpos = f->tpos;
+    const int* target = f->target;
+    int i, k, p, q, r, j, t = 0;
+    /* w[i] = max |entry| of the original row i */
     for (i = 0; i < f->n; ++i) {
-        const int start = rowptr[i], end = rowptr[i + 1], d = diag[i];
-        double scale = 0.0, pivot;
-        for (p = start; p < end; ++p) {
-            w[col[p]] = val[p];
+        double scale = 0.0;
+        for (p = rowptr[i]; p < rowptr[i + 1]; ++p) {
             if (fabs(val[p]) > scale) scale = fabs(val[p]);
         }
-        /* row i of L: eliminate with the earlier rows k, in increasing order */
-        for (p = start; p < d; ++p) {
-            const int k = col[p];
-            const int kend = rowptr[k + 1];
-            const double lik = w[k] / val[diag[k]];
-            w[k] = lik;
-            for (q = diag[k] + 1; q < kend; ++q) {
-                w[col[q]] -= lik * val[q];
-            }
-        }
-        for (p = start; p < end; ++p) {
-            val[p] = w[col[p]];
-            w[col[p]] = 0.0;
-        }
+        w[i] = scale;
+    }
+    /* right-looking: at pivot k, row k is final; its multipliers l_ik (column k of L) each
+     * subtract l_ik times the U part of row k (a few runs of consecutive columns) from row
+     * i. The rows i are independent, so these updates overlap in the pipeline; one run at a
+     * time for all rows i, its length fixed, so the short inner loops predict well. */
+    for (k = 0; k < f->n; ++k) {
+        const int d = diag[k], end = rowptr[k + 1];
+        const double ukk = val[d];
+        double scale = w[k];
+        w[k] = 0.0;
         for (p = d; p < end; ++p) {
             if (fabs(val[p]) > scale) scale = fabs(val[p]);
         }
-        pivot = fabs(val[d]);
-        if (pivot <= 1e-14 * scale) return f->perm[i];
+        if (fabs(ukk) <= 1e-14 * scale) {
+            for (i = k + 1; i < f->n; ++i) w[i] = 0.0;
+            return f->perm[k];
+        }
+        for (q = d + 1; q < end; ++q) val[tpos[q]] /= ukk;
+        for (r = run_ptr[k]; r < run_ptr[k + 1]; ++r) {
+            const double* MODELER_RESTRICT src = val + runs[3 * r + 1];
+            const int len = runs[3 * r + 2];
+#define MODELER_AXPY(LEN)                                                                   \
+            for (q = d + 1; q < end; ++q, ++t) {                                            \
+                double* MODELER_RESTRICT dst = val + target[t];                             \
+                const double lik = val[tpos[q]];                                            \
+                for (j = 0; j < (LEN); ++j) dst[j] -= lik * src[j];                         \
+            }
+            switch (len) {
+            case 1: MODELER_AXPY(1) break;
+            case 2: MODELER_AXPY(2) break;
+            case 3: MODELER_AXPY(3) break;
+            case 4: MODELER_AXPY(4) break;
+            case 5: MODELER_AXPY(5) break;
+            case 6: MODELER_AXPY(6) break;
+            default: MODELER_AXPY(len) break;
+            }
+#undef MODELER_AXPY
+        }
     }
     return -1;
 }

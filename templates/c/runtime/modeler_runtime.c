@@ -1,18 +1,42 @@
 /* modeler shared C runtime: the simulation loop; see modeler_runtime.h. C99. */
+#if !defined(_POSIX_C_SOURCE) && !defined(_WIN32)
+#define _POSIX_C_SOURCE 199309L  /* clock_gettime for the optional profile */
+#endif
 #include "modeler_runtime.h"
 
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <time.h>
 
 #include "modeler_linalg.h"
 
-#define MODELER_RUNTIME_VERSION 1
+#define MODELER_RUNTIME_VERSION 2  /* 2: options.profile, status.timing */
 
 int modeler_runtime_version(void) { return MODELER_RUNTIME_VERSION; }
 
 /* ------------------------------------------------------------------ small helpers */
+
+/* wall clock [s] for the profile */
+static double clock_s(void) {
+#if defined(CLOCK_MONOTONIC)
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+#else
+    return (double)clock() / CLOCKS_PER_SEC;
+#endif
+}
+
+/* profile: charge the time since the last mark to phase k (nothing without profile) */
+static void lap(modeler_sim* s, int k) {
+    if (s->opt.profile) {
+        const double now = clock_s();
+        s->timing[k] += now - s->t_mark;
+        s->t_mark = now;
+    }
+}
 
 /* CasADi compressed pattern: nrow, ncol, colind[ncol + 1], row[nnz]. */
 static int sp_nnz(const int* sp) { return sp[2 + sp[1]]; }
@@ -299,8 +323,10 @@ static void assemble_projection(modeler_sim* s) {
 static int projection_solve(modeler_sim* s, int* index) {
     const int n_z = s->m->n_z, n = n_z + s->m->n_g;
     int k;
+    lap(s, MODELER_T_PROJ_SOLVE);
     assemble_projection(s);
     *index = modeler_lu_factor(&s->m->plan->proj, s->fp, s->w);
+    lap(s, MODELER_T_PROJ_FACTOR);
     if (*index >= 0) return MODELER_SINGULAR;
     for (k = 0; k < n_z; ++k) s->rhs[k] = 0.0;
     for (k = 0; k < s->m->n_g; ++k) s->rhs[n_z + k] = -s->vg[k];
@@ -359,10 +385,13 @@ int modeler_step(modeler_sim* s, modeler_status* st) {
     const double t = s->t, t_new = step * h;
     double* res[6];
     int code = MODELER_OK, index, it, k;
+    double t_start = 0.0;
 
+    if (s->opt.profile) s->t_mark = t_start = clock_s();
     if (m->controllers) {
         update_controllers(s);
         eval_inputs(s, t);
+        lap(s, MODELER_T_CONTROLLERS);
     }
     res[0] = s->M;
     res[1] = s->f;
@@ -376,12 +405,15 @@ int modeler_step(modeler_sim* s, modeler_status* st) {
         res[0] = s->C;
         eval(s, m->constraints_jac_x, t, s->x, s->z, res);
     }
+    lap(s, MODELER_T_KERNELS);
     if (make_sz(s)) {
         return fail(st, MODELER_SINGULAR, 1, step, t_new, -1, 0.0,
                     "singular matrix in the step (Singular matrix)");
     }
     assemble_step(s);
+    lap(s, MODELER_T_ASSEMBLY);
     index = modeler_lu_factor(&m->plan->step, s->fs, s->w);
+    lap(s, MODELER_T_FACTOR);
     if (index >= 0) {
         return fail(st, MODELER_SINGULAR, 1, step, t_new, index, 0.0,
                     "singular matrix in the step (Singular matrix)");
@@ -402,8 +434,10 @@ int modeler_step(modeler_sim* s, modeler_status* st) {
     if (m->controllers) {
         for (k = 0; k < m->n_u - m->n_signals; ++k) s->u_ctrl[k] = s->ctrl_new[k];
     }
+    lap(s, MODELER_T_SOLVE);
     eval_inputs(s, t_new);
     eval_constraints(s, t_new, s->xs, s->zs);
+    lap(s, MODELER_T_PROJ_KERNELS);
     for (it = 0; it < s->opt.projection_iterations; ++it) {
         scatter(s->sp_g, s->g, s->vg, n_g);
         code = projection_solve(s, &index);
@@ -412,7 +446,9 @@ int modeler_step(modeler_sim* s, modeler_status* st) {
         matvec_add(s->sp_Zc, s->Zc, 1.0, s->sol, s->vx);
         for (k = 0; k < n_x; ++k) s->xs[k] += s->vx[k];
         normalize_quaternions(m, s->xs);
+        lap(s, MODELER_T_PROJ_SOLVE);
         eval_constraints(s, t_new, s->xs, s->zs);
+        lap(s, MODELER_T_PROJ_KERNELS);
     }
     if (code == MODELER_OK) {
         scatter(s->sp_g, s->g, s->vg, n_g);
@@ -446,13 +482,30 @@ int modeler_step(modeler_sim* s, modeler_status* st) {
     if (n_g) memcpy(s->lam, s->lam_new, sizeof(double) * (size_t)n_g);
     s->t = t_new;
     s->n = step;
+    if (s->opt.profile) {
+        lap(s, MODELER_T_PROJ_SOLVE);
+        s->timing[MODELER_T_STEP] += s->t_mark - t_start;
+    }
     return MODELER_OK;
 }
 
 /* ------------------------------------------------------------------ initial conditions */
 
+static int initial_state(modeler_sim* s, double t0, const double* x0, const double* z0,
+                         modeler_status* st);
+
 int modeler_initial_state(modeler_sim* s, double t0, const double* x0, const double* z0,
                           modeler_status* st) {
+    const int profile = s->opt.profile;  /* the profile times steps only */
+    int code;
+    s->opt.profile = 0;
+    code = initial_state(s, t0, x0, z0, st);
+    s->opt.profile = profile;
+    return code;
+}
+
+static int initial_state(modeler_sim* s, double t0, const double* x0, const double* z0,
+                         modeler_status* st) {
     const modeler_model* m = s->m;
     const int n_x = m->n_x, n_z = m->n_z, n_g = m->n_g;
     double res;
@@ -596,6 +649,7 @@ int modeler_simulate(const modeler_model* m, const modeler_options* opt, const d
         }
     }
     st->steps_done = s.n;
+    memcpy(st->timing, s.timing, sizeof st->timing);
     if (code == MODELER_OK) {
         st->code = MODELER_OK;
         st->t = s.t;
