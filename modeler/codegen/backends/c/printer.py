@@ -26,6 +26,13 @@ from modeler.codegen.text import pack
 
 HEADER_TEMPLATE = "c/kernels.h.jinja"
 SOURCE_TEMPLATE = "c/kernels.c.jinja"
+PART_TEMPLATE = "c/kernels_part.c.jinja"
+
+#: A kernel with more instructions than this is split into parts of about this size, each
+#: a function in a translation unit of its own (``<model>_kernels_<kernel>_<k>.c``): the
+#: compiler's time grows faster than linearly with the size of one straight-line function,
+#: and the parts compile in parallel. Measured on the flexible Camry (see benchmarks/).
+PART_INSTRUCTIONS = 12000
 
 #: Kernels a model needs for the shared C runtime (modeler.runtime.c.glue.RUNTIME_KERNELS).
 RUNTIME_KERNELS: tuple[str, ...] = ("inputs", "dynamics", "constraints", "constraints_jac_x",
@@ -92,6 +99,10 @@ def render(model: ModelIR) -> dict[str, str]:
         header: render_template(HEADER_TEMPLATE, prefix, **context),
         f"{prefix}_kernels.c": render_template(SOURCE_TEMPLATE, prefix, **context),
     }
+    for k in kernels:
+        for part in k["parts"]:
+            files[part["file"]] = render_template(PART_TEMPLATE, prefix, prefix=prefix, kernel=k["name"],
+                                                  symbol=k["symbol"], part=part)
     if set(RUNTIME_KERNELS) <= {k.name for k in model.kernels}:
         # a simulation model: also the glue of the shared C runtime (<model>_model.{h,c})
         from modeler.runtime.c.glue import render_glue
@@ -124,6 +135,7 @@ def _size_defines(model: ModelIR) -> list[tuple[str, int]]:
 def _kernel(prefix: str, kernel: KernelIR) -> dict[str, Any]:
     """Template context of one kernel."""
     symbol = f"{prefix}_{kernel.name}"
+    parts = _parts(prefix, kernel)
     return {
         "name": kernel.name,
         "symbol": symbol,
@@ -138,7 +150,8 @@ def _kernel(prefix: str, kernel: KernelIR) -> dict[str, Any]:
         "nnz_out": [p.sparsity.nnz for p in kernel.outputs],
         "sparsity_in": [(f"{symbol}_sp_in{i}", _int_array(p)) for i, p in enumerate(kernel.inputs)],
         "sparsity_out": [(f"{symbol}_sp_out{i}", _int_array(p)) for i, p in enumerate(kernel.outputs)],
-        "body": _body(kernel),
+        "body": _split_body(kernel, parts) if parts else _body(kernel),
+        "parts": parts,
     }
 
 
@@ -161,18 +174,100 @@ def _body(kernel: KernelIR) -> list[str]:
     return lines
 
 
+def _parts(prefix: str, kernel: KernelIR) -> list[dict[str, Any]]:
+    """Parts of a kernel longer than PART_INSTRUCTIONS (else none): consecutive slices of
+    its instructions. A slot read in a part before the part writes it carries a value from
+    an earlier part: such slots are shared through the array v, loaded into the part's
+    locals at its start and stored back at its end where the part writes them (so the
+    computation itself stays on locals, which the compiler needs not alias with res)."""
+    instructions = kernel.instructions
+    n = len(instructions)
+    if n <= PART_INSTRUCTIONS:
+        return []
+    count = -(-n // PART_INSTRUCTIONS)
+    bounds = [round(i * n / count) for i in range(count + 1)]
+    slices = [instructions[bounds[i]:bounds[i + 1]] for i in range(count)]
+    shared: dict[int, int] = {}
+    exposed: list[list[int]] = []
+    for chunk in slices:
+        written: set[int] = set()
+        exposed.append([])
+        for ins in chunk:
+            for a in _reads(ins):
+                if a not in written and a not in exposed[-1]:
+                    exposed[-1].append(a)
+                    shared.setdefault(a, len(shared))
+            if not isinstance(ins, WriteOutput):
+                written.add(ins.slot)
+    parts = []
+    for i, chunk in enumerate(slices):
+        written = {ins.slot for ins in chunk if not isinstance(ins, WriteOutput)}
+        read = {a for ins in chunk for a in _reads(ins)}
+        local = sorted(written | read)
+        lines = [f"double {', '.join(f'w{s}' for s in local[j:j + 16])};"
+                 for j in range(0, len(local), 16)]
+        if not any(isinstance(ins, ReadInput) for ins in chunk):
+            lines.append("(void)arg;")
+        if not any(isinstance(ins, WriteOutput) for ins in chunk):
+            lines.append("(void)res;")
+        # load a shared slot just before its first read, store it just after its last
+        # write: short live ranges keep the register allocator fast
+        last_write = {ins.slot: j for j, ins in enumerate(chunk)
+                      if not isinstance(ins, WriteOutput)}
+        loaded: set[int] = set()
+        pending = set(exposed[i])
+        for j, ins in enumerate(chunk):
+            for a in _reads(ins):
+                if a in pending and a not in loaded:
+                    lines.append(f"w{a} = v[{shared[a]}];")
+                    loaded.add(a)
+            lines.append(_statement(kernel, ins))
+            if not isinstance(ins, WriteOutput):
+                pending.discard(ins.slot)
+                if ins.slot in shared and last_write[ins.slot] == j:
+                    lines.append(f"v[{shared[ins.slot]}] = w{ins.slot};")
+        stored = [s for s in written if s in shared]
+        lines += [f"(void)w{s};" for s in local if s not in read and s not in shared]
+        if not exposed[i] and not stored:
+            lines.append("(void)v;")
+        parts.append({"index": i, "count": count, "first": bounds[i], "last": bounds[i + 1] - 1,
+                      "symbol": f"{prefix}_{kernel.name}_part{i}",
+                      "file": f"{prefix}_kernels_{kernel.name}_{i}.c",
+                      "n_shared": max(len(shared), 1), "body": lines})
+    return parts
+
+
+def _reads(instruction) -> tuple[int, ...]:
+    if isinstance(instruction, Apply):
+        return tuple(instruction.args)
+    if isinstance(instruction, WriteOutput):
+        return (instruction.slot,)
+    return ()
+
+
+def _split_body(kernel: KernelIR, parts: list[dict[str, Any]]) -> list[str]:
+    """The evaluation function of a split kernel: the parts in order, sharing v."""
+    lines = [f"double v[{parts[0]['n_shared']}];", "(void)w;"]
+    lines += [f"{p['symbol']}(arg, res, v);" for p in parts]
+    lines.append("return 0;")
+    return lines
+
+
 def _statement(kernel: KernelIR, instruction: ReadInput | SetConst | Apply | WriteOutput) -> str:
+    def w(s: int) -> str:
+        return f"w{s}"
+
     if isinstance(instruction, ReadInput):
         a = instruction.arg
-        return f"w{instruction.slot} = arg[{a}] ? arg[{a}][{instruction.nz}] : 0.0;"
+        return f"{w(instruction.slot)} = arg[{a}] ? arg[{a}][{instruction.nz}] : 0.0;"
     if isinstance(instruction, SetConst):
-        return f"w{instruction.slot} = {c_float(instruction.value)};"
+        return f"{w(instruction.slot)} = {c_float(instruction.value)};"
     if isinstance(instruction, WriteOutput):
         o = instruction.out
-        return f"if (res[{o}]) res[{o}][{instruction.nz}] = w{instruction.slot};"
+        return f"if (res[{o}]) res[{o}][{instruction.nz}] = {w(instruction.slot)};"
     if instruction.op not in _C_OPS:
         raise CodegenError(f"kernel {kernel.name!r}: C backend cannot print op {instruction.op!r}")
-    return f"w{instruction.slot} = {_C_OPS[instruction.op].format(*(f'w{a}' for a in instruction.args))};"
+    return f"{w(instruction.slot)} = {_C_OPS[instruction.op].format(*(w(a) for a in instruction.args))};"
 
 
 def _check_unique_identifiers(
@@ -187,6 +282,7 @@ def _check_unique_identifiers(
         names = [k["symbol"], *(k["symbol"] + s for s in _KERNEL_SUFFIXES)]
         names += [n for n, _ in k["sparsity_in"] + k["sparsity_out"]]
         names += [k["symbol"] + s for s in ("_names_out", "_nnz", "_sp_in", "_sp_out")]
+        names += [p["symbol"] for p in k["parts"]]
         owners += [(n, f"kernel {k['name']!r}") for n in names]
     counts = Counter(name for name, _ in owners)
     clashes = sorted(name for name, n in counts.items() if n > 1)
