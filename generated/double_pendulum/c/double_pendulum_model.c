@@ -3,7 +3,8 @@
  */
 /* Step matrix: 22 unknowns, 232 entries of L + U, 775 multiply-adds
  * per factorisation. Projection matrix: 22 unknowns, 232 entries of L + U,
- * 775 multiply-adds. S Z: 8 blocks, 30 entries.
+ * 775 multiply-adds. U parts as runs of consecutive columns: 26 (step),
+ * 26 (projection). S Z: 8 blocks, 30 entries.
  */
 #include "double_pendulum_model.h"
 #include "double_pendulum_kernels.h"
@@ -136,6 +137,44 @@ static const int double_pendulum_step_diag[] = {
     214, 231
 };
 
+static const int double_pendulum_step_run_ptr[] = {
+    0, 1, 2, 3, 5, 7, 9, 11, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 23, 24, 25, 26, 26
+};
+
+static const int double_pendulum_step_runs[] = {
+    17, 1, 1, 18, 3, 1, 19, 5, 1, 12, 7, 1, 17, 8, 1, 13, 10, 1, 18, 11, 1, 14, 13, 1,
+    19, 14, 1, 7, 16, 2, 17, 18, 5, 8, 25, 1, 17, 26, 5, 17, 34, 5, 10, 40, 12, 11, 54,
+    11, 12, 68, 10, 13, 83, 9, 14, 98, 8, 15, 113, 7, 16, 127, 6, 17, 141, 5, 18, 160,
+    4, 19, 179, 3, 20, 198, 2, 21, 215, 1
+};
+
+static const int double_pendulum_step_tpos[] = {
+    0, 146, 2, 164, 4, 182, 6, 78, 147, 9, 92, 165, 12, 106, 183, 15, 23, 31, 148, 166,
+    184, 200, 216, 16, 24, 32, 149, 167, 185, 201, 217, 17, 25, 33, 150, 168, 186, 202,
+    218, 39, 52, 65, 79, 93, 107, 120, 133, 151, 169, 187, 203, 219, 40, 53, 66, 80, 94,
+    108, 121, 134, 152, 170, 188, 204, 220, 41, 54, 67, 81, 95, 109, 122, 135, 153, 171,
+    189, 205, 221, 7, 42, 55, 68, 82, 96, 110, 123, 136, 154, 172, 190, 206, 222, 10,
+    43, 56, 69, 83, 97, 111, 124, 137, 155, 173, 191, 207, 223, 13, 44, 57, 70, 84, 98,
+    112, 125, 138, 156, 174, 192, 208, 224, 45, 58, 71, 85, 99, 113, 126, 139, 157, 175,
+    193, 209, 225, 46, 59, 72, 86, 100, 114, 127, 140, 158, 176, 194, 210, 226, 1, 8,
+    18, 26, 34, 47, 60, 73, 87, 101, 115, 128, 141, 159, 177, 195, 211, 227, 3, 11, 19,
+    27, 35, 48, 61, 74, 88, 102, 116, 129, 142, 160, 178, 196, 212, 228, 5, 14, 20, 28,
+    36, 49, 62, 75, 89, 103, 117, 130, 143, 161, 179, 197, 213, 229, 21, 29, 37, 50, 63,
+    76, 90, 104, 118, 131, 144, 162, 180, 198, 214, 230, 22, 30, 38, 51, 64, 77, 91,
+    105, 119, 132, 145, 163, 181, 199, 215, 231
+};
+
+static const int double_pendulum_step_target[] = {
+    159, 178, 197, 82, 154, 87, 159, 97, 173, 102, 178, 112, 192, 117, 197, 24, 32, 149,
+    167, 185, 201, 217, 26, 34, 159, 177, 195, 211, 227, 33, 150, 168, 186, 202, 218,
+    34, 159, 177, 195, 211, 227, 159, 177, 195, 211, 227, 53, 66, 80, 94, 108, 121, 134,
+    152, 170, 188, 204, 220, 67, 81, 95, 109, 122, 135, 153, 171, 189, 205, 221, 82, 96,
+    110, 123, 136, 154, 172, 190, 206, 222, 97, 111, 124, 137, 155, 173, 191, 207, 223,
+    112, 125, 138, 156, 174, 192, 208, 224, 126, 139, 157, 175, 193, 209, 225, 140, 158,
+    176, 194, 210, 226, 159, 177, 195, 211, 227, 178, 196, 212, 228, 197, 213, 229, 214,
+    230, 231
+};
+
 static const int double_pendulum_proj_perm[] = {
     6, 7, 8, 0, 1, 2, 9, 10, 11, 3, 4, 5, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21
 };
@@ -162,6 +201,44 @@ static const int double_pendulum_proj_col[] = {
 static const int double_pendulum_proj_diag[] = {
     0, 2, 4, 6, 9, 12, 15, 24, 33, 39, 53, 67, 82, 97, 112, 126, 140, 159, 178, 197,
     214, 231
+};
+
+static const int double_pendulum_proj_run_ptr[] = {
+    0, 1, 2, 3, 5, 7, 9, 11, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 23, 24, 25, 26, 26
+};
+
+static const int double_pendulum_proj_runs[] = {
+    17, 1, 1, 18, 3, 1, 19, 5, 1, 12, 7, 1, 17, 8, 1, 13, 10, 1, 18, 11, 1, 14, 13, 1,
+    19, 14, 1, 7, 16, 2, 17, 18, 5, 8, 25, 1, 17, 26, 5, 17, 34, 5, 10, 40, 12, 11, 54,
+    11, 12, 68, 10, 13, 83, 9, 14, 98, 8, 15, 113, 7, 16, 127, 6, 17, 141, 5, 18, 160,
+    4, 19, 179, 3, 20, 198, 2, 21, 215, 1
+};
+
+static const int double_pendulum_proj_tpos[] = {
+    0, 146, 2, 164, 4, 182, 6, 78, 147, 9, 92, 165, 12, 106, 183, 15, 23, 31, 148, 166,
+    184, 200, 216, 16, 24, 32, 149, 167, 185, 201, 217, 17, 25, 33, 150, 168, 186, 202,
+    218, 39, 52, 65, 79, 93, 107, 120, 133, 151, 169, 187, 203, 219, 40, 53, 66, 80, 94,
+    108, 121, 134, 152, 170, 188, 204, 220, 41, 54, 67, 81, 95, 109, 122, 135, 153, 171,
+    189, 205, 221, 7, 42, 55, 68, 82, 96, 110, 123, 136, 154, 172, 190, 206, 222, 10,
+    43, 56, 69, 83, 97, 111, 124, 137, 155, 173, 191, 207, 223, 13, 44, 57, 70, 84, 98,
+    112, 125, 138, 156, 174, 192, 208, 224, 45, 58, 71, 85, 99, 113, 126, 139, 157, 175,
+    193, 209, 225, 46, 59, 72, 86, 100, 114, 127, 140, 158, 176, 194, 210, 226, 1, 8,
+    18, 26, 34, 47, 60, 73, 87, 101, 115, 128, 141, 159, 177, 195, 211, 227, 3, 11, 19,
+    27, 35, 48, 61, 74, 88, 102, 116, 129, 142, 160, 178, 196, 212, 228, 5, 14, 20, 28,
+    36, 49, 62, 75, 89, 103, 117, 130, 143, 161, 179, 197, 213, 229, 21, 29, 37, 50, 63,
+    76, 90, 104, 118, 131, 144, 162, 180, 198, 214, 230, 22, 30, 38, 51, 64, 77, 91,
+    105, 119, 132, 145, 163, 181, 199, 215, 231
+};
+
+static const int double_pendulum_proj_target[] = {
+    159, 178, 197, 82, 154, 87, 159, 97, 173, 102, 178, 112, 192, 117, 197, 24, 32, 149,
+    167, 185, 201, 217, 26, 34, 159, 177, 195, 211, 227, 33, 150, 168, 186, 202, 218,
+    34, 159, 177, 195, 211, 227, 159, 177, 195, 211, 227, 53, 66, 80, 94, 108, 121, 134,
+    152, 170, 188, 204, 220, 67, 81, 95, 109, 122, 135, 153, 171, 189, 205, 221, 82, 96,
+    110, 123, 136, 154, 172, 190, 206, 222, 97, 111, 124, 137, 155, 173, 191, 207, 223,
+    112, 125, 138, 156, 174, 192, 208, 224, 126, 139, 157, 175, 193, 209, 225, 140, 158,
+    176, 194, 210, 226, 159, 177, 195, 211, 227, 178, 196, 212, 228, 197, 213, 229, 214,
+    230, 231
 };
 
 static const int double_pendulum_csz[] = {
@@ -199,8 +276,10 @@ static const modeler_plan double_pendulum_plan = {
     double_pendulum_blk_ptr, double_pendulum_blk_rows, double_pendulum_blk_cols_ptr, double_pendulum_blk_cols,
     double_pendulum_blk_sz, double_pendulum_blk_a, double_pendulum_a_dest, double_pendulum_z_dest, double_pendulum_sz_row,
     double_pendulum_sz_col,
-    {22, 232, double_pendulum_step_perm, double_pendulum_step_rowptr, double_pendulum_step_col, double_pendulum_step_diag},
-    {22, 232, double_pendulum_proj_perm, double_pendulum_proj_rowptr, double_pendulum_proj_col, double_pendulum_proj_diag},
+    {22, 232, double_pendulum_step_perm, double_pendulum_step_rowptr, double_pendulum_step_col, double_pendulum_step_diag, 26,
+     double_pendulum_step_run_ptr, double_pendulum_step_runs, double_pendulum_step_tpos, 124, double_pendulum_step_target},
+    {22, 232, double_pendulum_proj_perm, double_pendulum_proj_rowptr, double_pendulum_proj_col, double_pendulum_proj_diag, 26,
+     double_pendulum_proj_run_ptr, double_pendulum_proj_runs, double_pendulum_proj_tpos, 124, double_pendulum_proj_target},
     double_pendulum_m_step, double_pendulum_d_step, double_pendulum_g_step_b, double_pendulum_g_step_t,
     0, 180, 0, double_pendulum_csz,
     double_pendulum_m_proj, double_pendulum_eye_proj, double_pendulum_g_proj_b, double_pendulum_g_proj_t,

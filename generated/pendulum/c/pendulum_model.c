@@ -3,7 +3,8 @@
  */
 /* Step matrix: 11 unknowns, 73 entries of L + U, 143 multiply-adds
  * per factorisation. Projection matrix: 11 unknowns, 73 entries of L + U,
- * 143 multiply-adds. S Z: 4 blocks, 15 entries.
+ * 143 multiply-adds. U parts as runs of consecutive columns: 10 (step),
+ * 10 (projection). S Z: 4 blocks, 15 entries.
  */
 #include "pendulum_model.h"
 #include "pendulum_kernels.h"
@@ -110,6 +111,27 @@ static const int pendulum_step_diag[] = {
     0, 2, 4, 6, 15, 24, 34, 44, 54, 63, 72
 };
 
+static const int pendulum_step_run_ptr[] = {
+    0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 10
+};
+
+static const int pendulum_step_runs[] = {
+    6, 1, 1, 7, 3, 1, 8, 5, 1, 4, 7, 7, 5, 16, 6, 6, 25, 5, 7, 35, 4, 8, 45, 3, 9, 55,
+    2, 10, 64, 1
+};
+
+static const int pendulum_step_tpos[] = {
+    0, 30, 2, 39, 4, 48, 6, 14, 22, 31, 40, 49, 57, 65, 7, 15, 23, 32, 41, 50, 58, 66,
+    8, 16, 24, 33, 42, 51, 59, 67, 1, 9, 17, 25, 34, 43, 52, 60, 68, 3, 10, 18, 26, 35,
+    44, 53, 61, 69, 5, 11, 19, 27, 36, 45, 54, 62, 70, 12, 20, 28, 37, 46, 55, 63, 71,
+    13, 21, 29, 38, 47, 56, 64, 72
+};
+
+static const int pendulum_step_target[] = {
+    34, 44, 54, 15, 23, 32, 41, 50, 58, 66, 24, 33, 42, 51, 59, 67, 34, 43, 52, 60, 68,
+    44, 53, 61, 69, 54, 62, 70, 63, 71, 72
+};
+
 static const int pendulum_proj_perm[] = {
     0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10
 };
@@ -128,6 +150,27 @@ static const int pendulum_proj_diag[] = {
     0, 2, 4, 6, 15, 24, 34, 44, 54, 63, 72
 };
 
+static const int pendulum_proj_run_ptr[] = {
+    0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 10
+};
+
+static const int pendulum_proj_runs[] = {
+    6, 1, 1, 7, 3, 1, 8, 5, 1, 4, 7, 7, 5, 16, 6, 6, 25, 5, 7, 35, 4, 8, 45, 3, 9, 55,
+    2, 10, 64, 1
+};
+
+static const int pendulum_proj_tpos[] = {
+    0, 30, 2, 39, 4, 48, 6, 14, 22, 31, 40, 49, 57, 65, 7, 15, 23, 32, 41, 50, 58, 66,
+    8, 16, 24, 33, 42, 51, 59, 67, 1, 9, 17, 25, 34, 43, 52, 60, 68, 3, 10, 18, 26, 35,
+    44, 53, 61, 69, 5, 11, 19, 27, 36, 45, 54, 62, 70, 12, 20, 28, 37, 46, 55, 63, 71,
+    13, 21, 29, 38, 47, 56, 64, 72
+};
+
+static const int pendulum_proj_target[] = {
+    34, 44, 54, 15, 23, 32, 41, 50, 58, 66, 24, 33, 42, 51, 59, 67, 34, 43, 52, 60, 68,
+    44, 53, 61, 69, 54, 62, 70, 63, 71, 72
+};
+
 static const int pendulum_csz[] = {
     31, 0, 3, 31, 5, 4, 31, 10, 5, 31, 15, 6, 32, 0, 7, 32, 5, 8, 32, 10, 9, 32, 15, 10,
     33, 0, 11, 33, 5, 12, 33, 10, 13, 33, 15, 14, 40, 1, 3, 40, 6, 4, 40, 11, 5, 40, 16,
@@ -144,8 +187,10 @@ static const modeler_plan pendulum_plan = {
     pendulum_blk_ptr, pendulum_blk_rows, pendulum_blk_cols_ptr, pendulum_blk_cols,
     pendulum_blk_sz, pendulum_blk_a, pendulum_a_dest, pendulum_z_dest, pendulum_sz_row,
     pendulum_sz_col,
-    {11, 73, pendulum_step_perm, pendulum_step_rowptr, pendulum_step_col, pendulum_step_diag},
-    {11, 73, pendulum_proj_perm, pendulum_proj_rowptr, pendulum_proj_col, pendulum_proj_diag},
+    {11, 73, pendulum_step_perm, pendulum_step_rowptr, pendulum_step_col, pendulum_step_diag, 10,
+     pendulum_step_run_ptr, pendulum_step_runs, pendulum_step_tpos, 31, pendulum_step_target},
+    {11, 73, pendulum_proj_perm, pendulum_proj_rowptr, pendulum_proj_col, pendulum_proj_diag, 10,
+     pendulum_proj_run_ptr, pendulum_proj_runs, pendulum_proj_tpos, 31, pendulum_proj_target},
     pendulum_m_step, pendulum_d_step, pendulum_g_step_b, pendulum_g_step_t,
     0, 60, 0, pendulum_csz,
     pendulum_m_proj, pendulum_eye_proj, pendulum_g_proj_b, pendulum_g_proj_t,
