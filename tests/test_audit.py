@@ -3,6 +3,7 @@ the JSON schema, the simplified-Jacobian section and the CLI exit codes."""
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -35,10 +36,7 @@ SYMPY_KINDS = {"spring_damper", "bushing", "connection_rod", "spherical", "revol
 
 
 def _load(name, args=None):
-    try:
-        return load_model(name, args or {})
-    except Exception as exc:  # noqa: BLE001 - a model removed or renamed by others
-        pytest.skip(f"model {name} not loadable here: {exc}")
+    return load_model(name, args or {})
 
 
 @pytest.mark.parametrize("name", sorted(SMALL_MODELS))
@@ -55,6 +53,17 @@ def test_shipped_model_passes(name):
     worst_ad = max(c.error for c in result.checks if c.reference == "ad" and not c.informational)
     worst_fd = max(c.error for c in result.checks if c.reference == "fd")
     assert worst_ad <= 1e-12 and worst_fd <= 1e-6
+
+
+@pytest.mark.xdist_group("camry")
+@pytest.mark.parametrize("flexible", ["false", "true"])
+def test_camry_passes(flexible):
+    """The Camry (rigid and flexible car body), at its initial state and one perturbation."""
+    options = replace(FAST, t_end=0.02, n_trajectory=0, n_random=1, simplified=False)
+    result = audit(_load("camry2012", {"flexible": flexible}), options)
+    assert result.passed, result.summary()
+    body_kind = "flexiblebody" if flexible == "true" else "rigidbody"
+    assert {"tire", "bushing", "point_on_axis", body_kind} <= {e.kind for e in result.elements}
 
 
 # ---------------------------------------------------------------------- injected errors
