@@ -132,19 +132,8 @@ class Model:
             problems.append(Problem(name, "inertia", "expected a 3x3 tensor, 3 or 6 values, "
                                     f"got {np.asarray(inertia, dtype=object).tolist()!r}"))
             tensor = np.eye(3)
-        rot = RigidBody.rotation_of(orientation)
-        if rot is None or not is_rotation(rot, 1e-6):
-            problems.append(Problem(name, "orientation",
-                                    "expected a rotation matrix or a non-zero quaternion"))
-            rot = np.eye(3)
-        vectors = {}
-        for fname, value in (("position", position), ("velocity", velocity),
-                             ("angular_velocity", angular_velocity)):
-            vec = as_vector(value)
-            if vec is None:
-                problems.append(Problem(name, fname, f"expected a finite 3-vector, got {value!r}"))
-                vec = np.zeros(3)
-            vectors[fname] = vec
+        rot, vectors = self._initial_pose(name, orientation, position, velocity,
+                                          angular_velocity)
         body = RigidBody(name, vectors["position"], rot, mass=0.0, inertia=tensor,
                          velocity=vectors["velocity"],
                          angular_velocity=vectors["angular_velocity"])
@@ -175,19 +164,8 @@ class Model:
             if sid is not None:
                 self._early.append(Problem(name, "sid", f"expected SID data, got {sid!r}"))
             sid = _placeholder_sid(name)
-        rot = RigidBody.rotation_of(orientation)
-        if rot is None or not is_rotation(rot, 1e-6):
-            self._early.append(Problem(name, "orientation", "expected a rotation matrix or a "
-                                       "non-zero quaternion"))
-            rot = np.eye(3)
-        vectors = {}
-        for fname, value in (("position", position), ("velocity", velocity),
-                             ("angular_velocity", angular_velocity)):
-            vec = as_vector(value)
-            if vec is None:
-                self._early.append(Problem(name, fname, f"expected a finite 3-vector, got {value!r}"))
-                vec = np.zeros(3)
-            vectors[fname] = vec
+        rot, vectors = self._initial_pose(name, orientation, position, velocity,
+                                          angular_velocity)
         q_init = np.zeros(sid.nq) if q0 is None else as_vector(q0, sid.nq)
         if q_init is None:
             self._early.append(Problem(name, "q0", f"expected {sid.nq} finite values"))
@@ -199,6 +177,25 @@ class Model:
         body.inertia_params = {}
         self._register(self.bodies, name, body, "body")
         return body
+
+    def _initial_pose(self, name, orientation, position, velocity, angular_velocity):
+        """Checked A_WB and the position / velocity / angular velocity 3-vectors of a body
+        (problems recorded, neutral values substituted so validation can go on)."""
+        rot = RigidBody.rotation_of(orientation)
+        if rot is None or not is_rotation(rot, 1e-6):
+            self._early.append(Problem(name, "orientation",
+                                       "expected a rotation matrix or a non-zero quaternion"))
+            rot = np.eye(3)
+        vectors = {}
+        for fname, value in (("position", position), ("velocity", velocity),
+                             ("angular_velocity", angular_velocity)):
+            vec = as_vector(value)
+            if vec is None:
+                self._early.append(Problem(name, fname,
+                                           f"expected a finite 3-vector, got {value!r}"))
+                vec = np.zeros(3)
+            vectors[fname] = vec
+        return rot, vectors
 
     # ------------------------------------------------------------ constraints
     def connection_rod(self, name: str, P, Q, length: Value | None = None,
