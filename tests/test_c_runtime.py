@@ -283,3 +283,29 @@ def test_step_size_parameter_is_set_for_controllers(tmp_path):
     p = with_step_size(meta, parameter_vector(meta), 2e-3)
     assert p[[q["name"] for q in meta["parameters"]].index("runtime.h")] == 2e-3
     assert KERNEL_ARGS[3] == "u"
+
+
+def test_kernels_split_into_parts_give_the_same_trajectory(built, monkeypatch):
+    """PART_INSTRUCTIONS: one kernel in several translation units, values shared through v."""
+    import modeler.codegen.backends.c.printer as printer
+    monkeypatch.setattr(printer, "PART_INSTRUCTIONS", 150)
+    split = build(load_model("double_pendulum"), "c")
+    assert any("_kernels_dynamics_" in p.name for p in split.directory.iterdir())
+    params, options = parameter_vector(split.meta), RuntimeOptions(h=1e-3, t_end=0.3)
+    a = simulate(split, params, options)
+    b = simulate(built["double_pendulum"][0], params, options)
+    assert np.array_equal(a.x, b.x) and np.array_equal(a.z, b.z)
+
+
+def test_profile_reports_the_phases_of_a_step(built):
+    from modeler.runtime.c.binding import TIMERS, simulate_c
+    c_built = built["chain"][0]
+    r = simulate_c(c_built.kernels, parameter_vector(c_built.meta),
+                   RuntimeOptions(h=1e-3, t_end=0.05), profile=True)
+    timing = r.extra["timing"]
+    assert set(TIMERS) <= set(timing) and timing["steps"] == 50 and timing["step"] > 0
+    parts = sum(timing[k] for k in TIMERS if k != "step")
+    assert parts <= timing["step"] * (1 + 1e-9)
+    plain = simulate_c(c_built.kernels, parameter_vector(c_built.meta),
+                       RuntimeOptions(h=1e-3, t_end=0.05))
+    assert "timing" not in plain.extra and np.array_equal(plain.x, r.x)

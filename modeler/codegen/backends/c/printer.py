@@ -29,10 +29,12 @@ SOURCE_TEMPLATE = "c/kernels.c.jinja"
 PART_TEMPLATE = "c/kernels_part.c.jinja"
 
 #: A kernel with more instructions than this is split into parts of about this size, each
-#: a function in a translation unit of its own (``<model>_kernels_<kernel>_<k>.c``): the
-#: compiler's time grows faster than linearly with the size of one straight-line function,
-#: and the parts compile in parallel. Measured on the flexible Camry (see benchmarks/).
-PART_INSTRUCTIONS = 12000
+#: a function in a translation unit of its own (``<model>_kernels_<kernel>_<k>.c``), so the
+#: parts compile in parallel; None: never split (the default). Measured with gcc 12 -O1
+#: (benchmarks/README.md): splitting does not pay: the flexible Camry takes 84 s of compiler
+#: CPU time unsplit and 153 s in 77 parts of 8000 instructions (chain N=20: 13 s vs 20 s in
+#: parts of 12000), so on 2 cores the wall time is about the same. Kept for many-core hosts.
+PART_INSTRUCTIONS: int | None = None
 
 #: Kernels a model needs for the shared C runtime (modeler.runtime.c.glue.RUNTIME_KERNELS).
 RUNTIME_KERNELS: tuple[str, ...] = ("inputs", "dynamics", "constraints", "constraints_jac_x",
@@ -182,7 +184,7 @@ def _parts(prefix: str, kernel: KernelIR) -> list[dict[str, Any]]:
     computation itself stays on locals, which the compiler needs not alias with res)."""
     instructions = kernel.instructions
     n = len(instructions)
-    if n <= PART_INSTRUCTIONS:
+    if PART_INSTRUCTIONS is None or n <= PART_INSTRUCTIONS:
         return []
     count = -(-n // PART_INSTRUCTIONS)
     bounds = [round(i * n / count) for i in range(count + 1)]
