@@ -4,7 +4,9 @@
 (b) issue 3: C vs NumPy runtime time per step in the same run, real-time factor, growth of
     the C time per step with the chain length, generation and compile time cold vs cached;
 (c) peer: the same 3-D chain in Exudyn (optional ``bench`` extra) with its index-2
-    trapezoidal solver (generalized-alpha, Newmark, spectral radius 1) and sparse solver.
+    trapezoidal solver (generalized-alpha, Newmark, spectral radius 1) and sparse solver;
+(d) issue 5: the Camry (flexible with full and simplified Jacobian, rigid) on the DLC in
+    the C runtime: real-time factor at h = 1 ms and the time per step by phase.
 
 Times are wall-clock seconds, the best of a few repeats (the machine may be shared); per-step
 times of the C runtime are differences of two run lengths, so the one-off initial
@@ -192,6 +194,88 @@ def section_c() -> str:
         + "\n\n" + note
 
 
+def breakdown(timing: dict) -> list[str]:
+    """Per-step phases [us]: controllers, kernels (start of step + projection), step
+    factorisation and solve (incl. assembly), projection (factorisations and solves), rest."""
+    us = {k: v * 1e6 for k, v in timing.items() if k != "steps"}
+    return [f"{us['step']:.1f}", f"{us['controllers']:.1f}",
+            f"{us['kernels'] + us['projection_kernels']:.1f}",
+            f"{us['assembly'] + us['factor'] + us['solve']:.1f}",
+            f"{us['projection_factor'] + us['projection_solve']:.1f}", f"{us['other']:.1f}"]
+
+
+BREAKDOWN = ["step [us]", "controllers", "kernels", "step factor + solve", "projection",
+             "other"]
+
+
+def profiled(built, params, t_end: float, x0=None, z0=None, repeats: int = 2) -> dict:
+    """The C runtime's own per-phase timing (profile build of the options), best run."""
+    from modeler.runtime.c.binding import simulate_c
+    runs = [simulate_c(built.kernels, params, RuntimeOptions(h=H, t_end=t_end), x0, z0,
+                       profile=True).extra["timing"] for _ in range(repeats)]
+    return min(runs, key=lambda t: t["step"])
+
+
+CAMRY_VARIANTS = [("flexible, full Jacobian", "true", "full"),
+                  ("flexible, simplified Jacobian", "true", "simplified"),
+                  ("rigid, full Jacobian", "false", "full")]
+
+
+def section_d(t_end: float = 2.0) -> str:
+    """Camry (issue 5): RTF at h = 1 ms on the DLC in the C runtime with the breakdown.
+    Builds go to the normal kernel cache (``MODELER_CACHE`` of the caller, else
+    ~/.cache/modeler), so only the first run pays the long flexible compile."""
+    rows = []
+    saved = os.environ.get("MODELER_CACHE")
+    if os.environ.get("MODELER_BENCH_CACHE"):
+        os.environ["MODELER_CACHE"] = os.environ["MODELER_BENCH_CACHE"]
+    else:
+        os.environ.pop("MODELER_CACHE", None)
+    try:
+        for name, flexible, jacobian in CAMRY_VARIANTS:
+            model = load_model("camry2012", {"maneuver": "dlc", "flexible": flexible})
+            defaults = model.source_module.simulation_defaults(model.source_args)
+            start = time.perf_counter()
+            built = build(model, "c", jacobian=jacobian)
+            t_build = time.perf_counter() - start
+            params = parameter_vector(built.meta, defaults.get("parameters", {}))
+            # static equilibrium once (the reference algorithm on the compiled kernels),
+            # then every timed run starts from it
+            first = simulate(built, params, RuntimeOptions(h=H, t_end=0.01, static_start=True))
+            x0, z0 = first.x[0], first.z[0]
+            timing = profiled(built, params, t_end, x0, z0)
+            meta = built.meta
+            dyn_ops = next(k.n_ops for k in codegen.lower(built.derivation.kernel_set).kernels
+                           if k.name == "dynamics")
+            compile_txt = f"{built.compile_s:.0f}" if built.compiled else f"cached ({t_build:.0f})"
+            rows.append([name, str(meta["n_z"]), str(meta["n_g"]), str(dyn_ops), compile_txt,
+                         f"{timing['step'] / H:.3f}", *breakdown(timing)])
+            print("d", rows[-1], flush=True)
+    finally:
+        if saved is None:
+            os.environ.pop("MODELER_CACHE", None)
+        else:
+            os.environ["MODELER_CACHE"] = saved
+    note = (f"DLC manoeuvre (`maneuver=dlc`), from static equilibrium, {t_end:g} s at "
+            "h = 1 ms; times per step from the C runtime's profile (clock_gettime around "
+            "each phase, best of 2 runs); RTF = step time / h. Kernels: dynamics, "
+            "constraints and jac_x at the start of the step plus the constraints in the "
+            "projection; step factor + solve: S Z, assembly, sparse LU and solve; "
+            "projection: assembly, LU and solves of the 3 projection systems. Compile [s]: "
+            "this run's compile, or 'cached' with the build time of the cached library.")
+    return table(["variant", "n_z", "n_g", "dynamics ops", "compile [s]", "RTF", *BREAKDOWN],
+                 rows) + "\n\n" + note
+
+
+def chain_breakdown() -> str:
+    rows = []
+    for n in (5, 20, 80):
+        built = build(model_of("chain", n), "c")
+        timing = profiled(built, parameter_vector(built.meta), 1.0)
+        rows.append([f"chain N={n}", *breakdown(timing)])
+    return table(["model", *BREAKDOWN], rows)
+
+
 def machine() -> str:
     cc = compiler()
     version = subprocess.run([cc, "--version"], capture_output=True, text=True).stdout
@@ -207,11 +291,15 @@ def main() -> int:
     head = machine()
     a = section_a()
     b_steps, b_builds, _ = section_b()
+    b_phases = chain_breakdown()
     c = section_c()
+    d = section_d()
     text = (f"# Benchmarks\n\n{head}\n\n## (a) Issue 2 baseline: derivation, generation, "
             f"NumPy runtime\n\n{a}\n\n## (b) C runtime vs NumPy runtime (same run)\n\n"
-            f"{b_steps}\n\n### Generation and compile time, cold vs cached\n\n{b_builds}\n\n"
-            f"## (c) Peer: Exudyn on the same chain\n\n{c}\n")
+            f"{b_steps}\n\n### Time per step by phase (C runtime profile) [us]\n\n"
+            f"{b_phases}\n\n### Generation and compile time, cold vs cached\n\n{b_builds}\n\n"
+            f"## (c) Peer: Exudyn on the same chain\n\n{c}\n\n"
+            f"## (d) Camry 2012 (issue 5), C runtime, h = 1 ms\n\n{d}\n")
     OUT.parent.mkdir(parents=True, exist_ok=True)
     OUT.write_text(text)
     print(text)
