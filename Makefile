@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
-MODELS := pendulum double_pendulum slider_crank four_bar quarter_car chain cantilever free_flex
+MODELS := pendulum double_pendulum slider_crank four_bar quarter_car chain cantilever free_flex camry2012
 
 .PHONY: run test bench check-golden update-golden clean
 
@@ -28,7 +28,7 @@ bench: $(STAMP)
 
 ## check-golden: regenerate every shipped model and diff against generated/
 check-golden: $(STAMP)
-	@for m in $(MODELS); do $(BIN)/modeler generate $$m --check || exit 1; done
+	@printf '%s\n' $(MODELS) | xargs -P 2 -I{} $(BIN)/modeler generate {} --check
 
 ## update-golden: rewrite generated/ from the current templates and toolchain
 update-golden: $(STAMP)
