@@ -66,6 +66,11 @@ class Sparsity:
     def nnz(self) -> int:
         return len(self.row)
 
+    def entries(self) -> list[tuple[int, int]]:
+        """(row, col) of each structural nonzero, in storage order."""
+        return [(self.row[k], j) for j in range(self.ncol)
+                for k in range(self.colind[j], self.colind[j + 1])]
+
     def compressed(self) -> tuple[int, ...]:
         """CasADi's compressed format: nrow, ncol, colind[ncol+1], row[nnz]."""
         return (self.nrow, self.ncol, *self.colind, *self.row)

@@ -22,9 +22,7 @@ RUNTIME_KERNELS: tuple[str, ...] = ("inputs", "dynamics", "constraints", "constr
 
 def patterns_of_ir(model_ir) -> dict[str, dict[str, Pattern]]:
     """Output patterns per kernel from a :class:`modeler.codegen.ir.ModelIR`."""
-    return {k.name: {p.name: Pattern(p.sparsity.nrow, p.sparsity.ncol, tuple(p.sparsity.colind),
-                                     tuple(p.sparsity.row)) for p in k.outputs}
-            for k in model_ir.kernels}
+    return {k.name: {p.name: p.sparsity for p in k.outputs} for k in model_ir.kernels}
 
 
 def render_glue(model_ir) -> dict[str, str]:

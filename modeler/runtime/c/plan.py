@@ -26,24 +26,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from ...codegen.ir import Sparsity
 
-@dataclass(frozen=True)
-class Pattern:
-    """Column-compressed (CSC) pattern of an (nrow x ncol) matrix, CasADi's order."""
 
-    nrow: int
-    ncol: int
-    colind: tuple[int, ...]
-    row: tuple[int, ...]
-
-    @property
-    def nnz(self) -> int:
-        return len(self.row)
-
-    def entries(self) -> list[tuple[int, int]]:
-        """(row, col) of each structural nonzero, in storage order."""
-        return [(self.row[k], j) for j in range(self.ncol)
-                for k in range(self.colind[j], self.colind[j + 1])]
+#: column-compressed (CSC) pattern of a kernel output, CasADi's order (the code generator's)
+Pattern = Sparsity
 
 
 @dataclass
