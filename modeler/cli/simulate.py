@@ -95,10 +95,11 @@ def run(args) -> int:
     result.write_summary(summary_path)
     written = [out, summary_path]
     if not args.no_plot and len(result.t) > 1:
-        from ..plots import plot_result
-        written.append(plot_result(result, out.with_suffix(".png")))
-        if hasattr(hooks, "plot"):
+        if hasattr(hooks, "plot"):   # the model's own plots replace the generic one
             written += hooks.plot(result, model.source_args, out.parent)
+        else:
+            from ..plots import plot_result
+            written.append(plot_result(result, out.with_suffix(".png")))
     s = result.summary()
     print(f"{model.name}: {s['status']}, {s['steps']} steps to t = {s['t_end']:.4g} s, "
           f"wall {s['wall_s']:.3g} s (rtf {s['rtf'] or float('nan'):.3g}), max residuals "
