@@ -43,6 +43,10 @@ class OutputContext:
     def omega(self, body) -> ca.SX:
         return self._asm.bodies[getattr(body, "name", body)].omega_B
 
+    def has_quantity(self, element: str, key: str) -> bool:
+        """Whether force element ``element`` exists and has the quantity ``key``."""
+        return key in self._asm.quantities.get(element, {})
+
     def quantity(self, element: str, key: str) -> ca.SX:
         table = self._asm.quantities
         if element not in table:

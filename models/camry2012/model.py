@@ -247,8 +247,8 @@ def _outputs(m: Model) -> None:
     m.output("drive_torque", lambda s: s.u.drive_torque, unit="N m")
     for corner in CORNERS:
         m.output(f"strut_force_{corner}", lambda s, c=corner: -s.quantity(f"strut_{c}", "tension")
-                 if f"strut_{c}" in s._asm.quantities else 0.0 * s.t, unit="N",
-                 description="strut compression force")
+                 if s.has_quantity(f"strut_{c}", "tension") else 0.0 * s.t, unit="N",
+                 description="strut compression force (0 when calibrating with rigid struts)")
         for key in ("Fx", "Fy", "Fz"):
             m.output(f"tire_{key}_{corner}",
                      lambda s, c=corner, k=key: s.quantity(f"tire_{c}", k), unit="N")
