@@ -234,3 +234,19 @@ def test_bad_input_in_a_real_process_has_no_traceback(tmp_path):
         assert proc.returncode == 2, proc.stderr
         assert "Traceback" not in proc.stderr
         assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+
+
+def test_velocity_constraint_option_reaches_the_runtime(tmp_path):
+    """--velocity-constraint linearised gives a different (energy-gaining) trajectory."""
+    import json
+
+    from modeler.cli import main as cli_main
+
+    ends = {}
+    for form in ("tangent", "linearised"):
+        out = tmp_path / form / "r.csv"
+        assert cli_main(["simulate", "pendulum", "--backend", "numpy", "--t-end", "0.3",
+                         "--no-plot", "--velocity-constraint", form, "--out", str(out)]) == 0
+        ends[form] = out.read_text().splitlines()[-1]
+        assert json.loads((out.parent / "summary.json").read_text())["status"] == "ok"
+    assert ends["tangent"] != ends["linearised"]

@@ -32,7 +32,12 @@ def add_parser(sub) -> None:
                    "and $MODELER_CFLAGS and cached (default); numpy: the reference runtime")
     p.add_argument("--jacobian", choices=("full", "simplified"), default="full",
                    help="simplified drops gyroscopic/Coriolis terms from K and D")
-    p.add_argument("--projection-weight", choices=("mass", "identity"), default="mass")
+    p.add_argument("--projection-weight", choices=("mass", "identity"), default="mass",
+                   help="metric of the projections: W = M (default) or W = I")
+    p.add_argument("--velocity-constraint", choices=("tangent", "linearised"),
+                   default="tangent",
+                   help="tangent (default): G(x_n) z_n+1 + g_t = 0, constraint forces do no "
+                   "work in a step; linearised: with DESIGN's C dx term (energy grows at O(h))")
     p.add_argument("--log-every", type=int, default=1, help="keep every n-th step")
     p.add_argument("--out", type=Path, default=None,
                    help="results CSV (default results/<model>/results.csv)")
@@ -59,7 +64,8 @@ def run(args) -> int:
                   else defaults.get("static_start", False))
         options = RuntimeOptions(h=args.h, t_end=t_end,
                                  projection_weight=args.projection_weight,
-                                 log_every=args.log_every, static_start=static)
+                                 log_every=args.log_every, static_start=static,
+                                 velocity_constraint=args.velocity_constraint)
         try:
             options.check()
         except ValueError as exc:
