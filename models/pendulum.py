@@ -5,8 +5,6 @@ position); the hinge axis is the world y axis. The period has the closed form
 T = 4 sqrt(I_O / (m g l)) K(sin(theta0 / 2)) with I_O = J_yy + m l^2.
 """
 from modeler.model import Model, box_inertia
-from modeler.signals import *  # noqa: F401,F403  (signals available to users of this file)
-
 import casadi as ca
 
 

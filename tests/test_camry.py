@@ -16,6 +16,7 @@ from modeler.runtime.statics import static_equilibrium
 from modeler.symbolic import parameter_vector
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "models" / "camry2012"))
+import model as camry  # noqa: E402
 import vehicle_data as vd  # noqa: E402
 
 GIVEN = {  # CAMRY.md body table: mass [kg], CoG [m]
@@ -61,5 +62,8 @@ def test_static_equilibrium(flexible):
     assert fz == pytest.approx(weight, rel=1e-3)
     body = next(b for b in meta["bodies"] if b["name"] == "car_body")
     assert x[body["x"][0] + 2] == pytest.approx(0.602, abs=2e-3)
-    for corner in ("fl", "fr", "rl", "rr"):     # struts near their design length
-        assert abs(y[names.index(f"strut_force_{corner}")]) > 2000.0
+    # the preloads were calibrated for equilibrium at the design pose, so the struts sit
+    # near their design (free) length and carry about their preload
+    for corner in ("fl", "fr", "rl", "rr"):
+        force = y[names.index(f"strut_force_{corner}")]
+        assert force == pytest.approx(-camry.STRUT_PRELOAD[corner], rel=0.02)

@@ -87,7 +87,7 @@ def test_sid_equations_equal_particle_sum():
     d = derive(model)
     sym, eq = d.symbols, d.equations
     x, z = sym.x, sym.z
-    r, p, q = x[0:3], x[3:7], x[7:]
+    p, q = x[3:7], x[7:]
     v, w, qd = z[0:3], z[3:6], z[6:]
     from modeler.symbolic.quaternion import rotation
     A = rotation(p)

@@ -27,7 +27,7 @@ import numpy as np
 
 from ..symbolic.assemble import Assembler
 from ..symbolic.derive import parameter_vector
-from .instrument import Block, ElementRecord, Instrumentation, LawBlock, instrument
+from .instrument import ElementRecord, Instrumentation, instrument
 from .sympy_laws import reference_for
 
 log = logging.getLogger(__name__)

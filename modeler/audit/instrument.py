@@ -205,8 +205,8 @@ def instrument(model, jacobian: str = "full", assembler: type = Assembler) -> In
     """Assemble ``model`` with the instrumented ``assembler`` and build every element's
     blocks (see the module docstring)."""
     model.validate()
-    sym = make_symbols(model)
     layout = Layout.of(model)
+    sym = make_symbols(model, layout)
     asm = instrumented(assembler)(model, layout, sym, jacobian)
     eq = asm.equations()
     records = []

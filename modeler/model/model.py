@@ -2,7 +2,6 @@
 outputs and checks them as a whole (:meth:`Model.validate` reports every problem at once)."""
 from __future__ import annotations
 
-import re
 from typing import Any, Callable
 
 import numpy as np
@@ -13,7 +12,6 @@ from .errors import ModelError, Problem
 from .geometry import as_vector, frame_with_z, is_rotation
 from .parameters import Controller, Input, Output, Parameter, Value
 
-_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 STEP_PARAMETER = "runtime.h"   # set by the runtime to the step size [s]
 
 
@@ -33,6 +31,9 @@ class Model:
         self.inputs: dict[str, Input] = {}
         self.outputs: dict[str, Output] = {}
         self.controllers: dict[str, Controller] = {}
+        # set by modeler.loader: the model file's module (CLI hooks) and the arguments used
+        self.source_module = None
+        self.source_args: dict = {}
         self._duplicates: list[Problem] = []
         self._shadowed: list = []      # objects whose name was taken already
         self._early: list[Problem] = []

@@ -18,7 +18,7 @@ class KernelSource(Protocol):
         ...
 
 
-def _scatter(nrow: int, ncol: int, colind, row):
+def scatter_indices(nrow: int, ncol: int, colind, row):
     """Row and column index arrays of a CSC pattern, for dense scattering."""
     colind = np.asarray(colind, dtype=np.intp)
     cols = np.repeat(np.arange(ncol), np.diff(colind))
@@ -33,7 +33,7 @@ class GeneratedNumpyKernels:
         self.meta = module.META
         self._patterns = {}
         for kernel, outs in module.SPARSITY.items():
-            self._patterns[kernel] = [(nrow, ncol, *_scatter(nrow, ncol, colind, row))
+            self._patterns[kernel] = [(nrow, ncol, *scatter_indices(nrow, ncol, colind, row))
                                       for nrow, ncol, colind, row in outs.values()]
 
     def __call__(self, name, t, x, z, u, du, p):

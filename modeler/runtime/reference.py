@@ -20,7 +20,7 @@ import logging
 
 import numpy as np
 
-from .errors import InitialConditionError, SimulationError
+from .errors import InitialConditionError
 from .options import RuntimeOptions
 from .state import normalize_quaternions, saddle_solve
 

@@ -154,7 +154,6 @@ class Assembler:
         st = force_stencil(elem, Qh, Vh, dh_of, self.sym.t, self.sym.u_ns, self.sym.p_ns,
                            user_law)
         dh = holder.get("dh", ca.SX(0, 1))
-        place = [dh] + Qh + Vh
         n = len(markers)
         exprs = [st.d, st.potential] + list(st.quantities.values()) + list(st.loads)
         # chain-rule factors on placeholders: ∂L/∂d, ∂L/∂Q, ∂d/∂Q, ∂d/∂V
@@ -163,11 +162,9 @@ class Assembler:
         JdQ = [ca.jacobian(st.d, Qh[j]) for j in range(n)]
         JdV = [ca.jacobian(st.d, Vh[j]) for j in range(n)]
         # substitute d first (it is a function of Q̂, V̂), then the marker quantities
-        d_act = st.d
         flat = exprs + JLd + sum(JLQ, []) + JdQ + JdV
-        flat = ca.substitute(flat, [dh], [d_act])
+        flat = ca.substitute(flat, [dh], [st.d])
         flat = ca.substitute(flat, Qh + Vh, [m.Q for m in markers] + [m.V for m in markers])
-        k = 0
         d, potential = flat[0], flat[1]
         k = 2
         qvals = flat[k:k + len(st.quantities)]

@@ -42,8 +42,7 @@ class Derivation:
         return self.kernel_set.function(name)
 
 
-def make_symbols(model) -> Symbols:
-    layout = Layout.of(model)
+def make_symbols(model, layout: Layout) -> Symbols:
     n_u, n_p = len(model.input_names()), len(model.parameters)
     sx = {
         "t": ca.SX.sym("t", 1), "x": ca.SX.sym("x", layout.n_x), "z": ca.SX.sym("z", layout.n_z),
@@ -62,8 +61,8 @@ def derive(model, jacobian: str = "full") -> Derivation:
     """Derive the kernels of ``model`` (validated here). ``jacobian`` is "full" or
     "simplified" (drops gyroscopic / Coriolis terms from K and D)."""
     model.validate()
-    sym = make_symbols(model)
     layout = Layout.of(model)
+    sym = make_symbols(model, layout)
     asm = Assembler(model, layout, sym, jacobian)
     eq = asm.equations()
 

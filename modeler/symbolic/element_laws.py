@@ -16,6 +16,7 @@ import casadi as ca
 import numpy as np
 
 from ..model import elements as el
+from ..model.geometry import frame_with_z
 from .quaternion import as_sx_vector, skew
 
 
@@ -56,7 +57,7 @@ def constraint_residual(elem: el.Element, Qh: list, u_ns, p_ns) -> ca.SX:
                   else p_ns[elem.params["length"].name])
         return (ca.dot(d, d) - length * length) / (2 * length)
     if isinstance(elem, el.PointOnAxis):
-        frame_B = _frame_with_z(elem.axis_B)
+        frame_B = frame_with_z(elem.axis_B)
         N = _frame(Qh[1], Q, frame_B)
         return ca.vertcat(ca.dot(N[:, 0], d), ca.dot(N[:, 1], d))
     RP = _frame(Qh[0], P, elem.frame_P)
@@ -70,11 +71,6 @@ def constraint_residual(elem: el.Element, Qh: list, u_ns, p_ns) -> ca.SX:
     if isinstance(elem, el.Fixed):
         return ca.vertcat(d, _rotation_locks(RP, RQ))
     raise TypeError(f"{elem.name}: no residual for constraint type {type(elem).__name__}")
-
-
-def _frame_with_z(axis):
-    from ..model.geometry import frame_with_z
-    return frame_with_z(axis)
 
 
 # ------------------------------------------------------------------ force elements

@@ -6,7 +6,7 @@ z_b = (v_W_B, omega_B). Per marker P the **marker quantities** are
     Q_P = (r_W_P, vec(A_WP))   12 position-level values (vec is column-major: the three axes)
     V_P = (v_W_P, omega_W)      6 velocity-level values, world components
 
-with V_P = W_P z_b + Vt_P (Vt_P from driven displacements). The sensitivities dQ_P/dx_b,
+with V_P = W_P z_b + (a driven displacement's rate). The sensitivities dQ_P/dx_b,
 W_P = dV_P/dz_b and dV_P/dx_b (for forces) and T_P = dQ_P/dx_b Z_b with the rate
 Q_P' = T_P z_b + dQ_P/du du (for constraints) are computed once per marker and shared by
 every element that uses the marker: they are the ∂d/∂x factors of the chain rule.
@@ -137,11 +137,6 @@ class MarkerKinematics:
     @cached_property
     def dV_dx(self) -> ca.SX:
         return ca.jacobian(self.V, self.body.x)
-
-    @cached_property
-    def Vt(self) -> ca.SX:
-        """The explicit (driven) part of V, at z_b = 0."""
-        return ca.substitute(self.V, self.body.z, ca.SX.zeros(self.body.z.shape))
 
     @cached_property
     def T(self) -> ca.SX:

@@ -642,7 +642,6 @@ def classify_modes(n_modes: int = 10, body: BodyFE | None = None) -> list[ModeIn
         u = X[:, k][t]
         sym_part = np.zeros_like(u)
         sym_part[has] = (u[has] + S * u[mirror[has]]) / 2
-        anti = u - sym_part
         e_sym = np.einsum("n,ni,ni->", mn, sym_part, sym_part)
         e_all = np.einsum("n,ni,ni->", mn, u, u)
         symmetric = float(e_sym / e_all)

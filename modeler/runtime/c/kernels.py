@@ -6,7 +6,7 @@ import ctypes
 
 import numpy as np
 
-from ..kernels import _scatter
+from ..kernels import scatter_indices
 
 _dp = ctypes.POINTER(ctypes.c_double)
 
@@ -26,7 +26,7 @@ class CKernels:
             outs = []
             for i in range(fn.n_out()):
                 sp = fn.sparsity_out(i)
-                rows, cols = _scatter(sp.size1(), sp.size2(), sp.colind(), sp.row())
+                rows, cols = scatter_indices(sp.size1(), sp.size2(), sp.colind(), sp.row())
                 outs.append((sp.size1(), sp.size2(), rows, cols, np.zeros(sp.nnz())))
             sizes = [fn.size1_in(i) for i in range(fn.n_in())]
             self._fns[fn.name()] = (c_fn, outs, sizes)
