@@ -133,7 +133,8 @@ def test_c_and_numpy_trajectories_agree_over_2s(built, name):
 
 @pytest.mark.parametrize("opts", [dict(projection_weight="identity", log_every=7),
                                   dict(velocity_constraint="linearised",
-                                       projection_iterations=3)])
+                                       projection_iterations=3),
+                                  dict(projection="newton", velocity_iterations=1)])
 def test_options_agree_with_the_reference(built, opts):
     c_built, np_built = built["quarter_car"]
     params, options = parameter_vector(c_built.meta), RuntimeOptions(h=2e-3, t_end=1.0, **opts)
@@ -179,13 +180,16 @@ def _same_error(ec, en):
     assert ec.result.summary()["status"] == "failed"
 
 
-def test_projection_failure_with_huge_step(built):
+@pytest.mark.parametrize("projection,step", [("newton", 2), ("simplified", 1)])
+def test_projection_failure_with_huge_step(built, projection, step):
+    """h = 0.2 s is far too large for the pendulum: Newton's quadratic convergence
+    survives one step, the simplified projection's linear convergence none."""
     c_built, np_built = built["pendulum"]
     ec, en = _both_fail(c_built, np_built, parameter_vector(c_built.meta),
-                        RuntimeOptions(h=0.2, t_end=5.0))
+                        RuntimeOptions(h=0.2, t_end=5.0, projection=projection))
     _same_error(ec, en)
-    assert "position projection did not converge" in str(ec) and "(step 2)" in str(ec)
-    np.testing.assert_allclose(ec.result.t, [0.0, 0.2])
+    assert "position projection did not converge" in str(ec) and f"(step {step})" in str(ec)
+    np.testing.assert_allclose(ec.result.t, 0.2 * np.arange(step))
 
 
 def test_nan_parameter_gives_non_finite_solution(built):

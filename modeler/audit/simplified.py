@@ -121,8 +121,7 @@ def project(rt, t_new, x, z, W):
     x = x.copy()
     normalize_quaternions(x, rt.quats)
     u, du = rt.inputs(t_new)
-    x, _ = rt.project_positions(t_new, x, z, u, du, W, rt.opt.projection_iterations)
-    z, _ = rt.project_velocities(t_new, x, z, u, du, W)
+    x, z, _, _ = rt.project(t_new, x, z, u, du, W)
     return x, z
 
 

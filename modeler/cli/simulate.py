@@ -34,6 +34,9 @@ def add_parser(sub) -> None:
                    help="simplified drops gyroscopic/Coriolis terms from K and D")
     p.add_argument("--projection-weight", choices=("mass", "identity"), default="mass",
                    help="metric of the projections: W = M (default) or W = I")
+    p.add_argument("--projection", choices=("simplified", "newton"), default="simplified",
+                   help="simplified (default): the projection matrix is factored once per "
+                   "step and reused by every correction; newton: refactored at each iterate")
     p.add_argument("--velocity-constraint", choices=("tangent", "linearised"),
                    default="tangent",
                    help="tangent (default): G(x_n) z_n+1 + g_t = 0, constraint forces do no "
@@ -64,6 +67,7 @@ def run(args) -> int:
                   else defaults.get("static_start", False))
         options = RuntimeOptions(h=args.h, t_end=t_end,
                                  projection_weight=args.projection_weight,
+                                 projection=args.projection,
                                  log_every=args.log_every, static_start=static,
                                  velocity_constraint=args.velocity_constraint)
         try:

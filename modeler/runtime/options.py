@@ -10,8 +10,15 @@ class RuntimeOptions:
 
     projection_weight: "mass" (W = M, the change of least kinetic-energy norm) or
         "identity" (W = I).
-    projection_iterations: Newton iterations of the position projection per step, always
-        all of them (fixed work per step).
+    projection: "simplified" (default, DESIGN.md §3) factors the projection matrix
+        [W G^T; G 0] once per step, with G at the predicted pose, and reuses it for every
+        position and velocity correction (simplified Newton: one factorisation per step);
+        "newton" refactors it with G at every iterate (quadratic convergence, 3
+        factorisations per step with the default iterations).
+    projection_iterations: position corrections per step, always all of them (fixed work).
+    velocity_iterations: velocity corrections per step, always all of them (with
+        "simplified" each one shrinks the residual by the relative change of G over the
+        position corrections, about 1e-5 to 1e-4 at h = 1 ms, so three reach round-off).
     projection_fail_tol [m]: a step whose residual stays above this after the iterations
         stops the simulation.
     initial_iterations, initial_tol [m]: Newton on g = 0 for the initial conditions stops
@@ -28,7 +35,9 @@ class RuntimeOptions:
     h: float = 1e-3
     t_end: float = 1.0
     projection_weight: str = "mass"
+    projection: str = "simplified"
     projection_iterations: int = 2
+    velocity_iterations: int = 3
     projection_fail_tol: float = 1e-8
     initial_iterations: int = 50
     initial_tol: float = 1e-12
@@ -45,8 +54,13 @@ class RuntimeOptions:
         if self.projection_weight not in ("mass", "identity"):
             problems.append("projection_weight: expected 'mass' or 'identity', got "
                             f"{self.projection_weight!r}")
+        if self.projection not in ("simplified", "newton"):
+            problems.append("projection: expected 'simplified' or 'newton', got "
+                            f"{self.projection!r}")
         if self.projection_iterations < 1:
             problems.append("projection_iterations: expected >= 1")
+        if self.velocity_iterations < 1:
+            problems.append("velocity_iterations: expected >= 1")
         if self.velocity_constraint not in ("tangent", "linearised"):
             problems.append("velocity_constraint: expected 'tangent' or 'linearised', got "
                             f"{self.velocity_constraint!r}")

@@ -22,7 +22,7 @@ import numpy as np
 
 from .errors import InitialConditionError
 from .options import RuntimeOptions
-from .state import normalize_quaternions, saddle_solve
+from .state import SaddleFactor, normalize_quaternions, saddle_solve
 
 log = logging.getLogger(__name__)
 
@@ -89,10 +89,8 @@ class ReferenceRuntime:
 
     # ------------------------------------------------------------------ projection
     def project_positions(self, t, x, z, u, du, W, iterations, tol=None) -> tuple[np.ndarray, float]:
-        """Newton on g(x) = 0 (least W-norm correction, G and Z at each iterate).
-
-        In a step it makes exactly ``iterations`` corrections (fixed work per step, as the C
-        runtime); with ``tol`` (initial conditions) it stops once max|g| <= tol.
+        """Newton on g(x) = 0 (least W-norm correction, G and Z at each iterate), for the
+        initial conditions: at most ``iterations`` corrections, stopping once max|g| <= tol.
         """
         x = x.copy()
         g, G, _, Z = self.constraints(t, x, z, u, du)
@@ -106,6 +104,38 @@ class ReferenceRuntime:
             g, G, _, Z = self.constraints(t, x, z, u, du)
             res = float(np.max(np.abs(g), initial=0.0))
         return x, res
+
+    def project(self, t, x, z, u, du, W) -> tuple[np.ndarray, np.ndarray, float, float]:
+        """The projection after a step at time t (fixed work): ``projection_iterations``
+        position corrections x <- x + Z ds, then ``velocity_iterations`` velocity
+        corrections z <- z + dv, with [W G^T; G 0][ds; .] = [0; -g] and
+        [W G^T; G 0][dv; .] = [0; -(G z + g_t)] (g, Z, G z + g_t fresh at each iterate).
+
+        With projection="simplified" the matrix is factored once, with G at the predicted
+        pose x, and reused by every correction (simplified Newton, DESIGN.md §3); with
+        "newton" it is refactored with G at each position iterate and once more at the
+        projected pose for the velocities. Returns x, z, max|g| and max|G z + g_t|.
+        """
+        simplified = self.opt.projection == "simplified"
+        x = x.copy()
+        g, G, _, Zc = self.constraints(t, x, z, u, du)
+        factor = None
+        for _ in range(self.opt.projection_iterations):
+            if factor is None or not simplified:
+                factor = SaddleFactor(W, G)
+            ds, _ = factor.solve(np.zeros(W.shape[0]), -g)
+            x += Zc @ ds
+            normalize_quaternions(x, self.quats)
+            g, G, gt, Zc = self.constraints(t, x, z, u, du)
+        pr = float(np.max(np.abs(g), initial=0.0))
+        if not pr <= self.opt.projection_fail_tol:
+            return x, z, pr, np.inf
+        if not simplified:
+            factor = SaddleFactor(W, G)
+        for _ in range(self.opt.velocity_iterations):
+            dv, _ = factor.solve(np.zeros(W.shape[0]), -(G @ z + gt))
+            z = z + dv
+        return x, z, pr, float(np.max(np.abs(G @ z + gt), initial=0.0))
 
     def project_velocities(self, t, x, z, u, du, W) -> tuple[np.ndarray, float]:
         _, G, gt, _ = self.constraints(t, x, z, u, du)

@@ -65,13 +65,11 @@ def simulate_reference(kernels, params: np.ndarray, options: RuntimeOptions,
             rt.commit_controllers()
             u, du = rt.inputs(t_new)
             W = M if options.projection_weight == "mass" else np.eye(meta["n_z"])
-            x_new, pr = rt.project_positions(t_new, x_new, z_new, u, du, W,
-                                             options.projection_iterations)
+            x_new, z_new, pr, vr = rt.project(t_new, x_new, z_new, u, du, W)
             if not pr <= options.projection_fail_tol:
                 raise SimulationError(f"position projection did not converge: max |g| = "
                                       f"{pr:.3g} after {options.projection_iterations} "
                                       "iterations", t_new, n)
-            z_new, vr = rt.project_velocities(t_new, x_new, z_new, u, du, W)
             if not (np.all(np.isfinite(x_new)) and np.all(np.isfinite(z_new))):
                 raise SimulationError("non-finite state (NaN or inf)", t_new, n)
         except np.linalg.LinAlgError as exc:

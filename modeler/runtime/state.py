@@ -1,7 +1,10 @@
 """State helpers shared by the runtime parts."""
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
+import scipy.linalg as sla
 
 
 def normalize_quaternions(x: np.ndarray, offsets) -> None:
@@ -25,3 +28,33 @@ def saddle_solve(W: np.ndarray, G: np.ndarray, rhs_top: np.ndarray, rhs_bottom: 
     if not np.all(np.isfinite(sol)):
         raise np.linalg.LinAlgError("non-finite solution")
     return sol[:n], sol[n:]
+
+
+class SaddleFactor:
+    """LU factors of the saddle matrix [[W, G^T], [G, 0]], for several right-hand sides.
+
+    Raises numpy.linalg.LinAlgError on an exactly singular matrix (as ``saddle_solve``);
+    :meth:`solve` raises it on a non-finite solution.
+    """
+
+    def __init__(self, W: np.ndarray, G: np.ndarray):
+        n, m = W.shape[0], G.shape[0]
+        mat = np.zeros((n + m, n + m))
+        mat[:n, :n] = W
+        mat[:n, n:] = G.T
+        mat[n:, :n] = G
+        if not np.all(np.isfinite(mat)):
+            raise np.linalg.LinAlgError("non-finite matrix")
+        self.n = n
+        with warnings.catch_warnings():  # an exact zero pivot is reported below
+            warnings.simplefilter("ignore", sla.LinAlgWarning)
+            self.lu, self.piv = sla.lu_factor(mat, check_finite=False)
+        if np.any(np.diag(self.lu) == 0.0):
+            raise np.linalg.LinAlgError("Singular matrix")
+
+    def solve(self, rhs_top: np.ndarray, rhs_bottom: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        sol = sla.lu_solve((self.lu, self.piv), np.concatenate([rhs_top, rhs_bottom]),
+                           check_finite=False)
+        if not np.all(np.isfinite(sol)):
+            raise np.linalg.LinAlgError("non-finite solution")
+        return sol[:self.n], sol[self.n:]

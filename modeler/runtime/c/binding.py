@@ -20,7 +20,7 @@ from ..options import RuntimeOptions
 from ..reference import describe_rows, with_step_size
 from ..results import Result
 
-RUNTIME_VERSION = 2
+RUNTIME_VERSION = 3
 _dp = ctypes.POINTER(ctypes.c_double)
 
 # status codes (modeler_runtime.h)
@@ -33,7 +33,8 @@ class Options(ctypes.Structure):
                 ("weight_identity", ctypes.c_int), ("projection_iterations", ctypes.c_int),
                 ("projection_fail_tol", ctypes.c_double), ("initial_iterations", ctypes.c_int),
                 ("initial_tol", ctypes.c_double), ("log_every", ctypes.c_int),
-                ("velocity_linearised", ctypes.c_int), ("profile", ctypes.c_int)]
+                ("velocity_linearised", ctypes.c_int), ("profile", ctypes.c_int),
+                ("projection_newton", ctypes.c_int), ("velocity_iterations", ctypes.c_int)]
 
 #: Phases of MODELER_T_* (modeler_runtime.h), the keys of ``Result.extra["timing"]``.
 TIMERS = ("controllers", "kernels", "assembly", "factor", "solve", "projection_kernels",
@@ -133,7 +134,8 @@ def simulate_c(cmodel: CModel, params: np.ndarray, options: RuntimeOptions,
     opts = Options(options.h, n_steps, int(options.projection_weight == "identity"),
                    options.projection_iterations, options.projection_fail_tol,
                    options.initial_iterations, options.initial_tol, options.log_every,
-                   int(options.velocity_constraint == "linearised"), int(bool(profile)))
+                   int(options.velocity_constraint == "linearised"), int(bool(profile)),
+                   int(options.projection == "newton"), options.velocity_iterations)
     p = np.ascontiguousarray(with_step_size(meta, params, options.h), dtype=float)
     if p.shape != (meta["n_p"],):
         raise ValueError(f"params: expected {meta['n_p']} values, got shape {p.shape}")

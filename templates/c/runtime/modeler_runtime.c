@@ -12,7 +12,8 @@
 
 #include "modeler_linalg.h"
 
-#define MODELER_RUNTIME_VERSION 2  /* 2: options.profile, status.timing */
+#define MODELER_RUNTIME_VERSION 3  /* 2: options.profile, status.timing; 3: projection_newton,
+                                      velocity_iterations */
 
 int modeler_runtime_version(void) { return MODELER_RUNTIME_VERSION; }
 
@@ -242,7 +243,7 @@ int modeler_init(modeler_sim* s, const modeler_model* m, const modeler_options* 
         return fail(st, MODELER_BAD_ARGUMENT, 0, 0, 0.0, -1, 0.0, "work buffer too small");
     }
     if (!(opt->h > 0.0) || opt->n_steps < 0 || opt->projection_iterations < 1
-        || opt->log_every < 1 || opt->initial_iterations < 0) {
+        || opt->velocity_iterations < 1 || opt->log_every < 1 || opt->initial_iterations < 0) {
         return fail(st, MODELER_BAD_ARGUMENT, 0, 0, 0.0, -1, 0.0, "invalid runtime options");
     }
     memset(work, 0, work_bytes);
@@ -318,21 +319,32 @@ static void assemble_projection(modeler_sim* s) {
     }
 }
 
-/* Solve [W G^T; G 0][a; .] = [0; -c] (c in s->vg, n_g) with W and s->G; a -> s->sol.
- * Returns MODELER_OK, MODELER_SINGULAR (*index: unknown) or MODELER_NONFINITE_SOLUTION. */
-static int projection_solve(modeler_sim* s, int* index) {
-    const int n_z = s->m->n_z, n = n_z + s->m->n_g;
-    int k;
+/* Assemble [W G^T; G 0] with W and s->G and factor it in s->fp. Returns MODELER_OK or
+ * MODELER_SINGULAR (*index: the unknown of the zero pivot). */
+static int projection_factor(modeler_sim* s, int* index) {
     lap(s, MODELER_T_PROJ_SOLVE);
     assemble_projection(s);
     *index = modeler_lu_factor(&s->m->plan->proj, s->fp, s->w);
     lap(s, MODELER_T_PROJ_FACTOR);
-    if (*index >= 0) return MODELER_SINGULAR;
+    return *index >= 0 ? MODELER_SINGULAR : MODELER_OK;
+}
+
+/* With the factors in s->fp solve [W G^T; G 0][a; .] = [0; -c] (c in s->vg, n_g); a ->
+ * s->sol. Returns MODELER_OK or MODELER_NONFINITE_SOLUTION. */
+static int projection_backsolve(modeler_sim* s) {
+    const int n_z = s->m->n_z, n = n_z + s->m->n_g;
+    int k;
     for (k = 0; k < n_z; ++k) s->rhs[k] = 0.0;
     for (k = 0; k < s->m->n_g; ++k) s->rhs[n_z + k] = -s->vg[k];
     modeler_lu_solve(&s->m->plan->proj, s->fp, s->rhs, s->sol, s->ly);
     if (!all_finite(s->sol, n)) return MODELER_NONFINITE_SOLUTION;
     return MODELER_OK;
+}
+
+/* Factor and solve (see the two above). */
+static int projection_solve(modeler_sim* s, int* index) {
+    const int code = projection_factor(s, index);
+    return code == MODELER_OK ? projection_backsolve(s) : code;
 }
 
 /* s->vg = G z + g_t with the current constraint values */
@@ -430,7 +442,7 @@ int modeler_step(modeler_sim* s, modeler_status* st) {
     normalize_quaternions(m, s->xs);
     for (k = 0; k < n_g; ++k) s->lam_new[k] = s->sol[n_z + k] / h;
 
-    /* controllers take their new values; projection at t_new with W = M (still in s->M) */
+    /* controllers take their new values */
     if (m->controllers) {
         for (k = 0; k < m->n_u - m->n_signals; ++k) s->u_ctrl[k] = s->ctrl_new[k];
     }
@@ -438,9 +450,14 @@ int modeler_step(modeler_sim* s, modeler_status* st) {
     eval_inputs(s, t_new);
     eval_constraints(s, t_new, s->xs, s->zs);
     lap(s, MODELER_T_PROJ_KERNELS);
+    /* projection at t_new, W = M of the start of the step (still in s->M) */
     for (it = 0; it < s->opt.projection_iterations; ++it) {
+        if (it == 0 || s->opt.projection_newton) {
+            code = projection_factor(s, &index);
+            if (code != MODELER_OK) break;
+        }
         scatter(s->sp_g, s->g, s->vg, n_g);
-        code = projection_solve(s, &index);
+        code = projection_backsolve(s);
         if (code != MODELER_OK) break;
         for (k = 0; k < n_x; ++k) s->vx[k] = 0.0;
         matvec_add(s->sp_Zc, s->Zc, 1.0, s->sol, s->vx);
@@ -459,8 +476,14 @@ int modeler_step(modeler_sim* s, modeler_status* st) {
                      "after %d iterations", s->pr, s->opt.projection_iterations);
             return fail(st, MODELER_PROJECTION, 1, step, t_new, -1, s->pr, what);
         }
+        if (s->opt.projection_newton) code = projection_factor(s, &index);
+    }
+    for (it = 0; it < s->opt.velocity_iterations && code == MODELER_OK; ++it) {
         velocity_residual(s, s->zs);
-        code = projection_solve(s, &index);
+        code = projection_backsolve(s);
+        if (code == MODELER_OK) {
+            for (k = 0; k < n_z; ++k) s->zs[k] += s->sol[k];
+        }
     }
     if (code == MODELER_SINGULAR) {
         return fail(st, code, 1, step, t_new, index, 0.0,
@@ -470,7 +493,6 @@ int modeler_step(modeler_sim* s, modeler_status* st) {
         return fail(st, code, 1, step, t_new, -1, 0.0,
                     "singular matrix in the step (non-finite solution)");
     }
-    for (k = 0; k < n_z; ++k) s->zs[k] += s->sol[k];
     velocity_residual(s, s->zs);
     s->vr = max_abs(s->vg, n_g);
     if (!(all_finite(s->xs, n_x) && all_finite(s->zs, n_z))) {

@@ -12,8 +12,11 @@
  *     x+ = x + h S Z (z + dz), quaternions renormalised, z+ = z + dz, lambda = mu / h;
  * (the C S Z terms only with velocity_linearised; by default the velocity constraint is
  * G(x_n) z+ + g_t = 0); then exactly `projection_iterations` position corrections x += Z ds with
- * [W G^T; G 0][ds; .] = [0; -g] (G, Z re-evaluated each time), and the velocity
- * projection [W G^T; G 0][dv; .] = [0; -(G z + g_t)], W = M (start of step) or I.
+ * [W G^T; G 0][ds; .] = [0; -g] (g, Z re-evaluated each time) and `velocity_iterations`
+ * velocity corrections [W G^T; G 0][dv; .] = [0; -(G z + g_t)], W = M (start of step) or I.
+ * With projection_newton = 0 (default, "simplified") the matrix is factored once per step
+ * with G at the predicted pose and reused by every correction; with 1 ("newton") it is
+ * refactored with G at every position iterate and at the projected pose.
  *
  * Units: SI throughout (t, h in s; x, z as the model's coordinates).
  * Memory: modeler_init takes caller-owned work of modeler_work_size() bytes; modeler_step
@@ -134,6 +137,8 @@ typedef struct modeler_options {
     int log_every;
     int velocity_linearised;     /* 1: "linearised" (C S Z terms), 0: "tangent" */
     int profile;                 /* 1: time the phases of each step (modeler_status.timing) */
+    int projection_newton;       /* 0: "simplified" (one projection factorisation), 1: "newton" */
+    int velocity_iterations;     /* velocity corrections per step (>= 1) */
 } modeler_options;
 
 /* Phases of a step timed with profile = 1 (wall seconds summed over the steps, from
