@@ -1,8 +1,8 @@
 """An N-link pendulum chain (``--model-arg n=N``): free rigid bodies on revolute joints
 about the world y axis, released horizontally.
 
-Each hinge carries a rotational damper (a bushing with only rotational damping,
-``--set damper0.crx=...``); without it (``--model-arg damping=0``) the free end of a long
+Each hinge carries a rotational damper about its axis (a joint spring-damper,
+``--set damper0.damping=...`` [N m s/rad]); without it (``--model-arg damping=0``) the free end of a long
 chain whips to hundreds of rad/s, which a 1 ms step cannot follow.
 """
 from modeler.model import Model, box_inertia
@@ -22,9 +22,7 @@ def model(n: int = 5, link_length: float = 0.1, link_mass: float = 0.1,
         joint = link.marker("a", (-half, 0.0, 0.0))
         m.revolute(f"hinge{i}", prev, joint, axis=(0, 1, 0))
         if damping > 0:  # N m s/rad
-            m.bushing(f"damper{i}", joint, prev, stiffness=(0.0, 0.0, 0.0),
-                      rotational_stiffness=(0.0, 0.0, 0.0),
-                      rotational_damping=(damping, damping, damping))
+            m.joint_spring_damper(f"damper{i}", f"hinge{i}", damping=damping)
         prev = link.marker("b", (half, 0.0, 0.0))
     m.output("tip_z", lambda s: s.position(prev)[2], unit="m")
     return m

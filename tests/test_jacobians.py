@@ -142,6 +142,12 @@ def _drive_torque(m, b1, b2, P, Q):
     m.drive_torque("motor", "hinge", lambda t, u, p: p.tau * (1 + u.u1) * ca.cos(2 * t))
 
 
+def _joint_spring_damper(m, b1, b2, P, Q):
+    m.revolute("hinge", P, Q, axis=(0.3, 1.0, -0.2))
+    m.joint_spring_damper("torsion", "hinge", stiffness=4.0, damping=0.3, angle0=0.2,
+                          preload=0.5)
+
+
 def _bodies_only(m, b1, b2, P, Q):
     """Gravity and gyroscopic terms only (non-diagonal inertia, large spin)."""
 
@@ -175,6 +181,7 @@ CASES = {
     "applied_force_torque_world": _applied_world,
     "applied_force_torque_body": _applied_body,
     "drive_torque": _drive_torque,
+    "joint_spring_damper": _joint_spring_damper,
     "gravity_gyroscopic": _bodies_only,
     "driven_markers": _driven_markers,
 }
@@ -282,7 +289,8 @@ KINDS = {
     "force_law_casadi": {"force_law"}, "force_law_sympy": {"force_law"},
     "applied_force_torque_world": {"applied_force", "applied_torque"},
     "applied_force_torque_body": {"applied_force", "applied_torque"},
-    "drive_torque": {"revolute", "drive_torque"}, "gravity_gyroscopic": set(),
+    "drive_torque": {"revolute", "drive_torque"},
+    "joint_spring_damper": {"revolute", "joint_spring_damper"}, "gravity_gyroscopic": set(),
     "driven_markers": {"spring_damper", "connection_rod", "spherical", "bushing"},
 }
 

@@ -83,6 +83,54 @@ def test_pendulum_period_first_order_and_below_0p1_percent():
     assert errors[1e-4] < 1e-3, errors
 
 
+# ------------------------------------------------------------------ torsional oscillator
+def torsion_model(k: float, c: float, angle0: float) -> "Model":
+    """A disc on a hinge through its centre (world y axis), no gravity, with a joint
+    spring-damper whose rest angle is angle0: phi(t) = angle0 (1 - e^(-zeta w t) ...)."""
+    from modeler.model import Model
+
+    m = Model("torsion", gravity=(0.0, 0.0, 0.0))
+    disc = m.rigid_body("disc", 2.0, [[0.3, 0, 0], [0, 0.5, 0], [0, 0, 0.3]])
+    m.revolute("hinge", disc.marker("axle", (0.0, 0.0, 0.0)),
+               m.ground.marker("pivot", (0.0, 0.0, 0.0)), axis=(0, 1, 0))
+    m.joint_spring_damper("torsion", "hinge", stiffness=k, damping=c, angle0=angle0)
+    m.output("angle", lambda s: s.quantity("torsion", "angle"), unit="rad")
+    m.output("pitch", lambda s: ca_atan2(s.rotation("disc")), unit="rad")
+    return m
+
+
+def ca_atan2(R):
+    import casadi as ca
+    return ca.atan2(R[0, 2], R[0, 0])      # rotation about world y of the disc
+
+
+def test_joint_spring_damper_oscillates_at_sqrt_k_over_I():
+    """Undamped: phi = angle0 (1 - cos w t), w = sqrt(k / I_yy); the element's angle equals
+    the disc's rotation about y; damped: the amplitude decays as exp(-c t / (2 I))."""
+    k, I_yy, angle0, h = 8.0, 0.5, 0.2, 1e-4
+    w = np.sqrt(k / I_yy)
+    built = build(torsion_model(k, 0.0, angle0), "numpy")
+    params = parameter_vector(built.meta)
+    res = simulate_reference(built.kernels, params, RuntimeOptions(h=h, t_end=1.0))
+    angle, pitch = res.y[:, 0], res.y[:, 1]
+    np.testing.assert_allclose(angle, pitch, atol=1e-12)
+    truth = angle0 * (1.0 - np.cos(w * res.t))
+    err = np.max(np.abs(angle - truth))
+    print(f"torsional oscillator, undamped: max |phi - truth| = {err:.2e} rad")
+    assert err < 2e-3 * angle0          # implicit Euler at w h = 4e-4, ~2.5 periods
+    c = 0.4
+    damped = build(torsion_model(k, c, angle0), "numpy")
+    res = simulate_reference(damped.kernels, parameter_vector(damped.meta),
+                             RuntimeOptions(h=h, t_end=1.0))
+    zeta = c / (2.0 * np.sqrt(k * I_yy))
+    wd = w * np.sqrt(1.0 - zeta ** 2)
+    truth = angle0 * (1.0 - np.exp(-zeta * w * res.t)
+                      * (np.cos(wd * res.t) + zeta * w / wd * np.sin(wd * res.t)))
+    err = np.max(np.abs(res.y[:, 0] - truth))
+    print(f"torsional oscillator, damped: max |phi - truth| = {err:.2e} rad")
+    assert err < 2e-3 * angle0
+
+
 # ------------------------------------------------------------------ residuals
 SHIPPED = [("pendulum", {}), ("double_pendulum", {}), ("slider_crank", {}), ("four_bar", {}),
            ("quarter_car", {}), ("chain", {})]
@@ -107,6 +155,34 @@ def test_constraint_residuals_after_projection(name, args):
     assert worst_g <= 1e-10 and worst_v <= 1e-10
     # the motion is not trivial: something moved by more than a centimetre
     assert np.max(np.abs(res.x[:, :3] - res.x[0, :3])) > 1e-2
+
+
+@pytest.mark.parametrize("name,args", [("double_pendulum", {}), ("chain", {"n": "5"})])
+def test_simplified_projection_differs_from_newton_at_second_order(name, args):
+    """One factorisation per step (simplified Newton, the default) against refactoring at
+    every iterate: the stale G tilts the corrections slightly, a change of O(h^3) per step,
+    so the trajectories differ at O(h^2) - below the method's own O(h) error."""
+    built = build(load_model(name, args), "numpy")
+    params = parameter_vector(built.meta)
+    diffs = []
+    for h in (1e-3, 5e-4):
+        a = simulate_reference(built.kernels, params, RuntimeOptions(h=h, t_end=0.5))
+        b = simulate_reference(built.kernels, params,
+                               RuntimeOptions(h=h, t_end=0.5, projection="newton",
+                                              velocity_iterations=1))
+        assert a.steps == b.steps == round(0.5 / h)
+        diffs.append(np.max(np.abs(a.x - b.x)))
+    ratio = diffs[0] / diffs[1]
+    print(f"{name}: simplified vs newton projection, max |dx| = {diffs} (h = 1e-3, 5e-4), "
+          f"ratio {ratio:.2f}")
+    assert diffs[0] <= 1e-4 and 3.0 < ratio < 5.5
+
+
+def test_projection_option_is_checked():
+    with pytest.raises(ValueError, match="projection: expected 'simplified' or 'newton'"):
+        RuntimeOptions(projection="exact").check()
+    with pytest.raises(ValueError, match="velocity_iterations: expected >= 1"):
+        RuntimeOptions(velocity_iterations=0).check()
 
 
 # ------------------------------------------------------------------ energy

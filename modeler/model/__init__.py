@@ -2,8 +2,8 @@
 outputs. Pure data, validated as a whole by :meth:`Model.validate`; no CasADi here."""
 from .bodies import Body, FlexibleBody, Ground, Marker, RigidBody
 from .elements import (AppliedForce, AppliedTorque, Bushing, ConnectionRod, DriveTorque,
-                       Element, Fixed, ForceLaw, PointOnAxis, Prismatic, Revolute, Spherical,
-                       SpringDamper, Tire)
+                       Element, Fixed, ForceLaw, JointSpringDamper, PointOnAxis, Prismatic,
+                       Revolute, Spherical, SpringDamper, Tire)
 from .errors import ModelError, Problem
 from .inertia import box_inertia, cylinder_inertia, sphere_inertia
 from .model import Model
@@ -11,7 +11,7 @@ from .parameters import Input, Output, Parameter
 
 __all__ = [
     "AppliedForce", "AppliedTorque", "Body", "Bushing", "ConnectionRod", "DriveTorque",
-    "Element", "FlexibleBody", "Fixed", "ForceLaw", "Ground", "Input", "Marker", "Model", "ModelError",
+    "Element", "FlexibleBody", "Fixed", "ForceLaw", "Ground", "Input", "JointSpringDamper", "Marker", "Model", "ModelError",
     "Output", "Parameter", "PointOnAxis", "Prismatic", "Problem", "Revolute", "RigidBody",
     "Spherical", "SpringDamper", "Tire", "box_inertia", "cylinder_inertia", "sphere_inertia",
 ]

@@ -187,6 +187,21 @@ class DriveTorque(Element):
 
 
 @dataclass(eq=False, repr=False)
+class JointSpringDamper(Element):
+    """Torsional spring-damper about a revolute joint's axis a (the joint's z axis).
+
+    phi [rad] is the rotation of the first marker's frame relative to the second's about a
+    (0 at the design pose, in (-pi, pi]: a spring wound beyond half a turn is not modelled);
+    phi' = a . (omega_P - omega_Q). The torque on the body of the first marker is
+    -(stiffness (phi - angle0) + damping phi' + preload) a, the reaction on the second.
+    params: stiffness [N m/rad], damping [N m s/rad], angle0 [rad], preload [N m].
+    """
+
+    joint: str = ""
+    kind: ClassVar[str] = "joint_spring_damper"
+
+
+@dataclass(eq=False, repr=False)
 class Tire(Element):
     """A TMeasy tire (:mod:`modeler.tires`) on a wheel-centre marker on a flat road.
 

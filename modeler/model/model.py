@@ -294,6 +294,19 @@ class Model:
         """Torque ``torque(t, u, p)`` [N m] (or a number) about revolute ``joint``'s axis."""
         return self._add(el.DriveTorque(name, (), joint=joint, torque=_as_signal(torque)))
 
+    def joint_spring_damper(self, name: str, joint: str, stiffness: Value = 0.0,
+                            damping: Value = 0.0, angle0: Value = 0.0,
+                            preload: Value = 0.0) -> el.JointSpringDamper:
+        """Torsional spring-damper about revolute ``joint``'s axis: torque
+        -(k (phi - angle0) + c phi' + preload) [N m] on the body of the joint's first
+        marker, phi [rad] its rotation relative to the second (0 at the design pose)."""
+        elem = el.JointSpringDamper(name, (), joint=joint)
+        for fname, value, unit in (("stiffness", stiffness, "N m/rad"),
+                                   ("damping", damping, "N m s/rad"), ("angle0", angle0, "rad"),
+                                   ("preload", preload, "N m")):
+            elem.params[fname] = self._param(name, fname, value, unit)
+        return self._add(elem)
+
     def tire(self, name: str, wheel_centre, parameters: dict[str, Value] | None = None,
              road_height: Value = 0.0) -> el.Tire:
         """A TMeasy tire on the wheel-centre marker (its y axis is the spin axis) running on

@@ -129,7 +129,7 @@ def _geometry_problems(model, elem) -> list[Problem]:
         out.append(Problem(elem.name, "law", "expected a callable law(L, Ld, p)"))
     if isinstance(elem, el.AppliedForce | el.AppliedTorque) and elem.frame not in ("world", "body"):
         out.append(Problem(elem.name, "frame", f"expected 'world' or 'body', got {elem.frame!r}"))
-    if isinstance(elem, el.DriveTorque):
+    if isinstance(elem, el.DriveTorque | el.JointSpringDamper):
         joint = next((e for e in model.elements if e.name == elem.joint), None)
         if not isinstance(joint, el.Revolute):
             out.append(Problem(elem.name, "joint", f"expected the name of a revolute joint, "

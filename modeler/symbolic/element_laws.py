@@ -153,6 +153,22 @@ def force_stencil(elem: el.Element, Qh: list, Vh: list, dh_of, t, u_ns, p_ns,
                                prm["road_height"])
         keys = ("Fx", "Fy", "Fz", "sx", "sy", "penetration", "r_S", "Omega")
         return ForceStencil(d, [ca.vertcat(F, T)], {k: q[k] for k in keys if k in q})
+    if isinstance(elem, el.JointSpringDamper):
+        joint = elem.joint_element
+        RP = _frame(Qh[0], joint.markers[0], joint.frame_P)
+        RQ = _frame(Qh[1], joint.markers[1], joint.frame_Q)
+        axis = RP[:, 2]
+        # d: cos and sin of phi (x_P in the axes x_Q, y_Q) and phi' [rad/s]
+        d = ca.vertcat(ca.dot(RP[:, 0], RQ[:, 0]), ca.dot(RP[:, 0], RQ[:, 1]),
+                       ca.dot(axis, Vh[0][3:6] - Vh[1][3:6]))
+        dh = dh_of(d)
+        phi = ca.atan2(dh[1], dh[0])
+        twist = phi - prm["angle0"]
+        tau = -(prm["stiffness"] * twist + prm["damping"] * dh[2] + prm["preload"])
+        zero = ca.SX.zeros(3, 1)
+        return ForceStencil(d, [ca.vertcat(zero, tau * axis), ca.vertcat(zero, -tau * axis)],
+                            {"angle": phi, "rate": dh[2], "torque": tau},
+                            0.5 * prm["stiffness"] * twist ** 2 + prm["preload"] * phi)
     if isinstance(elem, el.DriveTorque):
         joint = elem.joint_element
         axis = _frame(Qh[0], joint.markers[0], joint.frame_P)[:, 2]

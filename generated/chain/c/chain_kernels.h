@@ -24,7 +24,7 @@ extern "C" {
 #define CHAIN_N_Z 30
 #define CHAIN_N_G 25
 #define CHAIN_N_U 0
-#define CHAIN_N_P 98
+#define CHAIN_N_P 58
 #define CHAIN_N_Y 1
 
 /* Number of kernels in chain_kernels[]. */
@@ -62,7 +62,7 @@ int chain_inputs_nnz_out(int i);
 int chain_inputs_n_w(void);
 int chain_inputs_n_ops(void);
 
-/* Kernel dynamics: 18072 operations; outputs M (30x30, 60 nnz), f (30x1, 30 nnz), Z (35x30, 75 nnz), A (35x35, 60 nnz), K (30x35, 531 nnz), D (30x30, 414 nnz). */
+/* Kernel dynamics: 4897 operations; outputs M (30x30, 60 nnz), f (30x1, 30 nnz), Z (35x30, 75 nnz), A (35x35, 60 nnz), K (30x35, 156 nnz), D (30x30, 117 nnz). */
 int chain_dynamics(const double** arg, double** res, double* w);
 int chain_dynamics_n_in(void);
 int chain_dynamics_n_out(void);
@@ -110,7 +110,7 @@ int chain_outputs_nnz_out(int i);
 int chain_outputs_n_w(void);
 int chain_outputs_n_ops(void);
 
-/* Kernel energy: 725 operations; outputs kinetic (1x1, 1 nnz), potential (1x1, 1 nnz). */
+/* Kernel energy: 377 operations; outputs kinetic (1x1, 1 nnz), potential (1x1, 1 nnz). */
 int chain_energy(const double** arg, double** res, double* w);
 int chain_energy_n_in(void);
 int chain_energy_n_out(void);
