@@ -412,7 +412,10 @@ int modeler_step(modeler_sim* s, modeler_status* st) {
     res[4] = s->K;
     res[5] = s->D;
     eval(s, m->dynamics, t, s->x, s->z, res);
-    eval_constraints(s, t, s->x, s->z);
+    /* g, G, g_t, Z at (t, x) are still those of the last projection (or the initial
+     * conditions) unless controllers changed u or du since */
+    if (m->controllers || !s->constraints_current) eval_constraints(s, t, s->x, s->z);
+    s->constraints_current = 0;
     if (s->opt.velocity_linearised) {
         res[0] = s->C;
         eval(s, m->constraints_jac_x, t, s->x, s->z, res);
@@ -504,6 +507,7 @@ int modeler_step(modeler_sim* s, modeler_status* st) {
     if (n_g) memcpy(s->lam, s->lam_new, sizeof(double) * (size_t)n_g);
     s->t = t_new;
     s->n = step;
+    s->constraints_current = 1;
     if (s->opt.profile) {
         lap(s, MODELER_T_PROJ_SOLVE);
         s->timing[MODELER_T_STEP] += s->t_mark - t_start;
@@ -620,6 +624,7 @@ static int initial_state(modeler_sim* s, double t0, const double* x0, const doub
     for (k = 0; k < n_g; ++k) s->lam[k] = 0.0;
     s->t = t0;
     s->n = 0;
+    s->constraints_current = 1;
     return MODELER_OK;
 }
 

@@ -206,6 +206,7 @@ typedef struct modeler_sim {
     double *x, *z, *u, *du, *un, *lam, *lam_new, *xs, *zs, *y, *yn;
     double *u_ctrl, *du_ctrl, *ctrl_new;   /* controller values, ramp rates, targets */
     double pr, vr;
+    int constraints_current;  /* g, G, g_t, Zc hold the values at (t, x, u, du) */
     /* kernel outputs (nonzeros) */
     double *M, *f, *Z, *A, *K, *D, *g, *G, *gt, *Zc, *C;
     /* kernel patterns (CasADi compressed) */
