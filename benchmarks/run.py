@@ -5,7 +5,7 @@
     the C time per step with the chain length, generation and compile time cold vs cached;
 (c) peer: the same 3-D chain in Exudyn (optional ``bench`` extra) with its index-2
     trapezoidal solver (generalized-alpha, Newmark, spectral radius 1) and sparse solver;
-(d) issue 5: the Camry (flexible with full and simplified Jacobian, rigid) on the DLC in
+(d) issue 5: the Camry (flexible with full, simplified and modal Jacobian, rigid) on the DLC in
     the C runtime: real-time factor at h = 1 ms and the time per step by phase.
 
 Times are wall-clock seconds, the best of a few repeats (the machine may be shared); per-step
@@ -218,6 +218,7 @@ def profiled(built, params, t_end: float, x0=None, z0=None, repeats: int = 2) ->
 
 CAMRY_VARIANTS = [("flexible, full Jacobian", "true", "full"),
                   ("flexible, simplified Jacobian", "true", "simplified"),
+                  ("flexible, modal Jacobian (the default)", "true", "modal"),
                   ("rigid, full Jacobian", "false", "full")]
 
 
@@ -261,7 +262,8 @@ def section_d(t_end: float = 2.0) -> str:
             "each phase, best of 2 runs); RTF = step time / h. Kernels: dynamics, "
             "constraints and jac_x at the start of the step plus the constraints in the "
             "projection; step factor + solve: S Z, assembly, sparse LU and solve; "
-            "projection: assembly, LU and solves of the 3 projection systems. Compile [s]: "
+            "projection: assembly and LU of the projection matrix (once per step) and its "
+            "2 position and 3 velocity solves. Compile [s]: "
             "this run's compile, or 'cached' with the build time of the cached library.")
     return table(["variant", "n_z", "n_g", "dynamics ops", "compile [s]", "RTF", *BREAKDOWN],
                  rows) + "\n\n" + note

@@ -27,7 +27,7 @@ import report  # noqa: E402
 
 pytestmark = pytest.mark.xdist_group("camry")
 VARIANTS = {"flexible": ("true", "full"), "rigid": ("false", "full"),
-            "simplified": ("true", "simplified")}
+            "simplified": ("true", "simplified"), "modal": ("true", "modal")}
 _BUILT: dict = {}
 
 
@@ -46,7 +46,7 @@ def run(variant: str, maneuver: str, t_end: float | None = None):
     return res, report.summarize(res, maneuver)
 
 
-@pytest.mark.parametrize("variant", ["rigid", "flexible"])
+@pytest.mark.parametrize("variant", ["rigid", "flexible", "modal"])
 def test_maneuvers(variant):
     _, straight = run(variant, "straight")
     assert straight["speed_error_kmh"] < 0.5
@@ -61,14 +61,14 @@ def test_maneuvers(variant):
     print(variant, straight, dlc, step)
 
 
-def test_flexible_rigid_and_simplified_on_the_dlc():
-    """All three variants are stable at h = 1 ms on the DLC; their differences are small
+def test_flexible_rigid_simplified_and_modal_on_the_dlc():
+    """All four variants are stable at h = 1 ms on the DLC; their differences are small
     but real (reported in the test output)."""
     runs = {v: run(v, "dlc") for v in VARIANTS}
     for v, (res, fig) in runs.items():
         assert res.ok and fig["passed"], (v, fig)
     flex = runs["flexible"][0]
-    for other in ("rigid", "simplified"):
+    for other in ("rigid", "simplified", "modal"):
         res = runs[other][0]
         n = min(len(res.t), len(flex.t))
         dy = np.max(np.abs(res.column("car_body.ry")[:n] - flex.column("car_body.ry")[:n]))
@@ -83,11 +83,12 @@ def test_flexible_rigid_and_simplified_on_the_dlc():
             assert dstrut > 1.0        # the flexible body does change the strut forces
 
 
-def test_c_runtime_equals_reference_on_flexible_dlc():
-    """First second of the flexible DLC: the C runtime against the NumPy reference algorithm
-    evaluating the same kernels, positions to 1e-6 m; NumPy kernels equal C kernels along
-    the run to 1e-12."""
-    b = built("flexible")
+@pytest.mark.parametrize("variant", ["flexible", "modal"])
+def test_c_runtime_equals_reference_on_flexible_dlc(variant):
+    """First second of the flexible DLC (full and the default modal Jacobian): the C runtime
+    against the NumPy reference algorithm evaluating the same kernels, positions to 1e-6 m;
+    NumPy kernels equal C kernels along the run to 1e-12."""
+    b = built(variant)
     params = parameter_vector(b.meta, {"maneuver_id": camry.MANEUVER_IDS["dlc"]})
     opts = RuntimeOptions(h=1e-3, t_end=1.0, static_start=True)
     c_res = simulate(b, params, opts)
@@ -97,7 +98,8 @@ def test_c_runtime_equals_reference_on_flexible_dlc():
     for body in b.meta["bodies"]:
         i = body["x"][0]
         assert np.max(np.abs(c_res.x[:, i:i + 3] - ref.x[:, i:i + 3])) <= 1e-6, body["name"]
-    numpy_built = build(load_model("camry2012", {"flexible": "true"}), "numpy")
+    numpy_built = build(load_model("camry2012", {"flexible": "true"}), "numpy",
+                        VARIANTS[variant][1])
     pv = params
     for k in (0, len(ref.t) // 2, len(ref.t) - 1):
         x, z = ref.x[k], ref.z[k]

@@ -143,7 +143,7 @@ def flexible_assembly() -> Model:
     return m
 
 
-@pytest.mark.parametrize("jacobian", ["full", "simplified"])
+@pytest.mark.parametrize("jacobian", ["full", "simplified", "modal"])
 def test_structured_jacobians_on_flexible_markers(jacobian):
     d = derive(flexible_assembly(), jacobian)
     ks, meta = d.kernel_set, d.kernel_set.meta
@@ -177,6 +177,58 @@ def test_simplified_jacobian_drops_only_velocity_terms():
     ksim = [np.array(o) for o in simple.function("dynamics")(*moving)]
     assert _rel(ksim[1], kf[1]) == 0.0               # same forces, only the Jacobian differs
     assert _rel(ksim[5], kf[5]) > 1e-6               # Coriolis/gyroscopic part of D dropped
+
+
+def test_modal_jacobian_keeps_only_modal_terms_on_elastic_coordinates():
+    """modal = simplified on the reference-frame and rigid-body blocks; on the elastic rows
+    and columns only the body's own -Ke, -De (the element couplings are explicit)."""
+    model = flexible_assembly()
+    simple, modal = derive(model, "simplified"), derive(flexible_assembly(), "modal")
+    meta = simple.kernel_set.meta
+    beam = next(b for b in meta["bodies"] if b["name"] == "beam")
+    qx = np.arange(beam["x"][0] + 7, beam["x"][1])
+    qz = np.arange(beam["z"][0] + 6, beam["z"][1])
+    fx = np.setdiff1d(np.arange(meta["n_x"]), qx)
+    fz = np.setdiff1d(np.arange(meta["n_z"]), qz)
+    pv = parameter_vector(meta)
+    sid = model.bodies["beam"].sid
+    rng = np.random.default_rng(4)
+    for _ in range(2):
+        xv, zv = _random_state(meta, rng, q_scale=0.05)
+        args = [0.3, xv, zv, np.zeros(0), np.zeros(0), pv]
+        ks = [np.array(o) for o in simple.function("dynamics")(*args)]
+        km = [np.array(o) for o in modal.function("dynamics")(*args)]
+        for a, b in zip(km[:4], ks[:4]):           # M, f, Z, A: the same model
+            np.testing.assert_array_equal(a, b)
+        Ks, Ds, Km, Dm = ks[4], ks[5], km[4], km[5]
+        assert _rel(Km[np.ix_(fz, fx)], Ks[np.ix_(fz, fx)]) <= 1e-12
+        assert _rel(Dm[np.ix_(fz, fz)], Ds[np.ix_(fz, fz)]) <= 1e-12
+        np.testing.assert_allclose(Km[np.ix_(qz, qx)], -sid.Ke, rtol=0,
+                                   atol=1e-12 * np.abs(sid.Ke).max())
+        np.testing.assert_allclose(Dm[np.ix_(qz, qz)], -sid.De, rtol=0,
+                                   atol=1e-12 * max(1.0, np.abs(sid.De).max()))
+        assert np.all(Km[np.ix_(fz, qx)] == 0) and np.all(Dm[np.ix_(fz, qz)] == 0)
+        assert np.all(Dm[np.ix_(qz, fz)] == 0)
+        # what modal drops is real: the simplified variant couples elements and modes
+        assert _rel(Ks[np.ix_(qz, qx)], -sid.Ke) > 1e-6
+
+
+def test_modal_jacobian_converges_to_the_full_jacobian_run():
+    """The Jacobian variants are W-methods of the same equations: each is first-order
+    consistent, so runs with different variants differ at O(h). Over 0.1 s of the
+    assembly's fall (about 0.9 m) modal and simplified stay within mm of full and the
+    difference shrinks with h, modal's about as much as simplified's."""
+    built = {j: build(flexible_assembly(), "numpy", j) for j in ("full", "simplified", "modal")}
+    diffs = {"simplified": [], "modal": []}
+    for h in (1e-3, 5e-4):
+        runs = {j: simulate_reference(b.kernels, parameter_vector(b.meta),
+                                      RuntimeOptions(h=h, t_end=0.1)) for j, b in built.items()}
+        for j in diffs:
+            diffs[j].append(np.max(np.abs(runs[j].x - runs["full"].x)))
+    print(f"flexible assembly, max |dx| vs full at h = 1e-3, 5e-4: {diffs}")
+    for j, (d1, d2) in diffs.items():
+        assert d1 < 5e-3 and d1 / d2 > 1.4, (j, d1, d2)
+    assert diffs["modal"][0] < 2.0 * diffs["simplified"][0]
 
 
 def test_structured_jacobians_against_finite_differences():

@@ -38,6 +38,15 @@ class UserError(Exception):
     """A problem with what the user asked for; printed without a traceback."""
 
 
+def model_defaults(model) -> dict:
+    """The model file's ``simulation_defaults(args)`` (t_end, static_start, jacobian,
+    parameters), or {} without that hook."""
+    hooks = getattr(model, "source_module", None)
+    if hooks is None or not hasattr(hooks, "simulation_defaults"):
+        return {}
+    return hooks.simulation_defaults(model.source_args)
+
+
 def load(args):
     return load_model(args.model, parse_model_args(args.model_arg))
 

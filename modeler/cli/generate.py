@@ -7,7 +7,7 @@ from pathlib import Path
 from .. import codegen
 from ..loader import REPO_ROOT
 from ..symbolic import derive
-from .common import add_model_arguments, load, reported_errors
+from .common import add_model_arguments, load, model_defaults, reported_errors
 
 BACKEND_CHOICES = ("numpy", "c")
 
@@ -22,7 +22,11 @@ def add_parser(sub) -> None:
                    help="which kernels to generate (default: all)")
     p.add_argument("--out", type=Path, default=None,
                    help="output folder (default generated/<model>/<backend>/)")
-    p.add_argument("--jacobian", choices=("full", "simplified"), default="full")
+    p.add_argument("--jacobian", choices=("full", "simplified", "modal"), default=None,
+                   help="step Jacobian variant (docs/method.md): full, simplified (no gyroscopic/"
+                   "Coriolis terms) or modal (simplified, and element loads on flexible bodies "
+                   "linearised through their reference frames only); default: the model's "
+                   "(as simulate uses it), else full")
     p.add_argument("--check", action="store_true",
                    help="compare with the existing files instead of writing")
     p.set_defaults(run=run)
@@ -35,7 +39,8 @@ def default_dir(model_name: str, backend: str) -> Path:
 def run(args) -> int:
     with reported_errors():
         model = load(args)
-        kernel_set = derive(model, args.jacobian).kernel_set
+        jacobian = args.jacobian or model_defaults(model).get("jacobian", "full")
+        kernel_set = derive(model, jacobian).kernel_set
     backends = BACKEND_CHOICES if args.backend == "all" else (args.backend,)
     status = 0
     for backend in backends:

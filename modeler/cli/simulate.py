@@ -9,8 +9,8 @@ from ..codegen.backends.c.build import CompileError
 from ..pipeline import build, simulate
 from ..runtime import RuntimeOptions, SimulationError
 from ..symbolic import parameter_vector
-from .common import UserError, add_model_arguments, add_set_argument, load, parse_sets, \
-    reported_errors
+from .common import (UserError, add_model_arguments, add_set_argument, load, model_defaults,
+                     parse_sets, reported_errors)
 
 
 def add_parser(sub) -> None:
@@ -30,8 +30,11 @@ def add_parser(sub) -> None:
     p.add_argument("--backend", choices=("c", "numpy"), default="c",
                    help="c: generated C kernels and the shared C runtime, compiled with $CC "
                    "and $MODELER_CFLAGS and cached (default); numpy: the reference runtime")
-    p.add_argument("--jacobian", choices=("full", "simplified"), default="full",
-                   help="simplified drops gyroscopic/Coriolis terms from K and D")
+    p.add_argument("--jacobian", choices=("full", "simplified", "modal"), default=None,
+                   help="step Jacobian: full; simplified drops gyroscopic/Coriolis terms from K "
+                   "and D; modal also linearises element loads on flexible bodies through "
+                   "their reference frames only (docs/method.md; default: the model's, else "
+                   "full)")
     p.add_argument("--projection-weight", choices=("mass", "identity"), default="mass",
                    help="metric of the projections: W = M (default) or W = I")
     p.add_argument("--projection", choices=("simplified", "newton"), default="simplified",
@@ -59,12 +62,12 @@ def run(args) -> int:
             args.model_arg = list(args.model_arg) + [f"maneuver={args.maneuver}"]
         model = load(args)
         hooks = getattr(model, "source_module", None)
-        defaults = (hooks.simulation_defaults(model.source_args)
-                    if hasattr(hooks, "simulation_defaults") else {})
+        defaults = model_defaults(model)
         overrides = {**defaults.get("parameters", {}), **parse_sets(args.set)}
         t_end = args.t_end if args.t_end is not None else defaults.get("t_end", 2.0)
         static = (args.static_start if args.static_start is not None
                   else defaults.get("static_start", False))
+        jacobian = args.jacobian or defaults.get("jacobian", "full")
         options = RuntimeOptions(h=args.h, t_end=t_end,
                                  projection_weight=args.projection_weight,
                                  projection=args.projection,
@@ -75,7 +78,7 @@ def run(args) -> int:
         except ValueError as exc:
             raise UserError(str(exc)) from None
         try:
-            built = build(model, args.backend, args.jacobian)
+            built = build(model, args.backend, jacobian)
         except CompileError as exc:
             raise UserError(str(exc)) from None
         params = parameter_vector(built.meta, overrides)
@@ -93,7 +96,7 @@ def run(args) -> int:
         print(f"modeler: {exc}", file=sys.stderr)
         status = 1
     result.extra.update({"h": args.h, "kernels_cached": built.cached,
-                         "kernel_dir": str(built.directory), "jacobian": args.jacobian,
+                         "kernel_dir": str(built.directory), "jacobian": jacobian,
                          "parameters_set": overrides})
     if built.backend == "c":
         result.extra.update({"compiled": built.compiled, "compile_s": built.compile_s,

@@ -59,12 +59,34 @@ class Equations:
     quantities: dict = field(default_factory=dict)
 
 
+#: Jacobian variants of the step matrix (f, M, g, G are the same in all of them):
+#: "full": K = ∂f/∂x, D = ∂f/∂z; "simplified": without the gyroscopic, Coriolis and
+#: centrifugal terms of the bodies; "modal": the simplified one, and the element loads on
+#: flexible bodies enter K and D only through the bodies' reference-frame coordinates, so
+#: the elastic coordinates keep only their modal stiffness and damping Ke, De there (the
+#: element→elastic couplings are treated explicitly). Any of them keeps linearly implicit
+#: Euler first order (a W-method); they differ in stability and cost.
+JACOBIANS = ("full", "simplified", "modal")
+
+
+def frame_part(S: ca.SX, n: int, columns: bool = True) -> ca.SX:
+    """S with its columns (or rows) from n on structurally zero: the sensitivity to a
+    flexible body's reference-frame coordinates only (its first n coordinates)."""
+    out = ca.SX(S.shape[0], S.shape[1])
+    if columns:
+        out[:, :n] = S[:, :n]
+    else:
+        out[:n, :] = S[:n, :]
+    return out
+
+
 class Assembler:
     """Builds :class:`Equations` for a validated model."""
 
     def __init__(self, model, layout: Layout, sym: Symbols, jacobian: str = "full"):
-        if jacobian not in ("full", "simplified"):
-            raise ValueError(f"jacobian: expected 'full' or 'simplified', got {jacobian!r}")
+        if jacobian not in JACOBIANS:
+            raise ValueError(f"jacobian: expected one of {', '.join(map(repr, JACOBIANS))}, "
+                             f"got {jacobian!r}")
         self.model, self.layout, self.sym, self.jacobian = model, layout, sym, jacobian
         self.bodies: dict[str, BodyKinematics] = {}
         for body in model.bodies.values():
@@ -134,7 +156,7 @@ class Assembler:
         self.M[zs, zs] = terms.M
         self.f[zs] += terms.inertial + terms.elastic + terms.gravity
         kept = terms.elastic + terms.gravity
-        if self.jacobian == "full":
+        if self.jacobian == "full":  # inertial terms: dropped by simplified and modal
             kept = kept + terms.inertial
         self.K[zs, xs] += ca.jacobian(kept, bk.x)
         self.D[zs, zs] += ca.jacobian(kept, bk.z)
@@ -178,21 +200,31 @@ class Assembler:
         JdQ, JdV = flat[k:k + n], flat[k + n:k + 2 * n]
         self.potential += potential
         self.quantities[elem.name] = dict(zip(st.quantities, qvals))
+        sens = [self._jacobian_sensitivities(m) for m in markers]
         for i, mi in enumerate(markers):
             bi = mi.body
             if not bi.has_coordinates:
                 continue
             self.f[bi.z_slice] += mi.W.T @ loads[i]
             self._marker_loads[id(mi.marker)] = self._marker_loads.get(id(mi.marker), 0) + loads[i]
+            Wi = sens[i][0]
             for j, mj in enumerate(markers):
                 bj = mj.body
                 if not bj.has_coordinates:
                     continue
-                dL_dx = JLQ[i][j] @ mj.dQ_dx
+                Wj, dQ_dx, dV_dx = sens[j]
+                dL_dx = JLQ[i][j] @ dQ_dx
                 if d.numel():
-                    dL_dx += JLd[i] @ (JdQ[j] @ mj.dQ_dx + JdV[j] @ mj.dV_dx)
-                    self.D[bi.z_slice, bj.z_slice] += mi.W.T @ (JLd[i] @ (JdV[j] @ mj.W))
-                self.K[bi.z_slice, bj.x_slice] += mi.W.T @ dL_dx
+                    dL_dx += JLd[i] @ (JdQ[j] @ dQ_dx + JdV[j] @ dV_dx)
+                    self.D[bi.z_slice, bj.z_slice] += Wi.T @ (JLd[i] @ (JdV[j] @ Wj))
+                self.K[bi.z_slice, bj.x_slice] += Wi.T @ dL_dx
+
+    def _jacobian_sensitivities(self, mk: MarkerKinematics) -> tuple[ca.SX, ca.SX, ca.SX]:
+        """W, dQ/dx, dV/dx of a marker as the step Jacobian uses them: with the "modal"
+        variant, on a flexible body, restricted to the reference-frame coordinates."""
+        if self.jacobian == "modal" and isinstance(mk.body, FlexibleBodyKinematics):
+            return frame_part(mk.W, 6), frame_part(mk.dQ_dx, 7), frame_part(mk.dV_dx, 7)
+        return mk.W, mk.dQ_dx, mk.dV_dx
 
     def add_geometric_terms(self) -> None:
         """∂(W_P^T L̂)/∂x_b at the summed loads L̂ of each marker (one term per marker)."""
@@ -200,6 +232,8 @@ class Assembler:
             mk = self._markers[key]
             Lh = ca.SX.sym("L", 6)
             term = ca.jacobian(mk.W.T @ Lh, mk.body.x)
+            if self.jacobian == "modal" and isinstance(mk.body, FlexibleBodyKinematics):
+                term = frame_part(frame_part(term, 6, columns=False), 7)
             self.K[mk.body.z_slice, mk.body.x_slice] += ca.substitute(term, Lh, L)
 
     # ---------------------------------------------------------------- constraints

@@ -40,9 +40,12 @@ MANEUVER_IDS = {"straight": 0, "dlc": 1, "step_steer": 2}
 
 # ---------------------------------------------------------------- CLI hooks (modeler simulate)
 def simulation_defaults(args: dict) -> dict:
-    """Every run starts from static equilibrium; the manoeuvre sets the duration."""
+    """Every run starts from static equilibrium; the manoeuvre sets the duration. The step
+    Jacobian is "modal" (docs/method.md): the element loads on the car body are linearised
+    through its reference frame only, which keeps the DLC's trajectory within a millimetre
+    of the full Jacobian's at an eighth of the cost per step (benchmarks/results/bench.md)."""
     name = args.get("maneuver", "dlc")
-    return {"static_start": True, "t_end": mv.MANEUVERS[name].duration,
+    return {"static_start": True, "t_end": mv.MANEUVERS[name].duration, "jacobian": "modal",
             "parameters": {"maneuver_id": float(MANEUVER_IDS[name])}}
 
 
