@@ -10,7 +10,7 @@ import pytest
 
 from modeler.audit import AuditOptions, audit
 from modeler.audit import checker as checker_module
-from modeler.audit.report import write_report
+from modeler.audit.report import markdown, write_report
 from modeler.audit.simplified import converged_implicit_euler
 from modeler.audit.states import reference_kernels
 from modeler.cli import main
@@ -168,7 +168,8 @@ def test_report_and_json_schema(tmp_path):
     assert {b["block"] for b in hinge["blocks"]} >= {"G", "gt", "C", "CZ", "dg/dQ"}
     sweep = data["step_sweep"]
     assert len(sweep["h"]) == 9 and "model" in sweep["errors"]
-    assert set(data["simplified"]) == {"dropped", "one_step", "trajectory"}
+    assert set(data["simplified"]) == {"variant", "dropped", "one_step", "trajectory"}
+    assert data["simplified"]["variant"] == "simplified"
     for png in written["heatmaps"].values():
         assert (tmp_path / "out" / png).stat().st_size > 1000
     assert (tmp_path / "out" / "step_sweep.png").is_file()
@@ -208,6 +209,28 @@ def test_simplified_jacobian_costs_on_a_spinning_body():
         assert row["newton_last_update"] < 1e-12
         assert row["simplified_dz"] > 10 * row["full_dz"]
     assert s["trajectory"]["max_dz"] > 1e-6
+
+
+def test_modal_jacobian_costs_on_a_flexible_assembly():
+    """--variant modal: what it drops are the element -> elastic couplings (and the
+    inertial terms simplified drops); one step errs more than with the full Jacobian but
+    stays first order (shrinks with h), and the trajectory stays close."""
+    from test_flex_body import flexible_assembly
+
+    options = AuditOptions(t_end=0.05, h=1e-3, n_trajectory=1, n_random=0, variant="modal")
+    result = audit(flexible_assembly(), options)
+    s = result.simplified
+    assert s["variant"] == "modal"
+    dropped = {(r["element"], r["block"]): r for r in s["dropped"]}
+    assert dropped[("spring", "K")]["dropped_relative"] > 1e-3     # spring on a beam node
+    assert dropped[("mount", "D")]["dropped_relative"] > 1e-3      # bushing on a beam node
+    rows = [r for r in s["one_step"] if "error" not in r]
+    assert rows
+    small, large = (min(rows, key=lambda r: r["h"]), max(rows, key=lambda r: r["h"]))
+    assert small["simplified_dx"] < large["simplified_dx"]
+    assert s["trajectory"]["relative_dx"] < 1e-2
+    text = markdown(result, {})
+    assert "## Modal Jacobian" in text and "modal Δx" in text
 
 
 def test_first_newton_iterate_is_the_runtime_step():

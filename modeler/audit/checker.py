@@ -74,6 +74,9 @@ class AuditOptions:
     fd_fallback_step: float | None = EPS ** (1.0 / 3.0)
     sweep: tuple[float, ...] = SWEEP_STEPS
     simplified: bool = True
+    #: the approximate Jacobian whose cost the simplified section measures against the full
+    #: one: "simplified" or "modal" (modeler.symbolic.assemble.JACOBIANS)
+    variant: str = "simplified"
     tolerances: Tolerances = field(default_factory=Tolerances)
 
 

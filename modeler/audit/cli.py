@@ -34,6 +34,10 @@ def add_parser(sub) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--no-simplified", action="store_true",
                    help="skip the simplified-Jacobian section")
+    p.add_argument("--variant", choices=("simplified", "modal"), default="simplified",
+                   help="the approximate Jacobian that section measures against the full one "
+                   "(default simplified; modal: element loads on flexible bodies through "
+                   "their reference frames only)")
     p.set_defaults(run=run)
 
 
@@ -51,7 +55,7 @@ def run(args) -> int:
         options = AuditOptions(t_end=args.t_end, h=args.h,
                                n_trajectory=max(0, args.trajectory_states),
                                n_random=max(0, args.random_states), seed=args.seed,
-                               simplified=not args.no_simplified)
+                               simplified=not args.no_simplified, variant=args.variant)
         model_args = dict(pair.split("=", 1) for pair in args.model_arg)
         try:
             result = audit(model, options, params=overrides, model_args=model_args)

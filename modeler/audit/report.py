@@ -49,7 +49,8 @@ def to_json(result: AuditResult, files: dict | None = None) -> dict:
     if result.simplified is not None:
         traj = {k: v for k, v in result.simplified["trajectory"].items()
                 if k not in ("t", "dx", "dz")}
-        simplified = {"dropped": result.simplified["dropped"],
+        simplified = {"variant": result.simplified.get("variant", "simplified"),
+                      "dropped": result.simplified["dropped"],
                       "one_step": result.simplified["one_step"], "trajectory": traj}
     return {
         "schema": SCHEMA,
@@ -215,7 +216,8 @@ def trajectory_plot(result: AuditResult, path: Path) -> Path | None:
         ax.set_ylabel(lab, fontsize=8)
         ax.grid(True, alpha=0.3)
     axes[1].set_xlabel("time t [s]")
-    fig.suptitle(f"{result.model}: simplified minus full Jacobian run "
+    fig.suptitle(f"{result.model}: {(result.simplified or {}).get('variant', 'simplified')} "
+                 "minus full Jacobian run "
                  f"(h = {traj['h']:g} s)", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
@@ -319,14 +321,26 @@ def markdown(result: AuditResult, files: dict) -> str:
     return "\n".join(out) + "\n"
 
 
+#: what each approximate Jacobian leaves out (docs/method.md §3)
+VARIANT_TEXT = {
+    "simplified": "drops the bodies' gyroscopic, Coriolis and centrifugal terms from K and D "
+                  "(rigid: ∂(−ω×Jω)/∂ω; flexible: the SID inertial terms).",
+    "modal": "is the simplified Jacobian, and element loads on flexible bodies enter K and D "
+             "only through the bodies' reference frames: the elastic rows and columns keep "
+             "only −Ke and −De.",
+}
+
+
 def _simplified_md(result: AuditResult, files: dict) -> list[str]:
     s = result.simplified
     if s is None:
         return []
-    out = ["## Simplified Jacobian", "",
-           "`--jacobian simplified` drops the gyroscopic term ∂(−ω×Jω)/∂ω from D.", "",
+    variant = s.get("variant", "simplified")
+    what = VARIANT_TEXT.get(variant, "")
+    out = [f"## {variant.capitalize()} Jacobian", "",
+           f"`--jacobian {variant}` {what}", "",
            "### What it drops", "",
-           "‖J_full − J_simplified‖_F / ‖J_full‖_F, the largest over the sampled states "
+           f"‖J_full − J_{variant}‖_F / ‖J_full‖_F, the largest over the sampled states "
            "(blocks with no change are omitted).", "",
            "| element | block | dropped (relative) | dropped ‖ΔJ‖_F | ‖J_full‖_F |",
            "|---|---|---|---|---|"]
@@ -341,7 +355,7 @@ def _simplified_md(result: AuditResult, files: dict) -> list[str]:
             "implicit Euler step solved to round-off and projected the same way, at the "
             "consistent sampled states. Δx in m and - (quaternions), Δz in m/s and rad/s; "
             "*step* is the size of the step itself.", "",
-            "| state | h [s] | full Δx | full Δz | simplified Δx | simplified Δz | step Δx "
+            f"| state | h [s] | full Δx | full Δz | {variant} Δx | {variant} Δz | step Δx "
             "| step Δz | Newton its |", "|---|---|---|---|---|---|---|---|---|"]
     for r in s["one_step"]:
         if "error" in r:
@@ -353,7 +367,7 @@ def _simplified_md(result: AuditResult, files: dict) -> list[str]:
     tr = s["trajectory"]
     out += ["", "### Trajectory deviation", ""]
     if "max_dx" in tr:
-        out += [f"Simplified against full Jacobian over t = 0 … {tr['t_end']:g} s "
+        out += [f"{variant.capitalize()} against full Jacobian over t = 0 … {tr['t_end']:g} s "
                 f"(h = {tr['h']:g} s, {tr['status']}): max |Δx| = {_fmt(tr['max_dx'])} "
                 f"({_fmt(tr['relative_dx'])} of the largest excursion {_fmt(tr['motion_x'])}), "
                 f"max |Δz| = {_fmt(tr['max_dz'])} ({_fmt(tr['relative_dz'])} of the largest "

@@ -1,4 +1,5 @@
-"""What the simplified Jacobian costs.
+"""What an approximate Jacobian costs: the simplified one, or the modal one
+(``AuditOptions.variant``); "simplified" below stands for either.
 
 1. Per element and block: the norm of what the simplified variant drops, relative to the
    full block (‖J_full − J_simplified‖_F / ‖J_full‖_F, max over the sampled states).
@@ -182,11 +183,15 @@ def trajectory_deviation(kernels_simpl, p, options, run_full) -> dict:
 
 
 def audit_simplified(model, inst_full, states, p, options, assembler, run_full) -> dict:
-    inst_s = instrument(model, "simplified", assembler)
+    variant = options.variant
+    if variant not in ("simplified", "modal"):
+        raise ValueError(f"variant: expected 'simplified' or 'modal', got {variant!r}")
+    inst_s = instrument(model, variant, assembler)
     kernels_f = reference_kernels(model, "full")
-    kernels_s = reference_kernels(model, "simplified")
+    kernels_s = reference_kernels(model, variant)
     h_values = (options.h, 10 * options.h)
     return {
+        "variant": variant,
         "dropped": dropped_blocks(inst_full, inst_s, states, p),
         "one_step": one_step_errors(kernels_f, kernels_s, p, states, h_values),
         "trajectory": trajectory_deviation(kernels_s, p, options, run_full),
