@@ -16,6 +16,13 @@ asserted anywhere.
 from __future__ import annotations
 
 import os
+
+# one core for everything timed here: BLAS threads (NumPy reference's dense solves) would
+# otherwise contend with the process itself on a 2-core machine (chain N=20: 21 vs 3.6 ms
+# per step); set before NumPy loads
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
 import platform
 import subprocess
 import sys

@@ -20,6 +20,7 @@ KERNEL_OUTPUTS: dict[str, tuple[str, ...]] = {
     "inputs": ("values", "rates"),
     "dynamics": ("M", "f", "Z", "A", "K", "D"),
     "constraints": ("g", "G", "gt", "Z"),
+    "constraints_g": ("g", "Z"),          # the position level only (projection iterates)
     "constraints_jac_x": ("C",),
     "outputs": ("y",),
     "energy": ("kinetic", "potential"),
@@ -78,6 +79,7 @@ def derive(model, jacobian: str = "full") -> Derivation:
         _function("inputs", sym, [u_expr, du_expr]),
         _function("dynamics", sym, [eq.M, eq.f, eq.Z, eq.A, eq.K, eq.D]),
         _function("constraints", sym, [eq.g, eq.G, eq.gt, eq.Z]),
+        _function("constraints_g", sym, [eq.g, eq.Z]),
         _function("constraints_jac_x", sym, [eq.C]),
         _function("outputs", sym, [y_expr]),
         _function("energy", sym, [eq.kinetic, eq.potential]),

@@ -28,7 +28,7 @@ extern "C" {
 #define CAMRY2012_N_Y 23
 
 /* Number of kernels in camry2012_kernels[]. */
-#define CAMRY2012_N_KERNELS 7
+#define CAMRY2012_N_KERNELS 8
 
 #ifndef MODELER_KERNEL_ABI
 /* Version of the kernel ABI below; shared by all modeler-generated models. */
@@ -85,6 +85,18 @@ const int* camry2012_constraints_sparsity_out(int i);
 int camry2012_constraints_nnz_out(int i);
 int camry2012_constraints_n_w(void);
 int camry2012_constraints_n_ops(void);
+
+/* Kernel constraints_g: 5662 operations; outputs g (41x1, 41 nnz), Z (110x100, 190 nnz). */
+int camry2012_constraints_g(const double** arg, double** res, double* w);
+int camry2012_constraints_g_n_in(void);
+int camry2012_constraints_g_n_out(void);
+const char* camry2012_constraints_g_name_in(int i);
+const char* camry2012_constraints_g_name_out(int i);
+const int* camry2012_constraints_g_sparsity_in(int i);
+const int* camry2012_constraints_g_sparsity_out(int i);
+int camry2012_constraints_g_nnz_out(int i);
+int camry2012_constraints_g_n_w(void);
+int camry2012_constraints_g_n_ops(void);
 
 /* Kernel constraints_jac_x: 61386 operations; outputs C (41x110, 1246 nnz). */
 int camry2012_constraints_jac_x(const double** arg, double** res, double* w);

@@ -2963,9 +2963,10 @@ static const modeler_model camry2012_model_data = {
     &camry2012_kernels[0],  /* inputs */
     &camry2012_kernels[1],  /* dynamics */
     &camry2012_kernels[2],  /* constraints */
-    &camry2012_kernels[3],  /* constraints_jac_x */
-    &camry2012_kernels[4],  /* outputs */
-    &camry2012_kernels[6],  /* controllers */
+    &camry2012_kernels[3],  /* constraints_g */
+    &camry2012_kernels[4],  /* constraints_jac_x */
+    &camry2012_kernels[5],  /* outputs */
+    &camry2012_kernels[7],  /* controllers */
     &camry2012_plan,
 };
 

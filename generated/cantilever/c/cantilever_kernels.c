@@ -7122,6 +7122,141 @@ int cantilever_constraints_n_w(void) { return 0; }
 
 int cantilever_constraints_n_ops(void) { return 77; }
 
+/* ---- kernel constraints_g ---- */
+
+static const int cantilever_constraints_g_sp_in0[] = {1, 1, 0, 1, 0};
+static const int cantilever_constraints_g_sp_in1[] = {19, 1, 0, 19, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18};
+static const int cantilever_constraints_g_sp_in2[] = {18, 1, 0, 18, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17};
+static const int cantilever_constraints_g_sp_in3[] = {0, 1, 0, 0};
+static const int cantilever_constraints_g_sp_in4[] = {0, 1, 0, 0};
+static const int cantilever_constraints_g_sp_in5[] = {4, 1, 0, 4, 0, 1, 2, 3};
+static const int* const cantilever_constraints_g_sp_in[6] = {
+    cantilever_constraints_g_sp_in0,
+    cantilever_constraints_g_sp_in1,
+    cantilever_constraints_g_sp_in2,
+    cantilever_constraints_g_sp_in3,
+    cantilever_constraints_g_sp_in4,
+    cantilever_constraints_g_sp_in5,
+};
+
+static const int cantilever_constraints_g_sp_out0[] = {6, 1, 0, 6, 0, 1, 2, 3, 4, 5};
+static const int cantilever_constraints_g_sp_out1[] = {
+    19, 18, 0, 1, 2, 3, 7, 11, 15, 16, 17, 18, 19, 20, 21, 22, 23, 24, 25, 26, 27, 0, 1,
+    2, 3, 4, 5, 6, 3, 4, 5, 6, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18
+};
+static const int* const cantilever_constraints_g_sp_out[2] = {
+    cantilever_constraints_g_sp_out0,
+    cantilever_constraints_g_sp_out1,
+};
+
+static const int cantilever_constraints_g_nnz[2] = {6, 27};
+
+static const char* const cantilever_constraints_g_names_out[2] = {
+    "g",
+    "Z",
+};
+
+int cantilever_constraints_g(const double** arg, double** res, double* w) {
+    double w0, w1, w2, w3, w4, w5, w6;
+    (void)w;
+    w0 = arg[1] ? arg[1][0] : 0.0;
+    w0 = -w0;
+    if (res[0]) res[0][0] = w0;
+    w0 = arg[1] ? arg[1][1] : 0.0;
+    w0 = -w0;
+    if (res[0]) res[0][1] = w0;
+    w0 = arg[1] ? arg[1][2] : 0.0;
+    w0 = -w0;
+    if (res[0]) res[0][2] = w0;
+    w0 = 2.0;
+    w1 = arg[1] ? arg[1][5] : 0.0;
+    w2 = arg[1] ? arg[1][4] : 0.0;
+    w3 = w1 * w2;
+    w4 = arg[1] ? arg[1][3] : 0.0;
+    w5 = arg[1] ? arg[1][6] : 0.0;
+    w6 = w4 * w5;
+    w3 = w3 + w6;
+    w3 = w0 * w3;
+    w3 = -w3;
+    if (res[0]) res[0][3] = w3;
+    w3 = w2 * w5;
+    w6 = w4 * w1;
+    w3 = w3 + w6;
+    w3 = w0 * w3;
+    if (res[0]) res[0][4] = w3;
+    w3 = w5 * w1;
+    w6 = w4 * w2;
+    w3 = w3 + w6;
+    w0 = w0 * w3;
+    w0 = -w0;
+    if (res[0]) res[0][5] = w0;
+    w0 = 1.0;
+    if (res[1]) res[1][0] = w0;
+    if (res[1]) res[1][1] = w0;
+    if (res[1]) res[1][2] = w0;
+    w3 = 0.5;
+    w2 = w3 * w2;
+    w6 = -w2;
+    if (res[1]) res[1][3] = w6;
+    w4 = w3 * w4;
+    if (res[1]) res[1][4] = w4;
+    w5 = w3 * w5;
+    if (res[1]) res[1][5] = w5;
+    w3 = w3 * w1;
+    w1 = -w3;
+    if (res[1]) res[1][6] = w1;
+    if (res[1]) res[1][7] = w1;
+    w5 = -w5;
+    if (res[1]) res[1][8] = w5;
+    if (res[1]) res[1][9] = w4;
+    if (res[1]) res[1][10] = w2;
+    if (res[1]) res[1][11] = w5;
+    if (res[1]) res[1][12] = w3;
+    if (res[1]) res[1][13] = w6;
+    if (res[1]) res[1][14] = w4;
+    if (res[1]) res[1][15] = w0;
+    if (res[1]) res[1][16] = w0;
+    if (res[1]) res[1][17] = w0;
+    if (res[1]) res[1][18] = w0;
+    if (res[1]) res[1][19] = w0;
+    if (res[1]) res[1][20] = w0;
+    if (res[1]) res[1][21] = w0;
+    if (res[1]) res[1][22] = w0;
+    if (res[1]) res[1][23] = w0;
+    if (res[1]) res[1][24] = w0;
+    if (res[1]) res[1][25] = w0;
+    if (res[1]) res[1][26] = w0;
+    return 0;
+}
+
+int cantilever_constraints_g_n_in(void) { return 6; }
+
+int cantilever_constraints_g_n_out(void) { return 2; }
+
+const char* cantilever_constraints_g_name_in(int i) {
+    return i >= 0 && i < 6 ? cantilever_names_in[i] : 0;
+}
+
+const char* cantilever_constraints_g_name_out(int i) {
+    return i >= 0 && i < 2 ? cantilever_constraints_g_names_out[i] : 0;
+}
+
+const int* cantilever_constraints_g_sparsity_in(int i) {
+    return i >= 0 && i < 6 ? cantilever_constraints_g_sp_in[i] : 0;
+}
+
+const int* cantilever_constraints_g_sparsity_out(int i) {
+    return i >= 0 && i < 2 ? cantilever_constraints_g_sp_out[i] : 0;
+}
+
+int cantilever_constraints_g_nnz_out(int i) {
+    return i >= 0 && i < 2 ? cantilever_constraints_g_nnz[i] : -1;
+}
+
+int cantilever_constraints_g_n_w(void) { return 0; }
+
+int cantilever_constraints_g_n_ops(void) { return 24; }
+
 /* ---- kernel constraints_jac_x ---- */
 
 static const int cantilever_constraints_jac_x_sp_in0[] = {1, 1, 0, 1, 0};
@@ -8774,6 +8909,11 @@ const modeler_kernel cantilever_kernels[CANTILEVER_N_KERNELS] = {
         "constraints", cantilever_constraints, cantilever_constraints_n_in, cantilever_constraints_n_out,
         cantilever_constraints_name_in, cantilever_constraints_name_out, cantilever_constraints_sparsity_in,
         cantilever_constraints_sparsity_out, cantilever_constraints_nnz_out, cantilever_constraints_n_w, cantilever_constraints_n_ops,
+    },
+    {
+        "constraints_g", cantilever_constraints_g, cantilever_constraints_g_n_in, cantilever_constraints_g_n_out,
+        cantilever_constraints_g_name_in, cantilever_constraints_g_name_out, cantilever_constraints_g_sparsity_in,
+        cantilever_constraints_g_sparsity_out, cantilever_constraints_g_nnz_out, cantilever_constraints_g_n_w, cantilever_constraints_g_n_ops,
     },
     {
         "constraints_jac_x", cantilever_constraints_jac_x, cantilever_constraints_jac_x_n_in, cantilever_constraints_jac_x_n_out,

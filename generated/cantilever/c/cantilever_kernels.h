@@ -28,7 +28,7 @@ extern "C" {
 #define CANTILEVER_N_Y 1
 
 /* Number of kernels in cantilever_kernels[]. */
-#define CANTILEVER_N_KERNELS 6
+#define CANTILEVER_N_KERNELS 7
 
 #ifndef MODELER_KERNEL_ABI
 /* Version of the kernel ABI below; shared by all modeler-generated models. */
@@ -85,6 +85,18 @@ const int* cantilever_constraints_sparsity_out(int i);
 int cantilever_constraints_nnz_out(int i);
 int cantilever_constraints_n_w(void);
 int cantilever_constraints_n_ops(void);
+
+/* Kernel constraints_g: 24 operations; outputs g (6x1, 6 nnz), Z (19x18, 27 nnz). */
+int cantilever_constraints_g(const double** arg, double** res, double* w);
+int cantilever_constraints_g_n_in(void);
+int cantilever_constraints_g_n_out(void);
+const char* cantilever_constraints_g_name_in(int i);
+const char* cantilever_constraints_g_name_out(int i);
+const int* cantilever_constraints_g_sparsity_in(int i);
+const int* cantilever_constraints_g_sparsity_out(int i);
+int cantilever_constraints_g_nnz_out(int i);
+int cantilever_constraints_g_n_w(void);
+int cantilever_constraints_g_n_ops(void);
 
 /* Kernel constraints_jac_x: 35 operations; outputs C (6x19, 12 nnz). */
 int cantilever_constraints_jac_x(const double** arg, double** res, double* w);

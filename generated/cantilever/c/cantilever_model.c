@@ -414,8 +414,9 @@ static const modeler_model cantilever_model_data = {
     &cantilever_kernels[0],  /* inputs */
     &cantilever_kernels[1],  /* dynamics */
     &cantilever_kernels[2],  /* constraints */
-    &cantilever_kernels[3],  /* constraints_jac_x */
-    &cantilever_kernels[4],  /* outputs */
+    &cantilever_kernels[3],  /* constraints_g */
+    &cantilever_kernels[4],  /* constraints_jac_x */
+    &cantilever_kernels[5],  /* outputs */
     0,  /* no controllers */
     &cantilever_plan,
 };

@@ -98,13 +98,17 @@ META = {
 INPUT_NAMES = ("t", "x", "z", "u", "du", "p")
 
 #: Kernel names, in generation order.
-KERNELS = ("inputs", "dynamics", "constraints", "constraints_jac_x", "outputs", "energy")
+KERNELS = (
+    "inputs", "dynamics", "constraints", "constraints_g", "constraints_jac_x",
+    "outputs", "energy",
+)
 
 #: Per kernel: the length of each argument, in ``INPUT_NAMES`` order.
 INPUT_SIZES = {
     "inputs": (1, 19, 18, 0, 0, 4),
     "dynamics": (1, 19, 18, 0, 0, 4),
     "constraints": (1, 19, 18, 0, 0, 4),
+    "constraints_g": (1, 19, 18, 0, 0, 4),
     "constraints_jac_x": (1, 19, 18, 0, 0, 4),
     "outputs": (1, 19, 18, 0, 0, 4),
     "energy": (1, 19, 18, 0, 0, 4),
@@ -115,6 +119,7 @@ OUTPUT_NAMES = {
     "inputs": ("values", "rates"),
     "dynamics": ("M", "f", "Z", "A", "K", "D"),
     "constraints": ("g", "G", "gt", "Z"),
+    "constraints_g": ("g", "Z"),
     "constraints_jac_x": ("C",),
     "outputs": ("y",),
     "energy": ("kinetic", "potential"),
@@ -224,6 +229,18 @@ SPARSITY = {
             ),
         ),
     },
+    "constraints_g": {
+        "g": (6, 1, (0, 6), (0, 1, 2, 3, 4, 5)),
+        "Z": (
+            19,
+            18,
+            (0, 1, 2, 3, 7, 11, 15, 16, 17, 18, 19, 20, 21, 22, 23, 24, 25, 26, 27),
+            (
+                0, 1, 2, 3, 4, 5, 6, 3, 4, 5, 6, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13,
+                14, 15, 16, 17, 18,
+            ),
+        ),
+    },
     "constraints_jac_x": {
         "C": (
             6,
@@ -241,6 +258,7 @@ N_OPS = {
     "inputs": 0,
     "dynamics": 5155,
     "constraints": 77,
+    "constraints_g": 24,
     "constraints_jac_x": 35,
     "outputs": 90,
     "energy": 957,
@@ -7104,6 +7122,85 @@ def constraints(t, x, z, u, du, p):
     r3[25] = w1
     r3[26] = w1
     return (r0, r1, r2, r3)
+
+
+def constraints_g(t, x, z, u, du, p):
+    """Kernel ``constraints_g`` (24 operations); returns the nonzeros of
+
+    g (6x1, 6 nnz)
+    Z (19x18, 27 nnz)
+    """
+    x = _vec(x, 19, "x")
+    r0 = _np.zeros(6)
+    r1 = _np.zeros(27)
+    w0 = x[0]
+    w0 = -w0
+    r0[0] = w0
+    w0 = x[1]
+    w0 = -w0
+    r0[1] = w0
+    w0 = x[2]
+    w0 = -w0
+    r0[2] = w0
+    w0 = 2.0
+    w1 = x[5]
+    w2 = x[4]
+    w3 = w1 * w2
+    w4 = x[3]
+    w5 = x[6]
+    w6 = w4 * w5
+    w3 = w3 + w6
+    w3 = w0 * w3
+    w3 = -w3
+    r0[3] = w3
+    w3 = w2 * w5
+    w6 = w4 * w1
+    w3 = w3 + w6
+    w3 = w0 * w3
+    r0[4] = w3
+    w3 = w5 * w1
+    w6 = w4 * w2
+    w3 = w3 + w6
+    w0 = w0 * w3
+    w0 = -w0
+    r0[5] = w0
+    w0 = 1.0
+    r1[0] = w0
+    r1[1] = w0
+    r1[2] = w0
+    w3 = 0.5
+    w2 = w3 * w2
+    w6 = -w2
+    r1[3] = w6
+    w4 = w3 * w4
+    r1[4] = w4
+    w5 = w3 * w5
+    r1[5] = w5
+    w3 = w3 * w1
+    w1 = -w3
+    r1[6] = w1
+    r1[7] = w1
+    w5 = -w5
+    r1[8] = w5
+    r1[9] = w4
+    r1[10] = w2
+    r1[11] = w5
+    r1[12] = w3
+    r1[13] = w6
+    r1[14] = w4
+    r1[15] = w0
+    r1[16] = w0
+    r1[17] = w0
+    r1[18] = w0
+    r1[19] = w0
+    r1[20] = w0
+    r1[21] = w0
+    r1[22] = w0
+    r1[23] = w0
+    r1[24] = w0
+    r1[25] = w0
+    r1[26] = w0
+    return (r0, r1)
 
 
 def constraints_jac_x(t, x, z, u, du, p):

@@ -7577,6 +7577,526 @@ int chain_constraints_n_w(void) { return 0; }
 
 int chain_constraints_n_ops(void) { return 1446; }
 
+/* ---- kernel constraints_g ---- */
+
+static const int chain_constraints_g_sp_in0[] = {1, 1, 0, 1, 0};
+static const int chain_constraints_g_sp_in1[] = {
+    35, 1, 0, 35, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19,
+    20, 21, 22, 23, 24, 25, 26, 27, 28, 29, 30, 31, 32, 33, 34
+};
+static const int chain_constraints_g_sp_in2[] = {
+    30, 1, 0, 30, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19,
+    20, 21, 22, 23, 24, 25, 26, 27, 28, 29
+};
+static const int chain_constraints_g_sp_in3[] = {0, 1, 0, 0};
+static const int chain_constraints_g_sp_in4[] = {0, 1, 0, 0};
+static const int chain_constraints_g_sp_in5[] = {
+    58, 1, 0, 58, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19,
+    20, 21, 22, 23, 24, 25, 26, 27, 28, 29, 30, 31, 32, 33, 34, 35, 36, 37, 38, 39, 40,
+    41, 42, 43, 44, 45, 46, 47, 48, 49, 50, 51, 52, 53, 54, 55, 56, 57
+};
+static const int* const chain_constraints_g_sp_in[6] = {
+    chain_constraints_g_sp_in0,
+    chain_constraints_g_sp_in1,
+    chain_constraints_g_sp_in2,
+    chain_constraints_g_sp_in3,
+    chain_constraints_g_sp_in4,
+    chain_constraints_g_sp_in5,
+};
+
+static const int chain_constraints_g_sp_out0[] = {
+    25, 1, 0, 25, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19,
+    20, 21, 22, 23, 24
+};
+static const int chain_constraints_g_sp_out1[] = {
+    35, 30, 0, 1, 2, 3, 7, 11, 15, 16, 17, 18, 22, 26, 30, 31, 32, 33, 37, 41, 45, 46,
+    47, 48, 52, 56, 60, 61, 62, 63, 67, 71, 75, 0, 1, 2, 3, 4, 5, 6, 3, 4, 5, 6, 3, 4,
+    5, 6, 7, 8, 9, 10, 11, 12, 13, 10, 11, 12, 13, 10, 11, 12, 13, 14, 15, 16, 17, 18,
+    19, 20, 17, 18, 19, 20, 17, 18, 19, 20, 21, 22, 23, 24, 25, 26, 27, 24, 25, 26, 27,
+    24, 25, 26, 27, 28, 29, 30, 31, 32, 33, 34, 31, 32, 33, 34, 31, 32, 33, 34
+};
+static const int* const chain_constraints_g_sp_out[2] = {
+    chain_constraints_g_sp_out0,
+    chain_constraints_g_sp_out1,
+};
+
+static const int chain_constraints_g_nnz[2] = {25, 75};
+
+static const char* const chain_constraints_g_names_out[2] = {
+    "g",
+    "Z",
+};
+
+int chain_constraints_g(const double** arg, double** res, double* w) {
+    double w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11, w12, w13, w14, w15;
+    double w16, w17, w18, w19, w20, w21, w22, w23, w24, w25, w26, w27, w28, w29, w30, w31;
+    double w32, w33, w34;
+    (void)w;
+    w0 = arg[1] ? arg[1][0] : 0.0;
+    w1 = -0.05;
+    w2 = 2.0;
+    w3 = arg[1] ? arg[1][3] : 0.0;
+    w4 = w2 * w3;
+    w4 = w4 * w3;
+    w5 = 1.0;
+    w4 = w4 - w5;
+    w6 = arg[1] ? arg[1][4] : 0.0;
+    w7 = w6 * w6;
+    w7 = w2 * w7;
+    w7 = w4 + w7;
+    w8 = w1 * w7;
+    w8 = w0 + w8;
+    w8 = -w8;
+    if (res[0]) res[0][0] = w8;
+    w8 = arg[1] ? arg[1][1] : 0.0;
+    w9 = arg[1] ? arg[1][5] : 0.0;
+    w10 = w9 * w6;
+    w11 = arg[1] ? arg[1][6] : 0.0;
+    w12 = w3 * w11;
+    w10 = w10 + w12;
+    w10 = w2 * w10;
+    w13 = w1 * w10;
+    w13 = w8 + w13;
+    w13 = -w13;
+    if (res[0]) res[0][1] = w13;
+    w13 = arg[1] ? arg[1][2] : 0.0;
+    w14 = w11 * w6;
+    w15 = w3 * w9;
+    w14 = w14 - w15;
+    w14 = w2 * w14;
+    w15 = w1 * w14;
+    w15 = w13 + w15;
+    w15 = -w15;
+    if (res[0]) res[0][2] = w15;
+    w15 = w9 * w11;
+    w16 = w3 * w6;
+    w15 = w15 - w16;
+    w15 = w2 * w15;
+    if (res[0]) res[0][3] = w15;
+    if (res[0]) res[0][4] = w10;
+    w15 = 0.05;
+    w7 = w15 * w7;
+    w0 = w0 + w7;
+    w7 = arg[1] ? arg[1][7] : 0.0;
+    w17 = arg[1] ? arg[1][10] : 0.0;
+    w18 = w2 * w17;
+    w18 = w18 * w17;
+    w18 = w18 - w5;
+    w19 = arg[1] ? arg[1][11] : 0.0;
+    w20 = w19 * w19;
+    w20 = w2 * w20;
+    w20 = w18 + w20;
+    w21 = w1 * w20;
+    w21 = w7 + w21;
+    w0 = w0 - w21;
+    if (res[0]) res[0][5] = w0;
+    w10 = w15 * w10;
+    w8 = w8 + w10;
+    w10 = arg[1] ? arg[1][8] : 0.0;
+    w0 = arg[1] ? arg[1][12] : 0.0;
+    w21 = w0 * w19;
+    w22 = arg[1] ? arg[1][13] : 0.0;
+    w23 = w17 * w22;
+    w21 = w21 + w23;
+    w21 = w2 * w21;
+    w24 = w1 * w21;
+    w24 = w10 + w24;
+    w8 = w8 - w24;
+    if (res[0]) res[0][6] = w8;
+    w14 = w15 * w14;
+    w13 = w13 + w14;
+    w14 = arg[1] ? arg[1][9] : 0.0;
+    w8 = w22 * w19;
+    w24 = w17 * w0;
+    w8 = w8 - w24;
+    w8 = w2 * w8;
+    w25 = w1 * w8;
+    w25 = w14 + w25;
+    w13 = w13 - w25;
+    if (res[0]) res[0][7] = w13;
+    w13 = w6 * w9;
+    w13 = w13 - w12;
+    w13 = w2 * w13;
+    w12 = w19 * w22;
+    w12 = w12 + w24;
+    w12 = w2 * w12;
+    w12 = w13 * w12;
+    w24 = w9 * w9;
+    w24 = w2 * w24;
+    w4 = w4 + w24;
+    w24 = w0 * w22;
+    w25 = w17 * w19;
+    w24 = w24 - w25;
+    w24 = w2 * w24;
+    w24 = w4 * w24;
+    w12 = w12 + w24;
+    w24 = w11 * w9;
+    w24 = w24 + w16;
+    w24 = w2 * w24;
+    w16 = w22 * w22;
+    w16 = w2 * w16;
+    w16 = w18 + w16;
+    w16 = w24 * w16;
+    w12 = w12 + w16;
+    if (res[0]) res[0][8] = w12;
+    w13 = w13 * w20;
+    w4 = w4 * w21;
+    w13 = w13 + w4;
+    w24 = w24 * w8;
+    w13 = w13 + w24;
+    if (res[0]) res[0][9] = w13;
+    w20 = w15 * w20;
+    w7 = w7 + w20;
+    w20 = arg[1] ? arg[1][14] : 0.0;
+    w13 = arg[1] ? arg[1][17] : 0.0;
+    w24 = w2 * w13;
+    w24 = w24 * w13;
+    w24 = w24 - w5;
+    w4 = arg[1] ? arg[1][18] : 0.0;
+    w12 = w4 * w4;
+    w12 = w2 * w12;
+    w12 = w24 + w12;
+    w16 = w1 * w12;
+    w16 = w20 + w16;
+    w7 = w7 - w16;
+    if (res[0]) res[0][10] = w7;
+    w21 = w15 * w21;
+    w10 = w10 + w21;
+    w21 = arg[1] ? arg[1][15] : 0.0;
+    w7 = arg[1] ? arg[1][19] : 0.0;
+    w16 = w7 * w4;
+    w26 = arg[1] ? arg[1][20] : 0.0;
+    w27 = w13 * w26;
+    w16 = w16 + w27;
+    w16 = w2 * w16;
+    w28 = w1 * w16;
+    w28 = w21 + w28;
+    w10 = w10 - w28;
+    if (res[0]) res[0][11] = w10;
+    w8 = w15 * w8;
+    w14 = w14 + w8;
+    w8 = arg[1] ? arg[1][16] : 0.0;
+    w10 = w26 * w4;
+    w28 = w13 * w7;
+    w10 = w10 - w28;
+    w10 = w2 * w10;
+    w29 = w1 * w10;
+    w29 = w8 + w29;
+    w14 = w14 - w29;
+    if (res[0]) res[0][12] = w14;
+    w14 = w19 * w0;
+    w14 = w14 - w23;
+    w14 = w2 * w14;
+    w23 = w4 * w26;
+    w23 = w23 + w28;
+    w23 = w2 * w23;
+    w23 = w14 * w23;
+    w28 = w0 * w0;
+    w28 = w2 * w28;
+    w18 = w18 + w28;
+    w28 = w7 * w26;
+    w29 = w13 * w4;
+    w28 = w28 - w29;
+    w28 = w2 * w28;
+    w28 = w18 * w28;
+    w23 = w23 + w28;
+    w28 = w22 * w0;
+    w28 = w28 + w25;
+    w28 = w2 * w28;
+    w25 = w26 * w26;
+    w25 = w2 * w25;
+    w25 = w24 + w25;
+    w25 = w28 * w25;
+    w23 = w23 + w25;
+    if (res[0]) res[0][13] = w23;
+    w14 = w14 * w12;
+    w18 = w18 * w16;
+    w14 = w14 + w18;
+    w28 = w28 * w10;
+    w14 = w14 + w28;
+    if (res[0]) res[0][14] = w14;
+    w12 = w15 * w12;
+    w20 = w20 + w12;
+    w12 = arg[1] ? arg[1][21] : 0.0;
+    w14 = arg[1] ? arg[1][24] : 0.0;
+    w28 = w2 * w14;
+    w28 = w28 * w14;
+    w28 = w28 - w5;
+    w18 = arg[1] ? arg[1][25] : 0.0;
+    w23 = w18 * w18;
+    w23 = w2 * w23;
+    w23 = w28 + w23;
+    w25 = w1 * w23;
+    w25 = w12 + w25;
+    w20 = w20 - w25;
+    if (res[0]) res[0][15] = w20;
+    w16 = w15 * w16;
+    w21 = w21 + w16;
+    w16 = arg[1] ? arg[1][22] : 0.0;
+    w20 = arg[1] ? arg[1][26] : 0.0;
+    w25 = w20 * w18;
+    w30 = arg[1] ? arg[1][27] : 0.0;
+    w31 = w14 * w30;
+    w25 = w25 + w31;
+    w25 = w2 * w25;
+    w32 = w1 * w25;
+    w32 = w16 + w32;
+    w21 = w21 - w32;
+    if (res[0]) res[0][16] = w21;
+    w10 = w15 * w10;
+    w8 = w8 + w10;
+    w10 = arg[1] ? arg[1][23] : 0.0;
+    w21 = w30 * w18;
+    w32 = w14 * w20;
+    w21 = w21 - w32;
+    w21 = w2 * w21;
+    w33 = w1 * w21;
+    w33 = w10 + w33;
+    w8 = w8 - w33;
+    if (res[0]) res[0][17] = w8;
+    w8 = w4 * w7;
+    w8 = w8 - w27;
+    w8 = w2 * w8;
+    w27 = w18 * w30;
+    w27 = w27 + w32;
+    w27 = w2 * w27;
+    w27 = w8 * w27;
+    w32 = w7 * w7;
+    w32 = w2 * w32;
+    w24 = w24 + w32;
+    w32 = w20 * w30;
+    w33 = w14 * w18;
+    w32 = w32 - w33;
+    w32 = w2 * w32;
+    w32 = w24 * w32;
+    w27 = w27 + w32;
+    w32 = w26 * w7;
+    w32 = w32 + w29;
+    w32 = w2 * w32;
+    w29 = w30 * w30;
+    w29 = w2 * w29;
+    w29 = w28 + w29;
+    w29 = w32 * w29;
+    w27 = w27 + w29;
+    if (res[0]) res[0][18] = w27;
+    w8 = w8 * w23;
+    w24 = w24 * w25;
+    w8 = w8 + w24;
+    w32 = w32 * w21;
+    w8 = w8 + w32;
+    if (res[0]) res[0][19] = w8;
+    w23 = w15 * w23;
+    w12 = w12 + w23;
+    w23 = arg[1] ? arg[1][28] : 0.0;
+    w8 = arg[1] ? arg[1][31] : 0.0;
+    w32 = w2 * w8;
+    w32 = w32 * w8;
+    w32 = w32 - w5;
+    w24 = arg[1] ? arg[1][32] : 0.0;
+    w27 = w24 * w24;
+    w27 = w2 * w27;
+    w27 = w32 + w27;
+    w29 = w1 * w27;
+    w23 = w23 + w29;
+    w12 = w12 - w23;
+    if (res[0]) res[0][20] = w12;
+    w25 = w15 * w25;
+    w16 = w16 + w25;
+    w25 = arg[1] ? arg[1][29] : 0.0;
+    w12 = arg[1] ? arg[1][33] : 0.0;
+    w23 = w12 * w24;
+    w29 = arg[1] ? arg[1][34] : 0.0;
+    w34 = w8 * w29;
+    w23 = w23 + w34;
+    w23 = w2 * w23;
+    w34 = w1 * w23;
+    w25 = w25 + w34;
+    w16 = w16 - w25;
+    if (res[0]) res[0][21] = w16;
+    w15 = w15 * w21;
+    w10 = w10 + w15;
+    w15 = arg[1] ? arg[1][30] : 0.0;
+    w21 = w29 * w24;
+    w16 = w8 * w12;
+    w21 = w21 - w16;
+    w21 = w2 * w21;
+    w1 = w1 * w21;
+    w15 = w15 + w1;
+    w10 = w10 - w15;
+    if (res[0]) res[0][22] = w10;
+    w10 = w18 * w20;
+    w10 = w10 - w31;
+    w10 = w2 * w10;
+    w31 = w24 * w29;
+    w31 = w31 + w16;
+    w31 = w2 * w31;
+    w31 = w10 * w31;
+    w16 = w20 * w20;
+    w16 = w2 * w16;
+    w28 = w28 + w16;
+    w16 = w12 * w29;
+    w15 = w8 * w24;
+    w16 = w16 - w15;
+    w16 = w2 * w16;
+    w16 = w28 * w16;
+    w31 = w31 + w16;
+    w16 = w30 * w20;
+    w16 = w16 + w33;
+    w16 = w2 * w16;
+    w33 = w29 * w29;
+    w2 = w2 * w33;
+    w32 = w32 + w2;
+    w32 = w16 * w32;
+    w31 = w31 + w32;
+    if (res[0]) res[0][23] = w31;
+    w10 = w10 * w27;
+    w28 = w28 * w23;
+    w10 = w10 + w28;
+    w16 = w16 * w21;
+    w10 = w10 + w16;
+    if (res[0]) res[0][24] = w10;
+    if (res[1]) res[1][0] = w5;
+    if (res[1]) res[1][1] = w5;
+    if (res[1]) res[1][2] = w5;
+    w10 = 0.5;
+    w6 = w10 * w6;
+    w16 = -w6;
+    if (res[1]) res[1][3] = w16;
+    w3 = w10 * w3;
+    if (res[1]) res[1][4] = w3;
+    w11 = w10 * w11;
+    if (res[1]) res[1][5] = w11;
+    w9 = w10 * w9;
+    w21 = -w9;
+    if (res[1]) res[1][6] = w21;
+    if (res[1]) res[1][7] = w21;
+    w11 = -w11;
+    if (res[1]) res[1][8] = w11;
+    if (res[1]) res[1][9] = w3;
+    if (res[1]) res[1][10] = w6;
+    if (res[1]) res[1][11] = w11;
+    if (res[1]) res[1][12] = w9;
+    if (res[1]) res[1][13] = w16;
+    if (res[1]) res[1][14] = w3;
+    if (res[1]) res[1][15] = w5;
+    if (res[1]) res[1][16] = w5;
+    if (res[1]) res[1][17] = w5;
+    w19 = w10 * w19;
+    w3 = -w19;
+    if (res[1]) res[1][18] = w3;
+    w17 = w10 * w17;
+    if (res[1]) res[1][19] = w17;
+    w22 = w10 * w22;
+    if (res[1]) res[1][20] = w22;
+    w0 = w10 * w0;
+    w16 = -w0;
+    if (res[1]) res[1][21] = w16;
+    if (res[1]) res[1][22] = w16;
+    w22 = -w22;
+    if (res[1]) res[1][23] = w22;
+    if (res[1]) res[1][24] = w17;
+    if (res[1]) res[1][25] = w19;
+    if (res[1]) res[1][26] = w22;
+    if (res[1]) res[1][27] = w0;
+    if (res[1]) res[1][28] = w3;
+    if (res[1]) res[1][29] = w17;
+    if (res[1]) res[1][30] = w5;
+    if (res[1]) res[1][31] = w5;
+    if (res[1]) res[1][32] = w5;
+    w4 = w10 * w4;
+    w17 = -w4;
+    if (res[1]) res[1][33] = w17;
+    w13 = w10 * w13;
+    if (res[1]) res[1][34] = w13;
+    w26 = w10 * w26;
+    if (res[1]) res[1][35] = w26;
+    w7 = w10 * w7;
+    w3 = -w7;
+    if (res[1]) res[1][36] = w3;
+    if (res[1]) res[1][37] = w3;
+    w26 = -w26;
+    if (res[1]) res[1][38] = w26;
+    if (res[1]) res[1][39] = w13;
+    if (res[1]) res[1][40] = w4;
+    if (res[1]) res[1][41] = w26;
+    if (res[1]) res[1][42] = w7;
+    if (res[1]) res[1][43] = w17;
+    if (res[1]) res[1][44] = w13;
+    if (res[1]) res[1][45] = w5;
+    if (res[1]) res[1][46] = w5;
+    if (res[1]) res[1][47] = w5;
+    w18 = w10 * w18;
+    w13 = -w18;
+    if (res[1]) res[1][48] = w13;
+    w14 = w10 * w14;
+    if (res[1]) res[1][49] = w14;
+    w30 = w10 * w30;
+    if (res[1]) res[1][50] = w30;
+    w20 = w10 * w20;
+    w17 = -w20;
+    if (res[1]) res[1][51] = w17;
+    if (res[1]) res[1][52] = w17;
+    w30 = -w30;
+    if (res[1]) res[1][53] = w30;
+    if (res[1]) res[1][54] = w14;
+    if (res[1]) res[1][55] = w18;
+    if (res[1]) res[1][56] = w30;
+    if (res[1]) res[1][57] = w20;
+    if (res[1]) res[1][58] = w13;
+    if (res[1]) res[1][59] = w14;
+    if (res[1]) res[1][60] = w5;
+    if (res[1]) res[1][61] = w5;
+    if (res[1]) res[1][62] = w5;
+    w24 = w10 * w24;
+    w5 = -w24;
+    if (res[1]) res[1][63] = w5;
+    w8 = w10 * w8;
+    if (res[1]) res[1][64] = w8;
+    w29 = w10 * w29;
+    if (res[1]) res[1][65] = w29;
+    w10 = w10 * w12;
+    w12 = -w10;
+    if (res[1]) res[1][66] = w12;
+    if (res[1]) res[1][67] = w12;
+    w29 = -w29;
+    if (res[1]) res[1][68] = w29;
+    if (res[1]) res[1][69] = w8;
+    if (res[1]) res[1][70] = w24;
+    if (res[1]) res[1][71] = w29;
+    if (res[1]) res[1][72] = w10;
+    if (res[1]) res[1][73] = w5;
+    if (res[1]) res[1][74] = w8;
+    return 0;
+}
+
+int chain_constraints_g_n_in(void) { return 6; }
+
+int chain_constraints_g_n_out(void) { return 2; }
+
+const char* chain_constraints_g_name_in(int i) {
+    return i >= 0 && i < 6 ? chain_names_in[i] : 0;
+}
+
+const char* chain_constraints_g_name_out(int i) {
+    return i >= 0 && i < 2 ? chain_constraints_g_names_out[i] : 0;
+}
+
+const int* chain_constraints_g_sparsity_in(int i) {
+    return i >= 0 && i < 6 ? chain_constraints_g_sp_in[i] : 0;
+}
+
+const int* chain_constraints_g_sparsity_out(int i) {
+    return i >= 0 && i < 2 ? chain_constraints_g_sp_out[i] : 0;
+}
+
+int chain_constraints_g_nnz_out(int i) {
+    return i >= 0 && i < 2 ? chain_constraints_g_nnz[i] : -1;
+}
+
+int chain_constraints_g_n_w(void) { return 0; }
+
+int chain_constraints_g_n_ops(void) { return 294; }
+
 /* ---- kernel constraints_jac_x ---- */
 
 static const int chain_constraints_jac_x_sp_in0[] = {1, 1, 0, 1, 0};
@@ -11112,6 +11632,11 @@ const modeler_kernel chain_kernels[CHAIN_N_KERNELS] = {
         "constraints", chain_constraints, chain_constraints_n_in, chain_constraints_n_out,
         chain_constraints_name_in, chain_constraints_name_out, chain_constraints_sparsity_in,
         chain_constraints_sparsity_out, chain_constraints_nnz_out, chain_constraints_n_w, chain_constraints_n_ops,
+    },
+    {
+        "constraints_g", chain_constraints_g, chain_constraints_g_n_in, chain_constraints_g_n_out,
+        chain_constraints_g_name_in, chain_constraints_g_name_out, chain_constraints_g_sparsity_in,
+        chain_constraints_g_sparsity_out, chain_constraints_g_nnz_out, chain_constraints_g_n_w, chain_constraints_g_n_ops,
     },
     {
         "constraints_jac_x", chain_constraints_jac_x, chain_constraints_jac_x_n_in, chain_constraints_jac_x_n_out,

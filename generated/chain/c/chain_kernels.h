@@ -28,7 +28,7 @@ extern "C" {
 #define CHAIN_N_Y 1
 
 /* Number of kernels in chain_kernels[]. */
-#define CHAIN_N_KERNELS 6
+#define CHAIN_N_KERNELS 7
 
 #ifndef MODELER_KERNEL_ABI
 /* Version of the kernel ABI below; shared by all modeler-generated models. */
@@ -85,6 +85,18 @@ const int* chain_constraints_sparsity_out(int i);
 int chain_constraints_nnz_out(int i);
 int chain_constraints_n_w(void);
 int chain_constraints_n_ops(void);
+
+/* Kernel constraints_g: 294 operations; outputs g (25x1, 25 nnz), Z (35x30, 75 nnz). */
+int chain_constraints_g(const double** arg, double** res, double* w);
+int chain_constraints_g_n_in(void);
+int chain_constraints_g_n_out(void);
+const char* chain_constraints_g_name_in(int i);
+const char* chain_constraints_g_name_out(int i);
+const int* chain_constraints_g_sparsity_in(int i);
+const int* chain_constraints_g_sparsity_out(int i);
+int chain_constraints_g_nnz_out(int i);
+int chain_constraints_g_n_w(void);
+int chain_constraints_g_n_ops(void);
 
 /* Kernel constraints_jac_x: 2539 operations; outputs C (25x35, 180 nnz). */
 int chain_constraints_jac_x(const double** arg, double** res, double* w);

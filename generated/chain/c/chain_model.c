@@ -670,8 +670,9 @@ static const modeler_model chain_model_data = {
     &chain_kernels[0],  /* inputs */
     &chain_kernels[1],  /* dynamics */
     &chain_kernels[2],  /* constraints */
-    &chain_kernels[3],  /* constraints_jac_x */
-    &chain_kernels[4],  /* outputs */
+    &chain_kernels[3],  /* constraints_g */
+    &chain_kernels[4],  /* constraints_jac_x */
+    &chain_kernels[5],  /* outputs */
     0,  /* no controllers */
     &chain_plan,
 };

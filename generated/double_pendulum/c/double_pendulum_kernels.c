@@ -1133,6 +1133,233 @@ int double_pendulum_constraints_n_w(void) { return 0; }
 
 int double_pendulum_constraints_n_ops(void) { return 462; }
 
+/* ---- kernel constraints_g ---- */
+
+static const int double_pendulum_constraints_g_sp_in0[] = {1, 1, 0, 1, 0};
+static const int double_pendulum_constraints_g_sp_in1[] = {14, 1, 0, 14, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13};
+static const int double_pendulum_constraints_g_sp_in2[] = {12, 1, 0, 12, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11};
+static const int double_pendulum_constraints_g_sp_in3[] = {0, 1, 0, 0};
+static const int double_pendulum_constraints_g_sp_in4[] = {0, 1, 0, 0};
+static const int double_pendulum_constraints_g_sp_in5[] = {17, 1, 0, 17, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16};
+static const int* const double_pendulum_constraints_g_sp_in[6] = {
+    double_pendulum_constraints_g_sp_in0,
+    double_pendulum_constraints_g_sp_in1,
+    double_pendulum_constraints_g_sp_in2,
+    double_pendulum_constraints_g_sp_in3,
+    double_pendulum_constraints_g_sp_in4,
+    double_pendulum_constraints_g_sp_in5,
+};
+
+static const int double_pendulum_constraints_g_sp_out0[] = {10, 1, 0, 10, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9};
+static const int double_pendulum_constraints_g_sp_out1[] = {
+    14, 12, 0, 1, 2, 3, 7, 11, 15, 16, 17, 18, 22, 26, 30, 0, 1, 2, 3, 4, 5, 6, 3, 4, 5,
+    6, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 10, 11, 12, 13, 10, 11, 12, 13
+};
+static const int* const double_pendulum_constraints_g_sp_out[2] = {
+    double_pendulum_constraints_g_sp_out0,
+    double_pendulum_constraints_g_sp_out1,
+};
+
+static const int double_pendulum_constraints_g_nnz[2] = {10, 30};
+
+static const char* const double_pendulum_constraints_g_names_out[2] = {
+    "g",
+    "Z",
+};
+
+int double_pendulum_constraints_g(const double** arg, double** res, double* w) {
+    double w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11, w12, w13, w14, w15;
+    double w16, w17, w18, w19, w20, w21, w22;
+    (void)w;
+    w0 = arg[1] ? arg[1][0] : 0.0;
+    w1 = -0.25;
+    w2 = 2.0;
+    w3 = arg[1] ? arg[1][3] : 0.0;
+    w4 = w2 * w3;
+    w4 = w4 * w3;
+    w5 = 1.0;
+    w4 = w4 - w5;
+    w6 = arg[1] ? arg[1][4] : 0.0;
+    w7 = w6 * w6;
+    w7 = w2 * w7;
+    w7 = w4 + w7;
+    w8 = w1 * w7;
+    w8 = w0 + w8;
+    w8 = -w8;
+    if (res[0]) res[0][0] = w8;
+    w8 = arg[1] ? arg[1][1] : 0.0;
+    w9 = arg[1] ? arg[1][5] : 0.0;
+    w10 = w9 * w6;
+    w11 = arg[1] ? arg[1][6] : 0.0;
+    w12 = w3 * w11;
+    w10 = w10 + w12;
+    w10 = w2 * w10;
+    w13 = w1 * w10;
+    w13 = w8 + w13;
+    w13 = -w13;
+    if (res[0]) res[0][1] = w13;
+    w13 = arg[1] ? arg[1][2] : 0.0;
+    w14 = w11 * w6;
+    w15 = w3 * w9;
+    w14 = w14 - w15;
+    w14 = w2 * w14;
+    w15 = w1 * w14;
+    w15 = w13 + w15;
+    w15 = -w15;
+    if (res[0]) res[0][2] = w15;
+    w15 = w9 * w11;
+    w16 = w3 * w6;
+    w15 = w15 - w16;
+    w15 = w2 * w15;
+    if (res[0]) res[0][3] = w15;
+    if (res[0]) res[0][4] = w10;
+    w15 = 0.25;
+    w7 = w15 * w7;
+    w0 = w0 + w7;
+    w7 = arg[1] ? arg[1][7] : 0.0;
+    w17 = arg[1] ? arg[1][10] : 0.0;
+    w18 = w2 * w17;
+    w18 = w18 * w17;
+    w18 = w18 - w5;
+    w19 = arg[1] ? arg[1][11] : 0.0;
+    w20 = w19 * w19;
+    w20 = w2 * w20;
+    w20 = w18 + w20;
+    w21 = w1 * w20;
+    w7 = w7 + w21;
+    w0 = w0 - w7;
+    if (res[0]) res[0][5] = w0;
+    w10 = w15 * w10;
+    w8 = w8 + w10;
+    w10 = arg[1] ? arg[1][8] : 0.0;
+    w0 = arg[1] ? arg[1][12] : 0.0;
+    w7 = w0 * w19;
+    w21 = arg[1] ? arg[1][13] : 0.0;
+    w22 = w17 * w21;
+    w7 = w7 + w22;
+    w7 = w2 * w7;
+    w22 = w1 * w7;
+    w10 = w10 + w22;
+    w8 = w8 - w10;
+    if (res[0]) res[0][6] = w8;
+    w15 = w15 * w14;
+    w13 = w13 + w15;
+    w15 = arg[1] ? arg[1][9] : 0.0;
+    w14 = w21 * w19;
+    w8 = w17 * w0;
+    w14 = w14 - w8;
+    w14 = w2 * w14;
+    w1 = w1 * w14;
+    w15 = w15 + w1;
+    w13 = w13 - w15;
+    if (res[0]) res[0][7] = w13;
+    w13 = w6 * w9;
+    w13 = w13 - w12;
+    w13 = w2 * w13;
+    w12 = w19 * w21;
+    w12 = w12 + w8;
+    w12 = w2 * w12;
+    w12 = w13 * w12;
+    w8 = w9 * w9;
+    w8 = w2 * w8;
+    w4 = w4 + w8;
+    w8 = w0 * w21;
+    w15 = w17 * w19;
+    w8 = w8 - w15;
+    w8 = w2 * w8;
+    w8 = w4 * w8;
+    w12 = w12 + w8;
+    w8 = w11 * w9;
+    w8 = w8 + w16;
+    w8 = w2 * w8;
+    w16 = w21 * w21;
+    w2 = w2 * w16;
+    w18 = w18 + w2;
+    w18 = w8 * w18;
+    w12 = w12 + w18;
+    if (res[0]) res[0][8] = w12;
+    w13 = w13 * w20;
+    w4 = w4 * w7;
+    w13 = w13 + w4;
+    w8 = w8 * w14;
+    w13 = w13 + w8;
+    if (res[0]) res[0][9] = w13;
+    if (res[1]) res[1][0] = w5;
+    if (res[1]) res[1][1] = w5;
+    if (res[1]) res[1][2] = w5;
+    w13 = 0.5;
+    w6 = w13 * w6;
+    w8 = -w6;
+    if (res[1]) res[1][3] = w8;
+    w3 = w13 * w3;
+    if (res[1]) res[1][4] = w3;
+    w11 = w13 * w11;
+    if (res[1]) res[1][5] = w11;
+    w9 = w13 * w9;
+    w14 = -w9;
+    if (res[1]) res[1][6] = w14;
+    if (res[1]) res[1][7] = w14;
+    w11 = -w11;
+    if (res[1]) res[1][8] = w11;
+    if (res[1]) res[1][9] = w3;
+    if (res[1]) res[1][10] = w6;
+    if (res[1]) res[1][11] = w11;
+    if (res[1]) res[1][12] = w9;
+    if (res[1]) res[1][13] = w8;
+    if (res[1]) res[1][14] = w3;
+    if (res[1]) res[1][15] = w5;
+    if (res[1]) res[1][16] = w5;
+    if (res[1]) res[1][17] = w5;
+    w19 = w13 * w19;
+    w5 = -w19;
+    if (res[1]) res[1][18] = w5;
+    w17 = w13 * w17;
+    if (res[1]) res[1][19] = w17;
+    w21 = w13 * w21;
+    if (res[1]) res[1][20] = w21;
+    w13 = w13 * w0;
+    w0 = -w13;
+    if (res[1]) res[1][21] = w0;
+    if (res[1]) res[1][22] = w0;
+    w21 = -w21;
+    if (res[1]) res[1][23] = w21;
+    if (res[1]) res[1][24] = w17;
+    if (res[1]) res[1][25] = w19;
+    if (res[1]) res[1][26] = w21;
+    if (res[1]) res[1][27] = w13;
+    if (res[1]) res[1][28] = w5;
+    if (res[1]) res[1][29] = w17;
+    return 0;
+}
+
+int double_pendulum_constraints_g_n_in(void) { return 6; }
+
+int double_pendulum_constraints_g_n_out(void) { return 2; }
+
+const char* double_pendulum_constraints_g_name_in(int i) {
+    return i >= 0 && i < 6 ? double_pendulum_names_in[i] : 0;
+}
+
+const char* double_pendulum_constraints_g_name_out(int i) {
+    return i >= 0 && i < 2 ? double_pendulum_constraints_g_names_out[i] : 0;
+}
+
+const int* double_pendulum_constraints_g_sparsity_in(int i) {
+    return i >= 0 && i < 6 ? double_pendulum_constraints_g_sp_in[i] : 0;
+}
+
+const int* double_pendulum_constraints_g_sparsity_out(int i) {
+    return i >= 0 && i < 2 ? double_pendulum_constraints_g_sp_out[i] : 0;
+}
+
+int double_pendulum_constraints_g_nnz_out(int i) {
+    return i >= 0 && i < 2 ? double_pendulum_constraints_g_nnz[i] : -1;
+}
+
+int double_pendulum_constraints_g_n_w(void) { return 0; }
+
+int double_pendulum_constraints_g_n_ops(void) { return 99; }
+
 /* ---- kernel constraints_jac_x ---- */
 
 static const int double_pendulum_constraints_jac_x_sp_in0[] = {1, 1, 0, 1, 0};
@@ -2305,6 +2532,11 @@ const modeler_kernel double_pendulum_kernels[DOUBLE_PENDULUM_N_KERNELS] = {
         "constraints", double_pendulum_constraints, double_pendulum_constraints_n_in, double_pendulum_constraints_n_out,
         double_pendulum_constraints_name_in, double_pendulum_constraints_name_out, double_pendulum_constraints_sparsity_in,
         double_pendulum_constraints_sparsity_out, double_pendulum_constraints_nnz_out, double_pendulum_constraints_n_w, double_pendulum_constraints_n_ops,
+    },
+    {
+        "constraints_g", double_pendulum_constraints_g, double_pendulum_constraints_g_n_in, double_pendulum_constraints_g_n_out,
+        double_pendulum_constraints_g_name_in, double_pendulum_constraints_g_name_out, double_pendulum_constraints_g_sparsity_in,
+        double_pendulum_constraints_g_sparsity_out, double_pendulum_constraints_g_nnz_out, double_pendulum_constraints_g_n_w, double_pendulum_constraints_g_n_ops,
     },
     {
         "constraints_jac_x", double_pendulum_constraints_jac_x, double_pendulum_constraints_jac_x_n_in, double_pendulum_constraints_jac_x_n_out,

@@ -28,7 +28,7 @@ extern "C" {
 #define DOUBLE_PENDULUM_N_Y 2
 
 /* Number of kernels in double_pendulum_kernels[]. */
-#define DOUBLE_PENDULUM_N_KERNELS 6
+#define DOUBLE_PENDULUM_N_KERNELS 7
 
 #ifndef MODELER_KERNEL_ABI
 /* Version of the kernel ABI below; shared by all modeler-generated models. */
@@ -85,6 +85,18 @@ const int* double_pendulum_constraints_sparsity_out(int i);
 int double_pendulum_constraints_nnz_out(int i);
 int double_pendulum_constraints_n_w(void);
 int double_pendulum_constraints_n_ops(void);
+
+/* Kernel constraints_g: 99 operations; outputs g (10x1, 10 nnz), Z (14x12, 30 nnz). */
+int double_pendulum_constraints_g(const double** arg, double** res, double* w);
+int double_pendulum_constraints_g_n_in(void);
+int double_pendulum_constraints_g_n_out(void);
+const char* double_pendulum_constraints_g_name_in(int i);
+const char* double_pendulum_constraints_g_name_out(int i);
+const int* double_pendulum_constraints_g_sparsity_in(int i);
+const int* double_pendulum_constraints_g_sparsity_out(int i);
+int double_pendulum_constraints_g_nnz_out(int i);
+int double_pendulum_constraints_g_n_w(void);
+int double_pendulum_constraints_g_n_ops(void);
 
 /* Kernel constraints_jac_x: 744 operations; outputs C (10x14, 60 nnz). */
 int double_pendulum_constraints_jac_x(const double** arg, double** res, double* w);

@@ -293,8 +293,9 @@ static const modeler_model double_pendulum_model_data = {
     &double_pendulum_kernels[0],  /* inputs */
     &double_pendulum_kernels[1],  /* dynamics */
     &double_pendulum_kernels[2],  /* constraints */
-    &double_pendulum_kernels[3],  /* constraints_jac_x */
-    &double_pendulum_kernels[4],  /* outputs */
+    &double_pendulum_kernels[3],  /* constraints_g */
+    &double_pendulum_kernels[4],  /* constraints_jac_x */
+    &double_pendulum_kernels[5],  /* outputs */
     0,  /* no controllers */
     &double_pendulum_plan,
 };

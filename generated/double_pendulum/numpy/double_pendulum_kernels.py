@@ -204,13 +204,17 @@ META = {
 INPUT_NAMES = ("t", "x", "z", "u", "du", "p")
 
 #: Kernel names, in generation order.
-KERNELS = ("inputs", "dynamics", "constraints", "constraints_jac_x", "outputs", "energy")
+KERNELS = (
+    "inputs", "dynamics", "constraints", "constraints_g", "constraints_jac_x",
+    "outputs", "energy",
+)
 
 #: Per kernel: the length of each argument, in ``INPUT_NAMES`` order.
 INPUT_SIZES = {
     "inputs": (1, 14, 12, 0, 0, 17),
     "dynamics": (1, 14, 12, 0, 0, 17),
     "constraints": (1, 14, 12, 0, 0, 17),
+    "constraints_g": (1, 14, 12, 0, 0, 17),
     "constraints_jac_x": (1, 14, 12, 0, 0, 17),
     "outputs": (1, 14, 12, 0, 0, 17),
     "energy": (1, 14, 12, 0, 0, 17),
@@ -221,6 +225,7 @@ OUTPUT_NAMES = {
     "inputs": ("values", "rates"),
     "dynamics": ("M", "f", "Z", "A", "K", "D"),
     "constraints": ("g", "G", "gt", "Z"),
+    "constraints_g": ("g", "Z"),
     "constraints_jac_x": ("C",),
     "outputs": ("y",),
     "energy": ("kinetic", "potential"),
@@ -289,6 +294,18 @@ SPARSITY = {
             ),
         ),
     },
+    "constraints_g": {
+        "g": (10, 1, (0, 10), (0, 1, 2, 3, 4, 5, 6, 7, 8, 9)),
+        "Z": (
+            14,
+            12,
+            (0, 1, 2, 3, 7, 11, 15, 16, 17, 18, 22, 26, 30),
+            (
+                0, 1, 2, 3, 4, 5, 6, 3, 4, 5, 6, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13,
+                10, 11, 12, 13, 10, 11, 12, 13,
+            ),
+        ),
+    },
     "constraints_jac_x": {
         "C": (
             10,
@@ -310,6 +327,7 @@ N_OPS = {
     "inputs": 0,
     "dynamics": 164,
     "constraints": 462,
+    "constraints_g": 99,
     "constraints_jac_x": 744,
     "outputs": 8,
     "energy": 74,
@@ -1252,6 +1270,176 @@ def constraints(t, x, z, u, du, p):
     r3[28] = w6
     r3[29] = w18
     return (r0, r1, r2, r3)
+
+
+def constraints_g(t, x, z, u, du, p):
+    """Kernel ``constraints_g`` (99 operations); returns the nonzeros of
+
+    g (10x1, 10 nnz)
+    Z (14x12, 30 nnz)
+    """
+    x = _vec(x, 14, "x")
+    r0 = _np.zeros(10)
+    r1 = _np.zeros(30)
+    w0 = x[0]
+    w1 = -0.25
+    w2 = 2.0
+    w3 = x[3]
+    w4 = w2 * w3
+    w4 = w4 * w3
+    w5 = 1.0
+    w4 = w4 - w5
+    w6 = x[4]
+    w7 = w6 * w6
+    w7 = w2 * w7
+    w7 = w4 + w7
+    w8 = w1 * w7
+    w8 = w0 + w8
+    w8 = -w8
+    r0[0] = w8
+    w8 = x[1]
+    w9 = x[5]
+    w10 = w9 * w6
+    w11 = x[6]
+    w12 = w3 * w11
+    w10 = w10 + w12
+    w10 = w2 * w10
+    w13 = w1 * w10
+    w13 = w8 + w13
+    w13 = -w13
+    r0[1] = w13
+    w13 = x[2]
+    w14 = w11 * w6
+    w15 = w3 * w9
+    w14 = w14 - w15
+    w14 = w2 * w14
+    w15 = w1 * w14
+    w15 = w13 + w15
+    w15 = -w15
+    r0[2] = w15
+    w15 = w9 * w11
+    w16 = w3 * w6
+    w15 = w15 - w16
+    w15 = w2 * w15
+    r0[3] = w15
+    r0[4] = w10
+    w15 = 0.25
+    w7 = w15 * w7
+    w0 = w0 + w7
+    w7 = x[7]
+    w17 = x[10]
+    w18 = w2 * w17
+    w18 = w18 * w17
+    w18 = w18 - w5
+    w19 = x[11]
+    w20 = w19 * w19
+    w20 = w2 * w20
+    w20 = w18 + w20
+    w21 = w1 * w20
+    w7 = w7 + w21
+    w0 = w0 - w7
+    r0[5] = w0
+    w10 = w15 * w10
+    w8 = w8 + w10
+    w10 = x[8]
+    w0 = x[12]
+    w7 = w0 * w19
+    w21 = x[13]
+    w22 = w17 * w21
+    w7 = w7 + w22
+    w7 = w2 * w7
+    w22 = w1 * w7
+    w10 = w10 + w22
+    w8 = w8 - w10
+    r0[6] = w8
+    w15 = w15 * w14
+    w13 = w13 + w15
+    w15 = x[9]
+    w14 = w21 * w19
+    w8 = w17 * w0
+    w14 = w14 - w8
+    w14 = w2 * w14
+    w1 = w1 * w14
+    w15 = w15 + w1
+    w13 = w13 - w15
+    r0[7] = w13
+    w13 = w6 * w9
+    w13 = w13 - w12
+    w13 = w2 * w13
+    w12 = w19 * w21
+    w12 = w12 + w8
+    w12 = w2 * w12
+    w12 = w13 * w12
+    w8 = w9 * w9
+    w8 = w2 * w8
+    w4 = w4 + w8
+    w8 = w0 * w21
+    w15 = w17 * w19
+    w8 = w8 - w15
+    w8 = w2 * w8
+    w8 = w4 * w8
+    w12 = w12 + w8
+    w8 = w11 * w9
+    w8 = w8 + w16
+    w8 = w2 * w8
+    w16 = w21 * w21
+    w2 = w2 * w16
+    w18 = w18 + w2
+    w18 = w8 * w18
+    w12 = w12 + w18
+    r0[8] = w12
+    w13 = w13 * w20
+    w4 = w4 * w7
+    w13 = w13 + w4
+    w8 = w8 * w14
+    w13 = w13 + w8
+    r0[9] = w13
+    r1[0] = w5
+    r1[1] = w5
+    r1[2] = w5
+    w13 = 0.5
+    w6 = w13 * w6
+    w8 = -w6
+    r1[3] = w8
+    w3 = w13 * w3
+    r1[4] = w3
+    w11 = w13 * w11
+    r1[5] = w11
+    w9 = w13 * w9
+    w14 = -w9
+    r1[6] = w14
+    r1[7] = w14
+    w11 = -w11
+    r1[8] = w11
+    r1[9] = w3
+    r1[10] = w6
+    r1[11] = w11
+    r1[12] = w9
+    r1[13] = w8
+    r1[14] = w3
+    r1[15] = w5
+    r1[16] = w5
+    r1[17] = w5
+    w19 = w13 * w19
+    w5 = -w19
+    r1[18] = w5
+    w17 = w13 * w17
+    r1[19] = w17
+    w21 = w13 * w21
+    r1[20] = w21
+    w13 = w13 * w0
+    w0 = -w13
+    r1[21] = w0
+    r1[22] = w0
+    w21 = -w21
+    r1[23] = w21
+    r1[24] = w17
+    r1[25] = w19
+    r1[26] = w21
+    r1[27] = w13
+    r1[28] = w5
+    r1[29] = w17
+    return (r0, r1)
 
 
 def constraints_jac_x(t, x, z, u, du, p):

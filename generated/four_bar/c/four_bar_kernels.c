@@ -2047,6 +2047,399 @@ int four_bar_constraints_n_w(void) { return 0; }
 
 int four_bar_constraints_n_ops(void) { return 1112; }
 
+/* ---- kernel constraints_g ---- */
+
+static const int four_bar_constraints_g_sp_in0[] = {1, 1, 0, 1, 0};
+static const int four_bar_constraints_g_sp_in1[] = {
+    21, 1, 0, 21, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19,
+    20
+};
+static const int four_bar_constraints_g_sp_in2[] = {18, 1, 0, 18, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17};
+static const int four_bar_constraints_g_sp_in3[] = {0, 1, 0, 0};
+static const int four_bar_constraints_g_sp_in4[] = {0, 1, 0, 0};
+static const int four_bar_constraints_g_sp_in5[] = {
+    24, 1, 0, 24, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19,
+    20, 21, 22, 23
+};
+static const int* const four_bar_constraints_g_sp_in[6] = {
+    four_bar_constraints_g_sp_in0,
+    four_bar_constraints_g_sp_in1,
+    four_bar_constraints_g_sp_in2,
+    four_bar_constraints_g_sp_in3,
+    four_bar_constraints_g_sp_in4,
+    four_bar_constraints_g_sp_in5,
+};
+
+static const int four_bar_constraints_g_sp_out0[] = {17, 1, 0, 17, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16};
+static const int four_bar_constraints_g_sp_out1[] = {
+    21, 18, 0, 1, 2, 3, 7, 11, 15, 16, 17, 18, 22, 26, 30, 31, 32, 33, 37, 41, 45, 0, 1,
+    2, 3, 4, 5, 6, 3, 4, 5, 6, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 10, 11, 12, 13, 10,
+    11, 12, 13, 14, 15, 16, 17, 18, 19, 20, 17, 18, 19, 20, 17, 18, 19, 20
+};
+static const int* const four_bar_constraints_g_sp_out[2] = {
+    four_bar_constraints_g_sp_out0,
+    four_bar_constraints_g_sp_out1,
+};
+
+static const int four_bar_constraints_g_nnz[2] = {17, 45};
+
+static const char* const four_bar_constraints_g_names_out[2] = {
+    "g",
+    "Z",
+};
+
+int four_bar_constraints_g(const double** arg, double** res, double* w) {
+    double w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11, w12, w13, w14, w15;
+    double w16, w17, w18, w19, w20, w21, w22, w23, w24, w25, w26, w27, w28, w29, w30, w31;
+    double w32, w33;
+    (void)w;
+    w0 = arg[1] ? arg[1][0] : 0.0;
+    w1 = -0.1;
+    w2 = 2.0;
+    w3 = arg[1] ? arg[1][3] : 0.0;
+    w4 = w2 * w3;
+    w4 = w4 * w3;
+    w5 = 1.0;
+    w4 = w4 - w5;
+    w6 = arg[1] ? arg[1][4] : 0.0;
+    w7 = w6 * w6;
+    w7 = w2 * w7;
+    w7 = w4 + w7;
+    w8 = w1 * w7;
+    w8 = w0 + w8;
+    w8 = -w8;
+    if (res[0]) res[0][0] = w8;
+    w8 = arg[1] ? arg[1][1] : 0.0;
+    w9 = arg[1] ? arg[1][5] : 0.0;
+    w10 = w9 * w6;
+    w11 = arg[1] ? arg[1][6] : 0.0;
+    w12 = w3 * w11;
+    w10 = w10 + w12;
+    w10 = w2 * w10;
+    w13 = w1 * w10;
+    w13 = w8 + w13;
+    w13 = -w13;
+    if (res[0]) res[0][1] = w13;
+    w13 = arg[1] ? arg[1][2] : 0.0;
+    w14 = w11 * w6;
+    w15 = w3 * w9;
+    w14 = w14 - w15;
+    w14 = w2 * w14;
+    w1 = w1 * w14;
+    w1 = w13 + w1;
+    w1 = -w1;
+    if (res[0]) res[0][2] = w1;
+    if (res[0]) res[0][3] = w10;
+    w1 = w9 * w11;
+    w15 = w3 * w6;
+    w1 = w1 - w15;
+    w1 = w2 * w1;
+    w1 = -w1;
+    if (res[0]) res[0][4] = w1;
+    w1 = 0.1;
+    w7 = w1 * w7;
+    w0 = w0 + w7;
+    w7 = arg[1] ? arg[1][7] : 0.0;
+    w16 = -0.25000000000000006;
+    w17 = arg[1] ? arg[1][10] : 0.0;
+    w18 = w2 * w17;
+    w18 = w18 * w17;
+    w18 = w18 - w5;
+    w19 = arg[1] ? arg[1][11] : 0.0;
+    w20 = w19 * w19;
+    w20 = w2 * w20;
+    w20 = w18 + w20;
+    w21 = w16 * w20;
+    w22 = -2.101273917463351e-17;
+    w23 = arg[1] ? arg[1][13] : 0.0;
+    w24 = w19 * w23;
+    w25 = arg[1] ? arg[1][12] : 0.0;
+    w26 = w17 * w25;
+    w24 = w24 + w26;
+    w24 = w2 * w24;
+    w27 = w22 * w24;
+    w21 = w21 + w27;
+    w21 = w7 + w21;
+    w0 = w0 - w21;
+    if (res[0]) res[0][5] = w0;
+    w10 = w1 * w10;
+    w8 = w8 + w10;
+    w10 = arg[1] ? arg[1][8] : 0.0;
+    w0 = w25 * w19;
+    w21 = w17 * w23;
+    w0 = w0 + w21;
+    w0 = w2 * w0;
+    w21 = w16 * w0;
+    w27 = w25 * w23;
+    w28 = w17 * w19;
+    w27 = w27 - w28;
+    w27 = w2 * w27;
+    w28 = w22 * w27;
+    w21 = w21 + w28;
+    w21 = w10 + w21;
+    w8 = w8 - w21;
+    if (res[0]) res[0][6] = w8;
+    w1 = w1 * w14;
+    w13 = w13 + w1;
+    w1 = arg[1] ? arg[1][9] : 0.0;
+    w14 = w23 * w19;
+    w14 = w14 - w26;
+    w14 = w2 * w14;
+    w16 = w16 * w14;
+    w26 = w23 * w23;
+    w26 = w2 * w26;
+    w18 = w18 + w26;
+    w22 = w22 * w18;
+    w16 = w16 + w22;
+    w16 = w1 + w16;
+    w13 = w13 - w16;
+    if (res[0]) res[0][7] = w13;
+    w13 = w6 * w9;
+    w13 = w13 - w12;
+    w13 = w2 * w13;
+    w12 = 0.3998279597018898;
+    w16 = w12 * w20;
+    w22 = 0.916590204311951;
+    w26 = w22 * w24;
+    w16 = w16 + w26;
+    w16 = w13 * w16;
+    w26 = w9 * w9;
+    w26 = w2 * w26;
+    w4 = w4 + w26;
+    w26 = w12 * w0;
+    w8 = w22 * w27;
+    w26 = w26 + w8;
+    w26 = w4 * w26;
+    w16 = w16 + w26;
+    w26 = w11 * w9;
+    w26 = w26 + w15;
+    w26 = w2 * w26;
+    w12 = w12 * w14;
+    w15 = w22 * w18;
+    w12 = w12 + w15;
+    w12 = w26 * w12;
+    w16 = w16 + w12;
+    if (res[0]) res[0][8] = w16;
+    w16 = w22 * w20;
+    w12 = -0.3998279597018898;
+    w15 = w12 * w24;
+    w16 = w16 + w15;
+    w13 = w13 * w16;
+    w16 = w22 * w0;
+    w15 = w12 * w27;
+    w16 = w16 + w15;
+    w4 = w4 * w16;
+    w13 = w13 + w4;
+    w22 = w22 * w14;
+    w12 = w12 * w18;
+    w22 = w22 + w12;
+    w26 = w26 * w22;
+    w13 = w13 + w26;
+    if (res[0]) res[0][9] = w13;
+    w13 = arg[1] ? arg[1][18] : 0.0;
+    w26 = arg[1] ? arg[1][20] : 0.0;
+    w22 = w13 * w26;
+    w12 = arg[1] ? arg[1][17] : 0.0;
+    w4 = arg[1] ? arg[1][19] : 0.0;
+    w16 = w12 * w4;
+    w22 = w22 + w16;
+    w22 = w2 * w22;
+    w15 = 0.25000000000000006;
+    w20 = w15 * w20;
+    w8 = -2.9868238274016714e-17;
+    w24 = w8 * w24;
+    w20 = w20 + w24;
+    w7 = w7 + w20;
+    w20 = arg[1] ? arg[1][14] : 0.0;
+    w24 = 0.20000000000000004;
+    w21 = w2 * w12;
+    w21 = w21 * w12;
+    w21 = w21 - w5;
+    w28 = w13 * w13;
+    w28 = w2 * w28;
+    w28 = w21 + w28;
+    w29 = w24 * w28;
+    w30 = 4.79684318147197e-19;
+    w31 = w30 * w22;
+    w29 = w29 + w31;
+    w29 = w20 + w29;
+    w7 = w7 - w29;
+    w29 = w22 * w7;
+    w31 = w4 * w26;
+    w32 = w12 * w13;
+    w31 = w31 - w32;
+    w31 = w2 * w31;
+    w0 = w15 * w0;
+    w27 = w8 * w27;
+    w0 = w0 + w27;
+    w10 = w10 + w0;
+    w0 = arg[1] ? arg[1][15] : 0.0;
+    w27 = w4 * w13;
+    w32 = w12 * w26;
+    w27 = w27 + w32;
+    w27 = w2 * w27;
+    w32 = w24 * w27;
+    w33 = w30 * w31;
+    w32 = w32 + w33;
+    w32 = w0 + w32;
+    w10 = w10 - w32;
+    w32 = w31 * w10;
+    w29 = w29 + w32;
+    w32 = w26 * w26;
+    w32 = w2 * w32;
+    w21 = w21 + w32;
+    w15 = w15 * w14;
+    w8 = w8 * w18;
+    w15 = w15 + w8;
+    w1 = w1 + w15;
+    w15 = arg[1] ? arg[1][16] : 0.0;
+    w8 = w26 * w13;
+    w8 = w8 - w16;
+    w2 = w2 * w8;
+    w24 = w24 * w2;
+    w30 = w30 * w21;
+    w24 = w24 + w30;
+    w24 = w15 + w24;
+    w1 = w1 - w24;
+    w24 = w21 * w1;
+    w29 = w29 + w24;
+    if (res[0]) res[0][10] = w29;
+    w7 = w28 * w7;
+    w10 = w27 * w10;
+    w7 = w7 + w10;
+    w1 = w2 * w1;
+    w7 = w7 + w1;
+    if (res[0]) res[0][11] = w7;
+    w7 = 0.45;
+    w1 = -0.20000000000000004;
+    w28 = w1 * w28;
+    w10 = -4.79684318147197e-19;
+    w22 = w10 * w22;
+    w28 = w28 + w22;
+    w20 = w20 + w28;
+    w7 = w7 - w20;
+    if (res[0]) res[0][12] = w7;
+    w7 = w1 * w27;
+    w20 = w10 * w31;
+    w7 = w7 + w20;
+    w0 = w0 + w7;
+    w0 = -w0;
+    if (res[0]) res[0][13] = w0;
+    w1 = w1 * w2;
+    w10 = w10 * w21;
+    w1 = w1 + w10;
+    w15 = w15 + w1;
+    w15 = -w15;
+    if (res[0]) res[0][14] = w15;
+    w15 = 0.9997849496273622;
+    w15 = w15 * w27;
+    w1 = 0.020737755389938772;
+    w10 = w1 * w31;
+    w15 = w15 + w10;
+    if (res[0]) res[0][15] = w15;
+    w1 = w1 * w27;
+    w27 = -0.9997849496273622;
+    w27 = w27 * w31;
+    w1 = w1 + w27;
+    if (res[0]) res[0][16] = w1;
+    if (res[1]) res[1][0] = w5;
+    if (res[1]) res[1][1] = w5;
+    if (res[1]) res[1][2] = w5;
+    w1 = 0.5;
+    w6 = w1 * w6;
+    w27 = -w6;
+    if (res[1]) res[1][3] = w27;
+    w3 = w1 * w3;
+    if (res[1]) res[1][4] = w3;
+    w11 = w1 * w11;
+    if (res[1]) res[1][5] = w11;
+    w9 = w1 * w9;
+    w31 = -w9;
+    if (res[1]) res[1][6] = w31;
+    if (res[1]) res[1][7] = w31;
+    w11 = -w11;
+    if (res[1]) res[1][8] = w11;
+    if (res[1]) res[1][9] = w3;
+    if (res[1]) res[1][10] = w6;
+    if (res[1]) res[1][11] = w11;
+    if (res[1]) res[1][12] = w9;
+    if (res[1]) res[1][13] = w27;
+    if (res[1]) res[1][14] = w3;
+    if (res[1]) res[1][15] = w5;
+    if (res[1]) res[1][16] = w5;
+    if (res[1]) res[1][17] = w5;
+    w19 = w1 * w19;
+    w3 = -w19;
+    if (res[1]) res[1][18] = w3;
+    w17 = w1 * w17;
+    if (res[1]) res[1][19] = w17;
+    w23 = w1 * w23;
+    if (res[1]) res[1][20] = w23;
+    w25 = w1 * w25;
+    w27 = -w25;
+    if (res[1]) res[1][21] = w27;
+    if (res[1]) res[1][22] = w27;
+    w23 = -w23;
+    if (res[1]) res[1][23] = w23;
+    if (res[1]) res[1][24] = w17;
+    if (res[1]) res[1][25] = w19;
+    if (res[1]) res[1][26] = w23;
+    if (res[1]) res[1][27] = w25;
+    if (res[1]) res[1][28] = w3;
+    if (res[1]) res[1][29] = w17;
+    if (res[1]) res[1][30] = w5;
+    if (res[1]) res[1][31] = w5;
+    if (res[1]) res[1][32] = w5;
+    w13 = w1 * w13;
+    w5 = -w13;
+    if (res[1]) res[1][33] = w5;
+    w12 = w1 * w12;
+    if (res[1]) res[1][34] = w12;
+    w26 = w1 * w26;
+    if (res[1]) res[1][35] = w26;
+    w1 = w1 * w4;
+    w4 = -w1;
+    if (res[1]) res[1][36] = w4;
+    if (res[1]) res[1][37] = w4;
+    w26 = -w26;
+    if (res[1]) res[1][38] = w26;
+    if (res[1]) res[1][39] = w12;
+    if (res[1]) res[1][40] = w13;
+    if (res[1]) res[1][41] = w26;
+    if (res[1]) res[1][42] = w1;
+    if (res[1]) res[1][43] = w5;
+    if (res[1]) res[1][44] = w12;
+    return 0;
+}
+
+int four_bar_constraints_g_n_in(void) { return 6; }
+
+int four_bar_constraints_g_n_out(void) { return 2; }
+
+const char* four_bar_constraints_g_name_in(int i) {
+    return i >= 0 && i < 6 ? four_bar_names_in[i] : 0;
+}
+
+const char* four_bar_constraints_g_name_out(int i) {
+    return i >= 0 && i < 2 ? four_bar_constraints_g_names_out[i] : 0;
+}
+
+const int* four_bar_constraints_g_sparsity_in(int i) {
+    return i >= 0 && i < 6 ? four_bar_constraints_g_sp_in[i] : 0;
+}
+
+const int* four_bar_constraints_g_sparsity_out(int i) {
+    return i >= 0 && i < 2 ? four_bar_constraints_g_sp_out[i] : 0;
+}
+
+int four_bar_constraints_g_nnz_out(int i) {
+    return i >= 0 && i < 2 ? four_bar_constraints_g_nnz[i] : -1;
+}
+
+int four_bar_constraints_g_n_w(void) { return 0; }
+
+int four_bar_constraints_g_n_ops(void) { return 213; }
+
 /* ---- kernel constraints_jac_x ---- */
 
 static const int four_bar_constraints_jac_x_sp_in0[] = {1, 1, 0, 1, 0};
@@ -4824,6 +5217,11 @@ const modeler_kernel four_bar_kernels[FOUR_BAR_N_KERNELS] = {
         "constraints", four_bar_constraints, four_bar_constraints_n_in, four_bar_constraints_n_out,
         four_bar_constraints_name_in, four_bar_constraints_name_out, four_bar_constraints_sparsity_in,
         four_bar_constraints_sparsity_out, four_bar_constraints_nnz_out, four_bar_constraints_n_w, four_bar_constraints_n_ops,
+    },
+    {
+        "constraints_g", four_bar_constraints_g, four_bar_constraints_g_n_in, four_bar_constraints_g_n_out,
+        four_bar_constraints_g_name_in, four_bar_constraints_g_name_out, four_bar_constraints_g_sparsity_in,
+        four_bar_constraints_g_sparsity_out, four_bar_constraints_g_nnz_out, four_bar_constraints_g_n_w, four_bar_constraints_g_n_ops,
     },
     {
         "constraints_jac_x", four_bar_constraints_jac_x, four_bar_constraints_jac_x_n_in, four_bar_constraints_jac_x_n_out,

@@ -28,7 +28,7 @@ extern "C" {
 #define FOUR_BAR_N_Y 1
 
 /* Number of kernels in four_bar_kernels[]. */
-#define FOUR_BAR_N_KERNELS 6
+#define FOUR_BAR_N_KERNELS 7
 
 #ifndef MODELER_KERNEL_ABI
 /* Version of the kernel ABI below; shared by all modeler-generated models. */
@@ -85,6 +85,18 @@ const int* four_bar_constraints_sparsity_out(int i);
 int four_bar_constraints_nnz_out(int i);
 int four_bar_constraints_n_w(void);
 int four_bar_constraints_n_ops(void);
+
+/* Kernel constraints_g: 213 operations; outputs g (17x1, 17 nnz), Z (21x18, 45 nnz). */
+int four_bar_constraints_g(const double** arg, double** res, double* w);
+int four_bar_constraints_g_n_in(void);
+int four_bar_constraints_g_n_out(void);
+const char* four_bar_constraints_g_name_in(int i);
+const char* four_bar_constraints_g_name_out(int i);
+const int* four_bar_constraints_g_sparsity_in(int i);
+const int* four_bar_constraints_g_sparsity_out(int i);
+int four_bar_constraints_g_nnz_out(int i);
+int four_bar_constraints_g_n_w(void);
+int four_bar_constraints_g_n_ops(void);
 
 /* Kernel constraints_jac_x: 2173 operations; outputs C (17x21, 108 nnz). */
 int four_bar_constraints_jac_x(const double** arg, double** res, double* w);

@@ -386,8 +386,9 @@ static const modeler_model four_bar_model_data = {
     &four_bar_kernels[0],  /* inputs */
     &four_bar_kernels[1],  /* dynamics */
     &four_bar_kernels[2],  /* constraints */
-    &four_bar_kernels[3],  /* constraints_jac_x */
-    &four_bar_kernels[4],  /* outputs */
+    &four_bar_kernels[3],  /* constraints_g */
+    &four_bar_kernels[4],  /* constraints_jac_x */
+    &four_bar_kernels[5],  /* outputs */
     0,  /* no controllers */
     &four_bar_plan,
 };

@@ -4097,6 +4097,125 @@ int free_flex_constraints_n_w(void) { return 0; }
 
 int free_flex_constraints_n_ops(void) { return 7; }
 
+/* ---- kernel constraints_g ---- */
+
+static const int free_flex_constraints_g_sp_in0[] = {1, 1, 0, 1, 0};
+static const int free_flex_constraints_g_sp_in1[] = {
+    23, 1, 0, 23, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19,
+    20, 21, 22
+};
+static const int free_flex_constraints_g_sp_in2[] = {
+    22, 1, 0, 22, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19,
+    20, 21
+};
+static const int free_flex_constraints_g_sp_in3[] = {0, 1, 0, 0};
+static const int free_flex_constraints_g_sp_in4[] = {0, 1, 0, 0};
+static const int free_flex_constraints_g_sp_in5[] = {3, 1, 0, 3, 0, 1, 2};
+static const int* const free_flex_constraints_g_sp_in[6] = {
+    free_flex_constraints_g_sp_in0,
+    free_flex_constraints_g_sp_in1,
+    free_flex_constraints_g_sp_in2,
+    free_flex_constraints_g_sp_in3,
+    free_flex_constraints_g_sp_in4,
+    free_flex_constraints_g_sp_in5,
+};
+
+static const int free_flex_constraints_g_sp_out0[] = {0, 1, 0, 0};
+static const int free_flex_constraints_g_sp_out1[] = {
+    23, 22, 0, 1, 2, 3, 7, 11, 15, 16, 17, 18, 19, 20, 21, 22, 23, 24, 25, 26, 27, 28,
+    29, 30, 31, 0, 1, 2, 3, 4, 5, 6, 3, 4, 5, 6, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13,
+    14, 15, 16, 17, 18, 19, 20, 21, 22
+};
+static const int* const free_flex_constraints_g_sp_out[2] = {
+    free_flex_constraints_g_sp_out0,
+    free_flex_constraints_g_sp_out1,
+};
+
+static const int free_flex_constraints_g_nnz[2] = {0, 31};
+
+static const char* const free_flex_constraints_g_names_out[2] = {
+    "g",
+    "Z",
+};
+
+int free_flex_constraints_g(const double** arg, double** res, double* w) {
+    double w0, w1, w2, w3, w4, w5, w6;
+    (void)w;
+    w0 = 1.0;
+    if (res[1]) res[1][0] = w0;
+    if (res[1]) res[1][1] = w0;
+    if (res[1]) res[1][2] = w0;
+    w1 = 0.5;
+    w2 = arg[1] ? arg[1][4] : 0.0;
+    w2 = w1 * w2;
+    w3 = -w2;
+    if (res[1]) res[1][3] = w3;
+    w4 = arg[1] ? arg[1][3] : 0.0;
+    w4 = w1 * w4;
+    if (res[1]) res[1][4] = w4;
+    w5 = arg[1] ? arg[1][6] : 0.0;
+    w5 = w1 * w5;
+    if (res[1]) res[1][5] = w5;
+    w6 = arg[1] ? arg[1][5] : 0.0;
+    w1 = w1 * w6;
+    w6 = -w1;
+    if (res[1]) res[1][6] = w6;
+    if (res[1]) res[1][7] = w6;
+    w5 = -w5;
+    if (res[1]) res[1][8] = w5;
+    if (res[1]) res[1][9] = w4;
+    if (res[1]) res[1][10] = w2;
+    if (res[1]) res[1][11] = w5;
+    if (res[1]) res[1][12] = w1;
+    if (res[1]) res[1][13] = w3;
+    if (res[1]) res[1][14] = w4;
+    if (res[1]) res[1][15] = w0;
+    if (res[1]) res[1][16] = w0;
+    if (res[1]) res[1][17] = w0;
+    if (res[1]) res[1][18] = w0;
+    if (res[1]) res[1][19] = w0;
+    if (res[1]) res[1][20] = w0;
+    if (res[1]) res[1][21] = w0;
+    if (res[1]) res[1][22] = w0;
+    if (res[1]) res[1][23] = w0;
+    if (res[1]) res[1][24] = w0;
+    if (res[1]) res[1][25] = w0;
+    if (res[1]) res[1][26] = w0;
+    if (res[1]) res[1][27] = w0;
+    if (res[1]) res[1][28] = w0;
+    if (res[1]) res[1][29] = w0;
+    if (res[1]) res[1][30] = w0;
+    return 0;
+}
+
+int free_flex_constraints_g_n_in(void) { return 6; }
+
+int free_flex_constraints_g_n_out(void) { return 2; }
+
+const char* free_flex_constraints_g_name_in(int i) {
+    return i >= 0 && i < 6 ? free_flex_names_in[i] : 0;
+}
+
+const char* free_flex_constraints_g_name_out(int i) {
+    return i >= 0 && i < 2 ? free_flex_constraints_g_names_out[i] : 0;
+}
+
+const int* free_flex_constraints_g_sparsity_in(int i) {
+    return i >= 0 && i < 6 ? free_flex_constraints_g_sp_in[i] : 0;
+}
+
+const int* free_flex_constraints_g_sparsity_out(int i) {
+    return i >= 0 && i < 2 ? free_flex_constraints_g_sp_out[i] : 0;
+}
+
+int free_flex_constraints_g_nnz_out(int i) {
+    return i >= 0 && i < 2 ? free_flex_constraints_g_nnz[i] : -1;
+}
+
+int free_flex_constraints_g_n_w(void) { return 0; }
+
+int free_flex_constraints_g_n_ops(void) { return 7; }
+
 /* ---- kernel constraints_jac_x ---- */
 
 static const int free_flex_constraints_jac_x_sp_in0[] = {1, 1, 0, 1, 0};
@@ -5367,6 +5486,11 @@ const modeler_kernel free_flex_kernels[FREE_FLEX_N_KERNELS] = {
         "constraints", free_flex_constraints, free_flex_constraints_n_in, free_flex_constraints_n_out,
         free_flex_constraints_name_in, free_flex_constraints_name_out, free_flex_constraints_sparsity_in,
         free_flex_constraints_sparsity_out, free_flex_constraints_nnz_out, free_flex_constraints_n_w, free_flex_constraints_n_ops,
+    },
+    {
+        "constraints_g", free_flex_constraints_g, free_flex_constraints_g_n_in, free_flex_constraints_g_n_out,
+        free_flex_constraints_g_name_in, free_flex_constraints_g_name_out, free_flex_constraints_g_sparsity_in,
+        free_flex_constraints_g_sparsity_out, free_flex_constraints_g_nnz_out, free_flex_constraints_g_n_w, free_flex_constraints_g_n_ops,
     },
     {
         "constraints_jac_x", free_flex_constraints_jac_x, free_flex_constraints_jac_x_n_in, free_flex_constraints_jac_x_n_out,

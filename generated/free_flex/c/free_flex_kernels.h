@@ -28,7 +28,7 @@ extern "C" {
 #define FREE_FLEX_N_Y 2
 
 /* Number of kernels in free_flex_kernels[]. */
-#define FREE_FLEX_N_KERNELS 6
+#define FREE_FLEX_N_KERNELS 7
 
 #ifndef MODELER_KERNEL_ABI
 /* Version of the kernel ABI below; shared by all modeler-generated models. */
@@ -85,6 +85,18 @@ const int* free_flex_constraints_sparsity_out(int i);
 int free_flex_constraints_nnz_out(int i);
 int free_flex_constraints_n_w(void);
 int free_flex_constraints_n_ops(void);
+
+/* Kernel constraints_g: 7 operations; outputs g (0x1, 0 nnz), Z (23x22, 31 nnz). */
+int free_flex_constraints_g(const double** arg, double** res, double* w);
+int free_flex_constraints_g_n_in(void);
+int free_flex_constraints_g_n_out(void);
+const char* free_flex_constraints_g_name_in(int i);
+const char* free_flex_constraints_g_name_out(int i);
+const int* free_flex_constraints_g_sparsity_in(int i);
+const int* free_flex_constraints_g_sparsity_out(int i);
+int free_flex_constraints_g_nnz_out(int i);
+int free_flex_constraints_g_n_w(void);
+int free_flex_constraints_g_n_ops(void);
 
 /* Kernel constraints_jac_x: 0 operations; outputs C (0x23, 0 nnz). */
 int free_flex_constraints_jac_x(const double** arg, double** res, double* w);

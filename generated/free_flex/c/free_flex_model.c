@@ -298,8 +298,9 @@ static const modeler_model free_flex_model_data = {
     &free_flex_kernels[0],  /* inputs */
     &free_flex_kernels[1],  /* dynamics */
     &free_flex_kernels[2],  /* constraints */
-    &free_flex_kernels[3],  /* constraints_jac_x */
-    &free_flex_kernels[4],  /* outputs */
+    &free_flex_kernels[3],  /* constraints_g */
+    &free_flex_kernels[4],  /* constraints_jac_x */
+    &free_flex_kernels[5],  /* outputs */
     0,  /* no controllers */
     &free_flex_plan,
 };

@@ -93,13 +93,17 @@ META = {
 INPUT_NAMES = ("t", "x", "z", "u", "du", "p")
 
 #: Kernel names, in generation order.
-KERNELS = ("inputs", "dynamics", "constraints", "constraints_jac_x", "outputs", "energy")
+KERNELS = (
+    "inputs", "dynamics", "constraints", "constraints_g", "constraints_jac_x",
+    "outputs", "energy",
+)
 
 #: Per kernel: the length of each argument, in ``INPUT_NAMES`` order.
 INPUT_SIZES = {
     "inputs": (1, 23, 22, 0, 0, 3),
     "dynamics": (1, 23, 22, 0, 0, 3),
     "constraints": (1, 23, 22, 0, 0, 3),
+    "constraints_g": (1, 23, 22, 0, 0, 3),
     "constraints_jac_x": (1, 23, 22, 0, 0, 3),
     "outputs": (1, 23, 22, 0, 0, 3),
     "energy": (1, 23, 22, 0, 0, 3),
@@ -110,6 +114,7 @@ OUTPUT_NAMES = {
     "inputs": ("values", "rates"),
     "dynamics": ("M", "f", "Z", "A", "K", "D"),
     "constraints": ("g", "G", "gt", "Z"),
+    "constraints_g": ("g", "Z"),
     "constraints_jac_x": ("C",),
     "outputs": ("y",),
     "energy": ("kinetic", "potential"),
@@ -230,6 +235,21 @@ SPARSITY = {
             ),
         ),
     },
+    "constraints_g": {
+        "g": (0, 1, (0, 0), ()),
+        "Z": (
+            23,
+            22,
+            (
+                0, 1, 2, 3, 7, 11, 15, 16, 17, 18, 19, 20, 21, 22, 23, 24, 25, 26, 27,
+                28, 29, 30, 31,
+            ),
+            (
+                0, 1, 2, 3, 4, 5, 6, 3, 4, 5, 6, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13,
+                14, 15, 16, 17, 18, 19, 20, 21, 22,
+            ),
+        ),
+    },
     "constraints_jac_x": {
         "C": (
             0,
@@ -247,6 +267,7 @@ N_OPS = {
     "inputs": 0,
     "dynamics": 2619,
     "constraints": 7,
+    "constraints_g": 7,
     "constraints_jac_x": 0,
     "outputs": 130,
     "energy": 606,
@@ -4082,6 +4103,62 @@ def constraints(t, x, z, u, du, p):
     r3[29] = w0
     r3[30] = w0
     return (r0, r1, r2, r3)
+
+
+def constraints_g(t, x, z, u, du, p):
+    """Kernel ``constraints_g`` (7 operations); returns the nonzeros of
+
+    g (0x1, 0 nnz)
+    Z (23x22, 31 nnz)
+    """
+    x = _vec(x, 23, "x")
+    r0 = _np.zeros(0)
+    r1 = _np.zeros(31)
+    w0 = 1.0
+    r1[0] = w0
+    r1[1] = w0
+    r1[2] = w0
+    w1 = 0.5
+    w2 = x[4]
+    w2 = w1 * w2
+    w3 = -w2
+    r1[3] = w3
+    w4 = x[3]
+    w4 = w1 * w4
+    r1[4] = w4
+    w5 = x[6]
+    w5 = w1 * w5
+    r1[5] = w5
+    w6 = x[5]
+    w1 = w1 * w6
+    w6 = -w1
+    r1[6] = w6
+    r1[7] = w6
+    w5 = -w5
+    r1[8] = w5
+    r1[9] = w4
+    r1[10] = w2
+    r1[11] = w5
+    r1[12] = w1
+    r1[13] = w3
+    r1[14] = w4
+    r1[15] = w0
+    r1[16] = w0
+    r1[17] = w0
+    r1[18] = w0
+    r1[19] = w0
+    r1[20] = w0
+    r1[21] = w0
+    r1[22] = w0
+    r1[23] = w0
+    r1[24] = w0
+    r1[25] = w0
+    r1[26] = w0
+    r1[27] = w0
+    r1[28] = w0
+    r1[29] = w0
+    r1[30] = w0
+    return (r0, r1)
 
 
 def constraints_jac_x(t, x, z, u, du, p):

@@ -566,6 +566,136 @@ int pendulum_constraints_n_w(void) { return 0; }
 
 int pendulum_constraints_n_ops(void) { return 130; }
 
+/* ---- kernel constraints_g ---- */
+
+static const int pendulum_constraints_g_sp_in0[] = {1, 1, 0, 1, 0};
+static const int pendulum_constraints_g_sp_in1[] = {7, 1, 0, 7, 0, 1, 2, 3, 4, 5, 6};
+static const int pendulum_constraints_g_sp_in2[] = {6, 1, 0, 6, 0, 1, 2, 3, 4, 5};
+static const int pendulum_constraints_g_sp_in3[] = {0, 1, 0, 0};
+static const int pendulum_constraints_g_sp_in4[] = {0, 1, 0, 0};
+static const int pendulum_constraints_g_sp_in5[] = {10, 1, 0, 10, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9};
+static const int* const pendulum_constraints_g_sp_in[6] = {
+    pendulum_constraints_g_sp_in0,
+    pendulum_constraints_g_sp_in1,
+    pendulum_constraints_g_sp_in2,
+    pendulum_constraints_g_sp_in3,
+    pendulum_constraints_g_sp_in4,
+    pendulum_constraints_g_sp_in5,
+};
+
+static const int pendulum_constraints_g_sp_out0[] = {5, 1, 0, 5, 0, 1, 2, 3, 4};
+static const int pendulum_constraints_g_sp_out1[] = {7, 6, 0, 1, 2, 3, 7, 11, 15, 0, 1, 2, 3, 4, 5, 6, 3, 4, 5, 6, 3, 4, 5, 6};
+static const int* const pendulum_constraints_g_sp_out[2] = {
+    pendulum_constraints_g_sp_out0,
+    pendulum_constraints_g_sp_out1,
+};
+
+static const int pendulum_constraints_g_nnz[2] = {5, 15};
+
+static const char* const pendulum_constraints_g_names_out[2] = {
+    "g",
+    "Z",
+};
+
+int pendulum_constraints_g(const double** arg, double** res, double* w) {
+    double w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10;
+    (void)w;
+    w0 = arg[1] ? arg[1][0] : 0.0;
+    w1 = -0.5;
+    w2 = 2.0;
+    w3 = arg[1] ? arg[1][3] : 0.0;
+    w4 = w2 * w3;
+    w4 = w4 * w3;
+    w5 = 1.0;
+    w4 = w4 - w5;
+    w6 = arg[1] ? arg[1][4] : 0.0;
+    w7 = w6 * w6;
+    w7 = w2 * w7;
+    w4 = w4 + w7;
+    w4 = w1 * w4;
+    w0 = w0 + w4;
+    w0 = -w0;
+    if (res[0]) res[0][0] = w0;
+    w0 = arg[1] ? arg[1][1] : 0.0;
+    w4 = arg[1] ? arg[1][5] : 0.0;
+    w7 = w4 * w6;
+    w8 = arg[1] ? arg[1][6] : 0.0;
+    w9 = w3 * w8;
+    w7 = w7 + w9;
+    w7 = w2 * w7;
+    w9 = w1 * w7;
+    w0 = w0 + w9;
+    w0 = -w0;
+    if (res[0]) res[0][1] = w0;
+    w0 = arg[1] ? arg[1][2] : 0.0;
+    w9 = w8 * w6;
+    w10 = w3 * w4;
+    w9 = w9 - w10;
+    w9 = w2 * w9;
+    w1 = w1 * w9;
+    w0 = w0 + w1;
+    w0 = -w0;
+    if (res[0]) res[0][2] = w0;
+    w0 = w4 * w8;
+    w1 = w3 * w6;
+    w0 = w0 - w1;
+    w2 = w2 * w0;
+    if (res[0]) res[0][3] = w2;
+    if (res[0]) res[0][4] = w7;
+    if (res[1]) res[1][0] = w5;
+    if (res[1]) res[1][1] = w5;
+    if (res[1]) res[1][2] = w5;
+    w5 = 0.5;
+    w6 = w5 * w6;
+    w7 = -w6;
+    if (res[1]) res[1][3] = w7;
+    w3 = w5 * w3;
+    if (res[1]) res[1][4] = w3;
+    w8 = w5 * w8;
+    if (res[1]) res[1][5] = w8;
+    w5 = w5 * w4;
+    w4 = -w5;
+    if (res[1]) res[1][6] = w4;
+    if (res[1]) res[1][7] = w4;
+    w8 = -w8;
+    if (res[1]) res[1][8] = w8;
+    if (res[1]) res[1][9] = w3;
+    if (res[1]) res[1][10] = w6;
+    if (res[1]) res[1][11] = w8;
+    if (res[1]) res[1][12] = w5;
+    if (res[1]) res[1][13] = w7;
+    if (res[1]) res[1][14] = w3;
+    return 0;
+}
+
+int pendulum_constraints_g_n_in(void) { return 6; }
+
+int pendulum_constraints_g_n_out(void) { return 2; }
+
+const char* pendulum_constraints_g_name_in(int i) {
+    return i >= 0 && i < 6 ? pendulum_names_in[i] : 0;
+}
+
+const char* pendulum_constraints_g_name_out(int i) {
+    return i >= 0 && i < 2 ? pendulum_constraints_g_names_out[i] : 0;
+}
+
+const int* pendulum_constraints_g_sparsity_in(int i) {
+    return i >= 0 && i < 6 ? pendulum_constraints_g_sp_in[i] : 0;
+}
+
+const int* pendulum_constraints_g_sparsity_out(int i) {
+    return i >= 0 && i < 2 ? pendulum_constraints_g_sp_out[i] : 0;
+}
+
+int pendulum_constraints_g_nnz_out(int i) {
+    return i >= 0 && i < 2 ? pendulum_constraints_g_nnz[i] : -1;
+}
+
+int pendulum_constraints_g_n_w(void) { return 0; }
+
+int pendulum_constraints_g_n_ops(void) { return 34; }
+
 /* ---- kernel constraints_jac_x ---- */
 
 static const int pendulum_constraints_jac_x_sp_in0[] = {1, 1, 0, 1, 0};
@@ -981,6 +1111,11 @@ const modeler_kernel pendulum_kernels[PENDULUM_N_KERNELS] = {
         "constraints", pendulum_constraints, pendulum_constraints_n_in, pendulum_constraints_n_out,
         pendulum_constraints_name_in, pendulum_constraints_name_out, pendulum_constraints_sparsity_in,
         pendulum_constraints_sparsity_out, pendulum_constraints_nnz_out, pendulum_constraints_n_w, pendulum_constraints_n_ops,
+    },
+    {
+        "constraints_g", pendulum_constraints_g, pendulum_constraints_g_n_in, pendulum_constraints_g_n_out,
+        pendulum_constraints_g_name_in, pendulum_constraints_g_name_out, pendulum_constraints_g_sparsity_in,
+        pendulum_constraints_g_sparsity_out, pendulum_constraints_g_nnz_out, pendulum_constraints_g_n_w, pendulum_constraints_g_n_ops,
     },
     {
         "constraints_jac_x", pendulum_constraints_jac_x, pendulum_constraints_jac_x_n_in, pendulum_constraints_jac_x_n_out,

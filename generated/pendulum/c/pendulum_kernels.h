@@ -28,7 +28,7 @@ extern "C" {
 #define PENDULUM_N_Y 1
 
 /* Number of kernels in pendulum_kernels[]. */
-#define PENDULUM_N_KERNELS 6
+#define PENDULUM_N_KERNELS 7
 
 #ifndef MODELER_KERNEL_ABI
 /* Version of the kernel ABI below; shared by all modeler-generated models. */
@@ -85,6 +85,18 @@ const int* pendulum_constraints_sparsity_out(int i);
 int pendulum_constraints_nnz_out(int i);
 int pendulum_constraints_n_w(void);
 int pendulum_constraints_n_ops(void);
+
+/* Kernel constraints_g: 34 operations; outputs g (5x1, 5 nnz), Z (7x6, 15 nnz). */
+int pendulum_constraints_g(const double** arg, double** res, double* w);
+int pendulum_constraints_g_n_in(void);
+int pendulum_constraints_g_n_out(void);
+const char* pendulum_constraints_g_name_in(int i);
+const char* pendulum_constraints_g_name_out(int i);
+const int* pendulum_constraints_g_sparsity_in(int i);
+const int* pendulum_constraints_g_sparsity_out(int i);
+int pendulum_constraints_g_nnz_out(int i);
+int pendulum_constraints_g_n_w(void);
+int pendulum_constraints_g_n_ops(void);
 
 /* Kernel constraints_jac_x: 110 operations; outputs C (5x7, 20 nnz). */
 int pendulum_constraints_jac_x(const double** arg, double** res, double* w);

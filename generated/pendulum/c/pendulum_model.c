@@ -204,8 +204,9 @@ static const modeler_model pendulum_model_data = {
     &pendulum_kernels[0],  /* inputs */
     &pendulum_kernels[1],  /* dynamics */
     &pendulum_kernels[2],  /* constraints */
-    &pendulum_kernels[3],  /* constraints_jac_x */
-    &pendulum_kernels[4],  /* outputs */
+    &pendulum_kernels[3],  /* constraints_g */
+    &pendulum_kernels[4],  /* constraints_jac_x */
+    &pendulum_kernels[5],  /* outputs */
     0,  /* no controllers */
     &pendulum_plan,
 };

@@ -133,13 +133,17 @@ META = {
 INPUT_NAMES = ("t", "x", "z", "u", "du", "p")
 
 #: Kernel names, in generation order.
-KERNELS = ("inputs", "dynamics", "constraints", "constraints_jac_x", "outputs", "energy")
+KERNELS = (
+    "inputs", "dynamics", "constraints", "constraints_g", "constraints_jac_x",
+    "outputs", "energy",
+)
 
 #: Per kernel: the length of each argument, in ``INPUT_NAMES`` order.
 INPUT_SIZES = {
     "inputs": (1, 7, 6, 0, 0, 10),
     "dynamics": (1, 7, 6, 0, 0, 10),
     "constraints": (1, 7, 6, 0, 0, 10),
+    "constraints_g": (1, 7, 6, 0, 0, 10),
     "constraints_jac_x": (1, 7, 6, 0, 0, 10),
     "outputs": (1, 7, 6, 0, 0, 10),
     "energy": (1, 7, 6, 0, 0, 10),
@@ -150,6 +154,7 @@ OUTPUT_NAMES = {
     "inputs": ("values", "rates"),
     "dynamics": ("M", "f", "Z", "A", "K", "D"),
     "constraints": ("g", "G", "gt", "Z"),
+    "constraints_g": ("g", "Z"),
     "constraints_jac_x": ("C",),
     "outputs": ("y",),
     "energy": ("kinetic", "potential"),
@@ -177,6 +182,10 @@ SPARSITY = {
         "gt": (5, 1, (0, 0), ()),
         "Z": (7, 6, (0, 1, 2, 3, 7, 11, 15), (0, 1, 2, 3, 4, 5, 6, 3, 4, 5, 6, 3, 4, 5, 6)),
     },
+    "constraints_g": {
+        "g": (5, 1, (0, 5), (0, 1, 2, 3, 4)),
+        "Z": (7, 6, (0, 1, 2, 3, 7, 11, 15), (0, 1, 2, 3, 4, 5, 6, 3, 4, 5, 6, 3, 4, 5, 6)),
+    },
     "constraints_jac_x": {
         "C": (
             5,
@@ -194,6 +203,7 @@ N_OPS = {
     "inputs": 0,
     "dynamics": 82,
     "constraints": 130,
+    "constraints_g": 34,
     "constraints_jac_x": 110,
     "outputs": 2,
     "energy": 37,
@@ -590,6 +600,83 @@ def constraints(t, x, z, u, du, p):
     r3[13] = w6
     r3[14] = w3
     return (r0, r1, r2, r3)
+
+
+def constraints_g(t, x, z, u, du, p):
+    """Kernel ``constraints_g`` (34 operations); returns the nonzeros of
+
+    g (5x1, 5 nnz)
+    Z (7x6, 15 nnz)
+    """
+    x = _vec(x, 7, "x")
+    r0 = _np.zeros(5)
+    r1 = _np.zeros(15)
+    w0 = x[0]
+    w1 = -0.5
+    w2 = 2.0
+    w3 = x[3]
+    w4 = w2 * w3
+    w4 = w4 * w3
+    w5 = 1.0
+    w4 = w4 - w5
+    w6 = x[4]
+    w7 = w6 * w6
+    w7 = w2 * w7
+    w4 = w4 + w7
+    w4 = w1 * w4
+    w0 = w0 + w4
+    w0 = -w0
+    r0[0] = w0
+    w0 = x[1]
+    w4 = x[5]
+    w7 = w4 * w6
+    w8 = x[6]
+    w9 = w3 * w8
+    w7 = w7 + w9
+    w7 = w2 * w7
+    w9 = w1 * w7
+    w0 = w0 + w9
+    w0 = -w0
+    r0[1] = w0
+    w0 = x[2]
+    w9 = w8 * w6
+    w10 = w3 * w4
+    w9 = w9 - w10
+    w9 = w2 * w9
+    w1 = w1 * w9
+    w0 = w0 + w1
+    w0 = -w0
+    r0[2] = w0
+    w0 = w4 * w8
+    w1 = w3 * w6
+    w0 = w0 - w1
+    w2 = w2 * w0
+    r0[3] = w2
+    r0[4] = w7
+    r1[0] = w5
+    r1[1] = w5
+    r1[2] = w5
+    w5 = 0.5
+    w6 = w5 * w6
+    w7 = -w6
+    r1[3] = w7
+    w3 = w5 * w3
+    r1[4] = w3
+    w8 = w5 * w8
+    r1[5] = w8
+    w5 = w5 * w4
+    w4 = -w5
+    r1[6] = w4
+    r1[7] = w4
+    w8 = -w8
+    r1[8] = w8
+    r1[9] = w3
+    r1[10] = w6
+    r1[11] = w8
+    r1[12] = w5
+    r1[13] = w7
+    r1[14] = w3
+    return (r0, r1)
 
 
 def constraints_jac_x(t, x, z, u, du, p):

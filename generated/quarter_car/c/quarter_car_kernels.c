@@ -4403,6 +4403,445 @@ int quarter_car_constraints_n_w(void) { return 0; }
 
 int quarter_car_constraints_n_ops(void) { return 1422; }
 
+/* ---- kernel constraints_g ---- */
+
+static const int quarter_car_constraints_g_sp_in0[] = {1, 1, 0, 1, 0};
+static const int quarter_car_constraints_g_sp_in1[] = {14, 1, 0, 14, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13};
+static const int quarter_car_constraints_g_sp_in2[] = {12, 1, 0, 12, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11};
+static const int quarter_car_constraints_g_sp_in3[] = {1, 1, 0, 1, 0};
+static const int quarter_car_constraints_g_sp_in4[] = {1, 1, 0, 1, 0};
+static const int quarter_car_constraints_g_sp_in5[] = {
+    30, 1, 0, 30, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19,
+    20, 21, 22, 23, 24, 25, 26, 27, 28, 29
+};
+static const int* const quarter_car_constraints_g_sp_in[6] = {
+    quarter_car_constraints_g_sp_in0,
+    quarter_car_constraints_g_sp_in1,
+    quarter_car_constraints_g_sp_in2,
+    quarter_car_constraints_g_sp_in3,
+    quarter_car_constraints_g_sp_in4,
+    quarter_car_constraints_g_sp_in5,
+};
+
+static const int quarter_car_constraints_g_sp_out0[] = {10, 1, 0, 10, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9};
+static const int quarter_car_constraints_g_sp_out1[] = {
+    14, 12, 0, 1, 2, 3, 7, 11, 15, 16, 17, 18, 22, 26, 30, 0, 1, 2, 3, 4, 5, 6, 3, 4, 5,
+    6, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 10, 11, 12, 13, 10, 11, 12, 13
+};
+static const int* const quarter_car_constraints_g_sp_out[2] = {
+    quarter_car_constraints_g_sp_out0,
+    quarter_car_constraints_g_sp_out1,
+};
+
+static const int quarter_car_constraints_g_nnz[2] = {10, 30};
+
+static const char* const quarter_car_constraints_g_names_out[2] = {
+    "g",
+    "Z",
+};
+
+int quarter_car_constraints_g(const double** arg, double** res, double* w) {
+    double w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11, w12, w13, w14, w15;
+    double w16, w17, w18, w19, w20, w21, w22, w23, w24, w25, w26, w27, w28, w29, w30, w31;
+    double w32, w33, w34, w35, w36, w37, w38, w39, w40, w41, w42, w43, w44;
+    (void)w;
+    w0 = arg[1] ? arg[1][1] : 0.0;
+    w1 = 0.5;
+    w2 = w0 - w1;
+    w2 = -w2;
+    if (res[0]) res[0][0] = w2;
+    w2 = arg[1] ? arg[1][0] : 0.0;
+    w3 = 1.413;
+    w3 = w2 - w3;
+    if (res[0]) res[0][1] = w3;
+    w3 = 2.0;
+    w4 = arg[1] ? arg[1][4] : 0.0;
+    w5 = arg[1] ? arg[1][5] : 0.0;
+    w6 = w4 * w5;
+    w7 = arg[1] ? arg[1][3] : 0.0;
+    w8 = arg[1] ? arg[1][6] : 0.0;
+    w9 = w7 * w8;
+    w6 = w6 - w9;
+    w6 = w3 * w6;
+    w10 = -w6;
+    if (res[0]) res[0][2] = w10;
+    w10 = w8 * w4;
+    w11 = w7 * w5;
+    w10 = w10 - w11;
+    w10 = w3 * w10;
+    if (res[0]) res[0][3] = w10;
+    w12 = w5 * w8;
+    w13 = w7 * w4;
+    w12 = w12 - w13;
+    w12 = w3 * w12;
+    w14 = -w12;
+    if (res[0]) res[0][4] = w14;
+    w14 = 0.2709999999999999;
+    w15 = w3 * w7;
+    w15 = w15 * w7;
+    w16 = 1.0;
+    w15 = w15 - w16;
+    w17 = w4 * w4;
+    w17 = w3 * w17;
+    w17 = w15 + w17;
+    w18 = w14 * w17;
+    w19 = -0.09999999999999998;
+    w20 = w19 * w6;
+    w18 = w18 + w20;
+    w20 = -0.363;
+    w21 = w4 * w8;
+    w21 = w21 + w11;
+    w21 = w3 * w21;
+    w11 = w20 * w21;
+    w18 = w18 + w11;
+    w18 = w2 + w18;
+    w11 = arg[1] ? arg[1][7] : 0.0;
+    w22 = 0.028000000000000025;
+    w23 = arg[1] ? arg[1][10] : 0.0;
+    w24 = w3 * w23;
+    w24 = w24 * w23;
+    w24 = w24 - w16;
+    w25 = arg[1] ? arg[1][11] : 0.0;
+    w26 = w25 * w25;
+    w26 = w3 * w26;
+    w26 = w24 + w26;
+    w27 = w22 * w26;
+    w28 = -0.08700000000000008;
+    w29 = arg[1] ? arg[1][12] : 0.0;
+    w30 = w25 * w29;
+    w31 = arg[1] ? arg[1][13] : 0.0;
+    w32 = w23 * w31;
+    w30 = w30 - w32;
+    w30 = w3 * w30;
+    w33 = w28 * w30;
+    w27 = w27 + w33;
+    w33 = -0.10399999999999998;
+    w34 = w25 * w31;
+    w35 = w23 * w29;
+    w34 = w34 + w35;
+    w34 = w3 * w34;
+    w36 = w33 * w34;
+    w27 = w27 + w36;
+    w27 = w11 + w27;
+    w18 = w18 - w27;
+    w18 = w18 * w18;
+    w36 = w5 * w4;
+    w36 = w36 + w9;
+    w36 = w3 * w36;
+    w9 = w14 * w36;
+    w37 = w5 * w5;
+    w37 = w3 * w37;
+    w37 = w15 + w37;
+    w38 = w19 * w37;
+    w9 = w9 + w38;
+    w38 = w20 * w12;
+    w9 = w9 + w38;
+    w9 = w0 + w9;
+    w38 = arg[1] ? arg[1][8] : 0.0;
+    w39 = w29 * w25;
+    w39 = w39 + w32;
+    w39 = w3 * w39;
+    w32 = w22 * w39;
+    w40 = w29 * w29;
+    w40 = w3 * w40;
+    w40 = w24 + w40;
+    w41 = w28 * w40;
+    w32 = w32 + w41;
+    w41 = w29 * w31;
+    w42 = w23 * w25;
+    w41 = w41 - w42;
+    w41 = w3 * w41;
+    w43 = w33 * w41;
+    w32 = w32 + w43;
+    w32 = w38 + w32;
+    w9 = w9 - w32;
+    w9 = w9 * w9;
+    w18 = w18 + w9;
+    w9 = arg[1] ? arg[1][2] : 0.0;
+    w14 = w14 * w10;
+    w43 = w8 * w5;
+    w43 = w43 + w13;
+    w43 = w3 * w43;
+    w19 = w19 * w43;
+    w14 = w14 + w19;
+    w19 = w8 * w8;
+    w19 = w3 * w19;
+    w15 = w15 + w19;
+    w20 = w20 * w15;
+    w14 = w14 + w20;
+    w14 = w9 + w14;
+    w20 = arg[1] ? arg[1][9] : 0.0;
+    w19 = w31 * w25;
+    w19 = w19 - w35;
+    w19 = w3 * w19;
+    w22 = w22 * w19;
+    w35 = w31 * w29;
+    w35 = w35 + w42;
+    w35 = w3 * w35;
+    w28 = w28 * w35;
+    w22 = w22 + w28;
+    w28 = w31 * w31;
+    w28 = w3 * w28;
+    w24 = w24 + w28;
+    w33 = w33 * w24;
+    w22 = w22 + w33;
+    w22 = w20 + w22;
+    w14 = w14 - w22;
+    w14 = w14 * w14;
+    w18 = w18 + w14;
+    w14 = arg[5] ? arg[5][17] : 0.0;
+    w33 = w14 * w14;
+    w18 = w18 - w33;
+    w14 = w3 * w14;
+    w18 = w18 / w14;
+    if (res[0]) res[0][5] = w18;
+    w18 = -0.04299999999999993;
+    w14 = w18 * w17;
+    w33 = -0.07200000000000001;
+    w28 = w33 * w6;
+    w14 = w14 + w28;
+    w28 = -0.42899999999999994;
+    w42 = w28 * w21;
+    w14 = w14 + w42;
+    w14 = w2 + w14;
+    w14 = w14 - w27;
+    w14 = w14 * w14;
+    w27 = w18 * w36;
+    w42 = w33 * w37;
+    w27 = w27 + w42;
+    w42 = w28 * w12;
+    w27 = w27 + w42;
+    w27 = w0 + w27;
+    w27 = w27 - w32;
+    w27 = w27 * w27;
+    w14 = w14 + w27;
+    w18 = w18 * w10;
+    w33 = w33 * w43;
+    w18 = w18 + w33;
+    w28 = w28 * w15;
+    w18 = w18 + w28;
+    w18 = w9 + w18;
+    w18 = w18 - w22;
+    w18 = w18 * w18;
+    w14 = w14 + w18;
+    w18 = arg[5] ? arg[5][18] : 0.0;
+    w22 = w18 * w18;
+    w14 = w14 - w22;
+    w18 = w3 * w18;
+    w14 = w14 / w18;
+    if (res[0]) res[0][6] = w14;
+    w14 = -0.19999999999999996;
+    w18 = w14 * w17;
+    w22 = -0.245;
+    w28 = w22 * w6;
+    w18 = w18 + w28;
+    w28 = -0.353;
+    w33 = w28 * w21;
+    w18 = w18 + w33;
+    w18 = w2 + w18;
+    w33 = w14 * w26;
+    w27 = -0.17500000000000004;
+    w32 = w27 * w30;
+    w33 = w33 + w32;
+    w32 = -0.0010000000000000009;
+    w42 = w32 * w34;
+    w33 = w33 + w42;
+    w33 = w11 + w33;
+    w18 = w18 - w33;
+    w18 = w18 * w18;
+    w33 = w14 * w36;
+    w13 = w22 * w37;
+    w33 = w33 + w13;
+    w13 = w28 * w12;
+    w33 = w33 + w13;
+    w33 = w0 + w33;
+    w13 = w14 * w39;
+    w44 = w27 * w40;
+    w13 = w13 + w44;
+    w44 = w32 * w41;
+    w13 = w13 + w44;
+    w13 = w38 + w13;
+    w33 = w33 - w13;
+    w33 = w33 * w33;
+    w18 = w18 + w33;
+    w33 = w14 * w10;
+    w22 = w22 * w43;
+    w33 = w33 + w22;
+    w28 = w28 * w15;
+    w33 = w33 + w28;
+    w33 = w9 + w33;
+    w14 = w14 * w19;
+    w27 = w27 * w35;
+    w14 = w14 + w27;
+    w32 = w32 * w24;
+    w14 = w14 + w32;
+    w14 = w20 + w14;
+    w33 = w33 - w14;
+    w33 = w33 * w33;
+    w18 = w18 + w33;
+    w33 = arg[5] ? arg[5][19] : 0.0;
+    w14 = w33 * w33;
+    w18 = w18 - w14;
+    w3 = w3 * w33;
+    w18 = w18 / w3;
+    if (res[0]) res[0][7] = w18;
+    w18 = -0.9854722191863743;
+    w3 = w18 * w30;
+    w33 = -0.16983670160446038;
+    w14 = w33 * w34;
+    w3 = w3 + w14;
+    w14 = -0.001000000000000112;
+    w17 = w14 * w17;
+    w27 = 0.09399999999999997;
+    w6 = w27 * w6;
+    w17 = w17 + w6;
+    w6 = 0.16600000000000004;
+    w21 = w6 * w21;
+    w17 = w17 + w21;
+    w2 = w2 + w17;
+    w17 = 0.010000000000000009;
+    w21 = w17 * w26;
+    w28 = -0.13;
+    w22 = w28 * w30;
+    w21 = w21 + w22;
+    w21 = w21 + w42;
+    w11 = w11 + w21;
+    w2 = w2 - w11;
+    w3 = w3 * w2;
+    w11 = w18 * w40;
+    w21 = w33 * w41;
+    w11 = w11 + w21;
+    w36 = w14 * w36;
+    w37 = w27 * w37;
+    w36 = w36 + w37;
+    w12 = w6 * w12;
+    w36 = w36 + w12;
+    w0 = w0 + w36;
+    w36 = w17 * w39;
+    w12 = w28 * w40;
+    w36 = w36 + w12;
+    w36 = w36 + w44;
+    w38 = w38 + w36;
+    w0 = w0 - w38;
+    w11 = w11 * w0;
+    w3 = w3 + w11;
+    w18 = w18 * w35;
+    w33 = w33 * w24;
+    w18 = w18 + w33;
+    w14 = w14 * w10;
+    w27 = w27 * w43;
+    w14 = w14 + w27;
+    w6 = w6 * w15;
+    w14 = w14 + w6;
+    w9 = w9 + w14;
+    w17 = w17 * w19;
+    w28 = w28 * w35;
+    w17 = w17 + w28;
+    w17 = w17 + w32;
+    w20 = w20 + w17;
+    w9 = w9 - w20;
+    w18 = w18 * w9;
+    w3 = w3 + w18;
+    if (res[0]) res[0][8] = w3;
+    w3 = 0.9997341264083035;
+    w26 = w3 * w26;
+    w18 = -0.003916113560697477;
+    w30 = w18 * w30;
+    w26 = w26 + w30;
+    w30 = 0.0227231280682446;
+    w34 = w30 * w34;
+    w26 = w26 + w34;
+    w26 = w26 * w2;
+    w39 = w3 * w39;
+    w40 = w18 * w40;
+    w39 = w39 + w40;
+    w41 = w30 * w41;
+    w39 = w39 + w41;
+    w39 = w39 * w0;
+    w26 = w26 + w39;
+    w3 = w3 * w19;
+    w18 = w18 * w35;
+    w3 = w3 + w18;
+    w30 = w30 * w24;
+    w3 = w3 + w30;
+    w3 = w3 * w9;
+    w26 = w26 + w3;
+    if (res[0]) res[0][9] = w26;
+    if (res[1]) res[1][0] = w16;
+    if (res[1]) res[1][1] = w16;
+    if (res[1]) res[1][2] = w16;
+    w4 = w1 * w4;
+    w26 = -w4;
+    if (res[1]) res[1][3] = w26;
+    w7 = w1 * w7;
+    if (res[1]) res[1][4] = w7;
+    w8 = w1 * w8;
+    if (res[1]) res[1][5] = w8;
+    w5 = w1 * w5;
+    w3 = -w5;
+    if (res[1]) res[1][6] = w3;
+    if (res[1]) res[1][7] = w3;
+    w8 = -w8;
+    if (res[1]) res[1][8] = w8;
+    if (res[1]) res[1][9] = w7;
+    if (res[1]) res[1][10] = w4;
+    if (res[1]) res[1][11] = w8;
+    if (res[1]) res[1][12] = w5;
+    if (res[1]) res[1][13] = w26;
+    if (res[1]) res[1][14] = w7;
+    if (res[1]) res[1][15] = w16;
+    if (res[1]) res[1][16] = w16;
+    if (res[1]) res[1][17] = w16;
+    w25 = w1 * w25;
+    w16 = -w25;
+    if (res[1]) res[1][18] = w16;
+    w23 = w1 * w23;
+    if (res[1]) res[1][19] = w23;
+    w31 = w1 * w31;
+    if (res[1]) res[1][20] = w31;
+    w1 = w1 * w29;
+    w29 = -w1;
+    if (res[1]) res[1][21] = w29;
+    if (res[1]) res[1][22] = w29;
+    w31 = -w31;
+    if (res[1]) res[1][23] = w31;
+    if (res[1]) res[1][24] = w23;
+    if (res[1]) res[1][25] = w25;
+    if (res[1]) res[1][26] = w31;
+    if (res[1]) res[1][27] = w1;
+    if (res[1]) res[1][28] = w16;
+    if (res[1]) res[1][29] = w23;
+    return 0;
+}
+
+int quarter_car_constraints_g_n_in(void) { return 6; }
+
+int quarter_car_constraints_g_n_out(void) { return 2; }
+
+const char* quarter_car_constraints_g_name_in(int i) {
+    return i >= 0 && i < 6 ? quarter_car_names_in[i] : 0;
+}
+
+const char* quarter_car_constraints_g_name_out(int i) {
+    return i >= 0 && i < 2 ? quarter_car_constraints_g_names_out[i] : 0;
+}
+
+const int* quarter_car_constraints_g_sparsity_in(int i) {
+    return i >= 0 && i < 6 ? quarter_car_constraints_g_sp_in[i] : 0;
+}
+
+const int* quarter_car_constraints_g_sparsity_out(int i) {
+    return i >= 0 && i < 2 ? quarter_car_constraints_g_sp_out[i] : 0;
+}
+
+int quarter_car_constraints_g_nnz_out(int i) {
+    return i >= 0 && i < 2 ? quarter_car_constraints_g_nnz[i] : -1;
+}
+
+int quarter_car_constraints_g_n_w(void) { return 0; }
+
+int quarter_car_constraints_g_n_ops(void) { return 281; }
+
 /* ---- kernel constraints_jac_x ---- */
 
 static const int quarter_car_constraints_jac_x_sp_in0[] = {1, 1, 0, 1, 0};
@@ -8800,6 +9239,11 @@ const modeler_kernel quarter_car_kernels[QUARTER_CAR_N_KERNELS] = {
         "constraints", quarter_car_constraints, quarter_car_constraints_n_in, quarter_car_constraints_n_out,
         quarter_car_constraints_name_in, quarter_car_constraints_name_out, quarter_car_constraints_sparsity_in,
         quarter_car_constraints_sparsity_out, quarter_car_constraints_nnz_out, quarter_car_constraints_n_w, quarter_car_constraints_n_ops,
+    },
+    {
+        "constraints_g", quarter_car_constraints_g, quarter_car_constraints_g_n_in, quarter_car_constraints_g_n_out,
+        quarter_car_constraints_g_name_in, quarter_car_constraints_g_name_out, quarter_car_constraints_g_sparsity_in,
+        quarter_car_constraints_g_sparsity_out, quarter_car_constraints_g_nnz_out, quarter_car_constraints_g_n_w, quarter_car_constraints_g_n_ops,
     },
     {
         "constraints_jac_x", quarter_car_constraints_jac_x, quarter_car_constraints_jac_x_n_in, quarter_car_constraints_jac_x_n_out,

@@ -28,7 +28,7 @@ extern "C" {
 #define QUARTER_CAR_N_Y 5
 
 /* Number of kernels in quarter_car_kernels[]. */
-#define QUARTER_CAR_N_KERNELS 6
+#define QUARTER_CAR_N_KERNELS 7
 
 #ifndef MODELER_KERNEL_ABI
 /* Version of the kernel ABI below; shared by all modeler-generated models. */
@@ -85,6 +85,18 @@ const int* quarter_car_constraints_sparsity_out(int i);
 int quarter_car_constraints_nnz_out(int i);
 int quarter_car_constraints_n_w(void);
 int quarter_car_constraints_n_ops(void);
+
+/* Kernel constraints_g: 281 operations; outputs g (10x1, 10 nnz), Z (14x12, 30 nnz). */
+int quarter_car_constraints_g(const double** arg, double** res, double* w);
+int quarter_car_constraints_g_n_in(void);
+int quarter_car_constraints_g_n_out(void);
+const char* quarter_car_constraints_g_name_in(int i);
+const char* quarter_car_constraints_g_name_out(int i);
+const int* quarter_car_constraints_g_sparsity_in(int i);
+const int* quarter_car_constraints_g_sparsity_out(int i);
+int quarter_car_constraints_g_nnz_out(int i);
+int quarter_car_constraints_g_n_w(void);
+int quarter_car_constraints_g_n_ops(void);
 
 /* Kernel constraints_jac_x: 3453 operations; outputs C (10x14, 82 nnz). */
 int quarter_car_constraints_jac_x(const double** arg, double** res, double* w);

@@ -408,8 +408,9 @@ static const modeler_model quarter_car_model_data = {
     &quarter_car_kernels[0],  /* inputs */
     &quarter_car_kernels[1],  /* dynamics */
     &quarter_car_kernels[2],  /* constraints */
-    &quarter_car_kernels[3],  /* constraints_jac_x */
-    &quarter_car_kernels[4],  /* outputs */
+    &quarter_car_kernels[3],  /* constraints_g */
+    &quarter_car_kernels[4],  /* constraints_jac_x */
+    &quarter_car_kernels[5],  /* outputs */
     0,  /* no controllers */
     &quarter_car_plan,
 };

@@ -1613,6 +1613,297 @@ int slider_crank_constraints_n_w(void) { return 0; }
 
 int slider_crank_constraints_n_ops(void) { return 508; }
 
+/* ---- kernel constraints_g ---- */
+
+static const int slider_crank_constraints_g_sp_in0[] = {1, 1, 0, 1, 0};
+static const int slider_crank_constraints_g_sp_in1[] = {
+    21, 1, 0, 21, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19,
+    20
+};
+static const int slider_crank_constraints_g_sp_in2[] = {18, 1, 0, 18, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17};
+static const int slider_crank_constraints_g_sp_in3[] = {0, 1, 0, 0};
+static const int slider_crank_constraints_g_sp_in4[] = {0, 1, 0, 0};
+static const int slider_crank_constraints_g_sp_in5[] = {
+    29, 1, 0, 29, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19,
+    20, 21, 22, 23, 24, 25, 26, 27, 28
+};
+static const int* const slider_crank_constraints_g_sp_in[6] = {
+    slider_crank_constraints_g_sp_in0,
+    slider_crank_constraints_g_sp_in1,
+    slider_crank_constraints_g_sp_in2,
+    slider_crank_constraints_g_sp_in3,
+    slider_crank_constraints_g_sp_in4,
+    slider_crank_constraints_g_sp_in5,
+};
+
+static const int slider_crank_constraints_g_sp_out0[] = {16, 1, 0, 16, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15};
+static const int slider_crank_constraints_g_sp_out1[] = {
+    21, 18, 0, 1, 2, 3, 7, 11, 15, 16, 17, 18, 22, 26, 30, 31, 32, 33, 37, 41, 45, 0, 1,
+    2, 3, 4, 5, 6, 3, 4, 5, 6, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 10, 11, 12, 13, 10,
+    11, 12, 13, 14, 15, 16, 17, 18, 19, 20, 17, 18, 19, 20, 17, 18, 19, 20
+};
+static const int* const slider_crank_constraints_g_sp_out[2] = {
+    slider_crank_constraints_g_sp_out0,
+    slider_crank_constraints_g_sp_out1,
+};
+
+static const int slider_crank_constraints_g_nnz[2] = {16, 45};
+
+static const char* const slider_crank_constraints_g_names_out[2] = {
+    "g",
+    "Z",
+};
+
+int slider_crank_constraints_g(const double** arg, double** res, double* w) {
+    double w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11, w12, w13, w14, w15;
+    double w16, w17, w18, w19, w20, w21, w22, w23, w24, w25;
+    (void)w;
+    w0 = arg[1] ? arg[1][0] : 0.0;
+    w1 = -0.05;
+    w2 = 2.0;
+    w3 = arg[1] ? arg[1][3] : 0.0;
+    w4 = w2 * w3;
+    w4 = w4 * w3;
+    w5 = 1.0;
+    w4 = w4 - w5;
+    w6 = arg[1] ? arg[1][4] : 0.0;
+    w7 = w6 * w6;
+    w7 = w2 * w7;
+    w4 = w4 + w7;
+    w7 = w1 * w4;
+    w7 = w0 + w7;
+    w7 = -w7;
+    if (res[0]) res[0][0] = w7;
+    w7 = arg[1] ? arg[1][1] : 0.0;
+    w8 = arg[1] ? arg[1][5] : 0.0;
+    w9 = w8 * w6;
+    w10 = arg[1] ? arg[1][6] : 0.0;
+    w11 = w3 * w10;
+    w9 = w9 + w11;
+    w9 = w2 * w9;
+    w11 = w1 * w9;
+    w11 = w7 + w11;
+    w11 = -w11;
+    if (res[0]) res[0][1] = w11;
+    w11 = arg[1] ? arg[1][2] : 0.0;
+    w12 = w10 * w6;
+    w13 = w3 * w8;
+    w12 = w12 - w13;
+    w12 = w2 * w12;
+    w1 = w1 * w12;
+    w1 = w11 + w1;
+    w1 = -w1;
+    if (res[0]) res[0][2] = w1;
+    if (res[0]) res[0][3] = w9;
+    w1 = w8 * w10;
+    w13 = w3 * w6;
+    w1 = w1 - w13;
+    w1 = w2 * w1;
+    w1 = -w1;
+    if (res[0]) res[0][4] = w1;
+    w1 = 0.05;
+    w4 = w1 * w4;
+    w0 = w0 + w4;
+    w4 = arg[1] ? arg[1][7] : 0.0;
+    w13 = -0.15;
+    w14 = arg[1] ? arg[1][10] : 0.0;
+    w15 = w2 * w14;
+    w15 = w15 * w14;
+    w15 = w15 - w5;
+    w16 = arg[1] ? arg[1][11] : 0.0;
+    w17 = w16 * w16;
+    w17 = w2 * w17;
+    w17 = w15 + w17;
+    w18 = w13 * w17;
+    w19 = -4.32207313943427e-18;
+    w20 = arg[1] ? arg[1][13] : 0.0;
+    w21 = w16 * w20;
+    w22 = arg[1] ? arg[1][12] : 0.0;
+    w23 = w14 * w22;
+    w21 = w21 + w23;
+    w21 = w2 * w21;
+    w24 = w19 * w21;
+    w18 = w18 + w24;
+    w18 = w4 + w18;
+    w0 = w0 - w18;
+    if (res[0]) res[0][5] = w0;
+    w9 = w1 * w9;
+    w7 = w7 + w9;
+    w9 = arg[1] ? arg[1][8] : 0.0;
+    w0 = w22 * w16;
+    w18 = w14 * w20;
+    w0 = w0 + w18;
+    w0 = w2 * w0;
+    w18 = w13 * w0;
+    w24 = w22 * w20;
+    w25 = w14 * w16;
+    w24 = w24 - w25;
+    w24 = w2 * w24;
+    w25 = w19 * w24;
+    w18 = w18 + w25;
+    w18 = w9 + w18;
+    w7 = w7 - w18;
+    if (res[0]) res[0][6] = w7;
+    w1 = w1 * w12;
+    w11 = w11 + w1;
+    w1 = arg[1] ? arg[1][9] : 0.0;
+    w12 = w20 * w16;
+    w12 = w12 - w23;
+    w12 = w2 * w12;
+    w13 = w13 * w12;
+    w23 = w20 * w20;
+    w23 = w2 * w23;
+    w15 = w15 + w23;
+    w19 = w19 * w15;
+    w13 = w13 + w19;
+    w13 = w1 + w13;
+    w11 = w11 - w13;
+    if (res[0]) res[0][7] = w11;
+    w11 = 0.15;
+    w17 = w11 * w17;
+    w13 = 4.32207313943427e-18;
+    w21 = w13 * w21;
+    w17 = w17 + w21;
+    w4 = w4 + w17;
+    w17 = arg[1] ? arg[1][14] : 0.0;
+    w4 = w4 - w17;
+    if (res[0]) res[0][8] = w4;
+    w0 = w11 * w0;
+    w24 = w13 * w24;
+    w0 = w0 + w24;
+    w9 = w9 + w0;
+    w0 = arg[1] ? arg[1][15] : 0.0;
+    w9 = w9 - w0;
+    if (res[0]) res[0][9] = w9;
+    w11 = w11 * w12;
+    w13 = w13 * w15;
+    w11 = w11 + w13;
+    w1 = w1 + w11;
+    w11 = arg[1] ? arg[1][16] : 0.0;
+    w1 = w1 - w11;
+    if (res[0]) res[0][10] = w1;
+    w11 = -w11;
+    if (res[0]) res[0][11] = w11;
+    if (res[0]) res[0][12] = w0;
+    w0 = arg[1] ? arg[1][19] : 0.0;
+    w11 = arg[1] ? arg[1][20] : 0.0;
+    w1 = w0 * w11;
+    w13 = arg[1] ? arg[1][17] : 0.0;
+    w15 = arg[1] ? arg[1][18] : 0.0;
+    w12 = w13 * w15;
+    w1 = w1 - w12;
+    w1 = w2 * w1;
+    w1 = -w1;
+    if (res[0]) res[0][13] = w1;
+    w1 = w15 * w0;
+    w12 = w13 * w11;
+    w1 = w1 - w12;
+    w1 = w2 * w1;
+    if (res[0]) res[0][14] = w1;
+    w1 = w11 * w15;
+    w12 = w13 * w0;
+    w1 = w1 - w12;
+    w2 = w2 * w1;
+    w2 = -w2;
+    if (res[0]) res[0][15] = w2;
+    if (res[1]) res[1][0] = w5;
+    if (res[1]) res[1][1] = w5;
+    if (res[1]) res[1][2] = w5;
+    w2 = 0.5;
+    w6 = w2 * w6;
+    w1 = -w6;
+    if (res[1]) res[1][3] = w1;
+    w3 = w2 * w3;
+    if (res[1]) res[1][4] = w3;
+    w10 = w2 * w10;
+    if (res[1]) res[1][5] = w10;
+    w8 = w2 * w8;
+    w12 = -w8;
+    if (res[1]) res[1][6] = w12;
+    if (res[1]) res[1][7] = w12;
+    w10 = -w10;
+    if (res[1]) res[1][8] = w10;
+    if (res[1]) res[1][9] = w3;
+    if (res[1]) res[1][10] = w6;
+    if (res[1]) res[1][11] = w10;
+    if (res[1]) res[1][12] = w8;
+    if (res[1]) res[1][13] = w1;
+    if (res[1]) res[1][14] = w3;
+    if (res[1]) res[1][15] = w5;
+    if (res[1]) res[1][16] = w5;
+    if (res[1]) res[1][17] = w5;
+    w16 = w2 * w16;
+    w3 = -w16;
+    if (res[1]) res[1][18] = w3;
+    w14 = w2 * w14;
+    if (res[1]) res[1][19] = w14;
+    w20 = w2 * w20;
+    if (res[1]) res[1][20] = w20;
+    w22 = w2 * w22;
+    w1 = -w22;
+    if (res[1]) res[1][21] = w1;
+    if (res[1]) res[1][22] = w1;
+    w20 = -w20;
+    if (res[1]) res[1][23] = w20;
+    if (res[1]) res[1][24] = w14;
+    if (res[1]) res[1][25] = w16;
+    if (res[1]) res[1][26] = w20;
+    if (res[1]) res[1][27] = w22;
+    if (res[1]) res[1][28] = w3;
+    if (res[1]) res[1][29] = w14;
+    if (res[1]) res[1][30] = w5;
+    if (res[1]) res[1][31] = w5;
+    if (res[1]) res[1][32] = w5;
+    w15 = w2 * w15;
+    w5 = -w15;
+    if (res[1]) res[1][33] = w5;
+    w13 = w2 * w13;
+    if (res[1]) res[1][34] = w13;
+    w11 = w2 * w11;
+    if (res[1]) res[1][35] = w11;
+    w2 = w2 * w0;
+    w0 = -w2;
+    if (res[1]) res[1][36] = w0;
+    if (res[1]) res[1][37] = w0;
+    w11 = -w11;
+    if (res[1]) res[1][38] = w11;
+    if (res[1]) res[1][39] = w13;
+    if (res[1]) res[1][40] = w15;
+    if (res[1]) res[1][41] = w11;
+    if (res[1]) res[1][42] = w2;
+    if (res[1]) res[1][43] = w5;
+    if (res[1]) res[1][44] = w13;
+    return 0;
+}
+
+int slider_crank_constraints_g_n_in(void) { return 6; }
+
+int slider_crank_constraints_g_n_out(void) { return 2; }
+
+const char* slider_crank_constraints_g_name_in(int i) {
+    return i >= 0 && i < 6 ? slider_crank_names_in[i] : 0;
+}
+
+const char* slider_crank_constraints_g_name_out(int i) {
+    return i >= 0 && i < 2 ? slider_crank_constraints_g_names_out[i] : 0;
+}
+
+const int* slider_crank_constraints_g_sparsity_in(int i) {
+    return i >= 0 && i < 6 ? slider_crank_constraints_g_sp_in[i] : 0;
+}
+
+const int* slider_crank_constraints_g_sparsity_out(int i) {
+    return i >= 0 && i < 2 ? slider_crank_constraints_g_sp_out[i] : 0;
+}
+
+int slider_crank_constraints_g_nnz_out(int i) {
+    return i >= 0 && i < 2 ? slider_crank_constraints_g_nnz[i] : -1;
+}
+
+int slider_crank_constraints_g_n_w(void) { return 0; }
+
+int slider_crank_constraints_g_n_ops(void) { return 124; }
+
 /* ---- kernel constraints_jac_x ---- */
 
 static const int slider_crank_constraints_jac_x_sp_in0[] = {1, 1, 0, 1, 0};
@@ -2778,6 +3069,11 @@ const modeler_kernel slider_crank_kernels[SLIDER_CRANK_N_KERNELS] = {
         "constraints", slider_crank_constraints, slider_crank_constraints_n_in, slider_crank_constraints_n_out,
         slider_crank_constraints_name_in, slider_crank_constraints_name_out, slider_crank_constraints_sparsity_in,
         slider_crank_constraints_sparsity_out, slider_crank_constraints_nnz_out, slider_crank_constraints_n_w, slider_crank_constraints_n_ops,
+    },
+    {
+        "constraints_g", slider_crank_constraints_g, slider_crank_constraints_g_n_in, slider_crank_constraints_g_n_out,
+        slider_crank_constraints_g_name_in, slider_crank_constraints_g_name_out, slider_crank_constraints_g_sparsity_in,
+        slider_crank_constraints_g_sparsity_out, slider_crank_constraints_g_nnz_out, slider_crank_constraints_g_n_w, slider_crank_constraints_g_n_ops,
     },
     {
         "constraints_jac_x", slider_crank_constraints_jac_x, slider_crank_constraints_jac_x_n_in, slider_crank_constraints_jac_x_n_out,

@@ -28,7 +28,7 @@ extern "C" {
 #define SLIDER_CRANK_N_Y 2
 
 /* Number of kernels in slider_crank_kernels[]. */
-#define SLIDER_CRANK_N_KERNELS 6
+#define SLIDER_CRANK_N_KERNELS 7
 
 #ifndef MODELER_KERNEL_ABI
 /* Version of the kernel ABI below; shared by all modeler-generated models. */
@@ -85,6 +85,18 @@ const int* slider_crank_constraints_sparsity_out(int i);
 int slider_crank_constraints_nnz_out(int i);
 int slider_crank_constraints_n_w(void);
 int slider_crank_constraints_n_ops(void);
+
+/* Kernel constraints_g: 124 operations; outputs g (16x1, 16 nnz), Z (21x18, 45 nnz). */
+int slider_crank_constraints_g(const double** arg, double** res, double* w);
+int slider_crank_constraints_g_n_in(void);
+int slider_crank_constraints_g_n_out(void);
+const char* slider_crank_constraints_g_name_in(int i);
+const char* slider_crank_constraints_g_name_out(int i);
+const int* slider_crank_constraints_g_sparsity_in(int i);
+const int* slider_crank_constraints_g_sparsity_out(int i);
+int slider_crank_constraints_g_nnz_out(int i);
+int slider_crank_constraints_g_n_w(void);
+int slider_crank_constraints_g_n_ops(void);
 
 /* Kernel constraints_jac_x: 614 operations; outputs C (16x21, 68 nnz). */
 int slider_crank_constraints_jac_x(const double** arg, double** res, double* w);

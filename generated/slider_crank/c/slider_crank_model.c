@@ -340,8 +340,9 @@ static const modeler_model slider_crank_model_data = {
     &slider_crank_kernels[0],  /* inputs */
     &slider_crank_kernels[1],  /* dynamics */
     &slider_crank_kernels[2],  /* constraints */
-    &slider_crank_kernels[3],  /* constraints_jac_x */
-    &slider_crank_kernels[4],  /* outputs */
+    &slider_crank_kernels[3],  /* constraints_g */
+    &slider_crank_kernels[4],  /* constraints_jac_x */
+    &slider_crank_kernels[5],  /* outputs */
     0,  /* no controllers */
     &slider_crank_plan,
 };

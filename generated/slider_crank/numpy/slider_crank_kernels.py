@@ -321,13 +321,17 @@ META = {
 INPUT_NAMES = ("t", "x", "z", "u", "du", "p")
 
 #: Kernel names, in generation order.
-KERNELS = ("inputs", "dynamics", "constraints", "constraints_jac_x", "outputs", "energy")
+KERNELS = (
+    "inputs", "dynamics", "constraints", "constraints_g", "constraints_jac_x",
+    "outputs", "energy",
+)
 
 #: Per kernel: the length of each argument, in ``INPUT_NAMES`` order.
 INPUT_SIZES = {
     "inputs": (1, 21, 18, 0, 0, 29),
     "dynamics": (1, 21, 18, 0, 0, 29),
     "constraints": (1, 21, 18, 0, 0, 29),
+    "constraints_g": (1, 21, 18, 0, 0, 29),
     "constraints_jac_x": (1, 21, 18, 0, 0, 29),
     "outputs": (1, 21, 18, 0, 0, 29),
     "energy": (1, 21, 18, 0, 0, 29),
@@ -338,6 +342,7 @@ OUTPUT_NAMES = {
     "inputs": ("values", "rates"),
     "dynamics": ("M", "f", "Z", "A", "K", "D"),
     "constraints": ("g", "G", "gt", "Z"),
+    "constraints_g": ("g", "Z"),
     "constraints_jac_x": ("C",),
     "outputs": ("y",),
     "energy": ("kinetic", "potential"),
@@ -423,6 +428,19 @@ SPARSITY = {
             ),
         ),
     },
+    "constraints_g": {
+        "g": (16, 1, (0, 16), (0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15)),
+        "Z": (
+            21,
+            18,
+            (0, 1, 2, 3, 7, 11, 15, 16, 17, 18, 22, 26, 30, 31, 32, 33, 37, 41, 45),
+            (
+                0, 1, 2, 3, 4, 5, 6, 3, 4, 5, 6, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13,
+                10, 11, 12, 13, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20, 17, 18, 19,
+                20, 17, 18, 19, 20,
+            ),
+        ),
+    },
     "constraints_jac_x": {
         "C": (
             16,
@@ -448,6 +466,7 @@ N_OPS = {
     "inputs": 0,
     "dynamics": 411,
     "constraints": 508,
+    "constraints_g": 124,
     "constraints_jac_x": 614,
     "outputs": 15,
     "energy": 124,
@@ -1869,6 +1888,233 @@ def constraints(t, x, z, u, du, p):
     r3[43] = w6
     r3[44] = w18
     return (r0, r1, r2, r3)
+
+
+def constraints_g(t, x, z, u, du, p):
+    """Kernel ``constraints_g`` (124 operations); returns the nonzeros of
+
+    g (16x1, 16 nnz)
+    Z (21x18, 45 nnz)
+    """
+    x = _vec(x, 21, "x")
+    r0 = _np.zeros(16)
+    r1 = _np.zeros(45)
+    w0 = x[0]
+    w1 = -0.05
+    w2 = 2.0
+    w3 = x[3]
+    w4 = w2 * w3
+    w4 = w4 * w3
+    w5 = 1.0
+    w4 = w4 - w5
+    w6 = x[4]
+    w7 = w6 * w6
+    w7 = w2 * w7
+    w4 = w4 + w7
+    w7 = w1 * w4
+    w7 = w0 + w7
+    w7 = -w7
+    r0[0] = w7
+    w7 = x[1]
+    w8 = x[5]
+    w9 = w8 * w6
+    w10 = x[6]
+    w11 = w3 * w10
+    w9 = w9 + w11
+    w9 = w2 * w9
+    w11 = w1 * w9
+    w11 = w7 + w11
+    w11 = -w11
+    r0[1] = w11
+    w11 = x[2]
+    w12 = w10 * w6
+    w13 = w3 * w8
+    w12 = w12 - w13
+    w12 = w2 * w12
+    w1 = w1 * w12
+    w1 = w11 + w1
+    w1 = -w1
+    r0[2] = w1
+    r0[3] = w9
+    w1 = w8 * w10
+    w13 = w3 * w6
+    w1 = w1 - w13
+    w1 = w2 * w1
+    w1 = -w1
+    r0[4] = w1
+    w1 = 0.05
+    w4 = w1 * w4
+    w0 = w0 + w4
+    w4 = x[7]
+    w13 = -0.15
+    w14 = x[10]
+    w15 = w2 * w14
+    w15 = w15 * w14
+    w15 = w15 - w5
+    w16 = x[11]
+    w17 = w16 * w16
+    w17 = w2 * w17
+    w17 = w15 + w17
+    w18 = w13 * w17
+    w19 = -4.32207313943427e-18
+    w20 = x[13]
+    w21 = w16 * w20
+    w22 = x[12]
+    w23 = w14 * w22
+    w21 = w21 + w23
+    w21 = w2 * w21
+    w24 = w19 * w21
+    w18 = w18 + w24
+    w18 = w4 + w18
+    w0 = w0 - w18
+    r0[5] = w0
+    w9 = w1 * w9
+    w7 = w7 + w9
+    w9 = x[8]
+    w0 = w22 * w16
+    w18 = w14 * w20
+    w0 = w0 + w18
+    w0 = w2 * w0
+    w18 = w13 * w0
+    w24 = w22 * w20
+    w25 = w14 * w16
+    w24 = w24 - w25
+    w24 = w2 * w24
+    w25 = w19 * w24
+    w18 = w18 + w25
+    w18 = w9 + w18
+    w7 = w7 - w18
+    r0[6] = w7
+    w1 = w1 * w12
+    w11 = w11 + w1
+    w1 = x[9]
+    w12 = w20 * w16
+    w12 = w12 - w23
+    w12 = w2 * w12
+    w13 = w13 * w12
+    w23 = w20 * w20
+    w23 = w2 * w23
+    w15 = w15 + w23
+    w19 = w19 * w15
+    w13 = w13 + w19
+    w13 = w1 + w13
+    w11 = w11 - w13
+    r0[7] = w11
+    w11 = 0.15
+    w17 = w11 * w17
+    w13 = 4.32207313943427e-18
+    w21 = w13 * w21
+    w17 = w17 + w21
+    w4 = w4 + w17
+    w17 = x[14]
+    w4 = w4 - w17
+    r0[8] = w4
+    w0 = w11 * w0
+    w24 = w13 * w24
+    w0 = w0 + w24
+    w9 = w9 + w0
+    w0 = x[15]
+    w9 = w9 - w0
+    r0[9] = w9
+    w11 = w11 * w12
+    w13 = w13 * w15
+    w11 = w11 + w13
+    w1 = w1 + w11
+    w11 = x[16]
+    w1 = w1 - w11
+    r0[10] = w1
+    w11 = -w11
+    r0[11] = w11
+    r0[12] = w0
+    w0 = x[19]
+    w11 = x[20]
+    w1 = w0 * w11
+    w13 = x[17]
+    w15 = x[18]
+    w12 = w13 * w15
+    w1 = w1 - w12
+    w1 = w2 * w1
+    w1 = -w1
+    r0[13] = w1
+    w1 = w15 * w0
+    w12 = w13 * w11
+    w1 = w1 - w12
+    w1 = w2 * w1
+    r0[14] = w1
+    w1 = w11 * w15
+    w12 = w13 * w0
+    w1 = w1 - w12
+    w2 = w2 * w1
+    w2 = -w2
+    r0[15] = w2
+    r1[0] = w5
+    r1[1] = w5
+    r1[2] = w5
+    w2 = 0.5
+    w6 = w2 * w6
+    w1 = -w6
+    r1[3] = w1
+    w3 = w2 * w3
+    r1[4] = w3
+    w10 = w2 * w10
+    r1[5] = w10
+    w8 = w2 * w8
+    w12 = -w8
+    r1[6] = w12
+    r1[7] = w12
+    w10 = -w10
+    r1[8] = w10
+    r1[9] = w3
+    r1[10] = w6
+    r1[11] = w10
+    r1[12] = w8
+    r1[13] = w1
+    r1[14] = w3
+    r1[15] = w5
+    r1[16] = w5
+    r1[17] = w5
+    w16 = w2 * w16
+    w3 = -w16
+    r1[18] = w3
+    w14 = w2 * w14
+    r1[19] = w14
+    w20 = w2 * w20
+    r1[20] = w20
+    w22 = w2 * w22
+    w1 = -w22
+    r1[21] = w1
+    r1[22] = w1
+    w20 = -w20
+    r1[23] = w20
+    r1[24] = w14
+    r1[25] = w16
+    r1[26] = w20
+    r1[27] = w22
+    r1[28] = w3
+    r1[29] = w14
+    r1[30] = w5
+    r1[31] = w5
+    r1[32] = w5
+    w15 = w2 * w15
+    w5 = -w15
+    r1[33] = w5
+    w13 = w2 * w13
+    r1[34] = w13
+    w11 = w2 * w11
+    r1[35] = w11
+    w2 = w2 * w0
+    w0 = -w2
+    r1[36] = w0
+    r1[37] = w0
+    w11 = -w11
+    r1[38] = w11
+    r1[39] = w13
+    r1[40] = w15
+    r1[41] = w11
+    r1[42] = w2
+    r1[43] = w5
+    r1[44] = w13
+    return (r0, r1)
 
 
 def constraints_jac_x(t, x, z, u, du, p):

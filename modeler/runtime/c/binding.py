@@ -20,7 +20,7 @@ from ..options import RuntimeOptions
 from ..reference import describe_rows, with_step_size
 from ..results import Result
 
-RUNTIME_VERSION = 3
+RUNTIME_VERSION = 4
 _dp = ctypes.POINTER(ctypes.c_double)
 
 # status codes (modeler_runtime.h)

@@ -16,8 +16,8 @@ from modeler.codegen.text import pack
 from .plan import Factor, Pattern, Plan, make_plan
 
 #: Kernels the runtime calls, in the order of the modeler_model fields.
-RUNTIME_KERNELS: tuple[str, ...] = ("inputs", "dynamics", "constraints", "constraints_jac_x",
-                                    "outputs")
+RUNTIME_KERNELS: tuple[str, ...] = ("inputs", "dynamics", "constraints", "constraints_g",
+                                    "constraints_jac_x", "outputs")
 
 
 def patterns_of_ir(model_ir) -> dict[str, dict[str, Pattern]]:
@@ -71,6 +71,7 @@ def render_glue(model_ir) -> dict[str, str]:
         "x0": array("x0", meta["x0"], "double"),
         "z0": array("z0", meta["z0"], "double"),
         "kernel_index": {k: names.index(k) for k in RUNTIME_KERNELS},
+        "runtime_kernels": RUNTIME_KERNELS,
         "controllers": names.index("controllers") if "controllers" in names else None,
         "n_signals": meta.get("n_signals", meta["n_u"]),
         "n_ctrl_out": sum(len(c["outputs"]) for c in meta.get("controllers", [])),

@@ -12,8 +12,8 @@
 
 #include "modeler_linalg.h"
 
-#define MODELER_RUNTIME_VERSION 3  /* 2: options.profile, status.timing; 3: projection_newton,
-                                      velocity_iterations */
+#define MODELER_RUNTIME_VERSION 4  /* 2: options.profile, status.timing; 3: projection_newton,
+                                      velocity_iterations; 4: constraints_g kernel */
 
 int modeler_runtime_version(void) { return MODELER_RUNTIME_VERSION; }
 
@@ -115,6 +115,14 @@ static void eval_constraints(const modeler_sim* s, double t, const double* x, co
     eval(s, s->m->constraints, t, x, z, res);
 }
 
+/* g and Zc only (the same values as eval_constraints); G and g_t keep their values */
+static void eval_constraints_g(const modeler_sim* s, double t, const double* x, const double* z) {
+    double* res[2];
+    res[0] = s->g;
+    res[1] = s->Zc;
+    eval(s, s->m->constraints_g, t, x, z, res);
+}
+
 /* u, du at t: the signals of the inputs kernel, then the controller values and rates */
 static void eval_inputs(modeler_sim* s, double t) {
     double* res[2];
@@ -177,13 +185,14 @@ static size_t carve(modeler_sim* s, const modeler_model* m, double* base) {
     const size_t n = (size_t)m->n_z + (size_t)m->n_g;
     size_t off = 0;
     int i, kw = 0;
-    const modeler_kernel* ks[5];
+    const modeler_kernel* ks[6];
     ks[0] = m->inputs;
     ks[1] = m->dynamics;
     ks[2] = m->constraints;
     ks[3] = m->constraints_jac_x;
     ks[4] = m->outputs;
-    for (i = 0; i < 5; ++i) {
+    ks[5] = m->constraints_g;
+    for (i = 0; i < 6; ++i) {
         if (ks[i]->n_w() > kw) kw = ks[i]->n_w();
     }
 #define TAKE(ptr, count) do { (ptr) = base ? base + off : 0; off += (size_t)(count); } while (0)
@@ -467,7 +476,12 @@ int modeler_step(modeler_sim* s, modeler_status* st) {
         for (k = 0; k < n_x; ++k) s->xs[k] += s->vx[k];
         normalize_quaternions(m, s->xs);
         lap(s, MODELER_T_PROJ_SOLVE);
-        eval_constraints(s, t_new, s->xs, s->zs);
+        /* the simplified projection needs G again only at the projected pose */
+        if (s->opt.projection_newton || it + 1 == s->opt.projection_iterations) {
+            eval_constraints(s, t_new, s->xs, s->zs);
+        } else {
+            eval_constraints_g(s, t_new, s->xs, s->zs);
+        }
         lap(s, MODELER_T_PROJ_KERNELS);
     }
     if (code == MODELER_OK) {

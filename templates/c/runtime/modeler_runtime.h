@@ -119,6 +119,7 @@ typedef struct modeler_model {
     const modeler_kernel* inputs;
     const modeler_kernel* dynamics;
     const modeler_kernel* constraints;
+    const modeler_kernel* constraints_g;      /* g and Z only (projection iterates) */
     const modeler_kernel* constraints_jac_x;
     const modeler_kernel* outputs;
     const modeler_kernel* controllers;  /* NULL without controllers */

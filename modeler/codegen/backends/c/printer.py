@@ -36,10 +36,6 @@ PART_TEMPLATE = "c/kernels_part.c.jinja"
 #: parts of 12000), so on 2 cores the wall time is about the same. Kept for many-core hosts.
 PART_INSTRUCTIONS: int | None = None
 
-#: Kernels a model needs for the shared C runtime (modeler.runtime.c.glue.RUNTIME_KERNELS).
-RUNTIME_KERNELS: tuple[str, ...] = ("inputs", "dynamics", "constraints", "constraints_jac_x",
-                                    "outputs")
-
 #: Integer sizes taken from the model description into ``#define <MODEL>_N_X`` etc.
 META_SIZES: tuple[str, ...] = ("n_x", "n_z", "n_g", "n_u", "n_p", "n_y")
 
@@ -105,10 +101,10 @@ def render(model: ModelIR) -> dict[str, str]:
         for part in k["parts"]:
             files[part["file"]] = render_template(PART_TEMPLATE, prefix, prefix=prefix, kernel=k["name"],
                                                   symbol=k["symbol"], part=part)
+    from modeler.runtime.c.glue import RUNTIME_KERNELS, render_glue
+
     if set(RUNTIME_KERNELS) <= {k.name for k in model.kernels}:
         # a simulation model: also the glue of the shared C runtime (<model>_model.{h,c})
-        from modeler.runtime.c.glue import render_glue
-
         files.update(render_glue(model))
     return files
 
