@@ -10,6 +10,29 @@
 #define MODELER_RESTRICT
 #endif
 
+/* max(start, max |v[p]| for p in [begin, end)), NaN entries ignored (as `|v| > m`); four
+ * partial maxima, so the comparisons do not wait on each other */
+static inline double max_abs_from(const double* MODELER_RESTRICT v, int begin, int end,
+                                  double start) {
+    double m0 = start, m1 = 0.0, m2 = 0.0, m3 = 0.0;
+    int p = begin;
+    for (; p + 4 <= end; p += 4) {
+        const double a0 = fabs(v[p]), a1 = fabs(v[p + 1]), a2 = fabs(v[p + 2]),
+                     a3 = fabs(v[p + 3]);
+        if (a0 > m0) m0 = a0;
+        if (a1 > m1) m1 = a1;
+        if (a2 > m2) m2 = a2;
+        if (a3 > m3) m3 = a3;
+    }
+    for (; p < end; ++p) {
+        const double a = fabs(v[p]);
+        if (a > m0) m0 = a;
+    }
+    if (m1 > m0) m0 = m1;
+    if (m3 > m2) m2 = m3;
+    return m2 > m0 ? m2 : m0;
+}
+
 int modeler_lu_factor(const modeler_factor_plan* f, double* val, double* w) {
     const int* rowptr = f->rowptr;
     const int* diag = f->diag;
@@ -17,15 +40,9 @@ int modeler_lu_factor(const modeler_factor_plan* f, double* val, double* w) {
     const int* runs = f->runs;
     const int* tpos = f->tpos;
     const int* target = f->target;
-    int i, k, p, q, r, j, t = 0;
+    int i, k, q, r, j, t = 0;
     /* w[i] = max |entry| of the original row i */
-    for (i = 0; i < f->n; ++i) {
-        double scale = 0.0;
-        for (p = rowptr[i]; p < rowptr[i + 1]; ++p) {
-            if (fabs(val[p]) > scale) scale = fabs(val[p]);
-        }
-        w[i] = scale;
-    }
+    for (i = 0; i < f->n; ++i) w[i] = max_abs_from(val, rowptr[i], rowptr[i + 1], 0.0);
     /* right-looking: at pivot k, row k is final; its multipliers l_ik (column k of L) each
      * subtract l_ik times the U part of row k (a few runs of consecutive columns) from row
      * i. The rows i are independent, so these updates overlap in the pipeline; one run at a
@@ -33,11 +50,8 @@ int modeler_lu_factor(const modeler_factor_plan* f, double* val, double* w) {
     for (k = 0; k < f->n; ++k) {
         const int d = diag[k], end = rowptr[k + 1];
         const double ukk = val[d];
-        double scale = w[k];
+        const double scale = w[k];
         w[k] = 0.0;
-        for (p = d; p < end; ++p) {
-            if (fabs(val[p]) > scale) scale = fabs(val[p]);
-        }
         if (fabs(ukk) <= 1e-14 * scale) {
             for (i = k + 1; i < f->n; ++i) w[i] = 0.0;
             return f->perm[k];

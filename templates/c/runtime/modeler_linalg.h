@@ -12,8 +12,9 @@
 
 /* Factor the matrix whose entries sit in val (the plan's storage order) in place.
  * w: n zeroed doubles, returned zeroed. Returns -1, or the original index of the first
- * pivot that is zero relative to its row (|pivot| <= 1e-14 max |row entry|). A NaN pivot
- * is not reported here; it shows up as a non-finite solution. */
+ * pivot that is zero relative to its row of the matrix as given (|pivot| <= 1e-14 max
+ * |entry of that row before the elimination|). A NaN pivot is not reported here; it shows
+ * up as a non-finite solution. */
 int modeler_lu_factor(const modeler_factor_plan* f, double* val, double* w);
 
 /* Solve with the factors: x = A^-1 b (original order); y: n doubles of work. */
