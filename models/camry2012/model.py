@@ -42,8 +42,9 @@ MANEUVER_IDS = {"straight": 0, "dlc": 1, "step_steer": 2}
 def simulation_defaults(args: dict) -> dict:
     """Every run starts from static equilibrium; the manoeuvre sets the duration. The step
     Jacobian is "modal" (docs/method.md): the element loads on the car body are linearised
-    through its reference frame only, which keeps the DLC's trajectory within a millimetre
-    of the full Jacobian's at an eighth of the cost per step (benchmarks/results/bench.md)."""
+    through its reference frame only, which keeps the DLC's trajectory within 0.03 mm of
+    the full Jacobian's at about a fifth of the cost per step (docs/camry.md,
+    benchmarks/results/bench.md)."""
     name = args.get("maneuver", "dlc")
     return {"static_start": True, "t_end": mv.MANEUVERS[name].duration, "jacobian": "modal",
             "parameters": {"maneuver_id": float(MANEUVER_IDS[name])}}
