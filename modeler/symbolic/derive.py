@@ -59,8 +59,9 @@ def _function(name: str, sym: Symbols, outputs: list[ca.SX]) -> ca.Function:
 
 
 def derive(model, jacobian: str = "full") -> Derivation:
-    """Derive the kernels of ``model`` (validated here). ``jacobian`` is "full" or
-    "simplified" (drops gyroscopic / Coriolis terms from K and D)."""
+    """Derive the kernels of ``model`` (validated here). ``jacobian``: "full", "simplified"
+    (drops gyroscopic / Coriolis terms from K and D) or "modal" (also element loads on
+    flexible bodies through their reference frames only); see assemble.JACOBIANS."""
     model.validate()
     layout = Layout.of(model)
     sym = make_symbols(model, layout)
