@@ -30,6 +30,8 @@ def _bad_model() -> Model:
     m.revolute("hinge", b.marker("h"), m.ground.marker("h", (2, 0, 0)), axis=(0, 0, 0))
     m.point_on_axis("guide", c.marker("s"), m.ground.marker("s", (2, 0, 0)), axis=(0, 0, 0))
     m.spring_damper("hinge", a.marker("s1"), b.marker("s1"), stiffness=1.0)  # duplicate
+    m.joint_spring_damper("torsion", "guide", damping=0.1)     # not a revolute joint
+    m.joint_spring_damper("torsion2", "hinge", stiffness="stiff")   # not a number
     return m
 
 
@@ -46,6 +48,8 @@ EXPECTED = [  # (element, field, words in the message)
     ("rod", "length", "zero-length"),
     ("hinge", "axis", "non-zero"),
     ("guide", "axis", "non-zero"),
+    ("torsion", "joint", "expected the name of a revolute joint, got 'guide'"),
+    ("torsion2", "stiffness", "expected a number"),
 ]
 
 

@@ -24,11 +24,13 @@ def collect_problems(model) -> list[Problem]:
         mass = getattr(body, "mass", None)
         if hasattr(mass, "check") and body in shadowed_bodies and mass.check(mass.default):
             problems.append(Problem(body.name, "mass", mass.check(mass.default)))
+    reported = {(pr.element, pr.field) for pr in problems}
     for prm in model.parameters.values():
         msg = prm.check(prm.default)
-        if msg:
-            problems.append(Problem(prm.name.rsplit(".", 1)[0], prm.name.rsplit(".", 1)[-1]
-                                    if "." in prm.name else "default", msg))
+        owner, _, fname = prm.name.rpartition(".")
+        where = (owner, fname) if owner else (prm.name, "default")
+        if msg and where not in reported:  # a value already rejected is not reported twice
+            problems.append(Problem(*where, msg))
     for elem in model.elements:
         problems += _element_problems(model, elem)
     if not model.rigid_bodies:

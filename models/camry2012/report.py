@@ -142,7 +142,7 @@ def plot(result, maneuver: str, out_dir: Path) -> list[Path]:
             ax.legend(fontsize="x-small", ncol=4, loc="upper right")
     axes[-1].set_xlabel("time t [s]")
     fig.suptitle(f"camry2012 {maneuver} ({result.backend} runtime)")
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0, 1, 0.985))  # room for the title above the first panel
     paths.append(out_dir / "signals.png")
     fig.savefig(paths[-1], dpi=100)
     plt.close(fig)
