@@ -63,10 +63,14 @@ def label(name: str, n: int | None) -> str:
     return name if n is None else f"{name} N={n}"
 
 
+#: repeats of the (fast) C runs: on a shared machine single runs vary by +-20 %
+REPEATS_C = 7
+
+
 def per_step_c(built, params, steps=(200, 1200)) -> float:
     def run(k):
         return lambda: simulate(built, params, RuntimeOptions(h=H, t_end=k * H))
-    a, b = best(run(steps[0])), best(run(steps[1]))
+    a, b = best(run(steps[0]), REPEATS_C), best(run(steps[1]), REPEATS_C)
     return max(b - a, 1e-12) / (steps[1] - steps[0])
 
 
