@@ -12,7 +12,7 @@ import pytest
 from scipy.special import ellipk
 
 from modeler.loader import load_model
-from modeler.pipeline import build
+from modeler.pipeline import build, simulate
 from modeler.runtime import CasadiKernels, RuntimeOptions, simulate_reference
 from modeler.symbolic import parameter_vector
 
@@ -176,6 +176,37 @@ def test_simplified_projection_differs_from_newton_at_second_order(name, args):
     print(f"{name}: simplified vs newton projection, max |dx| = {diffs} (h = 1e-3, 5e-4), "
           f"ratio {ratio:.2f}")
     assert diffs[0] <= 1e-4 and 3.0 < ratio < 5.5
+
+
+def _worst_residuals(built, params, res) -> tuple[float, float]:
+    """max |g| and max |G z + g_t| along a result, from CasADi (not the runtime's log)."""
+    ref = CasadiKernels(built.derivation.kernel_set)
+    zeros, n_g = np.zeros(built.meta["n_u"]), built.meta["n_g"]
+    worst_g = worst_v = 0.0
+    for t, x, z in zip(res.t, res.x, res.z):
+        g, G, gt, _ = ref("constraints", t, x, z, zeros, zeros, params)
+        worst_g = max(worst_g, np.max(np.abs(g)))
+        worst_v = max(worst_v, np.max(np.abs(G.reshape(n_g, -1) @ z + gt)))
+    return worst_g, worst_v
+
+
+def test_projection_residuals_on_the_whipping_20_link_chain():
+    """The chain's free end whips fast, so the simplified projection's later corrections
+    contract less: at the defaults (2 position, 3 velocity corrections) the residuals stay
+    far below projection_fail_tol but above round-off; one more correction of each, or
+    refactoring at every iterate, reaches round-off (docs/method.md §5)."""
+    built = build(load_model("chain", {"n": "20"}), "c")
+    params = parameter_vector(built.meta)
+    worst = {}
+    for label, kw in (("default", {}), ("3+4", dict(projection_iterations=3,
+                                                     velocity_iterations=4)),
+                      ("newton", dict(projection="newton"))):
+        res = simulate(built, params, RuntimeOptions(h=1e-3, t_end=2.0, log_every=4, **kw))
+        assert res.ok and res.steps == 2000
+        worst[label] = _worst_residuals(built, params, res)
+    print("chain N=20, max |g|, max |G z + g_t|:", worst)
+    assert max(worst["default"]) < 1e-9
+    assert max(worst["3+4"]) < 1e-12 and max(worst["newton"]) < 1e-12
 
 
 def test_projection_option_is_checked():

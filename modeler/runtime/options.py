@@ -18,7 +18,8 @@ class RuntimeOptions:
     projection_iterations: position corrections per step, always all of them (fixed work).
     velocity_iterations: velocity corrections per step, always all of them (with
         "simplified" each one shrinks the residual by the relative change of G over the
-        position corrections, about 1e-5 to 1e-4 at h = 1 ms, so three reach round-off).
+        position corrections, about 1e-5 to 1e-4 at h = 1 ms on the shipped models, so
+        three reach round-off; fast motion needs more, see docs/method.md §5).
     projection_fail_tol [m]: a step whose residual stays above this after the iterations
         stops the simulation.
     initial_iterations, initial_tol [m]: Newton on g = 0 for the initial conditions stops
