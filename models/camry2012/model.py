@@ -40,13 +40,15 @@ MANEUVER_IDS = {"straight": 0, "dlc": 1, "step_steer": 2}
 
 # ---------------------------------------------------------------- CLI hooks (modeler simulate)
 def simulation_defaults(args: dict) -> dict:
-    """Every run starts from static equilibrium; the manoeuvre sets the duration. The step
-    Jacobian is "modal" (docs/method.md): the element loads on the car body are linearised
-    through its reference frame only, which keeps the DLC's trajectory within 0.03 mm of
-    the full Jacobian's at about a fifth of the cost per step (docs/camry.md,
-    benchmarks/results/bench.md)."""
+    """Every run starts from static equilibrium; the manoeuvre sets the duration. With the
+    flexible car body the step Jacobian is "modal" (docs/method.md): the element loads on
+    the car body are linearised through its reference frame only, which keeps the DLC's
+    trajectory within 0.03 mm of the full Jacobian's at about a fifth of the cost per step
+    (docs/camry.md, benchmarks/results/bench.md). The rigid variant keeps the full
+    Jacobian (for rigid bodies "modal" would only drop the wheels' gyroscopic terms)."""
     name = args.get("maneuver", "dlc")
-    return {"static_start": True, "t_end": mv.MANEUVERS[name].duration, "jacobian": "modal",
+    jacobian = "modal" if args.get("flexible", True) else "full"
+    return {"static_start": True, "t_end": mv.MANEUVERS[name].duration, "jacobian": jacobian,
             "parameters": {"maneuver_id": float(MANEUVER_IDS[name])}}
 
 
