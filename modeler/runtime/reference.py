@@ -60,18 +60,22 @@ class ReferenceRuntime:
         return (np.concatenate([np.atleast_1d(sig), self.u_ctrl]),
                 np.concatenate([np.atleast_1d(dsig), self.du_ctrl]))
 
-    def update_controllers(self, t, x, z) -> None:
+    def update_controllers(self, t, x, z) -> tuple[np.ndarray, np.ndarray]:
         """Evaluate the controllers at the start of a step: their outputs ramp linearly to
-        the new values over the step (du = change / h); states jump at the end."""
-        if not self.u_ctrl.size:
-            return
+        the new values over the step (du = change / h); states jump at the end. Returns u
+        and du of the step (the controller part with the new rates)."""
         u, du = self.inputs(t)
+        if not self.u_ctrl.size:
+            return u, du
         outs, states = self.k("controllers", t, x, z, u, du, self.p)
         target = np.concatenate([np.atleast_1d(outs), np.atleast_1d(states)])
         n_out = np.atleast_1d(outs).size
         self.du_ctrl = np.zeros_like(self.u_ctrl)
         self.du_ctrl[:n_out] = (target[:n_out] - self.u_ctrl[:n_out]) / self.opt.h
         self._pending = target
+        du = du.copy()
+        du[du.size - self.du_ctrl.size:] = self.du_ctrl
+        return u, du
 
     def commit_controllers(self) -> None:
         """The end of the step: controller outputs and states take their new values."""

@@ -59,8 +59,7 @@ def simulate_reference(kernels, params: np.ndarray, options: RuntimeOptions,
     for n in range(1, n_steps + 1):
         t_new = n * h
         try:
-            rt.update_controllers(t, x, z)
-            u, du = rt.inputs(t)
+            u, du = rt.update_controllers(t, x, z)
             x_new, z_new, lam, M = rt.step(t, x, z, u, du)
             rt.commit_controllers()
             u, du = rt.inputs(t_new)

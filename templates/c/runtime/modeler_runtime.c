@@ -123,12 +123,21 @@ static void eval_constraints_g(const modeler_sim* s, double t, const double* x, 
     eval(s, s->m->constraints_g, t, x, z, res);
 }
 
+/* the controller part of u, du: the controllers' current values and ramp rates */
+static void load_controller_values(modeler_sim* s) {
+    const int n_u = s->m->n_signals, n_c = s->m->n_u - s->m->n_signals;
+    int k;
+    for (k = 0; k < n_c; ++k) {
+        s->u[n_u + k] = s->u_ctrl[k];
+        s->du[n_u + k] = s->du_ctrl[k];
+    }
+}
+
 /* u, du at t: the signals of the inputs kernel, then the controller values and rates */
 static void eval_inputs(modeler_sim* s, double t) {
     double* res[2];
     const double* arg[6];
-    const int n_u = s->m->n_signals, n_c = s->m->n_u - s->m->n_signals;
-    int k;
+    const int n_u = s->m->n_signals;
     res[0] = s->un;
     res[1] = s->un + n_u;
     arg[0] = &t;
@@ -140,13 +149,11 @@ static void eval_inputs(modeler_sim* s, double t) {
     s->m->inputs->eval(arg, res, s->kw);
     scatter(s->sp_u, res[0], s->u, n_u);
     scatter(s->sp_du, res[1], s->du, n_u);
-    for (k = 0; k < n_c; ++k) {
-        s->u[n_u + k] = s->u_ctrl[k];
-        s->du[n_u + k] = s->du_ctrl[k];
-    }
+    load_controller_values(s);
 }
 
-/* Controllers at the start of a step (t, x, z): targets and the outputs' ramp rates. */
+/* Controllers at the start of a step (t, x, z): targets and the outputs' ramp rates; u,
+ * du are left as the step uses them (inputs at t, the controller part with the new rates). */
 static void update_controllers(modeler_sim* s) {
     const modeler_model* m = s->m;
     const int n_c = m->n_u - m->n_signals, n_o = m->n_ctrl_out;
@@ -162,6 +169,7 @@ static void update_controllers(modeler_sim* s) {
     for (k = 0; k < n_c; ++k) {
         s->du_ctrl[k] = k < n_o ? (s->ctrl_new[k] - s->u_ctrl[k]) / s->opt.h : 0.0;
     }
+    load_controller_values(s);
 }
 
 static int fail(modeler_status* st, int code, int phase, int step, double t, int index,
@@ -411,7 +419,6 @@ int modeler_step(modeler_sim* s, modeler_status* st) {
     if (s->opt.profile) s->t_mark = t_start = clock_s();
     if (m->controllers) {
         update_controllers(s);
-        eval_inputs(s, t);
         lap(s, MODELER_T_CONTROLLERS);
     }
     res[0] = s->M;
