@@ -13,38 +13,21 @@ def normalize_quaternions(x: np.ndarray, offsets) -> None:
         x[k:k + 4] /= np.linalg.norm(x[k:k + 4])
 
 
-def saddle_solve(W: np.ndarray, G: np.ndarray, rhs_top: np.ndarray, rhs_bottom: np.ndarray,
-                 Gt: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Solve [[W, G^T], [Gt, 0]] [a; b] = [rhs_top; rhs_bottom] (Gt defaults to G).
-
-    Raises numpy.linalg.LinAlgError on a singular matrix or a non-finite solution.
-    """
-    n, m = W.shape[0], G.shape[0]
-    mat = np.zeros((n + m, n + m))
-    mat[:n, :n] = W
-    mat[:n, n:] = G.T
-    mat[n:, :n] = G if Gt is None else Gt
-    sol = np.linalg.solve(mat, np.concatenate([rhs_top, rhs_bottom]))
-    if not np.all(np.isfinite(sol)):
-        raise np.linalg.LinAlgError("non-finite solution")
-    return sol[:n], sol[n:]
-
-
 class SaddleFactor:
-    """LU factors of the saddle matrix [[W, G^T], [G, 0]], for several right-hand sides.
+    """LU factors (partial pivoting) of the saddle matrix [[W, G^T], [Gt, 0]] (Gt defaults
+    to G), for one or several right-hand sides.
 
-    Raises numpy.linalg.LinAlgError on an exactly singular matrix (as ``saddle_solve``);
-    :meth:`solve` raises it on a non-finite solution.
+    Raises numpy.linalg.LinAlgError("Singular matrix") on an exactly zero pivot, as
+    numpy.linalg.solve does; :meth:`solve` raises it on a non-finite solution (which is how
+    NaN entries show up).
     """
 
-    def __init__(self, W: np.ndarray, G: np.ndarray):
+    def __init__(self, W: np.ndarray, G: np.ndarray, Gt: np.ndarray | None = None):
         n, m = W.shape[0], G.shape[0]
         mat = np.zeros((n + m, n + m))
         mat[:n, :n] = W
         mat[:n, n:] = G.T
-        mat[n:, :n] = G
-        if not np.all(np.isfinite(mat)):
-            raise np.linalg.LinAlgError("non-finite matrix")
+        mat[n:, :n] = G if Gt is None else Gt
         self.n = n
         with warnings.catch_warnings():  # an exact zero pivot is reported below
             warnings.simplefilter("ignore", sla.LinAlgWarning)
@@ -58,3 +41,9 @@ class SaddleFactor:
         if not np.all(np.isfinite(sol)):
             raise np.linalg.LinAlgError("non-finite solution")
         return sol[:self.n], sol[self.n:]
+
+
+def saddle_solve(W: np.ndarray, G: np.ndarray, rhs_top: np.ndarray, rhs_bottom: np.ndarray,
+                 Gt: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Solve [[W, G^T], [Gt, 0]] [a; b] = [rhs_top; rhs_bottom] once (see SaddleFactor)."""
+    return SaddleFactor(W, G, Gt).solve(rhs_top, rhs_bottom)
