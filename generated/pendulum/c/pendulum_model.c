@@ -116,8 +116,7 @@ static const int pendulum_step_run_ptr[] = {
 };
 
 static const int pendulum_step_runs[] = {
-    6, 1, 1, 7, 3, 1, 8, 5, 1, 4, 7, 7, 5, 16, 6, 6, 25, 5, 7, 35, 4, 8, 45, 3, 9, 55,
-    2, 10, 64, 1
+    1, 1, 3, 1, 5, 1, 7, 7, 16, 6, 25, 5, 35, 4, 45, 3, 55, 2, 64, 1
 };
 
 static const int pendulum_step_tpos[] = {
@@ -155,8 +154,7 @@ static const int pendulum_proj_run_ptr[] = {
 };
 
 static const int pendulum_proj_runs[] = {
-    6, 1, 1, 7, 3, 1, 8, 5, 1, 4, 7, 7, 5, 16, 6, 6, 25, 5, 7, 35, 4, 8, 45, 3, 9, 55,
-    2, 10, 64, 1
+    1, 1, 3, 1, 5, 1, 7, 7, 16, 6, 25, 5, 35, 4, 45, 3, 55, 2, 64, 1
 };
 
 static const int pendulum_proj_tpos[] = {

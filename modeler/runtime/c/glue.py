@@ -48,10 +48,10 @@ def render_glue(model_ir) -> dict[str, str]:
         return symbol
 
     def factor(name: str, f: Factor) -> dict[str, Any]:
-        runs = [v for r in zip(f.run_col, f.run_pos, f.run_len) for v in r]
+        runs = [v for r in zip(f.run_pos, f.run_len) for v in r]
         return {"n": f.n, "nnz": f.nnz, "flops": f.flops, "perm": array(f"{name}_perm", f.perm),
                 "rowptr": array(f"{name}_rowptr", f.rowptr), "col": array(f"{name}_col", f.col),
-                "diag": array(f"{name}_diag", f.diag), "n_runs": len(f.run_col),
+                "diag": array(f"{name}_diag", f.diag), "n_runs": len(f.run_pos),
                 "run_ptr": array(f"{name}_run_ptr", f.run_ptr), "runs": array(f"{name}_runs", runs),
                 "tpos": array(f"{name}_tpos", f.tpos), "n_target": len(f.target),
                 "target": array(f"{name}_target", f.target)}

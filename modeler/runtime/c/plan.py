@@ -40,13 +40,14 @@ class Factor:
     perm[k]: original index of the k-th pivot; rowptr/col: pattern of L + U (columns sorted,
     permuted indices); diag[k]: position of the pivot in col; flops: multiply-adds of one
     factorisation. The U part of row k (after the pivot) as runs of consecutive columns:
-    runs run_ptr[k] .. run_ptr[k+1]-1, run r covering columns run_col[r] .. + run_len[r]-1
-    stored from position run_pos[r]. The pattern is structurally symmetric: tpos[p] is the
-    position of the transposed entry. The runtime eliminates right-looking, pivot by pivot:
-    for each run of row k and each L entry (i, k) (k's U entries q in order, i = col[q], at
-    tpos[q]), row i is updated from position target[t] (t counting up), a dense axpy of the
-    run's length. Every entry receives its updates in increasing pivot order, as in the
-    row-by-row algorithm, so the factors are the same to the last bit.
+    runs run_ptr[k] .. run_ptr[k+1]-1, run r stored from position run_pos[r], run_len[r]
+    entries long. The pattern is structurally symmetric: tpos[p] is the position of the
+    transposed entry. The runtime eliminates right-looking, pivot by pivot: for each run of
+    row k and each L entry (i, k) (k's U entries q in order, i = col[q], at tpos[q]), row i
+    is updated from position target[t] (t counting up), a dense axpy of the run's length.
+    Every entry receives its updates in increasing pivot order, as in the row-by-row
+    algorithm, so the factors are the same to the last bit. The index lists are derived
+    from the pattern when the Factor is made.
     """
 
     n: int
@@ -56,41 +57,30 @@ class Factor:
     diag: list[int]
     flops: int
     position: dict[tuple[int, int], int] = field(repr=False)
-    run_ptr: list[int] = field(default_factory=list)
-    run_col: list[int] = field(default_factory=list)
-    run_pos: list[int] = field(default_factory=list)
-    run_len: list[int] = field(default_factory=list)
-    tpos: list[int] = field(default_factory=list)
-    target: list[int] = field(default_factory=list)
+    run_ptr: list[int] = field(init=False)
+    run_pos: list[int] = field(init=False)
+    run_len: list[int] = field(init=False)
+    tpos: list[int] = field(init=False)
+    target: list[int] = field(init=False)
 
     def __post_init__(self) -> None:
-        if self.run_ptr:
-            return
-        self.run_ptr.append(0)
-        for k in range(self.n):
-            for p in range(self.diag[k] + 1, self.rowptr[k + 1]):
-                if p > self.diag[k] + 1 and self.col[p] == self.col[p - 1] + 1:
+        n, rowptr, col, diag = self.n, self.rowptr, self.col, self.diag
+        at = {(k, col[p]): p for k in range(n) for p in range(rowptr[k], rowptr[k + 1])}
+        self.run_ptr, self.run_pos, self.run_len = [0], [], []
+        run_col = []
+        for k in range(n):
+            for p in range(diag[k] + 1, rowptr[k + 1]):
+                if p > diag[k] + 1 and col[p] == col[p - 1] + 1:
                     self.run_len[-1] += 1
                 else:
-                    self.run_col.append(self.col[p])
+                    run_col.append(col[p])
                     self.run_pos.append(p)
                     self.run_len.append(1)
-            self.run_ptr.append(len(self.run_col))
-        for k in range(self.n):
-            for p in range(self.rowptr[k], self.rowptr[k + 1]):
-                self.tpos.append(self.position_perm[(self.col[p], k)])
-        for k in range(self.n):
-            for r in range(self.run_ptr[k], self.run_ptr[k + 1]):
-                for q in range(self.diag[k] + 1, self.rowptr[k + 1]):
-                    self.target.append(self.position_perm[(self.col[q], self.run_col[r])])
-
-    @property
-    def position_perm(self) -> dict[tuple[int, int], int]:
-        """Storage position of (row, column) in pivot order."""
-        if not hasattr(self, "_position_perm"):
-            self._position_perm = {(k, self.col[p]): p for k in range(self.n)
-                                   for p in range(self.rowptr[k], self.rowptr[k + 1])}
-        return self._position_perm
+            self.run_ptr.append(len(run_col))
+        self.tpos = [at[(col[p], k)] for k in range(n) for p in range(rowptr[k], rowptr[k + 1])]
+        self.target = [at[(col[q], run_col[r])] for k in range(n)
+                       for r in range(self.run_ptr[k], self.run_ptr[k + 1])
+                       for q in range(diag[k] + 1, rowptr[k + 1])]
 
     @property
     def nnz(self) -> int:

@@ -10,11 +10,10 @@
 #define MODELER_RESTRICT
 #endif
 
-/* max(start, max |v[p]| for p in [begin, end)), NaN entries ignored (as `|v| > m`); four
+/* max |v[p]| for p in [begin, end) (0 if empty), NaN entries ignored (as `|v| > m`); four
  * partial maxima, so the comparisons do not wait on each other */
-static inline double max_abs_from(const double* MODELER_RESTRICT v, int begin, int end,
-                                  double start) {
-    double m0 = start, m1 = 0.0, m2 = 0.0, m3 = 0.0;
+static inline double row_max_abs(const double* MODELER_RESTRICT v, int begin, int end) {
+    double m0 = 0.0, m1 = 0.0, m2 = 0.0, m3 = 0.0;
     int p = begin;
     for (; p + 4 <= end; p += 4) {
         const double a0 = fabs(v[p]), a1 = fabs(v[p + 1]), a2 = fabs(v[p + 2]),
@@ -42,7 +41,7 @@ int modeler_lu_factor(const modeler_factor_plan* f, double* val, double* w) {
     const int* target = f->target;
     int i, k, q, r, j, t = 0;
     /* w[i] = max |entry| of the original row i */
-    for (i = 0; i < f->n; ++i) w[i] = max_abs_from(val, rowptr[i], rowptr[i + 1], 0.0);
+    for (i = 0; i < f->n; ++i) w[i] = row_max_abs(val, rowptr[i], rowptr[i + 1]);
     /* right-looking: at pivot k, row k is final; its multipliers l_ik (column k of L) each
      * subtract l_ik times the U part of row k (a few runs of consecutive columns) from row
      * i. The rows i are independent, so these updates overlap in the pipeline; one run at a
@@ -58,8 +57,8 @@ int modeler_lu_factor(const modeler_factor_plan* f, double* val, double* w) {
         }
         for (q = d + 1; q < end; ++q) val[tpos[q]] /= ukk;
         for (r = run_ptr[k]; r < run_ptr[k + 1]; ++r) {
-            const double* MODELER_RESTRICT src = val + runs[3 * r + 1];
-            const int len = runs[3 * r + 2];
+            const double* MODELER_RESTRICT src = val + runs[2 * r];
+            const int len = runs[2 * r + 1];
 #define MODELER_AXPY(LEN)                                                                   \
             for (q = d + 1; q < end; ++q, ++t) {                                            \
                 double* MODELER_RESTRICT dst = val + target[t];                             \

@@ -53,8 +53,8 @@ typedef struct modeler_kernel {
 /* Fill pattern of P A P^T = L U (no pivoting) of an n x n matrix, rows in pivot order:
  * row k holds columns col[rowptr[k] .. rowptr[k+1]-1] (sorted, pivot order), the pivot at
  * diag[k]; perm[k] is the original index of the k-th pivot. The U part of row k (after the
- * pivot) as runs of consecutive columns: runs[3r .. 3r+2] = (first column, its storage
- * position, length) for r = run_ptr[k] .. run_ptr[k+1]-1. The pattern is structurally
+ * pivot) as runs of consecutive columns: runs[2r], runs[2r + 1] = (storage position of the
+ * run's first entry, length) for r = run_ptr[k] .. run_ptr[k+1]-1. The pattern is structurally
  * symmetric; tpos[p] is the position of the transposed entry. Right-looking elimination:
  * pivot k in order, for each run of row k and each of its L entries (i, k) (at tpos[q] for
  * the U entries q of row k, i = col[q]), the run is subtracted (times l_ik) from row i at
