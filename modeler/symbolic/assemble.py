@@ -219,10 +219,14 @@ class Assembler:
                     self.D[bi.z_slice, bj.z_slice] += Wi.T @ (JLd[i] @ (JdV[j] @ Wj))
                 self.K[bi.z_slice, bj.x_slice] += Wi.T @ dL_dx
 
+    def _frame_only(self, mk: MarkerKinematics) -> bool:
+        """Whether the step Jacobian sees this marker through its body's reference frame
+        only (the "modal" variant, a marker on a flexible body)."""
+        return self.jacobian == "modal" and isinstance(mk.body, FlexibleBodyKinematics)
+
     def _jacobian_sensitivities(self, mk: MarkerKinematics) -> tuple[ca.SX, ca.SX, ca.SX]:
-        """W, dQ/dx, dV/dx of a marker as the step Jacobian uses them: with the "modal"
-        variant, on a flexible body, restricted to the reference-frame coordinates."""
-        if self.jacobian == "modal" and isinstance(mk.body, FlexibleBodyKinematics):
+        """W, dQ/dx, dV/dx of a marker as the step Jacobian uses them (see _frame_only)."""
+        if self._frame_only(mk):
             return frame_part(mk.W, 6), frame_part(mk.dQ_dx, 7), frame_part(mk.dV_dx, 7)
         return mk.W, mk.dQ_dx, mk.dV_dx
 
@@ -232,7 +236,7 @@ class Assembler:
             mk = self._markers[key]
             Lh = ca.SX.sym("L", 6)
             term = ca.jacobian(mk.W.T @ Lh, mk.body.x)
-            if self.jacobian == "modal" and isinstance(mk.body, FlexibleBodyKinematics):
+            if self._frame_only(mk):
                 term = frame_part(frame_part(term, 6, columns=False), 7)
             self.K[mk.body.z_slice, mk.body.x_slice] += ca.substitute(term, Lh, L)
 
