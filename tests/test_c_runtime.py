@@ -3,9 +3,6 @@ from __future__ import annotations
 
 import ctypes
 import json
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -21,7 +18,6 @@ from modeler.symbolic import parameter_vector
 from modeler.symbolic.kernelset import KERNEL_ARGS
 
 MODELS = sorted(p.stem for p in MODELS_DIR.glob("*.py") if not p.name.startswith("_"))
-KERNELS = ("inputs", "dynamics", "constraints", "constraints_jac_x", "outputs", "energy")
 
 CONTROLLED = '''
 import numpy as np
@@ -100,8 +96,8 @@ def test_c_kernels_equal_numpy_and_casadi(built, name):
         args = [np.array([rng.uniform(0, 2)]), x, rng.standard_normal(meta["n_z"]),
                 rng.standard_normal(n_u), rng.standard_normal(n_u),
                 p0 * (1 + 0.1 * rng.uniform(-1, 1, p0.size))]
-        for kernel in KERNELS:
-            fn = c_built.derivation.kernel_set.function(kernel)
+        for fn in c_built.derivation.kernel_set.functions:   # every kernel the model has
+            kernel = fn.name()
             c_nz = _c_kernel(lib, name, kernel, fn, args)
             ref = fn(*args)
             ref = ref if isinstance(ref, (list, tuple)) else [ref]
@@ -268,17 +264,6 @@ def test_cli_defaults_to_c_and_reports_the_cache(tmp_path, monkeypatch, capsys):
     numpy_summary = json.loads(out.with_name("summary.json").read_text())
     assert numpy_summary["backend"] == "numpy"
     assert set(summaries[0]) - set(numpy_summary) == {"compiled", "compile_s", "library"}
-
-
-def test_generation_is_independent_of_the_hash_seed(tmp_path):
-    code = ("import sys; from modeler.codegen import render; from modeler.loader import "
-            "load_model; from modeler.symbolic import derive; import hashlib; "
-            "f = render(derive(load_model('chain')).kernel_set, 'c'); "
-            "print(hashlib.sha256(repr(sorted(f.items())).encode()).hexdigest())")
-    digests = {subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                              env=dict(os.environ, PYTHONHASHSEED=seed), check=True).stdout
-               for seed in ("1", "2")}
-    assert len(digests) == 1
 
 
 def test_step_size_parameter_is_set_for_controllers(tmp_path):

@@ -62,12 +62,16 @@ def test_maneuvers(variant):
 
 
 def test_flexible_rigid_simplified_and_modal_on_the_dlc():
-    """All four variants are stable at h = 1 ms on the DLC; their differences are small
-    but real (reported in the test output)."""
+    """All four variants are stable at h = 1 ms on the DLC and pass it. The rigid car body is
+    a different model: a torsionally stiff body (26 Hz) changes the handling a little but
+    measurably (strut forces). The simplified and modal Jacobians are the same model
+    integrated by W-methods: their difference from the full Jacobian must be far smaller
+    than that modelling difference."""
     runs = {v: run(v, "dlc") for v in VARIANTS}
     for v, (res, fig) in runs.items():
         assert res.ok and fig["passed"], (v, fig)
     flex = runs["flexible"][0]
+    diff = {}
     for other in ("rigid", "simplified", "modal"):
         res = runs[other][0]
         n = min(len(res.t), len(flex.t))
@@ -76,11 +80,14 @@ def test_flexible_rigid_simplified_and_modal_on_the_dlc():
         dstrut = max(np.max(np.abs(res.column(f"strut_force_{c}")[:n]
                                    - flex.column(f"strut_force_{c}")[:n]))
                      for c in camry.CORNERS)
-        print(f"flexible vs {other}: max |dy| {dy:.4f} m, max |droll| {np.degrees(droll):.3f} "
-              f"deg, max |dstrut| {dstrut:.1f} N")
-        assert dy < 0.5 and np.degrees(droll) < 1.0 and dstrut < 1500.0
-        if other == "rigid":
-            assert dstrut > 1.0        # the flexible body does change the strut forces
+        diff[other] = (dy, droll, dstrut)
+        print(f"flexible vs {other}: max |dy| {dy * 1e3:.3f} mm, max |droll| "
+              f"{np.degrees(droll):.4f} deg, max |dstrut| {dstrut:.1f} N")
+    dy, droll, dstrut = diff["rigid"]
+    assert dstrut > 1.0                       # the flexible body does change the struts
+    assert dy < 0.01 * mv.DLC_OFFSET          # ... but not the path: < 1 % of the lane offset
+    for jac in ("simplified", "modal"):
+        assert all(d < 0.25 * r for d, r in zip(diff[jac], diff["rigid"])), (jac, diff)
 
 
 @pytest.mark.parametrize("variant", ["flexible", "modal"])
