@@ -16,10 +16,9 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
-
 from . import codegen
 from .runtime import GeneratedNumpyKernels, RuntimeOptions, Result, simulate_reference
+from .runtime.results import log_arrays
 from .symbolic import Derivation, derive
 
 log = logging.getLogger(__name__)
@@ -115,12 +114,9 @@ def simulate(built: BuiltKernels, params, options: RuntimeOptions, x0=None, z0=N
                                   params, options)
             try:
                 x0, z0 = rt.initial_state(0.0, None, z0)
-            except SimulationError as exc:
-                meta, empty = built.meta, np.zeros((0, 1))
-                exc.result = Result(meta, np.zeros(0), empty.reshape(0, meta["n_x"]),
-                                    empty.reshape(0, meta["n_z"]), empty.reshape(0, meta["n_y"]),
-                                    empty.reshape(0, meta["n_g"]), np.zeros(0), np.zeros(0),
-                                    backend="c", error=str(exc))
+            except SimulationError as exc:   # nothing simulated yet: an empty result
+                exc.result = Result.from_log(built.meta, log_arrays(built.meta, 0), 0, 0.0, 0,
+                                             "c", str(exc))
                 raise
         return simulate_c(built.kernels, params, options, x0, z0)
     return simulate_reference(built.kernels, params, options, x0, z0)

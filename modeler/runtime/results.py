@@ -9,6 +9,21 @@ from pathlib import Path
 import numpy as np
 
 
+#: the per-row arrays a runtime logs into, in the order of the C runtime's modeler_log
+LOG_FIELDS = ("t", "x", "z", "y", "lam", "pr", "vr")
+
+
+def log_arrays(meta: dict, rows: int) -> dict[str, np.ndarray]:
+    """Zeroed log buffers for ``rows`` rows of a model (see LOG_FIELDS)."""
+    width = {"x": meta["n_x"], "z": meta["n_z"], "y": meta["n_y"], "lam": meta["n_g"]}
+    return {k: np.zeros((rows, width[k])) if k in width else np.zeros(rows) for k in LOG_FIELDS}
+
+
+def logged_rows(n_steps: int, log_every: int) -> int:
+    """Rows a run of n_steps logs: the initial state, every log_every-th step and the last."""
+    return len([k for k in range(n_steps + 1) if k % log_every == 0 or k == n_steps])
+
+
 @dataclass
 class Result:
     """Logged trajectory of one simulation.
@@ -31,6 +46,14 @@ class Result:
     backend: str = "numpy"
     error: str | None = None
     extra: dict = field(default_factory=dict)
+
+    @classmethod
+    def from_log(cls, meta: dict, arrays: dict, kept: int, wall_s: float, steps: int,
+                 backend: str, error: str | None = None) -> "Result":
+        """The first ``kept`` rows of log buffers (see log_arrays) as a Result."""
+        a = {k: arrays[k][:kept] for k in LOG_FIELDS}
+        return cls(meta, a["t"], a["x"], a["z"], a["y"], a["lam"], a["pr"], a["vr"], wall_s,
+                   steps, backend, error)
 
     @property
     def ok(self) -> bool:

@@ -9,7 +9,7 @@ import numpy as np
 from .errors import SimulationError
 from .options import RuntimeOptions
 from .reference import ReferenceRuntime
-from .results import Result
+from .results import Result, log_arrays, logged_rows
 
 log = logging.getLogger(__name__)
 
@@ -24,12 +24,7 @@ def simulate_reference(kernels, params: np.ndarray, options: RuntimeOptions,
     rt = ReferenceRuntime(kernels, params, options)
     params = rt.p
     meta, h, n_steps = kernels.meta, options.h, options.n_steps
-    log_steps = [k for k in range(n_steps + 1) if k % options.log_every == 0 or k == n_steps]
-    n_log = len(log_steps)
-    arrays = {"t": np.zeros(n_log), "x": np.zeros((n_log, meta["n_x"])),
-              "z": np.zeros((n_log, meta["n_z"])), "y": np.zeros((n_log, meta["n_y"])),
-              "lam": np.zeros((n_log, meta["n_g"])), "pr": np.zeros(n_log),
-              "vr": np.zeros(n_log)}
+    arrays = log_arrays(meta, logged_rows(n_steps, options.log_every))
     kept = 0
     start = time.perf_counter()
 
@@ -42,9 +37,8 @@ def simulate_reference(kernels, params: np.ndarray, options: RuntimeOptions,
         kept += 1
 
     def result(error=None, steps=0) -> Result:
-        return Result(meta, arrays["t"][:kept], arrays["x"][:kept], arrays["z"][:kept],
-                      arrays["y"][:kept], arrays["lam"][:kept], arrays["pr"][:kept],
-                      arrays["vr"][:kept], time.perf_counter() - start, steps, "numpy", error)
+        return Result.from_log(meta, arrays, kept, time.perf_counter() - start, steps,
+                               "numpy", error)
 
     t = 0.0
     try:
@@ -79,6 +73,6 @@ def simulate_reference(kernels, params: np.ndarray, options: RuntimeOptions,
             exc.result = result(str(exc), n - 1)
             raise
         t, x, z = t_new, x_new, z_new
-        if n in log_steps or n == n_steps:
+        if n % options.log_every == 0 or n == n_steps:
             log_row(t, x, z, u, du, lam, pr, vr)
     return result(None, n_steps)

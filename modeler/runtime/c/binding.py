@@ -18,7 +18,7 @@ import numpy as np
 from ..errors import InitialConditionError, SimulationError
 from ..options import RuntimeOptions
 from ..reference import describe_rows, with_step_size
-from ..results import Result
+from ..results import LOG_FIELDS, Result, log_arrays, logged_rows
 
 RUNTIME_VERSION = 4
 _dp = ctypes.POINTER(ctypes.c_double)
@@ -125,12 +125,9 @@ def simulate_c(cmodel: CModel, params: np.ndarray, options: RuntimeOptions,
     if profile is None:
         profile = os.environ.get("MODELER_PROFILE", "") not in ("", "0")
     meta, n_steps = cmodel.meta, options.n_steps
-    n_log = len([k for k in range(n_steps + 1) if k % options.log_every == 0 or k == n_steps])
-    arrays = {"t": np.zeros(n_log), "x": np.zeros((n_log, meta["n_x"])),
-              "z": np.zeros((n_log, meta["n_z"])), "y": np.zeros((n_log, meta["n_y"])),
-              "lam": np.zeros((n_log, meta["n_g"])), "pr": np.zeros(n_log),
-              "vr": np.zeros(n_log)}
-    log = Log(n_log, *(_ptr(arrays[k]) for k in ("t", "x", "z", "y", "lam", "pr", "vr")))
+    n_log = logged_rows(n_steps, options.log_every)
+    arrays = log_arrays(meta, n_log)
+    log = Log(n_log, *(_ptr(arrays[k]) for k in LOG_FIELDS))
     opts = Options(options.h, n_steps, int(options.projection_weight == "identity"),
                    options.projection_iterations, options.projection_fail_tol,
                    options.initial_iterations, options.initial_tol, options.log_every,
@@ -150,9 +147,7 @@ def simulate_c(cmodel: CModel, params: np.ndarray, options: RuntimeOptions,
     kept = st.n_logged
 
     def result(error=None) -> Result:
-        out = Result(meta, arrays["t"][:kept], arrays["x"][:kept], arrays["z"][:kept],
-                     arrays["y"][:kept], arrays["lam"][:kept], arrays["pr"][:kept],
-                     arrays["vr"][:kept], wall, st.steps_done, "c", error)
+        out = Result.from_log(meta, arrays, kept, wall, st.steps_done, "c", error)
         if profile:
             out.extra["timing"] = timing_of(st)
         return out
