@@ -4,14 +4,18 @@
 - Constraint residuals after projection at round-off on every shipped model over 2 s,
   recomputed from the constraint kernels (not taken from the runtime's own log).
 - Energy of conservative models: never increases, and its drift vanishes at first order.
+- The joint spring-damper against the exact torsional oscillator; the simplified and the
+  Newton projection against each other (an O(h^2) difference).
 """
 from __future__ import annotations
 
+import casadi as ca
 import numpy as np
 import pytest
 from scipy.special import ellipk
 
 from modeler.loader import load_model
+from modeler.model import Model
 from modeler.pipeline import build, simulate
 from modeler.runtime import CasadiKernels, RuntimeOptions, simulate_reference
 from modeler.symbolic import parameter_vector
@@ -84,24 +88,19 @@ def test_pendulum_period_first_order_and_below_0p1_percent():
 
 
 # ------------------------------------------------------------------ torsional oscillator
-def torsion_model(k: float, c: float, angle0: float) -> "Model":
+def torsion_model(k: float, c: float, angle0: float) -> Model:
     """A disc on a hinge through its centre (world y axis), no gravity, with a joint
-    spring-damper whose rest angle is angle0: phi(t) = angle0 (1 - e^(-zeta w t) ...)."""
-    from modeler.model import Model
-
+    spring-damper whose rest angle is angle0; outputs the element's angle and the disc's
+    rotation about y read off its attitude."""
     m = Model("torsion", gravity=(0.0, 0.0, 0.0))
     disc = m.rigid_body("disc", 2.0, [[0.3, 0, 0], [0, 0.5, 0], [0, 0, 0.3]])
     m.revolute("hinge", disc.marker("axle", (0.0, 0.0, 0.0)),
                m.ground.marker("pivot", (0.0, 0.0, 0.0)), axis=(0, 1, 0))
     m.joint_spring_damper("torsion", "hinge", stiffness=k, damping=c, angle0=angle0)
     m.output("angle", lambda s: s.quantity("torsion", "angle"), unit="rad")
-    m.output("pitch", lambda s: ca_atan2(s.rotation("disc")), unit="rad")
+    m.output("pitch", lambda s: ca.atan2(s.rotation("disc")[0, 2], s.rotation("disc")[0, 0]),
+             unit="rad")
     return m
-
-
-def ca_atan2(R):
-    import casadi as ca
-    return ca.atan2(R[0, 2], R[0, 0])      # rotation about world y of the disc
 
 
 def test_joint_spring_damper_oscillates_at_sqrt_k_over_I():
@@ -132,6 +131,22 @@ def test_joint_spring_damper_oscillates_at_sqrt_k_over_I():
 
 
 # ------------------------------------------------------------------ residuals
+def worst_residuals(built, params, res) -> tuple[float, float]:
+    """max |g| and max |G z + g_t| along a result, recomputed by CasADi from the logged
+    states (independent of the runtime's own log)."""
+    ref = CasadiKernels(built.derivation.kernel_set)
+    meta, n_g = built.meta, built.meta["n_g"]
+    zeros = np.zeros(meta["n_u"])
+    worst_g = worst_v = 0.0
+    for t, x, z in zip(res.t, res.x, res.z):
+        u, du = ref("inputs", t, x, z, zeros, zeros, params)
+        g, G, gt, _ = ref("constraints", t, x, z, np.atleast_1d(u), np.atleast_1d(du), params)
+        worst_g = max(worst_g, np.max(np.abs(g)))
+        worst_v = max(worst_v, np.max(np.abs(G.reshape(n_g, -1) @ z + gt)))
+    return worst_g, worst_v
+
+
+
 SHIPPED = [("pendulum", {}), ("double_pendulum", {}), ("slider_crank", {}), ("four_bar", {}),
            ("quarter_car", {}), ("chain", {})]
 
@@ -140,16 +155,9 @@ SHIPPED = [("pendulum", {}), ("double_pendulum", {}), ("slider_crank", {}), ("fo
 def test_constraint_residuals_after_projection(name, args):
     built, params, res = run(name, args, 1e-3, 2.0)
     assert res.ok and res.steps == 2000 and res.t[-1] == pytest.approx(2.0)
-    ref = CasadiKernels(built.derivation.kernel_set)       # independent of the runtime
-    meta, n_g = built.meta, built.meta["n_g"]
-    worst_g = worst_v = 0.0
-    zeros = np.zeros(meta["n_u"])
-    for t, x, z in zip(res.t, res.x, res.z):
-        u, du = ref("inputs", t, x, z, zeros, zeros, params)
-        g, G, gt, _ = ref("constraints", t, x, z, np.atleast_1d(u), np.atleast_1d(du), params)
-        worst_g = max(worst_g, np.max(np.abs(g)))
-        worst_v = max(worst_v, np.max(np.abs(G.reshape(n_g, -1) @ z + gt)))
-        for k in meta["quaternions"]:
+    worst_g, worst_v = worst_residuals(built, params, res)
+    for x in res.x:
+        for k in built.meta["quaternions"]:
             assert abs(np.linalg.norm(x[k:k + 4]) - 1.0) < 1e-14
     print(f"{name}: max |g| = {worst_g:.2e}, max |G z + g_t| = {worst_v:.2e}")
     assert worst_g <= 1e-10 and worst_v <= 1e-10
@@ -178,18 +186,6 @@ def test_simplified_projection_differs_from_newton_at_second_order(name, args):
     assert diffs[0] <= 1e-4 and 3.0 < ratio < 5.5
 
 
-def _worst_residuals(built, params, res) -> tuple[float, float]:
-    """max |g| and max |G z + g_t| along a result, from CasADi (not the runtime's log)."""
-    ref = CasadiKernels(built.derivation.kernel_set)
-    zeros, n_g = np.zeros(built.meta["n_u"]), built.meta["n_g"]
-    worst_g = worst_v = 0.0
-    for t, x, z in zip(res.t, res.x, res.z):
-        g, G, gt, _ = ref("constraints", t, x, z, zeros, zeros, params)
-        worst_g = max(worst_g, np.max(np.abs(g)))
-        worst_v = max(worst_v, np.max(np.abs(G.reshape(n_g, -1) @ z + gt)))
-    return worst_g, worst_v
-
-
 def test_projection_residuals_on_the_whipping_20_link_chain():
     """The chain's free end whips fast, so the simplified projection's later corrections
     contract less: at the defaults (2 position, 3 velocity corrections) the residuals stay
@@ -203,7 +199,7 @@ def test_projection_residuals_on_the_whipping_20_link_chain():
                       ("newton", dict(projection="newton"))):
         res = simulate(built, params, RuntimeOptions(h=1e-3, t_end=2.0, log_every=4, **kw))
         assert res.ok and res.steps == 2000
-        worst[label] = _worst_residuals(built, params, res)
+        worst[label] = worst_residuals(built, params, res)
     print("chain N=20, max |g|, max |G z + g_t|:", worst)
     assert max(worst["default"]) < 1e-9
     assert max(worst["3+4"]) < 1e-12 and max(worst["newton"]) < 1e-12
