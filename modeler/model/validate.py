@@ -21,9 +21,6 @@ def collect_problems(model) -> list[Problem]:
     shadowed_bodies = [b for b in model._shadowed if hasattr(b, "markers")]
     for body in list(model.bodies.values()) + shadowed_bodies:
         problems += _body_problems(body)
-        mass = getattr(body, "mass", None)
-        if hasattr(mass, "check") and body in shadowed_bodies and mass.check(mass.default):
-            problems.append(Problem(body.name, "mass", mass.check(mass.default)))
     reported = {(pr.element, pr.field) for pr in problems}
     for prm in model.parameters.values():
         msg = prm.check(prm.default)
@@ -51,6 +48,11 @@ def _body_problems(body) -> list[Problem]:
             out.append(Problem(mk.path, "rotation", "expected a rotation matrix"))
     if body.is_ground:
         return out
+    # the mass here too, not only with the parameters: a second body of the same name has
+    # no registered parameters (the first keeps the name)
+    mass = getattr(body, "mass", None)
+    if hasattr(mass, "check") and mass.check(mass.default):
+        out.append(Problem(body.name, "mass", mass.check(mass.default)))
     for marker, node_id in getattr(body, "_bad_nodes", []):
         out.append(Problem(f"{body.name}.{marker}", "node",
                            f"unknown interface node {node_id!r} of the SID; known: "
