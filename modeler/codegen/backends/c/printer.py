@@ -252,20 +252,17 @@ def _split_body(kernel: KernelIR, parts: list[dict[str, Any]]) -> list[str]:
 
 
 def _statement(kernel: KernelIR, instruction: ReadInput | SetConst | Apply | WriteOutput) -> str:
-    def w(s: int) -> str:
-        return f"w{s}"
-
     if isinstance(instruction, ReadInput):
         a = instruction.arg
-        return f"{w(instruction.slot)} = arg[{a}] ? arg[{a}][{instruction.nz}] : 0.0;"
+        return f"w{instruction.slot} = arg[{a}] ? arg[{a}][{instruction.nz}] : 0.0;"
     if isinstance(instruction, SetConst):
-        return f"{w(instruction.slot)} = {c_float(instruction.value)};"
+        return f"w{instruction.slot} = {c_float(instruction.value)};"
     if isinstance(instruction, WriteOutput):
         o = instruction.out
-        return f"if (res[{o}]) res[{o}][{instruction.nz}] = {w(instruction.slot)};"
+        return f"if (res[{o}]) res[{o}][{instruction.nz}] = w{instruction.slot};"
     if instruction.op not in _C_OPS:
         raise CodegenError(f"kernel {kernel.name!r}: C backend cannot print op {instruction.op!r}")
-    return f"{w(instruction.slot)} = {_C_OPS[instruction.op].format(*(w(a) for a in instruction.args))};"
+    return f"w{instruction.slot} = {_C_OPS[instruction.op].format(*(f'w{a}' for a in instruction.args))};"
 
 
 def _check_unique_identifiers(
