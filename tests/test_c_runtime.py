@@ -298,3 +298,33 @@ def test_profile_reports_the_phases_of_a_step(built):
     plain = simulate_c(c_built.kernels, parameter_vector(c_built.meta),
                        RuntimeOptions(h=1e-3, t_end=0.05))
     assert "timing" not in plain.extra and np.array_equal(plain.x, r.x)
+
+
+# ------------------------------------------------------------------ plan
+def test_projection_forward_sweep_skips_only_rows_that_stay_zero():
+    """The projection's right-hand sides [0; c] leave many forward-sweep unknowns zero; the
+    plan's live rows must give the full sweep's y exactly (random L on the chain's pattern)."""
+    from modeler.codegen import lower
+    from modeler.runtime.c.glue import patterns_of_ir
+    from modeler.runtime.c.plan import make_plan
+    from modeler.symbolic import derive
+
+    model = load_model("chain", {"n": "8"})
+    derivation = derive(model)
+    meta = derivation.kernel_set.meta
+    f = make_plan(meta, patterns_of_ir(lower(derivation.kernel_set))).proj
+    n_z = meta["n_z"]
+    rng = np.random.default_rng(3)
+    val = rng.standard_normal(f.nnz)
+    b = np.concatenate([np.zeros(n_z), rng.standard_normal(f.n - n_z)])
+    y_full = np.zeros(f.n)
+    for i in range(f.n):
+        y_full[i] = b[f.perm[i]] - sum(val[p] * y_full[f.col[p]]
+                                       for p in range(f.rowptr[i], f.diag[i]))
+    y_live = np.zeros(f.n)
+    for r, i in enumerate(f.live_rows):
+        y_live[i] = b[f.perm[i]] - sum(val[q] * y_live[f.col[q]]
+                                       for q in f.live_pos[f.live_ptr[r]:f.live_ptr[r + 1]])
+    assert np.array_equal(y_live, y_full)
+    assert len(f.live_rows) < f.n and len(f.live_pos) < sum(
+        f.diag[i] - f.rowptr[i] for i in range(f.n))

@@ -229,6 +229,10 @@ static const int cantilever_step_target[] = {
     397, 392, 398, 399
 };
 
+static const int cantilever_step_live_ptr[] = {
+    0
+};
+
 static const int cantilever_proj_perm[] = {
     14, 6, 7, 8, 9, 10, 11, 12, 13, 15, 16, 17, 0, 18, 1, 19, 2, 20, 3, 4, 5, 21, 22,
     23
@@ -312,6 +316,20 @@ static const int cantilever_proj_target[] = {
     196, 219, 225, 231, 237, 220, 226, 232, 238, 227, 233, 239, 234, 240, 241
 };
 
+static const int cantilever_proj_live_rows[] = {
+    13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 23
+};
+
+static const int cantilever_proj_live_ptr[] = {
+    0, 0, 1, 2, 5, 6, 11, 17, 24, 27, 31, 36
+};
+
+static const int cantilever_proj_live_pos[] = {
+    116, 123, 141, 142, 143, 149, 167, 168, 169, 170, 171, 190, 191, 192, 193, 194, 195,
+    213, 214, 215, 216, 217, 218, 219, 224, 225, 226, 230, 231, 232, 233, 236, 237, 238,
+    239, 240
+};
+
 static const int cantilever_ksz[] = {
     0, 217, 23, 1, 120, 17, 3, 189, 21, 4, 207, 22, 6, 250, 25, 7, 14, 3, 7, 32, 4, 7,
     50, 5, 7, 68, 6, 8, 14, 7, 8, 32, 8, 8, 50, 9, 8, 68, 10, 9, 14, 11, 9, 32, 12, 9,
@@ -393,9 +411,11 @@ static const modeler_plan cantilever_plan = {
     cantilever_blk_sz, cantilever_blk_a, cantilever_a_dest, cantilever_z_dest, cantilever_sz_row,
     cantilever_sz_col,
     {24, 400, cantilever_step_perm, cantilever_step_rowptr, cantilever_step_col, cantilever_step_diag, 41,
-     cantilever_step_run_ptr, cantilever_step_runs, cantilever_step_tpos, 378, cantilever_step_target},
+     cantilever_step_run_ptr, cantilever_step_runs, cantilever_step_tpos, 378, cantilever_step_target, 0,
+     0, cantilever_step_live_ptr, 0},
     {24, 242, cantilever_proj_perm, cantilever_proj_rowptr, cantilever_proj_col, cantilever_proj_diag, 62,
-     cantilever_proj_run_ptr, cantilever_proj_runs, cantilever_proj_tpos, 338, cantilever_proj_target},
+     cantilever_proj_run_ptr, cantilever_proj_runs, cantilever_proj_tpos, 338, cantilever_proj_target, 11,
+     cantilever_proj_live_rows, cantilever_proj_live_ptr, cantilever_proj_live_pos},
     cantilever_m_step, cantilever_d_step, cantilever_g_step_b, cantilever_g_step_t,
     415, 36, cantilever_ksz, cantilever_csz,
     cantilever_m_proj, cantilever_eye_proj, cantilever_g_proj_b, cantilever_g_proj_t,

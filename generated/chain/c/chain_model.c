@@ -321,6 +321,10 @@ static const int chain_step_target[] = {
     869, 870
 };
 
+static const int chain_step_live_ptr[] = {
+    0
+};
+
 static const int chain_proj_perm[] = {
     24, 25, 26, 0, 1, 2, 6, 7, 8, 12, 13, 14, 18, 19, 20, 27, 28, 29, 3, 4, 5, 30, 31,
     32, 33, 34, 9, 10, 11, 35, 36, 37, 38, 39, 15, 16, 17, 40, 41, 42, 43, 44, 21, 22,
@@ -473,6 +477,28 @@ static const int chain_proj_target[] = {
     614, 632, 650, 668, 684, 700, 573, 594, 615, 633, 651, 669, 685, 701, 595, 616, 634,
     652, 670, 686, 702, 617, 635, 653, 671, 687, 703, 636, 654, 672, 688, 704, 655, 673,
     689, 705, 674, 690, 706, 691, 707, 708
+};
+
+static const int chain_proj_live_rows[] = {
+    21, 22, 23, 24, 25, 29, 30, 31, 32, 33, 37, 38, 39, 40, 41, 45, 46, 47, 48, 49, 50,
+    51, 52, 53, 54
+};
+
+static const int chain_proj_live_ptr[] = {
+    0, 0, 1, 3, 6, 10, 15, 21, 28, 36, 45, 50, 56, 63, 71, 80, 85, 91, 98, 106, 115,
+    120, 126, 133, 141, 150
+};
+
+static const int chain_proj_live_pos[] = {
+    123, 137, 138, 150, 151, 152, 163, 164, 165, 166, 217, 218, 219, 220, 221, 240, 241,
+    242, 243, 244, 248, 263, 264, 265, 266, 267, 271, 272, 284, 285, 286, 287, 288, 292,
+    293, 294, 305, 306, 307, 308, 309, 313, 314, 315, 316, 367, 368, 369, 370, 371, 390,
+    391, 392, 393, 394, 398, 413, 414, 415, 416, 417, 421, 422, 434, 435, 436, 437, 438,
+    442, 443, 444, 455, 456, 457, 458, 459, 463, 464, 465, 466, 517, 518, 519, 520, 521,
+    540, 541, 542, 543, 544, 548, 563, 564, 565, 566, 567, 571, 572, 584, 585, 586, 587,
+    588, 592, 593, 594, 605, 606, 607, 608, 609, 613, 614, 615, 616, 631, 632, 633, 634,
+    635, 649, 650, 651, 652, 653, 654, 667, 668, 669, 670, 671, 672, 673, 683, 684, 685,
+    686, 687, 688, 689, 690, 699, 700, 701, 702, 703, 704, 705, 706, 707
 };
 
 static const int chain_ksz[] = {
@@ -647,9 +673,11 @@ static const modeler_plan chain_plan = {
     chain_blk_sz, chain_blk_a, chain_a_dest, chain_z_dest, chain_sz_row,
     chain_sz_col,
     {55, 871, chain_step_perm, chain_step_rowptr, chain_step_col, chain_step_diag, 71,
-     chain_step_run_ptr, chain_step_runs, chain_step_tpos, 478, chain_step_target},
+     chain_step_run_ptr, chain_step_runs, chain_step_tpos, 478, chain_step_target, 0,
+     0, chain_step_live_ptr, 0},
     {55, 709, chain_proj_perm, chain_proj_rowptr, chain_proj_col, chain_proj_diag, 89,
-     chain_proj_run_ptr, chain_proj_runs, chain_proj_tpos, 553, chain_proj_target},
+     chain_proj_run_ptr, chain_proj_runs, chain_proj_tpos, 553, chain_proj_target, 25,
+     chain_proj_live_rows, chain_proj_live_ptr, chain_proj_live_pos},
     chain_m_step, chain_d_step, chain_g_step_b, chain_g_step_t,
     468, 540, chain_ksz, chain_csz,
     chain_m_proj, chain_eye_proj, chain_g_proj_b, chain_g_proj_t,

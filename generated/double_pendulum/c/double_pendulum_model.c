@@ -174,6 +174,10 @@ static const int double_pendulum_step_target[] = {
     230, 231
 };
 
+static const int double_pendulum_step_live_ptr[] = {
+    0
+};
+
 static const int double_pendulum_proj_perm[] = {
     6, 7, 8, 0, 1, 2, 9, 10, 11, 3, 4, 5, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21
 };
@@ -239,6 +243,20 @@ static const int double_pendulum_proj_target[] = {
     230, 231
 };
 
+static const int double_pendulum_proj_live_rows[] = {
+    12, 13, 14, 15, 16, 17, 18, 19, 20, 21
+};
+
+static const int double_pendulum_proj_live_ptr[] = {
+    0, 0, 1, 3, 6, 10, 15, 21, 28, 36, 45
+};
+
+static const int double_pendulum_proj_live_pos[] = {
+    96, 110, 111, 123, 124, 125, 136, 137, 138, 139, 154, 155, 156, 157, 158, 172, 173,
+    174, 175, 176, 177, 190, 191, 192, 193, 194, 195, 196, 206, 207, 208, 209, 210, 211,
+    212, 213, 222, 223, 224, 225, 226, 227, 228, 229, 230
+};
+
 static const int double_pendulum_csz[] = {
     79, 0, 3, 79, 10, 4, 79, 20, 5, 79, 30, 6, 80, 0, 7, 80, 10, 8, 80, 20, 9, 80, 30,
     10, 81, 0, 11, 81, 10, 12, 81, 20, 13, 81, 30, 14, 93, 1, 3, 93, 11, 4, 93, 21, 5,
@@ -275,9 +293,11 @@ static const modeler_plan double_pendulum_plan = {
     double_pendulum_blk_sz, double_pendulum_blk_a, double_pendulum_a_dest, double_pendulum_z_dest, double_pendulum_sz_row,
     double_pendulum_sz_col,
     {22, 232, double_pendulum_step_perm, double_pendulum_step_rowptr, double_pendulum_step_col, double_pendulum_step_diag, 26,
-     double_pendulum_step_run_ptr, double_pendulum_step_runs, double_pendulum_step_tpos, 124, double_pendulum_step_target},
+     double_pendulum_step_run_ptr, double_pendulum_step_runs, double_pendulum_step_tpos, 124, double_pendulum_step_target, 0,
+     0, double_pendulum_step_live_ptr, 0},
     {22, 232, double_pendulum_proj_perm, double_pendulum_proj_rowptr, double_pendulum_proj_col, double_pendulum_proj_diag, 26,
-     double_pendulum_proj_run_ptr, double_pendulum_proj_runs, double_pendulum_proj_tpos, 124, double_pendulum_proj_target},
+     double_pendulum_proj_run_ptr, double_pendulum_proj_runs, double_pendulum_proj_tpos, 124, double_pendulum_proj_target, 10,
+     double_pendulum_proj_live_rows, double_pendulum_proj_live_ptr, double_pendulum_proj_live_pos},
     double_pendulum_m_step, double_pendulum_d_step, double_pendulum_g_step_b, double_pendulum_g_step_t,
     0, 180, 0, double_pendulum_csz,
     double_pendulum_m_proj, double_pendulum_eye_proj, double_pendulum_g_proj_b, double_pendulum_g_proj_t,

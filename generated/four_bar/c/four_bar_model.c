@@ -217,6 +217,10 @@ static const int four_bar_step_target[] = {
     336, 356, 374, 392, 337, 357, 375, 393, 358, 376, 394, 377, 395, 396
 };
 
+static const int four_bar_step_live_ptr[] = {
+    0
+};
+
 static const int four_bar_proj_perm[] = {
     0, 1, 2, 6, 7, 8, 12, 13, 14, 9, 10, 11, 15, 16, 17, 30, 31, 32, 33, 34, 28, 29, 3,
     4, 5, 18, 19, 20, 21, 22, 23, 24, 25, 26, 27
@@ -311,6 +315,22 @@ static const int four_bar_proj_target[] = {
     336, 356, 374, 392, 337, 357, 375, 393, 358, 376, 394, 377, 395, 396
 };
 
+static const int four_bar_proj_live_rows[] = {
+    15, 16, 17, 18, 19, 20, 21, 25, 26, 27, 28, 29, 30, 31, 32, 33, 34
+};
+
+static const int four_bar_proj_live_ptr[] = {
+    0, 0, 1, 3, 6, 10, 15, 21, 21, 22, 24, 27, 31, 38, 46, 55, 65, 76
+};
+
+static const int four_bar_proj_live_pos[] = {
+    108, 119, 120, 129, 130, 131, 139, 140, 141, 142, 158, 159, 160, 161, 162, 182, 183,
+    184, 185, 186, 187, 251, 265, 266, 278, 279, 280, 291, 292, 293, 294, 306, 307, 311,
+    312, 313, 314, 315, 326, 327, 331, 332, 333, 334, 335, 336, 346, 347, 351, 352, 353,
+    354, 355, 356, 357, 364, 365, 369, 370, 371, 372, 373, 374, 375, 376, 382, 383, 387,
+    388, 389, 390, 391, 392, 393, 394, 395
+};
+
 static const int four_bar_csz[] = {
     94, 82, 33, 94, 89, 34, 94, 96, 35, 94, 103, 36, 95, 82, 37, 95, 89, 38, 95, 96, 39,
     95, 103, 40, 96, 82, 41, 96, 89, 42, 96, 96, 43, 96, 103, 44, 105, 83, 33, 105, 90,
@@ -366,9 +386,11 @@ static const modeler_plan four_bar_plan = {
     four_bar_blk_sz, four_bar_blk_a, four_bar_a_dest, four_bar_z_dest, four_bar_sz_row,
     four_bar_sz_col,
     {35, 397, four_bar_step_perm, four_bar_step_rowptr, four_bar_step_col, four_bar_step_diag, 49,
-     four_bar_step_run_ptr, four_bar_step_runs, four_bar_step_tpos, 252, four_bar_step_target},
+     four_bar_step_run_ptr, four_bar_step_runs, four_bar_step_tpos, 252, four_bar_step_target, 0,
+     0, four_bar_step_live_ptr, 0},
     {35, 397, four_bar_proj_perm, four_bar_proj_rowptr, four_bar_proj_col, four_bar_proj_diag, 49,
-     four_bar_proj_run_ptr, four_bar_proj_runs, four_bar_proj_tpos, 252, four_bar_proj_target},
+     four_bar_proj_run_ptr, four_bar_proj_runs, four_bar_proj_tpos, 252, four_bar_proj_target, 17,
+     four_bar_proj_live_rows, four_bar_proj_live_ptr, four_bar_proj_live_pos},
     four_bar_m_step, four_bar_d_step, four_bar_g_step_b, four_bar_g_step_t,
     0, 300, 0, four_bar_csz,
     four_bar_m_proj, four_bar_eye_proj, four_bar_g_proj_b, four_bar_g_proj_t,

@@ -184,6 +184,10 @@ static const int free_flex_step_target[] = {
     286, 301, 249, 268, 287, 302, 269, 288, 303, 289, 304, 305
 };
 
+static const int free_flex_step_live_ptr[] = {
+    0
+};
+
 static const int free_flex_proj_perm[] = {
     15, 20, 0, 1, 2, 6, 7, 8, 9, 12, 21, 10, 11, 13, 14, 16, 17, 18, 3, 4, 5, 19
 };
@@ -229,6 +233,10 @@ static const int free_flex_proj_target[] = {
     73, 73, 92, 109, 92, 109, 92, 109, 73, 91, 73, 108, 75, 110, 73, 91, 73, 91, 73,
     108, 75, 110, 92, 109, 73, 91, 108, 73, 91, 108, 73, 91, 108, 73, 91, 108, 73, 91,
     108, 73, 91, 108, 73, 91, 108, 92, 109, 113, 110, 114, 115
+};
+
+static const int free_flex_proj_live_ptr[] = {
+    0
 };
 
 static const int free_flex_ksz[] = {
@@ -280,9 +288,11 @@ static const modeler_plan free_flex_plan = {
     free_flex_blk_sz, free_flex_blk_a, free_flex_a_dest, free_flex_z_dest, free_flex_sz_row,
     free_flex_sz_col,
     {22, 306, free_flex_step_perm, free_flex_step_rowptr, free_flex_step_col, free_flex_step_diag, 29,
-     free_flex_step_run_ptr, free_flex_step_runs, free_flex_step_tpos, 217, free_flex_step_target},
+     free_flex_step_run_ptr, free_flex_step_runs, free_flex_step_tpos, 217, free_flex_step_target, 0,
+     0, free_flex_step_live_ptr, 0},
     {22, 116, free_flex_proj_perm, free_flex_proj_rowptr, free_flex_proj_col, free_flex_proj_diag, 23,
-     free_flex_proj_run_ptr, free_flex_proj_runs, free_flex_proj_tpos, 51, free_flex_proj_target},
+     free_flex_proj_run_ptr, free_flex_proj_runs, free_flex_proj_tpos, 51, free_flex_proj_target, 0,
+     0, free_flex_proj_live_ptr, 0},
     free_flex_m_step, free_flex_d_step, 0, 0,
     258, 0, free_flex_ksz, 0,
     free_flex_m_proj, free_flex_eye_proj, 0, 0,

@@ -131,6 +131,10 @@ static const int pendulum_step_target[] = {
     44, 53, 61, 69, 54, 62, 70, 63, 71, 72
 };
 
+static const int pendulum_step_live_ptr[] = {
+    0
+};
+
 static const int pendulum_proj_perm[] = {
     0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10
 };
@@ -169,6 +173,18 @@ static const int pendulum_proj_target[] = {
     44, 53, 61, 69, 54, 62, 70, 63, 71, 72
 };
 
+static const int pendulum_proj_live_rows[] = {
+    6, 7, 8, 9, 10
+};
+
+static const int pendulum_proj_live_ptr[] = {
+    0, 0, 1, 3, 6, 10
+};
+
+static const int pendulum_proj_live_pos[] = {
+    43, 52, 53, 60, 61, 62, 68, 69, 70, 71
+};
+
 static const int pendulum_csz[] = {
     31, 0, 3, 31, 5, 4, 31, 10, 5, 31, 15, 6, 32, 0, 7, 32, 5, 8, 32, 10, 9, 32, 15, 10,
     33, 0, 11, 33, 5, 12, 33, 10, 13, 33, 15, 14, 40, 1, 3, 40, 6, 4, 40, 11, 5, 40, 16,
@@ -186,9 +202,11 @@ static const modeler_plan pendulum_plan = {
     pendulum_blk_sz, pendulum_blk_a, pendulum_a_dest, pendulum_z_dest, pendulum_sz_row,
     pendulum_sz_col,
     {11, 73, pendulum_step_perm, pendulum_step_rowptr, pendulum_step_col, pendulum_step_diag, 10,
-     pendulum_step_run_ptr, pendulum_step_runs, pendulum_step_tpos, 31, pendulum_step_target},
+     pendulum_step_run_ptr, pendulum_step_runs, pendulum_step_tpos, 31, pendulum_step_target, 0,
+     0, pendulum_step_live_ptr, 0},
     {11, 73, pendulum_proj_perm, pendulum_proj_rowptr, pendulum_proj_col, pendulum_proj_diag, 10,
-     pendulum_proj_run_ptr, pendulum_proj_runs, pendulum_proj_tpos, 31, pendulum_proj_target},
+     pendulum_proj_run_ptr, pendulum_proj_runs, pendulum_proj_tpos, 31, pendulum_proj_target, 5,
+     pendulum_proj_live_rows, pendulum_proj_live_ptr, pendulum_proj_live_pos},
     pendulum_m_step, pendulum_d_step, pendulum_g_step_b, pendulum_g_step_t,
     0, 60, 0, pendulum_csz,
     pendulum_m_proj, pendulum_eye_proj, pendulum_g_proj_b, pendulum_g_proj_t,

@@ -225,6 +225,10 @@ static const int quarter_car_step_target[] = {
     337, 359, 381, 316, 338, 360, 382, 339, 361, 383, 362, 384, 385
 };
 
+static const int quarter_car_step_live_ptr[] = {
+    0
+};
+
 static const int quarter_car_proj_perm[] = {
     2, 6, 7, 8, 0, 13, 1, 12, 9, 10, 11, 3, 4, 5, 14, 15, 16, 17, 18, 19, 20, 21
 };
@@ -291,6 +295,20 @@ static const int quarter_car_proj_target[] = {
     243, 112, 123, 134, 156, 178, 200, 222, 244, 124, 135, 157, 179, 201, 223, 245, 136,
     158, 180, 202, 224, 246, 159, 181, 203, 225, 247, 182, 204, 226, 248, 205, 227, 249,
     228, 250, 251
+};
+
+static const int quarter_car_proj_live_rows[] = {
+    5, 7, 14, 15, 16, 17, 18, 19, 20, 21
+};
+
+static const int quarter_car_proj_live_ptr[] = {
+    0, 0, 0, 0, 1, 3, 8, 14, 21, 29, 38
+};
+
+static const int quarter_car_proj_live_pos[] = {
+    123, 134, 135, 147, 149, 156, 157, 158, 169, 171, 178, 179, 180, 181, 191, 193, 200,
+    201, 202, 203, 204, 213, 215, 222, 223, 224, 225, 226, 227, 235, 237, 244, 245, 246,
+    247, 248, 249, 250
 };
 
 static const int quarter_car_ksz[] = {
@@ -389,9 +407,11 @@ static const modeler_plan quarter_car_plan = {
     quarter_car_blk_sz, quarter_car_blk_a, quarter_car_a_dest, quarter_car_z_dest, quarter_car_sz_row,
     quarter_car_sz_col,
     {22, 386, quarter_car_step_perm, quarter_car_step_rowptr, quarter_car_step_col, quarter_car_step_diag, 48,
-     quarter_car_step_run_ptr, quarter_car_step_runs, quarter_car_step_tpos, 510, quarter_car_step_target},
+     quarter_car_step_run_ptr, quarter_car_step_runs, quarter_car_step_tpos, 510, quarter_car_step_target, 0,
+     0, quarter_car_step_live_ptr, 0},
     {22, 252, quarter_car_proj_perm, quarter_car_proj_rowptr, quarter_car_proj_col, quarter_car_proj_diag, 25,
-     quarter_car_proj_run_ptr, quarter_car_proj_runs, quarter_car_proj_tpos, 140, quarter_car_proj_target},
+     quarter_car_proj_run_ptr, quarter_car_proj_runs, quarter_car_proj_tpos, 140, quarter_car_proj_target, 10,
+     quarter_car_proj_live_rows, quarter_car_proj_live_ptr, quarter_car_proj_live_pos},
     quarter_car_m_step, quarter_car_d_step, quarter_car_g_step_b, quarter_car_g_step_t,
     360, 186, quarter_car_ksz, quarter_car_csz,
     quarter_car_m_proj, quarter_car_eye_proj, quarter_car_g_proj_b, quarter_car_g_proj_t,

@@ -195,6 +195,10 @@ static const int slider_crank_step_target[] = {
     292, 225, 236, 255, 274, 293, 237, 256, 275, 294, 257, 276, 295, 277, 296, 297
 };
 
+static const int slider_crank_step_live_ptr[] = {
+    0
+};
+
 static const int slider_crank_proj_perm[] = {
     12, 0, 1, 2, 6, 7, 8, 13, 30, 14, 29, 15, 16, 17, 31, 32, 33, 9, 10, 11, 26, 27, 28,
     3, 4, 5, 18, 19, 20, 21, 22, 23, 24, 25
@@ -271,6 +275,20 @@ static const int slider_crank_proj_target[] = {
     254, 273, 217, 236, 255, 274, 237, 256, 275, 257, 276, 277
 };
 
+static const int slider_crank_proj_live_rows[] = {
+    8, 10, 14, 15, 16, 20, 21, 22, 26, 27, 28, 29, 30, 31, 32, 33
+};
+
+static const int slider_crank_proj_live_ptr[] = {
+    0, 0, 0, 0, 1, 3, 3, 5, 8, 8, 9, 11, 14, 18, 26, 35, 45
+};
+
+static const int slider_crank_proj_live_pos[] = {
+    59, 65, 66, 108, 112, 120, 124, 125, 179, 191, 192, 202, 203, 204, 213, 214, 215,
+    216, 226, 227, 228, 232, 233, 234, 235, 236, 245, 246, 247, 251, 252, 253, 254, 255,
+    256, 264, 265, 266, 270, 271, 272, 273, 274, 275, 276
+};
+
 static const int slider_crank_ksz[] = {
     18, 10, 30, 19, 13, 31, 20, 16, 32, 22, 11, 30, 23, 14, 31, 25, 17, 32, 33, 12, 30,
     34, 15, 31, 36, 18, 32, 150, 0, 3, 150, 3, 4, 150, 5, 5, 150, 8, 6, 151, 0, 7, 151,
@@ -320,9 +338,11 @@ static const modeler_plan slider_crank_plan = {
     slider_crank_blk_sz, slider_crank_blk_a, slider_crank_a_dest, slider_crank_z_dest, slider_crank_sz_row,
     slider_crank_sz_col,
     {34, 298, slider_crank_step_perm, slider_crank_step_rowptr, slider_crank_step_col, slider_crank_step_diag, 48,
-     slider_crank_step_run_ptr, slider_crank_step_runs, slider_crank_step_tpos, 191, slider_crank_step_target},
+     slider_crank_step_run_ptr, slider_crank_step_runs, slider_crank_step_tpos, 191, slider_crank_step_target, 0,
+     0, slider_crank_step_live_ptr, 0},
     {34, 278, slider_crank_proj_perm, slider_crank_proj_rowptr, slider_crank_proj_col, slider_crank_proj_diag, 45,
-     slider_crank_proj_run_ptr, slider_crank_proj_runs, slider_crank_proj_tpos, 168, slider_crank_proj_target},
+     slider_crank_proj_run_ptr, slider_crank_proj_runs, slider_crank_proj_tpos, 168, slider_crank_proj_target, 16,
+     slider_crank_proj_live_rows, slider_crank_proj_live_ptr, slider_crank_proj_live_pos},
     slider_crank_m_step, slider_crank_d_step, slider_crank_g_step_b, slider_crank_g_step_t,
     39, 204, slider_crank_ksz, slider_crank_csz,
     slider_crank_m_proj, slider_crank_eye_proj, slider_crank_g_proj_b, slider_crank_g_proj_t,

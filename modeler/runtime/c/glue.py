@@ -54,7 +54,10 @@ def render_glue(model_ir) -> dict[str, str]:
                 "diag": array(f"{name}_diag", f.diag), "n_runs": len(f.run_pos),
                 "run_ptr": array(f"{name}_run_ptr", f.run_ptr), "runs": array(f"{name}_runs", runs),
                 "tpos": array(f"{name}_tpos", f.tpos), "n_target": len(f.target),
-                "target": array(f"{name}_target", f.target)}
+                "target": array(f"{name}_target", f.target), "n_live": len(f.live_rows),
+                "live_rows": array(f"{name}_live_rows", f.live_rows),
+                "live_ptr": array(f"{name}_live_ptr", f.live_ptr),
+                "live_pos": array(f"{name}_live_pos", f.live_pos)}
 
     flat = lambda triples: [v for t in triples for v in t]  # noqa: E731
     context = {

@@ -48,6 +48,12 @@ class Factor:
     Every entry receives its updates in increasing pivot order, as in the row-by-row
     algorithm, so the factors are the same to the last bit. The index lists are derived
     from the pattern when the Factor is made.
+
+    Right-hand sides that vanish in the first ``n_zero`` original unknowns (the
+    projection's [0; -c]) leave every forward-sweep unknown zero that no nonzero one
+    reaches through L: the sweep then visits only the rows live_rows, row live_rows[r]
+    with its L entries at positions live_pos[live_ptr[r]:live_ptr[r+1]] (live columns).
+    With n_zero = 0 the lists stay empty (no such solves).
     """
 
     n: int
@@ -57,11 +63,15 @@ class Factor:
     diag: list[int]
     flops: int
     position: dict[tuple[int, int], int] = field(repr=False)
+    n_zero: int = 0
     run_ptr: list[int] = field(init=False)
     run_pos: list[int] = field(init=False)
     run_len: list[int] = field(init=False)
     tpos: list[int] = field(init=False)
     target: list[int] = field(init=False)
+    live_rows: list[int] = field(init=False)
+    live_ptr: list[int] = field(init=False)
+    live_pos: list[int] = field(init=False)
 
     def __post_init__(self) -> None:
         n, rowptr, col, diag = self.n, self.rowptr, self.col, self.diag
@@ -81,6 +91,15 @@ class Factor:
         self.target = [at[(col[q], run_col[r])] for k in range(n)
                        for r in range(self.run_ptr[k], self.run_ptr[k + 1])
                        for q in range(diag[k] + 1, rowptr[k + 1])]
+        live = [False] * n
+        self.live_rows, self.live_ptr, self.live_pos = [], [0], []
+        for i in range(n if self.n_zero else 0):
+            reached = [p for p in range(rowptr[i], diag[i]) if live[col[p]]]
+            live[i] = self.perm[i] >= self.n_zero or bool(reached)
+            if live[i]:
+                self.live_rows.append(i)
+                self.live_pos += reached
+                self.live_ptr.append(len(self.live_pos))
 
     @property
     def nnz(self) -> int:
@@ -153,12 +172,15 @@ def _components(n: int, pattern: Pattern) -> list[list[int]]:
     return sorted(groups.values())
 
 
-def order_and_fill(n: int, n_z: int, entries: set[tuple[int, int]]) -> Factor:
+def order_and_fill(n: int, n_z: int, entries: set[tuple[int, int]],
+                   zero_top: bool = False) -> Factor:
     """Constrained minimum-degree order and the fill pattern of an n x n saddle matrix.
 
     Unknowns < n_z are velocity coordinates, the rest constraint rows; a constraint row
     becomes eligible once every velocity coordinate adjacent to it in the original matrix
     has been eliminated. Ties go to the lowest index, so the result is deterministic.
+    zero_top: the right-hand sides solved with it vanish in the velocity rows (Factor's
+    live rows are then those of [0; c]).
     """
     adj: list[set[int]] = [set() for _ in range(n)]
     for i, j in entries:
@@ -200,7 +222,7 @@ def order_and_fill(n: int, n_z: int, entries: set[tuple[int, int]]) -> Factor:
     for k in range(n):
         for p in range(rowptr[k], rowptr[k + 1]):
             position[(order[k], order[col[p]])] = p
-    return Factor(n, order, rowptr, col, diag, flops, position)
+    return Factor(n, order, rowptr, col, diag, flops, position, n_zero=n_z if zero_top else 0)
 
 
 def make_plan(meta: dict, sparsity: dict[str, dict[str, Pattern]]) -> Plan:
@@ -258,7 +280,7 @@ def make_plan(meta: dict, sparsity: dict[str, dict[str, Pattern]]) -> Plan:
 
     proj_entries = {(i, i) for i in range(n_z)} | set(M.entries())
     proj_entries |= {(n_z + i, j) for i, j in g_entries} | {(j, n_z + i) for i, j in g_entries}
-    proj = order_and_fill(n_z + n_g, n_z, proj_entries)
+    proj = order_and_fill(n_z + n_g, n_z, proj_entries, zero_top=True)
 
     def triples(prod: list[tuple[int, int, int]], f: Factor) -> list[tuple[int, int, int]]:
         return sorted((f.pos(i, sz_col[s]), k, s) for i, k, s in prod)

@@ -50,12 +50,17 @@ int modeler_lu_factor(const modeler_factor_plan* f, double* val, double* w) {
         const int d = diag[k], end = rowptr[k + 1];
         const double ukk = val[d];
         const double scale = w[k];
+        double rkk;
         w[k] = 0.0;
         if (fabs(ukk) <= 1e-14 * scale) {
             for (i = k + 1; i < f->n; ++i) w[i] = 0.0;
             return f->perm[k];
         }
-        for (q = d + 1; q < end; ++q) val[tpos[q]] /= ukk;
+        /* one division per pivot: the multipliers and the solve multiply by 1 / u_kk,
+         * which the diagonal keeps from here on */
+        rkk = 1.0 / ukk;
+        val[d] = rkk;
+        for (q = d + 1; q < end; ++q) val[tpos[q]] *= rkk;
         for (r = run_ptr[k]; r < run_ptr[k + 1]; ++r) {
             const double* MODELER_RESTRICT src = val + runs[2 * r];
             const int len = runs[2 * r + 1];
@@ -80,6 +85,23 @@ int modeler_lu_factor(const modeler_factor_plan* f, double* val, double* w) {
     return -1;
 }
 
+/* y = U^-1 y, x = P^T y */
+static void backward(const modeler_factor_plan* f, const double* val, double* x, double* y) {
+    const int* rowptr = f->rowptr;
+    const int* col = f->col;
+    const int* diag = f->diag;
+    int i, p;
+    /* a row's entries from the highest column down: the unknown solved just before comes
+     * last, so the rest of the sum need not wait for it (the forward sweeps get the same
+     * from ascending columns) */
+    for (i = f->n - 1; i >= 0; --i) {
+        double s = y[i];
+        for (p = rowptr[i + 1] - 1; p > diag[i]; --p) s -= val[p] * y[col[p]];
+        y[i] = s * val[diag[i]];
+    }
+    for (i = 0; i < f->n; ++i) x[f->perm[i]] = y[i];
+}
+
 void modeler_lu_solve(const modeler_factor_plan* f, const double* val, const double* b,
                       double* x, double* y) {
     const int* rowptr = f->rowptr;
@@ -91,12 +113,24 @@ void modeler_lu_solve(const modeler_factor_plan* f, const double* val, const dou
         for (p = rowptr[i]; p < diag[i]; ++p) s -= val[p] * y[col[p]];
         y[i] = s;
     }
-    for (i = f->n - 1; i >= 0; --i) {
-        double s = y[i];
-        for (p = diag[i] + 1; p < rowptr[i + 1]; ++p) s -= val[p] * y[col[p]];
-        y[i] = s / val[diag[i]];
+    backward(f, val, x, y);
+}
+
+void modeler_lu_solve_zero_top(const modeler_factor_plan* f, const double* val,
+                               const double* b, double* x, double* y) {
+    const int* col = f->col;
+    int r, p;
+    for (r = 0; r < f->n; ++r) y[r] = 0.0;
+    for (r = 0; r < f->n_live; ++r) {
+        const int i = f->live_rows[r];
+        double s = b[f->perm[i]];
+        for (p = f->live_ptr[r]; p < f->live_ptr[r + 1]; ++p) {
+            const int q = f->live_pos[p];
+            s -= val[q] * y[col[q]];
+        }
+        y[i] = s;
     }
-    for (i = 0; i < f->n; ++i) x[f->perm[i]] = y[i];
+    backward(f, val, x, y);
 }
 
 int modeler_dense_solve(int r, int c, double* a, double* b) {

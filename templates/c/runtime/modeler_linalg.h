@@ -10,7 +10,9 @@
 
 #include "modeler_runtime.h"
 
-/* Factor the matrix whose entries sit in val (the plan's storage order) in place.
+/* Factor the matrix whose entries sit in val (the plan's storage order) in place: L's
+ * multipliers below the diagonal, U above it, and on the diagonal the reciprocal pivots
+ * 1 / u_kk (so neither the elimination nor the solve divides more than once per pivot).
  * w: n zeroed doubles, returned zeroed. Returns -1, or the original index of the first
  * pivot that is zero relative to its row of the matrix as given (|pivot| <= 1e-14 max
  * |entry of that row before the elimination|). A NaN pivot is not reported here; it shows
@@ -20,6 +22,11 @@ int modeler_lu_factor(const modeler_factor_plan* f, double* val, double* w);
 /* Solve with the factors: x = A^-1 b (original order); y: n doubles of work. */
 void modeler_lu_solve(const modeler_factor_plan* f, const double* val, const double* b,
                       double* x, double* y);
+
+/* The same for a b that is zero in the first n_zero original unknowns (the plan's
+ * live rows): the forward sweep skips the unknowns that stay zero. */
+void modeler_lu_solve_zero_top(const modeler_factor_plan* f, const double* val,
+                               const double* b, double* x, double* y);
 
 /* Solve the r x r system a X = b for c right-hand sides in place (both column-major),
  * partial pivoting; returns 0, or 1 for an exactly singular a. */

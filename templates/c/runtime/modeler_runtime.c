@@ -303,7 +303,14 @@ static int make_sz(modeler_sim* s) {
     for (b = 0; b < pl->n_blk; ++b) {
         const int r = pl->blk_ptr[b + 1] - pl->blk_ptr[b];
         const int c = pl->blk_cols_ptr[b + 1] - pl->blk_cols_ptr[b];
-        if (c > 0 && modeler_dense_solve(r, c, s->ablk + pl->blk_a[b], s->sz + pl->blk_sz[b])) {
+        if (r == 1) {
+            /* a coordinate of its own (a translation, an elastic coordinate): S = 1/(1 - hA) */
+            const double a = s->ablk[pl->blk_a[b]];
+            double* szb = s->sz + pl->blk_sz[b];
+            if (a == 0.0) return 1;
+            for (k = 0; k < c; ++k) szb[k] /= a;
+        } else if (c > 0 && modeler_dense_solve(r, c, s->ablk + pl->blk_a[b],
+                                                s->sz + pl->blk_sz[b])) {
             return 1;
         }
     }
@@ -353,7 +360,7 @@ static int projection_backsolve(modeler_sim* s) {
     int k;
     for (k = 0; k < n_z; ++k) s->rhs[k] = 0.0;
     for (k = 0; k < s->m->n_g; ++k) s->rhs[n_z + k] = -s->vg[k];
-    modeler_lu_solve(&s->m->plan->proj, s->fp, s->rhs, s->sol, s->ly);
+    modeler_lu_solve_zero_top(&s->m->plan->proj, s->fp, s->rhs, s->sol, s->ly);
     if (!all_finite(s->sol, n)) return MODELER_NONFINITE_SOLUTION;
     return MODELER_OK;
 }
