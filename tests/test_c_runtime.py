@@ -328,3 +328,29 @@ def test_projection_forward_sweep_skips_only_rows_that_stay_zero():
     assert np.array_equal(y_live, y_full)
     assert len(f.live_rows) < f.n and len(f.live_pos) < sum(
         f.diag[i] - f.rowptr[i] for i in range(f.n))
+
+
+def test_plan_keeps_the_cheaper_of_the_two_orders():
+    """A rigid chain's projection matrix has a block-diagonal velocity block: eliminating the
+    velocity coordinates first gives minimum degree's fill exactly, with longer runs (fewer
+    update targets), so the plan keeps it; the step matrix couples the bodies and keeps
+    minimum degree (the Schur order would fill in)."""
+    from modeler.codegen import lower
+    from modeler.runtime.c import plan as P
+    from modeler.runtime.c.glue import patterns_of_ir
+    from modeler.symbolic import derive
+
+    derivation = derive(load_model("chain", {"n": "8"}))
+    meta = derivation.kernel_set.meta
+    n_z, n = meta["n_z"], meta["n_z"] + meta["n_g"]
+    patterns = patterns_of_ir(lower(derivation.kernel_set))
+    plan = P.make_plan(meta, patterns)
+    G = patterns["constraints"]["G"].entries()
+    proj_entries = ({(i, i) for i in range(n_z)} | set(patterns["dynamics"]["M"].entries())
+                    | {(n_z + i, j) for i, j in G} | {(j, n_z + i) for i, j in G})
+    md = P._fill(n, proj_entries, P._min_degree(n, n_z, proj_entries), n_z)
+    assert max(plan.proj.perm[:n_z]) < n_z        # velocity coordinates first
+    assert (plan.proj.nnz, plan.proj.flops) == (md.nnz, md.flops)
+    assert len(plan.proj.target) < len(md.target)
+    assert P.factor_cost_ns(plan.proj) < P.factor_cost_ns(md)
+    assert max(plan.step.perm[:n_z]) >= n_z       # the step interleaves constraint rows

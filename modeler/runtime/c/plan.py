@@ -17,7 +17,8 @@ S Z is stored as one small dense block per component.
 
 Each saddle matrix is factored as P A P^T = L U without pivoting, on the fill pattern of a
 symbolic elimination in a fixed order: minimum degree, except that a constraint row may only
-be eliminated after every velocity coordinate it touches. The (1,1) block is a perturbed
+be eliminated after every velocity coordinate it touches, or that order with all velocity
+coordinates first, whichever the cost model says is cheaper. The (1,1) block is a perturbed
 mass matrix, so the velocity pivots are nonzero, and a constraint row's pivot is then an
 entry of -B T^-1 G^T, nonzero while the constraints are independent. The runtime still
 checks every pivot and reports a singular matrix.
@@ -172,16 +173,38 @@ def _components(n: int, pattern: Pattern) -> list[list[int]]:
     return sorted(groups.values())
 
 
+#: cost model of one factorisation in the C runtime (measured on the chain and the Camry):
+#: about 2.2 ns per update target (one row and one run) plus 0.33 ns per multiply-add
+COST_PER_TARGET_NS, COST_PER_FLOP_NS = 2.2, 0.33
+
+
+def factor_cost_ns(f: Factor) -> float:
+    """Estimated time of one factorisation with ``f`` (cost model above)."""
+    return COST_PER_TARGET_NS * len(f.target) + COST_PER_FLOP_NS * f.flops
+
+
 def order_and_fill(n: int, n_z: int, entries: set[tuple[int, int]],
                    zero_top: bool = False) -> Factor:
-    """Constrained minimum-degree order and the fill pattern of an n x n saddle matrix.
+    """The elimination order and fill pattern of an n x n saddle matrix.
 
-    Unknowns < n_z are velocity coordinates, the rest constraint rows; a constraint row
-    becomes eligible once every velocity coordinate adjacent to it in the original matrix
-    has been eliminated. Ties go to the lowest index, so the result is deterministic.
-    zero_top: the right-hand sides solved with it vanish in the velocity rows (Factor's
-    live rows are then those of [0; c]).
+    Unknowns < n_z are velocity coordinates, the rest constraint rows. Two candidate orders:
+    constrained minimum degree (a constraint row becomes eligible once every velocity
+    coordinate adjacent to it in the original matrix has been eliminated; ties go to the
+    lowest index), and the same order with every velocity coordinate moved before the
+    constraint rows (the Schur complement order; the same fill when the velocity block is
+    block diagonal, as in a projection of rigid bodies, but runs of consecutive columns are
+    longer). The cheaper by :func:`factor_cost_ns` is kept (the first on a tie), so the
+    result is deterministic. zero_top: the right-hand sides solved with it vanish in the
+    velocity rows (Factor's live rows are then those of [0; c]).
     """
+    order = _min_degree(n, n_z, entries)
+    candidates = [order, [v for v in order if v < n_z] + [v for v in order if v >= n_z]]
+    factors = [_fill(n, entries, o, n_z if zero_top else 0) for o in candidates]
+    return min(factors, key=factor_cost_ns)
+
+
+def _min_degree(n: int, n_z: int, entries: set[tuple[int, int]]) -> list[int]:
+    """Constrained minimum-degree order (see :func:`order_and_fill`)."""
     adj: list[set[int]] = [set() for _ in range(n)]
     for i, j in entries:
         if i != j:
@@ -191,12 +214,10 @@ def order_and_fill(n: int, n_z: int, entries: set[tuple[int, int]],
     touches = [[c for c in adj[i] if c >= n_z] for i in range(n_z)]
     alive = [True] * n
     order: list[int] = []
-    later: list[list[int]] = []
     for _ in range(n):
         best = min((len(adj[i]), i) for i in range(n) if alive[i] and waiting[i] == 0)[1]
         nbrs = sorted(adj[best])
         order.append(best)
-        later.append(nbrs)
         alive[best] = False
         for a in nbrs:
             adj[a].discard(best)
@@ -204,6 +225,23 @@ def order_and_fill(n: int, n_z: int, entries: set[tuple[int, int]],
         if best < n_z:
             for c in touches[best]:
                 waiting[c] -= 1
+    return order
+
+
+def _fill(n: int, entries: set[tuple[int, int]], order: list[int], n_zero: int) -> Factor:
+    """The Factor of the symbolic elimination of the pattern in the given pivot order."""
+    adj: list[set[int]] = [set() for _ in range(n)]
+    for i, j in entries:
+        if i != j:
+            adj[i].add(j)
+            adj[j].add(i)
+    later: list[list[int]] = []
+    for best in order:
+        nbrs = sorted(adj[best])
+        later.append(nbrs)
+        for a in nbrs:
+            adj[a].discard(best)
+            adj[a].update(b for b in nbrs if b != a)
     rank = {v: k for k, v in enumerate(order)}
     rows: list[set[int]] = [{k} for k in range(n)]
     for k, nbrs in enumerate(later):
@@ -222,7 +260,7 @@ def order_and_fill(n: int, n_z: int, entries: set[tuple[int, int]],
     for k in range(n):
         for p in range(rowptr[k], rowptr[k + 1]):
             position[(order[k], order[col[p]])] = p
-    return Factor(n, order, rowptr, col, diag, flops, position, n_zero=n_z if zero_top else 0)
+    return Factor(n, order, rowptr, col, diag, flops, position, n_zero=n_zero)
 
 
 def make_plan(meta: dict, sparsity: dict[str, dict[str, Pattern]]) -> Plan:

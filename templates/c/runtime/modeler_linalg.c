@@ -157,8 +157,10 @@ int modeler_dense_solve(int r, int c, double* a, double* b) {
                 b[j * r + piv] = tmp;
             }
         }
+        /* the diagonal keeps 1 / pivot: one division per pivot */
+        a[k * r + k] = 1.0 / a[k * r + k];
         for (i = k + 1; i < r; ++i) {
-            const double l = a[k * r + i] / a[k * r + k];
+            const double l = a[k * r + i] * a[k * r + k];
             for (j = k + 1; j < r; ++j) a[j * r + i] -= l * a[j * r + k];
             for (j = 0; j < c; ++j) b[j * r + i] -= l * b[j * r + k];
         }
@@ -168,7 +170,7 @@ int modeler_dense_solve(int r, int c, double* a, double* b) {
         for (i = r - 1; i >= 0; --i) {
             double s = x[i];
             for (k = i + 1; k < r; ++k) s -= a[k * r + i] * x[k];
-            x[i] = s / a[i * r + i];
+            x[i] = s * a[i * r + i];
         }
     }
     return 0;

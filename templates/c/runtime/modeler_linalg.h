@@ -29,7 +29,8 @@ void modeler_lu_solve_zero_top(const modeler_factor_plan* f, const double* val,
                                const double* b, double* x, double* y);
 
 /* Solve the r x r system a X = b for c right-hand sides in place (both column-major),
- * partial pivoting; returns 0, or 1 for an exactly singular a. */
+ * partial pivoting (a is overwritten by its factors, 1 / pivot on the diagonal); returns
+ * 0, or 1 for an exactly singular a. */
 int modeler_dense_solve(int r, int c, double* a, double* b);
 
 /* Numerical rank of the nr x nc column-major matrix a (overwritten), with the tolerance
