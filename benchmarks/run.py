@@ -227,10 +227,14 @@ def profiled(built, params, t_end: float, x0=None, z0=None, repeats: int = 2) ->
     return min(runs, key=lambda t: t["step"])
 
 
-CAMRY_VARIANTS = [("flexible, full Jacobian", "true", "full"),
-                  ("flexible, simplified Jacobian", "true", "simplified"),
-                  ("flexible, modal Jacobian (the default)", "true", "modal"),
-                  ("rigid, full Jacobian", "false", "full")]
+#: (row label, model arguments, step Jacobian); the flexible car body's default inertia
+#: terms are of order 0 (models/camry2012/model.py)
+CAMRY_VARIANTS = [("flexible, full Jacobian", {"flexible": "true"}, "full"),
+                  ("flexible, simplified Jacobian", {"flexible": "true"}, "simplified"),
+                  ("flexible, modal Jacobian, inertia order 1", {"flexible": "true",
+                                                                 "inertia_order": "1"}, "modal"),
+                  ("flexible, modal Jacobian (the default)", {"flexible": "true"}, "modal"),
+                  ("rigid, full Jacobian", {"flexible": "false"}, "full")]
 
 
 def section_d(t_end: float = 2.0) -> str:
@@ -244,8 +248,8 @@ def section_d(t_end: float = 2.0) -> str:
     else:
         os.environ.pop("MODELER_CACHE", None)
     try:
-        for name, flexible, jacobian in CAMRY_VARIANTS:
-            model = load_model("camry2012", {"maneuver": "dlc", "flexible": flexible})
+        for name, args, jacobian in CAMRY_VARIANTS:
+            model = load_model("camry2012", {"maneuver": "dlc", **args})
             defaults = model.source_module.simulation_defaults(model.source_args)
             start = time.perf_counter()
             built = build(model, "c", jacobian=jacobian)

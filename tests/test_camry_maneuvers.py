@@ -26,16 +26,21 @@ import model as camry  # noqa: E402
 import report  # noqa: E402
 
 pytestmark = pytest.mark.xdist_group("camry")
-VARIANTS = {"flexible": ("true", "full"), "rigid": ("false", "full"),
-            "simplified": ("true", "simplified"), "modal": ("true", "modal")}
+#: variant -> (model arguments, step Jacobian); "flexible" is the most complete model (full
+#: Jacobian, the SID's first-order inertia terms), "modal" the shipped default
+VARIANTS = {"flexible": ({"flexible": "true", "inertia_order": "1"}, "full"),
+            "rigid": ({"flexible": "false"}, "full"),
+            "simplified": ({"flexible": "true", "inertia_order": "1"}, "simplified"),
+            "modal_order1": ({"flexible": "true", "inertia_order": "1"}, "modal"),
+            "modal": ({"flexible": "true"}, "modal")}
 _BUILT: dict = {}
 
 
-def built(variant: str):
-    if variant not in _BUILT:
-        flexible, jacobian = VARIANTS[variant]
-        _BUILT[variant] = build(load_model("camry2012", {"flexible": flexible}), "c", jacobian)
-    return _BUILT[variant]
+def built(variant: str, backend: str = "c"):
+    if (variant, backend) not in _BUILT:
+        args, jacobian = VARIANTS[variant]
+        _BUILT[variant, backend] = build(load_model("camry2012", args), backend, jacobian)
+    return _BUILT[variant, backend]
 
 
 def run(variant: str, maneuver: str, t_end: float | None = None):
@@ -62,32 +67,36 @@ def test_maneuvers(variant):
 
 
 def test_flexible_rigid_simplified_and_modal_on_the_dlc():
-    """All four variants are stable at h = 1 ms on the DLC and pass it. The rigid car body is
+    """All variants are stable at h = 1 ms on the DLC and pass it. The rigid car body is
     a different model: a torsionally stiff body (26 Hz) changes the handling a little but
     measurably (strut forces). The simplified and modal Jacobians are the same model
-    integrated by W-methods: their difference from the full Jacobian must be far smaller
-    than that modelling difference."""
+    integrated by W-methods, and the default's inertia terms of order 0 drop couplings of
+    relative size 1e-6 ... 1e-4: each difference from the most complete variant must be far
+    smaller than that modelling difference, and so must the inertia order's own effect
+    (modal with order 1 vs the default)."""
     runs = {v: run(v, "dlc") for v in VARIANTS}
     for v, (res, fig) in runs.items():
         assert res.ok and fig["passed"], (v, fig)
     flex = runs["flexible"][0]
     diff = {}
-    for other in ("rigid", "simplified", "modal"):
-        res = runs[other][0]
-        n = min(len(res.t), len(flex.t))
-        dy = np.max(np.abs(res.column("car_body.ry")[:n] - flex.column("car_body.ry")[:n]))
-        droll = np.max(np.abs(res.column("roll")[:n] - flex.column("roll")[:n]))
+    pairs = [("flexible", v) for v in ("rigid", "simplified", "modal_order1", "modal")]
+    for base, other in pairs + [("modal_order1", "modal")]:
+        res, ref = runs[other][0], runs[base][0]
+        n = min(len(res.t), len(ref.t))
+        dy = np.max(np.abs(res.column("car_body.ry")[:n] - ref.column("car_body.ry")[:n]))
+        droll = np.max(np.abs(res.column("roll")[:n] - ref.column("roll")[:n]))
         dstrut = max(np.max(np.abs(res.column(f"strut_force_{c}")[:n]
-                                   - flex.column(f"strut_force_{c}")[:n]))
+                                   - ref.column(f"strut_force_{c}")[:n]))
                      for c in camry.CORNERS)
-        diff[other] = (dy, droll, dstrut)
-        print(f"flexible vs {other}: max |dy| {dy * 1e3:.3f} mm, max |droll| "
+        diff[base, other] = (dy, droll, dstrut)
+        print(f"{base} vs {other}: max |dy| {dy * 1e3:.3f} mm, max |droll| "
               f"{np.degrees(droll):.4f} deg, max |dstrut| {dstrut:.1f} N")
-    dy, droll, dstrut = diff["rigid"]
+    dy, droll, dstrut = rigid = diff["flexible", "rigid"]
     assert dstrut > 1.0                       # the flexible body does change the struts
     assert dy < 0.01 * mv.DLC_OFFSET          # ... but not the path: < 1 % of the lane offset
-    for jac in ("simplified", "modal"):
-        assert all(d < 0.25 * r for d, r in zip(diff[jac], diff["rigid"])), (jac, diff)
+    for key in diff:
+        if key[1] != "rigid":
+            assert all(d < 0.25 * r for d, r in zip(diff[key], rigid)), (key, diff)
 
 
 @pytest.mark.parametrize("variant", ["flexible", "modal"])
@@ -105,8 +114,7 @@ def test_c_runtime_equals_reference_on_flexible_dlc(variant):
     for body in b.meta["bodies"]:
         i = body["x"][0]
         assert np.max(np.abs(c_res.x[:, i:i + 3] - ref.x[:, i:i + 3])) <= 1e-6, body["name"]
-    numpy_built = build(load_model("camry2012", {"flexible": "true"}), "numpy",
-                        VARIANTS[variant][1])
+    numpy_built = built(variant, "numpy")
     pv = params
     for k in (0, len(ref.t) // 2, len(ref.t) - 1):
         x, z = ref.x[k], ref.z[k]

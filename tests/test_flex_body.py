@@ -124,6 +124,67 @@ def test_sid_equations_equal_particle_sum():
             assert _rel(out[k], out[k + 1]) <= 1e-10, names[k // 2]
 
 
+def _skew(a):
+    return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+
+
+@pytest.mark.parametrize("reduction", ["clamped", "free"])
+def test_inertia_order_zero_takes_every_inertia_term_at_q_zero(reduction):
+    """inertia_order=0: M and f of the body equal the SID's terms at q = q' = 0, written
+    out here in NumPy from the SID arrays (a Craig-Bampton body, whose couplings mc0, Ct0,
+    Cr0 are not zero, and a free body in a mean-axis frame), at random states with q and
+    q' far from zero; the first-order body differs there."""
+    if reduction == "clamped":
+        sid = _module("cantilever").build_sid(elements=6, modes=3)
+    else:
+        sid = _module("free_flex").build_sid(elements=6, inner_modes=2)
+    gravity = np.array([0.3, -0.2, -9.81])
+    out = {}
+    for order in (0, 1):
+        model = Model("order", gravity=tuple(gravity))
+        model.flexible_body("body", sid, inertia_order=order)
+        d = derive(model)
+        out[order] = (d.kernel_set.function("dynamics"), parameter_vector(d.kernel_set.meta),
+                      d.kernel_set.meta)
+    fn, pv, meta = out[0]
+    nq = sid.nq
+    mc0, Ct, Cr0, Oe0 = sid.mc0, sid.Ct0, sid.Cr0, sid.Oe0
+    rng = np.random.default_rng(5)
+    for _ in range(3):
+        x, z = _random_state(meta, rng, q_scale=0.3)
+        A = rotation_from_quaternion(x[3:7])
+        w, q, qd = z[3:6], x[7:], z[6:]
+        M = np.zeros((6 + nq, 6 + nq))
+        M[:3, :3] = sid.m * np.eye(3)
+        M[:3, 3:6] = A @ _skew(mc0).T
+        M[:3, 6:] = A @ Ct.T
+        M[3:6, 3:6] = sid.J0
+        M[3:6, 6:] = Cr0.T
+        M[6:, 6:] = sid.Me
+        M = np.triu(M) + np.triu(M, 1).T
+        Omega = np.array([w[0] ** 2, w[1] ** 2, w[2] ** 2, w[0] * w[1], w[1] * w[2],
+                          w[0] * w[2]])
+        g_K = A.T @ gravity
+        f = np.concatenate([sid.m * gravity - A @ np.cross(w, np.cross(w, mc0)),
+                            -np.cross(w, sid.J0 @ w) + np.cross(mc0, g_K),
+                            -Oe0 @ Omega - sid.Ke @ q - sid.De @ qd + Ct @ g_K])
+        args = [0.0, x, z, np.zeros(0), np.zeros(0), pv]
+        M0, f0 = (np.array(o) for o in fn(*args)[:2])
+        f0 = f0.ravel()
+        assert _rel(M0, M) <= 1e-12 and _rel(f0, f) <= 1e-12
+        f1 = np.array(out[1][0](*args)[1]).ravel()     # J(q) w, Gr(q') w: another moment
+        assert np.max(np.abs(f1[3:6] - f[3:6])) > 1e-3 * np.max(np.abs(f[3:6]))
+
+
+def test_inertia_order_must_be_zero_or_one():
+    m = Model("bad_order")
+    m.flexible_body("beam", _module("free_flex").build_sid(elements=4, inner_modes=1),
+                    inertia_order=2)
+    with pytest.raises(ModelError) as err:
+        m.validate()
+    assert "beam.inertia_order" in str(err.value) and "expected 0 or 1, got 2" in str(err.value)
+
+
 # ---------------------------------------------------------------- Jacobians on node markers
 def flexible_assembly() -> Model:
     fb = _module("free_flex")

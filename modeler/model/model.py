@@ -147,11 +147,20 @@ class Model:
 
     def flexible_body(self, name: str, sid, position=(0.0, 0.0, 0.0), orientation=None,
                       velocity=(0.0, 0.0, 0.0), angular_velocity=(0.0, 0.0, 0.0),
-                      q0=None) -> FlexibleBody:
+                      q0=None, inertia_order: int = 1) -> FlexibleBody:
         """Add a flexible body from SID data (:class:`modeler.flex.SID`, or a path to an SID
         file). ``position`` and ``orientation`` place the SID frame K (r_W_K, A_WK) at t = 0;
         ``velocity`` v_W_K [m/s], ``angular_velocity`` omega_K [rad/s]; ``q0`` initial
-        elastic coordinates (default 0)."""
+        elastic coordinates (default 0).
+
+        ``inertia_order``: Taylor order in (q, q') of the inertia terms. 1 (default): as
+        the SID stores them, mc, J, Cr and Oe first order in q, with the gyroscopic
+        couplings Gr(q'), Ge(q') of the elastic velocities. 0: every inertia term at
+        q = q' = 0 (mc0, J0, Ct, Cr0, Me, Oe0): the couplings of first order (mc1, J1,
+        Cr1, Oe1, Gr, Ge, the Coriolis term 2 w~ Ct^T q') drop, and in a mean-axis frame
+        at the CoG the mass matrix is constant. What is dropped is of
+        relative size |Phi q| / (body size) and |q'| / (|omega| body size) against the
+        terms kept, small for a stiff body that turns slowly (docs/sid-format.md)."""
         from pathlib import Path
 
         if isinstance(sid, (str, Path)):
@@ -171,9 +180,14 @@ class Model:
         if q_init is None:
             self._early.append(Problem(name, "q0", f"expected {sid.nq} finite values"))
             q_init = np.zeros(sid.nq)
+        if inertia_order not in (0, 1) or isinstance(inertia_order, bool):
+            self._early.append(Problem(name, "inertia_order",
+                                       f"expected 0 or 1, got {inertia_order!r}"))
+            inertia_order = 1
         body = FlexibleBody(name, vectors["position"], rot, mass=0.0, inertia=sid.J0,
                             velocity=vectors["velocity"],
-                            angular_velocity=vectors["angular_velocity"], sid=sid, q0=q_init)
+                            angular_velocity=vectors["angular_velocity"], sid=sid, q0=q_init,
+                            inertia_order=int(inertia_order))
         body.mass = Parameter(f"{name}.mass", sid.m, "kg")  # documentation only: SID data
         body.inertia_params = {}
         self._register(self.bodies, name, body, "body")

@@ -205,9 +205,12 @@ class Assembler:
             bi = mi.body
             if not bi.has_coordinates:
                 continue
-            self.f[bi.z_slice] += mi.W.T @ loads[i]
+            self.f[bi.z_slice] += mi.contract_W(loads[i])
             self._marker_loads[id(mi.marker)] = self._marker_loads.get(id(mi.marker), 0) + loads[i]
             Wi = sens[i][0]
+            # W_i^T X: factored for a node marker's elastic rows unless the Jacobian sees
+            # the marker through its frame only (then those rows are zero)
+            WiT = (lambda X, Wi=Wi: Wi.T @ X) if self._frame_only(mi) else mi.contract_W
             for j, mj in enumerate(markers):
                 bj = mj.body
                 if not bj.has_coordinates:
@@ -216,8 +219,8 @@ class Assembler:
                 dL_dx = JLQ[i][j] @ dQ_dx
                 if d.numel():
                     dL_dx += JLd[i] @ (JdQ[j] @ dQ_dx + JdV[j] @ dV_dx)
-                    self.D[bi.z_slice, bj.z_slice] += Wi.T @ (JLd[i] @ (JdV[j] @ Wj))
-                self.K[bi.z_slice, bj.x_slice] += Wi.T @ dL_dx
+                    self.D[bi.z_slice, bj.z_slice] += WiT(JLd[i] @ (JdV[j] @ Wj))
+                self.K[bi.z_slice, bj.x_slice] += WiT(dL_dx)
 
     def _frame_only(self, mk: MarkerKinematics) -> bool:
         """Whether the step Jacobian sees this marker through its body's reference frame
@@ -235,7 +238,7 @@ class Assembler:
         for key, L in self._marker_loads.items():
             mk = self._markers[key]
             Lh = ca.SX.sym("L", 6)
-            term = ca.jacobian(mk.W.T @ Lh, mk.body.x)
+            term = ca.jacobian(mk.contract_W(Lh), mk.body.x)
             if self._frame_only(mk):
                 term = frame_part(frame_part(term, 6, columns=False), 7)
             self.K[mk.body.z_slice, mk.body.x_slice] += ca.substitute(term, Lh, L)
@@ -272,7 +275,7 @@ class Assembler:
                 if not mj.body.has_coordinates:
                     continue
                 dgam_dQd, dgam_dQ = pieces[2 + 2 * j], pieces[3 + 2 * j]
-                G[rs, mj.body.z_slice] += dgam_dQd @ mj.T
+                G[rs, mj.body.z_slice] += mj.contract_T(dgam_dQd)
                 C[rs, mj.body.x_slice] += dgam_dQ @ mj.dQ_dx + dgam_dQd @ mj.dQdot_dx
         return g, G, gt, C, rows
 

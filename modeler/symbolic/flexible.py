@@ -13,7 +13,11 @@ and the generalized forces are (SID rows, K components; the translational row ro
     f_w = -(w~ J w + Gr(q') w) + mc~ A^T g
     f_q = -(Ge(q') w + Oe(q) Omega) - Ke q - De q' + Ct A^T g
 
-Taylor order 1 in q for mc, J, Cr, Oe (as the SID stores them).
+Taylor order 1 in q for mc, J, Cr, Oe (as the SID stores them). With the body's
+``inertia_order`` 0 every inertia term is taken at q = q' = 0: M_b from mc0, J0, Ct, Cr0,
+Me, and the inertial forces -A w~ w~ mc0, -w~ J0 w, -Oe0 Omega; the couplings of first
+order (mc1, J1, Cr1, Oe1, Gr, Ge and 2 w~ Ct^T q') drop. In a mean-axis frame at the CoG
+(mc0 = Ct0 = Cr0 = 0) M_b is then constant.
 """
 from __future__ import annotations
 
@@ -79,13 +83,18 @@ def flexible_terms(bk, gvec: ca.SX) -> FlexibleTerms:
     sid = CleanSID(bk.sid)
     nq = sid.nq
     A, w, q, qd = bk.A, bk.omega_B, bk.q, bk.qd
-    mc = _dm(sid.mc0) + _dm(sid.mc1) @ q
-    J = _order1(sid.J0, sid.J1, q, 3, 3)
     Ct = _dm(sid.Ct0)
-    Cr = _order1(sid.Cr0, sid.Cr1, q, nq, 3)
-    Oe = _order1(sid.Oe0, sid.Oe1, q, nq, 6)
-    Gr = _velocity_linear(sid.Gr, qd, 3, 3)
-    Ge = _velocity_linear(sid.Ge, qd, nq, 3)
+    if bk.body.inertia_order == 0:
+        mc, J, Cr, Oe = _dm(sid.mc0), _dm(sid.J0), _dm(sid.Cr0), _dm(sid.Oe0)
+        Gr, Ge, Ct_qd = ca.SX(3, 3), ca.SX(nq, 3), ca.SX(3, 1)
+    else:
+        mc = _dm(sid.mc0) + _dm(sid.mc1) @ q
+        J = _order1(sid.J0, sid.J1, q, 3, 3)
+        Cr = _order1(sid.Cr0, sid.Cr1, q, nq, 3)
+        Oe = _order1(sid.Oe0, sid.Oe1, q, nq, 6)
+        Gr = _velocity_linear(sid.Gr, qd, 3, 3)
+        Ge = _velocity_linear(sid.Ge, qd, nq, 3)
+        Ct_qd = Ct.T @ qd
     Omega = ca.vertcat(w[0] ** 2, w[1] ** 2, w[2] ** 2, w[0] * w[1], w[1] * w[2], w[0] * w[2])
 
     n = 6 + nq
@@ -100,7 +109,7 @@ def flexible_terms(bk, gvec: ca.SX) -> FlexibleTerms:
     M[6:, 6:] = _dm(sid.Me)
 
     wt = skew(w)
-    inertial = ca.vertcat(-A @ (wt @ wt @ mc + 2 * wt @ (Ct.T @ qd)),
+    inertial = ca.vertcat(-A @ (wt @ wt @ mc + 2 * wt @ Ct_qd),
                           -(wt @ (J @ w) + Gr @ w),
                           -(Ge @ w + Oe @ Omega))
     elastic = ca.vertcat(ca.SX.zeros(6, 1), -(_dm(sid.Ke) @ q + _dm(sid.De) @ qd))

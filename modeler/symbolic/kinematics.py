@@ -106,6 +106,28 @@ class FlexibleBodyKinematics(BodyKinematics):
         w = self.A @ (self.omega_B + theta_d)
         return r, v, R, w
 
+    def elastic_factors(self, marker: Marker, delta: ca.SX, ddelta: ca.SX):
+        """The elastic columns of a node marker's T and W as products with the body
+        rotation A pulled out: T_e = blockdiag(A, A, A, A) N_Q (12 x nq) and
+        W_e = blockdiag(A, A) N_V (6 x nq), N_Q = d(s, vec(turn R_m))/dq and
+        N_V = d(omega x s + s', omega + theta')/dq' in K components (constant unless a
+        driven offset enters). An element then contracts its 1 x 12 (or 6) row with A
+        first and with the nq columns of N second: nq multiply-adds per nonzero of N
+        instead of forming A N."""
+        offset = _dm(marker.node_offset) + delta
+        node = marker.node
+        theta = _dm(node.psi) @ self.q if node.psi is not None else ca.SX.zeros(3, 1)
+        theta_d = _dm(node.psi) @ self.qd if node.psi is not None else ca.SX.zeros(3, 1)
+        turn = ca.SX.eye(3) + skew(theta)
+        s = _dm(node.origin0) + _dm(node.phi) @ self.q + turn @ offset
+        s_rate = _dm(node.phi) @ self.qd + ca.cross(theta_d, offset) + turn @ ddelta
+        N_Q = ca.jacobian(ca.vertcat(s, ca.vec(turn @ _dm(marker.rotation))), self.q)
+        N_V = ca.jacobian(ca.vertcat(ca.cross(self.omega_B, s) + s_rate,
+                                     self.omega_B + theta_d), self.qd)
+        P_Q = ca.diagcat(self.A, self.A, self.A, self.A)
+        P_V = ca.diagcat(self.A, self.A)
+        return P_Q, N_Q, P_V, N_V
+
 
 class MarkerKinematics:
     """Marker quantities Q, V and their sensitivities, built lazily and cached."""
@@ -120,6 +142,29 @@ class MarkerKinematics:
         r, v, R, w = body.marker_state(marker, delta, ddelta)
         self.Q = ca.vertcat(r, ca.vec(R))
         self.V = ca.vertcat(v, w)
+        self._delta, self._ddelta = delta, ddelta
+
+    @cached_property
+    def elastic_factors(self):
+        """(P_Q, N_Q, P_V, N_V) of a flexible-body node marker
+        (:meth:`FlexibleBodyKinematics.elastic_factors`), None for any other marker."""
+        if getattr(self.marker, "node", None) is None or not hasattr(self.body, "q"):
+            return None
+        return self.body.elastic_factors(self.marker, self._delta, self._ddelta)
+
+    def contract_T(self, row: ca.SX) -> ca.SX:
+        """row @ T (rows x n_z_b), the elastic columns associated as (row @ P_Q) @ N_Q."""
+        ef = self.elastic_factors
+        if ef is None:
+            return row @ self.T
+        return ca.horzcat(row @ self.T[:, :6], (row @ ef[0]) @ ef[1])
+
+    def contract_W(self, load: ca.SX) -> ca.SX:
+        """W^T @ load (n_z_b x cols), the elastic rows associated as N_V^T (P_V^T load)."""
+        ef = self.elastic_factors
+        if ef is None:
+            return self.W.T @ load
+        return ca.vertcat(self.W[:, :6].T @ load, ef[3].T @ (ef[2].T @ load))
 
     @property
     def r(self) -> ca.SX:

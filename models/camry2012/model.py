@@ -9,6 +9,9 @@ the front wheels. A speed controller (PI on drive torque, saturation, anti-windu
 lane controller (single-point preview, pure pursuit) close the loop.
 
 Model arguments: ``flexible`` (car body from the 40-coordinate SID, else rigid),
+``inertia_order`` (0, the default: the car body's inertia terms at q = q' = 0, a constant
+mass matrix in its mean-axis frame; 1: the SID's first-order couplings too, which change
+the DLC by far less than the body's flexibility does, tests/test_camry_maneuvers.py),
 ``maneuver`` (straight | dlc | step_steer, see maneuvers.py), ``calibrate`` (struts
 replaced by rods of fixed length: their multipliers give the strut preloads, see
 calibrate.py). The manoeuvre is not structural: all three are in the same kernels and the
@@ -86,7 +89,8 @@ def rolling_radius(corner: str) -> float:
     return (2 * vd.TIRE_RADIUS + r_s) / 3
 
 
-def model(flexible: bool = True, maneuver: str = "dlc", calibrate: bool = False) -> Model:
+def model(flexible: bool = True, maneuver: str = "dlc", calibrate: bool = False,
+          inertia_order: int = 0) -> Model:
     if maneuver not in mv.MANEUVERS:
         raise ValueError(f"maneuver: expected one of {', '.join(mv.MANEUVERS)}, got {maneuver!r}")
     speed = 80.0 * mv.KMH            # [m/s] initial and target speed of every manoeuvre
@@ -96,7 +100,7 @@ def model(flexible: bool = True, maneuver: str = "dlc", calibrate: bool = False)
     # ---------------------------------------------------------------- car body
     if flexible:
         body = m.flexible_body("car_body", str(body_fe.SID_FILE), position=vd.CAR_BODY_COG,
-                               velocity=start)
+                               velocity=start, inertia_order=inertia_order)
         ids = body_fe.interface_node_ids()
 
         def body_point(name, displacement=None):

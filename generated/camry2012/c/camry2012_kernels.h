@@ -62,7 +62,7 @@ int camry2012_inputs_nnz_out(int i);
 int camry2012_inputs_n_w(void);
 int camry2012_inputs_n_ops(void);
 
-/* Kernel dynamics: 85503 operations; outputs M (100x100, 418 nnz), f (100x1, 100 nnz), Z (110x100, 190 nnz), A (110x110, 120 nnz), K (100x110, 856 nnz), D (100x100, 752 nnz). */
+/* Kernel dynamics: 40497 operations; outputs M (100x100, 178 nnz), f (100x1, 100 nnz), Z (110x100, 190 nnz), A (110x110, 120 nnz), K (100x110, 856 nnz), D (100x100, 752 nnz). */
 int camry2012_dynamics(const double** arg, double** res, double* w);
 int camry2012_dynamics_n_in(void);
 int camry2012_dynamics_n_out(void);
@@ -74,7 +74,7 @@ int camry2012_dynamics_nnz_out(int i);
 int camry2012_dynamics_n_w(void);
 int camry2012_dynamics_n_ops(void);
 
-/* Kernel constraints: 26725 operations; outputs g (41x1, 41 nnz), G (41x100, 1200 nnz), gt (41x1, 2 nnz), Z (110x100, 190 nnz). */
+/* Kernel constraints: 16194 operations; outputs g (41x1, 41 nnz), G (41x100, 1200 nnz), gt (41x1, 2 nnz), Z (110x100, 190 nnz). */
 int camry2012_constraints(const double** arg, double** res, double* w);
 int camry2012_constraints_n_in(void);
 int camry2012_constraints_n_out(void);
@@ -122,7 +122,7 @@ int camry2012_outputs_nnz_out(int i);
 int camry2012_outputs_n_w(void);
 int camry2012_outputs_n_ops(void);
 
-/* Kernel energy: 13914 operations; outputs kinetic (1x1, 1 nnz), potential (1x1, 1 nnz). */
+/* Kernel energy: 3714 operations; outputs kinetic (1x1, 1 nnz), potential (1x1, 1 nnz). */
 int camry2012_energy(const double** arg, double** res, double* w);
 int camry2012_energy_n_in(void);
 int camry2012_energy_n_out(void);

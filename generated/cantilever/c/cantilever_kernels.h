@@ -62,7 +62,7 @@ int cantilever_inputs_nnz_out(int i);
 int cantilever_inputs_n_w(void);
 int cantilever_inputs_n_ops(void);
 
-/* Kernel dynamics: 5155 operations; outputs M (18x18, 174 nnz), f (18x1, 18 nnz), Z (19x18, 27 nnz), A (19x19, 12 nnz), K (18x19, 271 nnz), D (18x18, 239 nnz). */
+/* Kernel dynamics: 5104 operations; outputs M (18x18, 174 nnz), f (18x1, 18 nnz), Z (19x18, 27 nnz), A (19x19, 12 nnz), K (18x19, 271 nnz), D (18x18, 239 nnz). */
 int cantilever_dynamics(const double** arg, double** res, double* w);
 int cantilever_dynamics_n_in(void);
 int cantilever_dynamics_n_out(void);
