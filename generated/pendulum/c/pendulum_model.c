@@ -185,15 +185,48 @@ static const int pendulum_proj_live_pos[] = {
     43, 52, 53, 60, 61, 62, 68, 69, 70, 71
 };
 
+static const int pendulum_csz_ptr[] = {
+    0, 4, 8, 12, 16, 20, 24, 28, 32, 36, 40, 44, 48, 52, 56, 60
+};
+
+static const int pendulum_csz_dest[] = {
+    31, 32, 33, 40, 41, 42, 49, 50, 51, 57, 58, 59, 65, 66, 67
+};
+
 static const int pendulum_csz[] = {
-    31, 0, 3, 31, 5, 4, 31, 10, 5, 31, 15, 6, 32, 0, 7, 32, 5, 8, 32, 10, 9, 32, 15, 10,
-    33, 0, 11, 33, 5, 12, 33, 10, 13, 33, 15, 14, 40, 1, 3, 40, 6, 4, 40, 11, 5, 40, 16,
-    6, 41, 1, 7, 41, 6, 8, 41, 11, 9, 41, 16, 10, 42, 1, 11, 42, 6, 12, 42, 11, 13, 42,
-    16, 14, 49, 2, 3, 49, 7, 4, 49, 12, 5, 49, 17, 6, 50, 2, 7, 50, 7, 8, 50, 12, 9, 50,
-    17, 10, 51, 2, 11, 51, 7, 12, 51, 12, 13, 51, 17, 14, 57, 3, 3, 57, 8, 4, 57, 13, 5,
-    57, 18, 6, 58, 3, 7, 58, 8, 8, 58, 13, 9, 58, 18, 10, 59, 3, 11, 59, 8, 12, 59, 13,
-    13, 59, 18, 14, 65, 4, 3, 65, 9, 4, 65, 14, 5, 65, 19, 6, 66, 4, 7, 66, 9, 8, 66,
-    14, 9, 66, 19, 10, 67, 4, 11, 67, 9, 12, 67, 14, 13, 67, 19, 14
+    0, 3, 5, 4, 10, 5, 15, 6, 0, 7, 5, 8, 10, 9, 15, 10, 0, 11, 5, 12, 10, 13, 15, 14,
+    1, 3, 6, 4, 11, 5, 16, 6, 1, 7, 6, 8, 11, 9, 16, 10, 1, 11, 6, 12, 11, 13, 16, 14,
+    2, 3, 7, 4, 12, 5, 17, 6, 2, 7, 7, 8, 12, 9, 17, 10, 2, 11, 7, 12, 12, 13, 17, 14,
+    3, 3, 8, 4, 13, 5, 18, 6, 3, 7, 8, 8, 13, 9, 18, 10, 3, 11, 8, 12, 13, 13, 18, 14,
+    4, 3, 9, 4, 14, 5, 19, 6, 4, 7, 9, 8, 14, 9, 19, 10, 4, 11, 9, 12, 14, 13, 19, 14
+};
+
+static const int pendulum_g_rows_ptr[] = {
+    0, 4, 8, 12, 15, 18
+};
+
+static const int pendulum_g_rows_pos[] = {
+    0, 3, 8, 13, 1, 4, 9, 14, 2, 5, 10, 15, 6, 11, 16, 7, 12, 17
+};
+
+static const int pendulum_g_rows_col[] = {
+    0, 3, 4, 5, 1, 3, 4, 5, 2, 3, 4, 5, 3, 4, 5, 3, 4, 5
+};
+
+static const int pendulum_k_rows_ptr[] = {
+    0, 0, 0, 0, 0, 0, 0
+};
+
+static const int pendulum_z_rows_ptr[] = {
+    0, 1, 2, 3, 6, 9, 12, 15
+};
+
+static const int pendulum_z_rows_pos[] = {
+    0, 1, 2, 3, 7, 11, 4, 8, 12, 5, 9, 13, 6, 10, 14
+};
+
+static const int pendulum_z_rows_col[] = {
+    0, 1, 2, 3, 4, 5, 3, 4, 5, 3, 4, 5, 3, 4, 5
 };
 
 static const modeler_plan pendulum_plan = {
@@ -208,7 +241,11 @@ static const modeler_plan pendulum_plan = {
      pendulum_proj_run_ptr, pendulum_proj_runs, pendulum_proj_tpos, 31, pendulum_proj_target, 5,
      pendulum_proj_live_rows, pendulum_proj_live_ptr, pendulum_proj_live_pos},
     pendulum_m_step, pendulum_d_step, pendulum_g_step_b, pendulum_g_step_t,
-    0, 60, 0, pendulum_csz,
+    {0, 0, 0, 0},
+    {15, pendulum_csz_ptr, pendulum_csz_dest, pendulum_csz},
+    {5, pendulum_g_rows_ptr, pendulum_g_rows_pos, pendulum_g_rows_col},
+    {6, pendulum_k_rows_ptr, 0, 0},
+    {7, pendulum_z_rows_ptr, pendulum_z_rows_pos, pendulum_z_rows_col},
     pendulum_m_proj, pendulum_eye_proj, pendulum_g_proj_b, pendulum_g_proj_t,
 };
 

@@ -13,7 +13,7 @@ from modeler.codegen.errors import CodegenError
 from modeler.codegen.templating import render_template
 from modeler.codegen.text import pack
 
-from .plan import Factor, Pattern, Plan, make_plan
+from .plan import Factor, Pattern, Plan, Rows, make_plan
 
 #: Kernels the runtime calls, in the order of the modeler_model fields.
 RUNTIME_KERNELS: tuple[str, ...] = ("inputs", "dynamics", "constraints", "constraints_g",
@@ -59,7 +59,23 @@ def render_glue(model_ir) -> dict[str, str]:
                 "live_ptr": array(f"{name}_live_ptr", f.live_ptr),
                 "live_pos": array(f"{name}_live_pos", f.live_pos)}
 
-    flat = lambda triples: [v for t in triples for v in t]  # noqa: E731
+    def grouped(name: str, triples: list[tuple[int, int, int]]) -> dict[str, Any]:
+        """(dest, a, b) sorted by dest -> one group of pairs (a, b) per dest."""
+        dest, ptr, pairs = [], [], []
+        for d, a, b in triples:
+            if not dest or dest[-1] != d:
+                dest.append(d)
+                ptr.append(len(pairs) // 2)
+            pairs += [a, b]
+        ptr.append(len(pairs) // 2)
+        return {"n": len(dest), "ptr": array(f"{name}_ptr", ptr if dest else []),
+                "dest": array(f"{name}_dest", dest), "pairs": array(name, pairs)}
+
+    def by_rows(name: str, rows: Rows) -> dict[str, Any]:
+        return {"n": len(rows.ptr) - 1, "ptr": array(f"{name}_rows_ptr", rows.ptr),
+                "pos": array(f"{name}_rows_pos", rows.pos),
+                "col": array(f"{name}_rows_col", rows.col)}
+
     context = {
         "header": f"{prefix}_model.h",
         "kernels_header": f"{prefix}_kernels.h",
@@ -87,8 +103,10 @@ def render_glue(model_ir) -> dict[str, str]:
             "eye_proj", "g_proj_b", "g_proj_t")},
         "step": factor("step", plan.step),
         "proj": factor("proj", plan.proj),
-        "n_ksz": len(plan.ksz), "ksz": array("ksz", flat(plan.ksz)),
-        "n_csz": len(plan.csz), "csz": array("csz", flat(plan.csz)),
+        "ksz": grouped("ksz", plan.ksz),
+        "csz": grouped("csz", plan.csz),
+        **{f"{name}_rows": by_rows(name, getattr(plan, f"{name}_rows"))
+           for name in ("g", "k", "z")},
     }
     context["arrays"] = arrays
     return {

@@ -112,6 +112,26 @@ class Factor:
 
 
 @dataclass
+class Rows:
+    """A CSC kernel output by rows: row i holds the nonzeros pos[ptr[i]:ptr[i+1]] (in the
+    kernel's storage order) in the columns col[ptr[i]:ptr[i+1]]."""
+
+    ptr: list[int]
+    pos: list[int]
+    col: list[int]
+
+    @classmethod
+    def of(cls, pattern: Pattern) -> Rows:
+        by_row = sorted((i, j, k) for k, (i, j) in enumerate(pattern.entries()))
+        ptr = [0] * (pattern.nrow + 1)
+        for i, _, _ in by_row:
+            ptr[i + 1] += 1
+        for i in range(pattern.nrow):
+            ptr[i + 1] += ptr[i]
+        return cls(ptr, [k for _, _, k in by_row], [j for _, j, _ in by_row])
+
+
+@dataclass
 class Plan:
     """All index arrays the C runtime needs for one model (see module docstring)."""
 
@@ -143,6 +163,10 @@ class Plan:
     eye_proj: list[int]         # diagonal (i, i), i < n_z
     g_proj_b: list[int]
     g_proj_t: list[int]
+    # G, K and the constraints kernel's Z by rows (products with vectors)
+    g_rows: Rows
+    k_rows: Rows
+    z_rows: Rows
 
     @property
     def n_sz(self) -> int:
@@ -337,4 +361,5 @@ def make_plan(meta: dict, sparsity: dict[str, dict[str, Pattern]]) -> Plan:
         eye_proj=[proj.pos(i, i) for i in range(n_z)],
         g_proj_b=[proj.pos(n_z + i, j) for i, j in g_entries],
         g_proj_t=[proj.pos(j, n_z + i) for i, j in g_entries],
+        g_rows=Rows.of(G), k_rows=Rows.of(K), z_rows=Rows.of(con["Z"]),
     )

@@ -53,6 +53,31 @@ static void scatter(const int* sp, const double* nz, double* dense, int n) {
 }
 
 /* y += alpha A v for a CSC matrix A */
+/* y += alpha A v with A by rows (r: its row view, nz: its nonzeros): one sum in a
+ * register per row, so the terms of a row do not wait on each other's stores */
+static void rows_matvec_add(const modeler_rows* r, const double* nz, double alpha,
+                            const double* v, double* y) {
+    int i, p;
+    for (i = 0; i < r->n; ++i) {
+        double acc = 0.0;
+        for (p = r->ptr[i]; p < r->ptr[i + 1]; ++p) acc += nz[r->pos[p]] * v[r->col[p]];
+        y[i] += alpha * acc;
+    }
+}
+
+/* y[dest[g]] += alpha sum of a[.] b[.] over group g (see modeler_products) */
+static void add_products(const modeler_products* pr, const double* a, const double* b,
+                         double alpha, double* y) {
+    int g, t;
+    for (g = 0; g < pr->n; ++g) {
+        double acc = 0.0;
+        for (t = pr->ptr[g]; t < pr->ptr[g + 1]; ++t) {
+            acc += a[pr->pairs[2 * t]] * b[pr->pairs[2 * t + 1]];
+        }
+        y[pr->dest[g]] += alpha * acc;
+    }
+}
+
 static void matvec_add(const int* sp, const double* nz, double alpha, const double* v,
                        double* y) {
     const int* colind = sp_colind(sp);
@@ -272,11 +297,9 @@ int modeler_init(modeler_sim* s, const modeler_model* m, const modeler_options* 
     s->sp_f = m->dynamics->sparsity_out(1);
     s->sp_Z = m->dynamics->sparsity_out(2);
     s->sp_A = m->dynamics->sparsity_out(3);
-    s->sp_K = m->dynamics->sparsity_out(4);
     s->sp_g = m->constraints->sparsity_out(0);
     s->sp_G = m->constraints->sparsity_out(1);
     s->sp_gt = m->constraints->sparsity_out(2);
-    s->sp_Zc = m->constraints->sparsity_out(3);
     s->sp_C = m->constraints_jac_x->sparsity_out(0);
     s->sp_y = m->outputs->sparsity_out(0);
     s->sp_u = m->inputs->sparsity_out(0);
@@ -374,7 +397,7 @@ static int projection_solve(modeler_sim* s, int* index) {
 /* s->vg = G z + g_t with the current constraint values */
 static void velocity_residual(modeler_sim* s, const double* z) {
     scatter(s->sp_gt, s->gt, s->vg, s->m->n_g);
-    matvec_add(s->sp_G, s->G, 1.0, z, s->vg);
+    rows_matvec_add(&s->m->plan->g_rows, s->G, 1.0, z, s->vg);
 }
 
 /* ------------------------------------------------------------------ one step */
@@ -396,19 +419,13 @@ static void assemble_step(modeler_sim* s) {
         fs[pl->g_step_b[k]] += s->G[k];
         fs[pl->g_step_t[k]] += s->G[k];
     }
-    for (k = 0; k < pl->n_ksz; ++k) {
-        const int* t = pl->ksz + 3 * k;
-        fs[t[0]] -= h2 * (s->K[t[1]] * s->sz[t[2]]);
-    }
-    for (k = 0; k < pl->n_csz && s->opt.velocity_linearised; ++k) {
-        const int* t = pl->csz + 3 * k;
-        fs[t[0]] += h * (s->C[t[1]] * s->sz[t[2]]);
-    }
+    add_products(&pl->ksz, s->K, s->sz, -h2, fs);
+    if (s->opt.velocity_linearised) add_products(&pl->csz, s->C, s->sz, h, fs);
     /* rhs = [h f + h^2 K (S Z z); -(G z + g_t) - h C (S Z z)] */
     sz_times(s, s->z, s->vx);
     scatter(s->sp_f, s->f, s->rhs, n_z);
     for (k = 0; k < n_z; ++k) s->rhs[k] *= h;
-    matvec_add(s->sp_K, s->K, h2, s->vx, s->rhs);
+    rows_matvec_add(&pl->k_rows, s->K, h2, s->vx, s->rhs);
     velocity_residual(s, s->z);
     for (k = 0; k < n_g; ++k) s->rhs[n_z + k] = -s->vg[k];
     if (s->opt.velocity_linearised) matvec_add(s->sp_C, s->C, -h, s->vx, s->rhs + n_z);
@@ -486,7 +503,7 @@ int modeler_step(modeler_sim* s, modeler_status* st) {
         code = projection_backsolve(s);
         if (code != MODELER_OK) break;
         for (k = 0; k < n_x; ++k) s->vx[k] = 0.0;
-        matvec_add(s->sp_Zc, s->Zc, 1.0, s->sol, s->vx);
+        rows_matvec_add(&m->plan->z_rows, s->Zc, 1.0, s->sol, s->vx);
         for (k = 0; k < n_x; ++k) s->xs[k] += s->vx[k];
         normalize_quaternions(m, s->xs);
         lap(s, MODELER_T_PROJ_SOLVE);
@@ -583,7 +600,7 @@ static int initial_state(modeler_sim* s, double t0, const double* x0, const doub
         code = projection_solve(s, &index);
         if (code != MODELER_OK) break;
         for (k = 0; k < n_x; ++k) s->vx[k] = 0.0;
-        matvec_add(s->sp_Zc, s->Zc, 1.0, s->sol, s->vx);
+        rows_matvec_add(&m->plan->z_rows, s->Zc, 1.0, s->sol, s->vx);
         for (k = 0; k < n_x; ++k) s->x[k] += s->vx[k];
         normalize_quaternions(m, s->x);
         eval_constraints(s, t0, s->x, s->z);
