@@ -354,3 +354,47 @@ def test_plan_keeps_the_cheaper_of_the_two_orders():
     assert len(plan.proj.target) < len(md.target)
     assert P.factor_cost_ns(plan.proj) < P.factor_cost_ns(md)
     assert max(plan.step.perm[:n_z]) >= n_z       # the step interleaves constraint rows
+
+
+def test_symmetric_factor_plan_solves_the_projection_matrix():
+    """The plan's L D L^T updates (upper parts only, L from the U rows), replayed in NumPy
+    on a random symmetric matrix with the chain's projection pattern, then the plan's
+    sweeps: the solution equals numpy.linalg.solve, with half the LU's multiply-adds."""
+    from modeler.codegen import lower
+    from modeler.runtime.c import plan as P
+    from modeler.runtime.c.glue import patterns_of_ir
+    from modeler.symbolic import derive
+
+    derivation = derive(load_model("chain", {"n": "6"}))
+    meta = derivation.kernel_set.meta
+    f = P.make_plan(meta, patterns_of_ir(lower(derivation.kernel_set))).proj
+    assert f.symmetric and sum(f.sym[2::4]) < 0.7 * f.flops
+    rng = np.random.default_rng(8)
+    n, n_z = f.n, meta["n_z"]
+    dense = np.zeros((n, n))
+    for (i, j) in f.position:
+        if i <= j and (i < n_z or j < n_z):            # the (2,2) block stays zero
+            dense[i, j] = dense[j, i] = rng.standard_normal()
+    dense[:n_z, :n_z] += 8.0 * np.eye(n_z)               # a well-conditioned "mass" block
+    val = np.zeros(f.nnz)
+    for (i, j), p in f.position.items():
+        val[p] = dense[i, j]
+    for k in range(n):                                    # modeler_ldl_factor
+        d = f.diag[k]
+        val[d] = 1.0 / val[d]
+        for q in range(d + 1, f.rowptr[k + 1]):
+            val[f.tpos[q]] = val[q] * val[d]
+        for t in range(f.sym_ptr[k], f.sym_ptr[k + 1]):
+            dst, src, length, lpos = f.sym[4 * t:4 * t + 4]
+            val[dst:dst + length] -= val[lpos] * val[src:src + length]
+    b = rng.standard_normal(n)
+    y = np.zeros(n)
+    for i in range(n):                                    # modeler_lu_solve
+        y[i] = b[f.perm[i]] - sum(val[p] * y[f.col[p]] for p in range(f.rowptr[i], f.diag[i]))
+    for i in reversed(range(n)):
+        y[i] = (y[i] - sum(val[p] * y[f.col[p]]
+                           for p in range(f.diag[i] + 1, f.rowptr[i + 1]))) * val[f.diag[i]]
+    x = np.zeros(n)
+    x[f.perm] = y
+    want = np.linalg.solve(dense, b)
+    assert np.max(np.abs(x - want)) <= 1e-10 * np.max(np.abs(want))

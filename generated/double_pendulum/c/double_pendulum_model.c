@@ -257,6 +257,37 @@ static const int double_pendulum_proj_live_pos[] = {
     212, 213, 222, 223, 224, 225, 226, 227, 228, 229, 230
 };
 
+static const int double_pendulum_proj_sym_ptr[] = {
+    0, 1, 2, 3, 6, 9, 12, 21, 28, 33, 45, 56, 66, 75, 83, 90, 96, 101, 105, 108, 110,
+    111, 111
+};
+
+static const int double_pendulum_proj_sym[] = {
+    159, 1, 1, 146, 178, 3, 1, 164, 197, 5, 1, 182, 82, 7, 1, 78, 87, 8, 1, 78, 159, 8,
+    1, 147, 97, 10, 1, 92, 102, 11, 1, 92, 178, 11, 1, 165, 112, 13, 1, 106, 117, 14, 1,
+    106, 197, 14, 1, 183, 24, 16, 2, 23, 26, 18, 5, 23, 33, 17, 1, 31, 34, 18, 5, 31,
+    159, 18, 5, 148, 178, 19, 4, 166, 197, 20, 3, 184, 214, 21, 2, 200, 231, 22, 1, 216,
+    33, 25, 1, 32, 34, 26, 5, 32, 159, 26, 5, 149, 178, 27, 4, 167, 197, 28, 3, 185,
+    214, 29, 2, 201, 231, 30, 1, 217, 159, 34, 5, 150, 178, 35, 4, 168, 197, 36, 3, 186,
+    214, 37, 2, 202, 231, 38, 1, 218, 53, 40, 12, 52, 67, 41, 11, 65, 82, 42, 10, 79,
+    97, 43, 9, 93, 112, 44, 8, 107, 126, 45, 7, 120, 140, 46, 6, 133, 159, 47, 5, 151,
+    178, 48, 4, 169, 197, 49, 3, 187, 214, 50, 2, 203, 231, 51, 1, 219, 67, 54, 11, 66,
+    82, 55, 10, 80, 97, 56, 9, 94, 112, 57, 8, 108, 126, 58, 7, 121, 140, 59, 6, 134,
+    159, 60, 5, 152, 178, 61, 4, 170, 197, 62, 3, 188, 214, 63, 2, 204, 231, 64, 1, 220,
+    82, 68, 10, 81, 97, 69, 9, 95, 112, 70, 8, 109, 126, 71, 7, 122, 140, 72, 6, 135,
+    159, 73, 5, 153, 178, 74, 4, 171, 197, 75, 3, 189, 214, 76, 2, 205, 231, 77, 1, 221,
+    97, 83, 9, 96, 112, 84, 8, 110, 126, 85, 7, 123, 140, 86, 6, 136, 159, 87, 5, 154,
+    178, 88, 4, 172, 197, 89, 3, 190, 214, 90, 2, 206, 231, 91, 1, 222, 112, 98, 8, 111,
+    126, 99, 7, 124, 140, 100, 6, 137, 159, 101, 5, 155, 178, 102, 4, 173, 197, 103, 3,
+    191, 214, 104, 2, 207, 231, 105, 1, 223, 126, 113, 7, 125, 140, 114, 6, 138, 159,
+    115, 5, 156, 178, 116, 4, 174, 197, 117, 3, 192, 214, 118, 2, 208, 231, 119, 1, 224,
+    140, 127, 6, 139, 159, 128, 5, 157, 178, 129, 4, 175, 197, 130, 3, 193, 214, 131, 2,
+    209, 231, 132, 1, 225, 159, 141, 5, 158, 178, 142, 4, 176, 197, 143, 3, 194, 214,
+    144, 2, 210, 231, 145, 1, 226, 178, 160, 4, 177, 197, 161, 3, 195, 214, 162, 2, 211,
+    231, 163, 1, 227, 197, 179, 3, 196, 214, 180, 2, 212, 231, 181, 1, 228, 214, 198, 2,
+    213, 231, 199, 1, 229, 231, 215, 1, 230
+};
+
 static const int double_pendulum_csz_ptr[] = {
     0, 4, 8, 12, 16, 20, 24, 28, 32, 36, 40, 44, 48, 52, 56, 60, 64, 68, 72, 76, 80, 84,
     88, 92, 96, 100, 104, 108, 112, 116, 120, 124, 128, 132, 136, 140, 144, 148, 152,
@@ -330,10 +361,12 @@ static const modeler_plan double_pendulum_plan = {
     double_pendulum_sz_col,
     {22, 232, double_pendulum_step_perm, double_pendulum_step_rowptr, double_pendulum_step_col, double_pendulum_step_diag, 26,
      double_pendulum_step_run_ptr, double_pendulum_step_runs, double_pendulum_step_tpos, 124, double_pendulum_step_target, 0,
-     0, double_pendulum_step_live_ptr, 0},
+     0, double_pendulum_step_live_ptr, 0, 0, 0,
+     0},
     {22, 232, double_pendulum_proj_perm, double_pendulum_proj_rowptr, double_pendulum_proj_col, double_pendulum_proj_diag, 26,
      double_pendulum_proj_run_ptr, double_pendulum_proj_runs, double_pendulum_proj_tpos, 124, double_pendulum_proj_target, 10,
-     double_pendulum_proj_live_rows, double_pendulum_proj_live_ptr, double_pendulum_proj_live_pos},
+     double_pendulum_proj_live_rows, double_pendulum_proj_live_ptr, double_pendulum_proj_live_pos, 1, double_pendulum_proj_sym_ptr,
+     double_pendulum_proj_sym},
     double_pendulum_m_step, double_pendulum_d_step, double_pendulum_g_step_b, double_pendulum_g_step_t,
     {0, 0, 0, 0},
     {45, double_pendulum_csz_ptr, double_pendulum_csz_dest, double_pendulum_csz},

@@ -239,6 +239,24 @@ static const int free_flex_proj_live_ptr[] = {
     0
 };
 
+static const int free_flex_proj_sym_ptr[] = {
+    0, 1, 2, 4, 6, 8, 10, 13, 15, 17, 20, 22, 25, 28, 31, 34, 37, 40, 43, 46, 48, 49,
+    49
+};
+
+static const int free_flex_proj_sym[] = {
+    73, 1, 1, 59, 73, 3, 1, 60, 92, 5, 2, 77, 110, 6, 1, 95, 92, 8, 2, 78, 110, 9, 1,
+    96, 92, 11, 2, 79, 110, 12, 1, 97, 73, 14, 2, 61, 92, 15, 1, 80, 73, 17, 1, 62, 75,
+    18, 1, 62, 110, 18, 1, 98, 73, 20, 2, 63, 92, 21, 1, 81, 73, 23, 2, 64, 92, 24, 1,
+    82, 73, 26, 1, 65, 75, 27, 1, 65, 110, 27, 1, 99, 92, 29, 2, 83, 110, 30, 1, 100,
+    73, 32, 3, 66, 92, 33, 2, 84, 110, 34, 1, 101, 73, 36, 3, 67, 92, 37, 2, 85, 110,
+    38, 1, 102, 73, 40, 3, 68, 92, 41, 2, 86, 110, 42, 1, 103, 73, 44, 3, 69, 92, 45, 2,
+    87, 110, 46, 1, 104, 73, 48, 3, 70, 92, 49, 2, 88, 110, 50, 1, 105, 73, 52, 3, 71,
+    92, 53, 2, 89, 110, 54, 1, 106, 73, 56, 3, 72, 92, 57, 2, 90, 110, 58, 1, 107, 92,
+    74, 3, 91, 110, 75, 2, 108, 115, 76, 1, 112, 110, 93, 2, 109, 115, 94, 1, 113, 115,
+    111, 1, 114
+};
+
 static const int free_flex_ksz_ptr[] = {
     0, 4, 8, 12, 16, 20, 24, 28, 32, 36, 37, 38, 39, 40, 41, 42, 43, 44, 45, 46, 47, 48,
     49, 50, 51, 52, 53, 54, 55, 56, 57, 58, 59, 60, 61, 62, 63, 64, 65, 66, 67, 68, 69,
@@ -357,10 +375,12 @@ static const modeler_plan free_flex_plan = {
     free_flex_sz_col,
     {22, 306, free_flex_step_perm, free_flex_step_rowptr, free_flex_step_col, free_flex_step_diag, 29,
      free_flex_step_run_ptr, free_flex_step_runs, free_flex_step_tpos, 217, free_flex_step_target, 0,
-     0, free_flex_step_live_ptr, 0},
+     0, free_flex_step_live_ptr, 0, 0, 0,
+     0},
     {22, 116, free_flex_proj_perm, free_flex_proj_rowptr, free_flex_proj_col, free_flex_proj_diag, 23,
      free_flex_proj_run_ptr, free_flex_proj_runs, free_flex_proj_tpos, 51, free_flex_proj_target, 0,
-     0, free_flex_proj_live_ptr, 0},
+     0, free_flex_proj_live_ptr, 0, 1, free_flex_proj_sym_ptr,
+     free_flex_proj_sym},
     free_flex_m_step, free_flex_d_step, 0, 0,
     {213, free_flex_ksz_ptr, free_flex_ksz_dest, free_flex_ksz},
     {0, 0, 0, 0},

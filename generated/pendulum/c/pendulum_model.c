@@ -185,6 +185,19 @@ static const int pendulum_proj_live_pos[] = {
     43, 52, 53, 60, 61, 62, 68, 69, 70, 71
 };
 
+static const int pendulum_proj_sym_ptr[] = {
+    0, 1, 2, 3, 10, 16, 21, 25, 28, 30, 31, 31
+};
+
+static const int pendulum_proj_sym[] = {
+    34, 1, 1, 30, 44, 3, 1, 39, 54, 5, 1, 48, 15, 7, 7, 14, 24, 8, 6, 22, 34, 9, 5, 31,
+    44, 10, 4, 40, 54, 11, 3, 49, 63, 12, 2, 57, 72, 13, 1, 65, 24, 16, 6, 23, 34, 17,
+    5, 32, 44, 18, 4, 41, 54, 19, 3, 50, 63, 20, 2, 58, 72, 21, 1, 66, 34, 25, 5, 33,
+    44, 26, 4, 42, 54, 27, 3, 51, 63, 28, 2, 59, 72, 29, 1, 67, 44, 35, 4, 43, 54, 36,
+    3, 52, 63, 37, 2, 60, 72, 38, 1, 68, 54, 45, 3, 53, 63, 46, 2, 61, 72, 47, 1, 69,
+    63, 55, 2, 62, 72, 56, 1, 70, 72, 64, 1, 71
+};
+
 static const int pendulum_csz_ptr[] = {
     0, 4, 8, 12, 16, 20, 24, 28, 32, 36, 40, 44, 48, 52, 56, 60
 };
@@ -236,10 +249,12 @@ static const modeler_plan pendulum_plan = {
     pendulum_sz_col,
     {11, 73, pendulum_step_perm, pendulum_step_rowptr, pendulum_step_col, pendulum_step_diag, 10,
      pendulum_step_run_ptr, pendulum_step_runs, pendulum_step_tpos, 31, pendulum_step_target, 0,
-     0, pendulum_step_live_ptr, 0},
+     0, pendulum_step_live_ptr, 0, 0, 0,
+     0},
     {11, 73, pendulum_proj_perm, pendulum_proj_rowptr, pendulum_proj_col, pendulum_proj_diag, 10,
      pendulum_proj_run_ptr, pendulum_proj_runs, pendulum_proj_tpos, 31, pendulum_proj_target, 5,
-     pendulum_proj_live_rows, pendulum_proj_live_ptr, pendulum_proj_live_pos},
+     pendulum_proj_live_rows, pendulum_proj_live_ptr, pendulum_proj_live_pos, 1, pendulum_proj_sym_ptr,
+     pendulum_proj_sym},
     pendulum_m_step, pendulum_d_step, pendulum_g_step_b, pendulum_g_step_t,
     {0, 0, 0, 0},
     {15, pendulum_csz_ptr, pendulum_csz_dest, pendulum_csz},

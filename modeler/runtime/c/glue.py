@@ -57,7 +57,10 @@ def render_glue(model_ir) -> dict[str, str]:
                 "target": array(f"{name}_target", f.target), "n_live": len(f.live_rows),
                 "live_rows": array(f"{name}_live_rows", f.live_rows),
                 "live_ptr": array(f"{name}_live_ptr", f.live_ptr),
-                "live_pos": array(f"{name}_live_pos", f.live_pos)}
+                "live_pos": array(f"{name}_live_pos", f.live_pos),
+                "symmetric": int(f.symmetric), "sym_ptr": array(f"{name}_sym_ptr",
+                                                                f.sym_ptr if f.sym else []),
+                "sym": array(f"{name}_sym", f.sym)}
 
     def grouped(name: str, triples: list[tuple[int, int, int]]) -> dict[str, Any]:
         """(dest, a, b) sorted by dest -> one group of pairs (a, b) per dest."""

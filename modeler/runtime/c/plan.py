@@ -55,6 +55,13 @@ class Factor:
     reaches through L: the sweep then visits only the rows live_rows, row live_rows[r]
     with its L entries at positions live_pos[live_ptr[r]:live_ptr[r+1]] (live columns).
     With n_zero = 0 the lists stay empty (no such solves).
+
+    A ``symmetric`` matrix (the projection's [W G^T; G 0]) is factored as L D L^T on the same
+    storage: pivot k takes its multipliers from its U row (l_ik = u_ki / u_kk) and updates
+    only the upper parts (columns >= i) of the rows below, half of the work. Those updates
+    are the quadruples sym[4 t: 4 t + 4] = (destination, source, length, multiplier
+    position), t in sym_ptr[k] .. sym_ptr[k+1]-1; L and U then sit where the LU keeps them,
+    so the same solves apply.
     """
 
     n: int
@@ -65,6 +72,7 @@ class Factor:
     flops: int
     position: dict[tuple[int, int], int] = field(repr=False)
     n_zero: int = 0
+    symmetric: bool = False
     run_ptr: list[int] = field(init=False)
     run_pos: list[int] = field(init=False)
     run_len: list[int] = field(init=False)
@@ -73,6 +81,8 @@ class Factor:
     live_rows: list[int] = field(init=False)
     live_ptr: list[int] = field(init=False)
     live_pos: list[int] = field(init=False)
+    sym_ptr: list[int] = field(init=False)
+    sym: list[int] = field(init=False)
 
     def __post_init__(self) -> None:
         n, rowptr, col, diag = self.n, self.rowptr, self.col, self.diag
@@ -92,6 +102,17 @@ class Factor:
         self.target = [at[(col[q], run_col[r])] for k in range(n)
                        for r in range(self.run_ptr[k], self.run_ptr[k + 1])
                        for q in range(diag[k] + 1, rowptr[k + 1])]
+        self.sym_ptr, self.sym = [0], []
+        for k in range(n if self.symmetric else 0):
+            for q in range(diag[k] + 1, rowptr[k + 1]):
+                i = col[q]
+                for r in range(self.run_ptr[k], self.run_ptr[k + 1]):
+                    c0, length = run_col[r], self.run_len[r]
+                    skip = max(0, i - c0)
+                    if skip < length:
+                        self.sym += [at[(i, c0 + skip)], self.run_pos[r] + skip,
+                                     length - skip, self.tpos[q]]
+            self.sym_ptr.append(len(self.sym) // 4)
         live = [False] * n
         self.live_rows, self.live_ptr, self.live_pos = [], [0], []
         for i in range(n if self.n_zero else 0):
@@ -204,11 +225,13 @@ COST_PER_TARGET_NS, COST_PER_FLOP_NS = 2.2, 0.33
 
 def factor_cost_ns(f: Factor) -> float:
     """Estimated time of one factorisation with ``f`` (cost model above)."""
+    if f.symmetric:
+        return COST_PER_TARGET_NS * (len(f.sym) // 4) + COST_PER_FLOP_NS * sum(f.sym[2::4])
     return COST_PER_TARGET_NS * len(f.target) + COST_PER_FLOP_NS * f.flops
 
 
 def order_and_fill(n: int, n_z: int, entries: set[tuple[int, int]],
-                   zero_top: bool = False) -> Factor:
+                   zero_top: bool = False, symmetric: bool = False) -> Factor:
     """The elimination order and fill pattern of an n x n saddle matrix.
 
     Unknowns < n_z are velocity coordinates, the rest constraint rows. Two candidate orders:
@@ -219,11 +242,12 @@ def order_and_fill(n: int, n_z: int, entries: set[tuple[int, int]],
     block diagonal, as in a projection of rigid bodies, but runs of consecutive columns are
     longer). The cheaper by :func:`factor_cost_ns` is kept (the first on a tie), so the
     result is deterministic. zero_top: the right-hand sides solved with it vanish in the
-    velocity rows (Factor's live rows are then those of [0; c]).
+    velocity rows (Factor's live rows are then those of [0; c]); symmetric: the matrix is
+    (its values, not only its pattern), factor it as L D L^T.
     """
     order = _min_degree(n, n_z, entries)
     candidates = [order, [v for v in order if v < n_z] + [v for v in order if v >= n_z]]
-    factors = [_fill(n, entries, o, n_z if zero_top else 0) for o in candidates]
+    factors = [_fill(n, entries, o, n_z if zero_top else 0, symmetric) for o in candidates]
     return min(factors, key=factor_cost_ns)
 
 
@@ -252,7 +276,8 @@ def _min_degree(n: int, n_z: int, entries: set[tuple[int, int]]) -> list[int]:
     return order
 
 
-def _fill(n: int, entries: set[tuple[int, int]], order: list[int], n_zero: int) -> Factor:
+def _fill(n: int, entries: set[tuple[int, int]], order: list[int], n_zero: int,
+          symmetric: bool = False) -> Factor:
     """The Factor of the symbolic elimination of the pattern in the given pivot order."""
     adj: list[set[int]] = [set() for _ in range(n)]
     for i, j in entries:
@@ -284,7 +309,8 @@ def _fill(n: int, entries: set[tuple[int, int]], order: list[int], n_zero: int) 
     for k in range(n):
         for p in range(rowptr[k], rowptr[k + 1]):
             position[(order[k], order[col[p]])] = p
-    return Factor(n, order, rowptr, col, diag, flops, position, n_zero=n_zero)
+    return Factor(n, order, rowptr, col, diag, flops, position, n_zero=n_zero,
+                  symmetric=symmetric)
 
 
 def make_plan(meta: dict, sparsity: dict[str, dict[str, Pattern]]) -> Plan:
@@ -342,7 +368,7 @@ def make_plan(meta: dict, sparsity: dict[str, dict[str, Pattern]]) -> Plan:
 
     proj_entries = {(i, i) for i in range(n_z)} | set(M.entries())
     proj_entries |= {(n_z + i, j) for i, j in g_entries} | {(j, n_z + i) for i, j in g_entries}
-    proj = order_and_fill(n_z + n_g, n_z, proj_entries, zero_top=True)
+    proj = order_and_fill(n_z + n_g, n_z, proj_entries, zero_top=True, symmetric=True)
 
     def triples(prod: list[tuple[int, int, int]], f: Factor) -> list[tuple[int, int, int]]:
         return sorted((f.pos(i, sz_col[s]), k, s) for i, k, s in prod)

@@ -102,6 +102,37 @@ static void backward(const modeler_factor_plan* f, const double* val, double* x,
     for (i = 0; i < f->n; ++i) x[f->perm[i]] = y[i];
 }
 
+int modeler_ldl_factor(const modeler_factor_plan* f, double* val, double* w) {
+    const int* rowptr = f->rowptr;
+    const int* diag = f->diag;
+    const int* tpos = f->tpos;
+    int i, k, q, t, j;
+    for (i = 0; i < f->n; ++i) w[i] = row_max_abs(val, rowptr[i], rowptr[i + 1]);
+    for (k = 0; k < f->n; ++k) {
+        const int d = diag[k], end = rowptr[k + 1];
+        const double ukk = val[d];
+        const double scale = w[k];
+        double rkk;
+        w[k] = 0.0;
+        if (fabs(ukk) <= 1e-14 * scale) {
+            for (i = k + 1; i < f->n; ++i) w[i] = 0.0;
+            return f->perm[k];
+        }
+        rkk = 1.0 / ukk;
+        val[d] = rkk;
+        for (q = d + 1; q < end; ++q) val[tpos[q]] = val[q] * rkk;
+        for (t = f->sym_ptr[k]; t < f->sym_ptr[k + 1]; ++t) {
+            const int* e = f->sym + 4 * t;
+            double* MODELER_RESTRICT dst = val + e[0];
+            const double* MODELER_RESTRICT src = val + e[1];
+            const double lik = val[e[3]];
+            const int len = e[2];
+            for (j = 0; j < len; ++j) dst[j] -= lik * src[j];
+        }
+    }
+    return -1;
+}
+
 void modeler_lu_solve(const modeler_factor_plan* f, const double* val, const double* b,
                       double* x, double* y) {
     const int* rowptr = f->rowptr;

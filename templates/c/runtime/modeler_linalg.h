@@ -19,6 +19,11 @@
  * up as a non-finite solution. */
 int modeler_lu_factor(const modeler_factor_plan* f, double* val, double* w);
 
+/* The same for a symmetric matrix (f->symmetric): L D L^T, L taken from the U rows and
+ * only the upper parts updated; the factors sit where modeler_lu_factor puts them, so
+ * the solves are shared. The lower triangle of val is only overwritten, never read. */
+int modeler_ldl_factor(const modeler_factor_plan* f, double* val, double* w);
+
 /* Solve with the factors: x = A^-1 b (original order); y: n doubles of work. */
 void modeler_lu_solve(const modeler_factor_plan* f, const double* val, const double* b,
                       double* x, double* y);

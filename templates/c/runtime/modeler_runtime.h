@@ -77,6 +77,11 @@ typedef struct modeler_factor_plan {
     const int* live_rows;
     const int* live_ptr;
     const int* live_pos;
+    /* symmetric: factor as L D L^T with the updates sym[4t .. 4t+3] = (destination,
+     * source, length, multiplier position), t = sym_ptr[k] .. sym_ptr[k+1]-1 at pivot k */
+    int symmetric;
+    const int* sym_ptr;
+    const int* sym;
 } modeler_factor_plan;
 
 /* A kernel output's nonzeros row by row (its pattern is column-compressed): row i has
