@@ -201,6 +201,9 @@ class Assembler:
         self.potential += potential
         self.quantities[elem.name] = dict(zip(st.quantities, qvals))
         sens = [self._jacobian_sensitivities(m) for m in markers]
+        # ∂d/∂x_j and ∂d/∂z_j once per marker, shared by the loads of every marker i
+        dd_dx = [JdQ[j] @ sens[j][1] + JdV[j] @ sens[j][2] for j in range(n)]
+        dd_dz = [JdV[j] @ sens[j][0] for j in range(n)]
         for i, mi in enumerate(markers):
             bi = mi.body
             if not bi.has_coordinates:
@@ -211,16 +214,22 @@ class Assembler:
             # W_i^T X: factored for a node marker's elastic rows unless the Jacobian sees
             # the marker through its frame only (then those rows are zero)
             WiT = (lambda X, Wi=Wi: Wi.T @ X) if self._frame_only(mi) else mi.contract_W
+            # with fewer intermediates than load components, W_i^T ∂L_i/∂d first
+            narrow = 0 < d.numel() < 6
+            dLi_dd = WiT(JLd[i]) if narrow else None
             for j, mj in enumerate(markers):
                 bj = mj.body
                 if not bj.has_coordinates:
                     continue
-                Wj, dQ_dx, dV_dx = sens[j]
-                dL_dx = JLQ[i][j] @ dQ_dx
-                if d.numel():
-                    dL_dx += JLd[i] @ (JdQ[j] @ dQ_dx + JdV[j] @ dV_dx)
-                    self.D[bi.z_slice, bj.z_slice] += WiT(JLd[i] @ (JdV[j] @ Wj))
-                self.K[bi.z_slice, bj.x_slice] += WiT(dL_dx)
+                if narrow:
+                    K_ij = WiT(JLQ[i][j] @ sens[j][1]) + dLi_dd @ dd_dx[j]
+                    self.D[bi.z_slice, bj.z_slice] += dLi_dd @ dd_dz[j]
+                elif d.numel():
+                    K_ij = WiT(JLQ[i][j] @ sens[j][1] + JLd[i] @ dd_dx[j])
+                    self.D[bi.z_slice, bj.z_slice] += WiT(JLd[i] @ dd_dz[j])
+                else:
+                    K_ij = WiT(JLQ[i][j] @ sens[j][1])
+                self.K[bi.z_slice, bj.x_slice] += K_ij
 
     def _frame_only(self, mk: MarkerKinematics) -> bool:
         """Whether the step Jacobian sees this marker through its body's reference frame

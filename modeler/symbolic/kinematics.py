@@ -13,6 +13,7 @@ every element that uses the marker: they are the ∂d/∂x factors of the chain 
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
 from functools import cached_property
 
 import casadi as ca
@@ -59,17 +60,51 @@ class BodyKinematics:
         Z[3:7, 3:6] = 0.5 * body_rate_matrix(self.p).T
         return Z
 
-    def marker_state(self, marker: Marker, delta: ca.SX, ddelta: ca.SX):
-        """World position, velocity, frame and angular velocity of a marker whose body
-        position is shifted by the driven offset ``delta`` (rate ``ddelta``)."""
-        s = _dm(marker.position) + delta
-        r = self.r + self.A @ s
-        v = self.v + self.A @ (ca.cross(self.omega_B, s) + ddelta)
-        return r, v, self.A @ _dm(marker.rotation), self.omega_W
+    def marker_local(self, marker: Marker, delta: ca.SX, ddelta: ca.SX) -> MarkerLocal:
+        """A marker in body axes: position shifted by the driven offset ``delta`` (rate
+        ``ddelta``), its frame relative to the body."""
+        return MarkerLocal(_dm(marker.position) + delta, ca.SX(_dm(marker.rotation)), ddelta,
+                           ca.SX(3, 1))
 
-    @property
-    def omega_W(self) -> ca.SX:
-        return self.A @ self.omega_B
+    def marker_state(self, loc: MarkerLocal):
+        """World position, velocity, frame and angular velocity of a marker."""
+        r = self.r + self.A @ loc.s
+        v = self.v + self.A @ (ca.cross(self.omega_B, loc.s) + loc.s_rate)
+        return r, v, self.A @ loc.X, self.A @ (self.omega_B + loc.theta_rate)
+
+    def frame_T(self, loc: MarkerLocal) -> ca.SX:
+        """The columns of T_P = dQ_P/dx Z for the body's (v, omega_B), written out:
+        d r_P = dv - A s~ d omega, d vec(A X) = vec(A e_i~ X) d omega_i. They equal the
+        differentiated form on unit quaternions (which the runtime keeps) at a fraction
+        of its operations."""
+        T = ca.SX(12, 6)
+        T[0:3, 0:3] = ca.SX.eye(3)
+        T[0:3, 3:6] = -self.A @ skew(loc.s)
+        for i in range(3):
+            T[3:12, 3 + i] = ca.vec(self.A @ (skew(_dm(np.eye(3)[i])) @ loc.X))
+        return T
+
+
+def rotate_dp(p: ca.SX, c: ca.SX) -> ca.SX:
+    """d(A(p) c)/dp (3 x 4) for c not depending on p, A(p) = (2 e0^2 - 1) I
+    + 2 (e e^T + e0 e~): [4 e0 c + 2 e x c,  2 ((e . c) I + e c^T) - 2 e0 c~]; exact for any p,
+    the form the differentiated expression simplifies to."""
+    e0, e = p[0], p[1:4]
+    out = ca.SX(3, 4)
+    out[:, 0] = 4 * e0 * c + 2 * ca.cross(e, c)
+    out[:, 1:4] = 2 * (ca.dot(e, c) * ca.SX.eye(3) + e @ c.T) - 2 * e0 * skew(c)
+    return out
+
+
+@dataclass
+class MarkerLocal:
+    """A marker in its body's axes: position s [m], frame X (marker axes in body axes),
+    the rate of s relative to the body and the angular rate of X relative to it."""
+
+    s: ca.SX
+    X: ca.SX
+    s_rate: ca.SX
+    theta_rate: ca.SX
 
 
 class FlexibleBodyKinematics(BodyKinematics):
@@ -89,41 +124,29 @@ class FlexibleBodyKinematics(BodyKinematics):
         Z[7:, 6:] = ca.SX.eye(nq)
         return Z
 
-    def marker_state(self, marker: Marker, delta: ca.SX, ddelta: ca.SX):
+    def marker_local(self, marker: Marker, delta: ca.SX, ddelta: ca.SX) -> MarkerLocal:
         node = marker.node
         if node is None:  # a point of the reference frame K itself
-            return super().marker_state(marker, delta, ddelta)
+            return super().marker_local(marker, delta, ddelta)
         offset = _dm(marker.node_offset) + delta
-        u_el = _dm(node.phi) @ self.q
         theta = _dm(node.psi) @ self.q if node.psi is not None else ca.SX.zeros(3, 1)
-        theta_d = _dm(node.psi) @ self.qd if node.psi is not None else ca.SX.zeros(3, 1)
+        theta_d = _dm(node.psi) @ self.qd if node.psi is not None else ca.SX(3, 1)
         turn = ca.SX.eye(3) + skew(theta)  # first-order node rotation (SID convention)
-        s = _dm(node.origin0) + u_el + turn @ offset
+        s = _dm(node.origin0) + _dm(node.phi) @ self.q + turn @ offset
         s_rate = _dm(node.phi) @ self.qd + ca.cross(theta_d, offset) + turn @ ddelta
-        r = self.r + self.A @ s
-        v = self.v + self.A @ (ca.cross(self.omega_B, s) + s_rate)
-        R = self.A @ turn @ _dm(marker.rotation)
-        w = self.A @ (self.omega_B + theta_d)
-        return r, v, R, w
+        return MarkerLocal(s, turn @ _dm(marker.rotation), s_rate, theta_d)
 
-    def elastic_factors(self, marker: Marker, delta: ca.SX, ddelta: ca.SX):
+    def elastic_factors(self, loc: MarkerLocal):
         """The elastic columns of a node marker's T and W as products with the body
         rotation A pulled out: T_e = blockdiag(A, A, A, A) N_Q (12 x nq) and
-        W_e = blockdiag(A, A) N_V (6 x nq), N_Q = d(s, vec(turn R_m))/dq and
+        W_e = blockdiag(A, A) N_V (6 x nq), N_Q = d(s, vec X)/dq and
         N_V = d(omega x s + s', omega + theta')/dq' in K components (constant unless a
         driven offset enters). An element then contracts its 1 x 12 (or 6) row with A
         first and with the nq columns of N second: nq multiply-adds per nonzero of N
         instead of forming A N."""
-        offset = _dm(marker.node_offset) + delta
-        node = marker.node
-        theta = _dm(node.psi) @ self.q if node.psi is not None else ca.SX.zeros(3, 1)
-        theta_d = _dm(node.psi) @ self.qd if node.psi is not None else ca.SX.zeros(3, 1)
-        turn = ca.SX.eye(3) + skew(theta)
-        s = _dm(node.origin0) + _dm(node.phi) @ self.q + turn @ offset
-        s_rate = _dm(node.phi) @ self.qd + ca.cross(theta_d, offset) + turn @ ddelta
-        N_Q = ca.jacobian(ca.vertcat(s, ca.vec(turn @ _dm(marker.rotation))), self.q)
-        N_V = ca.jacobian(ca.vertcat(ca.cross(self.omega_B, s) + s_rate,
-                                     self.omega_B + theta_d), self.qd)
+        N_Q = ca.jacobian(ca.vertcat(loc.s, ca.vec(loc.X)), self.q)
+        N_V = ca.jacobian(ca.vertcat(ca.cross(self.omega_B, loc.s) + loc.s_rate,
+                                     self.omega_B + loc.theta_rate), self.qd)
         P_Q = ca.diagcat(self.A, self.A, self.A, self.A)
         P_V = ca.diagcat(self.A, self.A)
         return P_Q, N_Q, P_V, N_V
@@ -139,10 +162,10 @@ class MarkerKinematics:
         if marker.displacement is not None:
             delta = as_sx_vector(marker.displacement(u_ns, p_ns), f"{marker.path}.displacement")
             ddelta = ca.jacobian(delta, u) @ du
-        r, v, R, w = body.marker_state(marker, delta, ddelta)
+        self.local = body.marker_local(marker, delta, ddelta)
+        r, v, R, w = body.marker_state(self.local)
         self.Q = ca.vertcat(r, ca.vec(R))
         self.V = ca.vertcat(v, w)
-        self._delta, self._ddelta = delta, ddelta
 
     @cached_property
     def elastic_factors(self):
@@ -150,7 +173,7 @@ class MarkerKinematics:
         (:meth:`FlexibleBodyKinematics.elastic_factors`), None for any other marker."""
         if getattr(self.marker, "node", None) is None or not hasattr(self.body, "q"):
             return None
-        return self.body.elastic_factors(self.marker, self._delta, self._ddelta)
+        return self.body.elastic_factors(self.local)
 
     def contract_T(self, row: ca.SX) -> ca.SX:
         """row @ T (rows x n_z_b), the elastic columns associated as (row @ P_Q) @ N_Q."""
@@ -172,7 +195,20 @@ class MarkerKinematics:
 
     @cached_property
     def dQ_dx(self) -> ca.SX:
-        return ca.jacobian(self.Q, self.body.x)
+        """dQ/dx_b (12 x n_x_b), the quaternion columns written out
+        (:func:`rotate_dp`), a node marker's elastic columns as P_Q d(s, vec X)/dq."""
+        b, loc = self.body, self.local
+        if not b.has_coordinates:
+            return ca.jacobian(self.Q, b.x)
+        out = ca.SX(12, b.x.numel())
+        out[0:3, 0:3] = ca.SX.eye(3)
+        out[0:3, 3:7] = rotate_dp(b.p, loc.s)
+        for k in range(3):
+            out[3 + 3 * k:6 + 3 * k, 3:7] = rotate_dp(b.p, loc.X[:, k])
+        if hasattr(b, "q"):
+            out[:, 7:] = ca.diagcat(b.A, b.A, b.A, b.A) @ ca.jacobian(
+                ca.vertcat(loc.s, ca.vec(loc.X)), b.q)
+        return out
 
     @cached_property
     def W(self) -> ca.SX:
@@ -181,12 +217,32 @@ class MarkerKinematics:
 
     @cached_property
     def dV_dx(self) -> ca.SX:
-        return ca.jacobian(self.V, self.body.x)
+        """dV/dx_b (6 x n_x_b), written out like dQ_dx."""
+        b, loc = self.body, self.local
+        if not b.has_coordinates:
+            return ca.jacobian(self.V, b.x)
+        rel_v = ca.cross(b.omega_B, loc.s) + loc.s_rate     # v_P - v in body axes
+        rel_w = b.omega_B + loc.theta_rate
+        out = ca.SX(6, b.x.numel())
+        out[0:3, 3:7] = rotate_dp(b.p, rel_v)
+        out[3:6, 3:7] = rotate_dp(b.p, rel_w)
+        if hasattr(b, "q"):
+            out[:, 7:] = ca.diagcat(b.A, b.A) @ ca.jacobian(ca.vertcat(rel_v, rel_w), b.q)
+        return out
 
     @cached_property
     def T(self) -> ca.SX:
-        """dQ/dx_b Z_b (12 x n_z_b): Q' = T z_b + Qt_dot, the exact rate of Q."""
-        return self.dQ_dx @ self.body.Zb
+        """dQ/dx_b Z_b (12 x n_z_b): Q' = T z_b + Qt_dot, the exact rate of Q (frame
+        columns written out, :meth:`BodyKinematics.frame_T`; a node marker's elastic
+        columns from its factors)."""
+        if not self.body.has_coordinates:
+            return self.dQ_dx @ self.body.Zb
+        frame = self.body.frame_T(self.local)
+        ef = self.elastic_factors
+        if ef is not None:
+            return ca.horzcat(frame, ef[0] @ ef[1])
+        n_el = self.body.z.numel() - 6         # a K-frame marker of a flexible body
+        return ca.horzcat(frame, ca.SX(12, n_el)) if n_el else frame
 
     @cached_property
     def Qt_dot(self) -> ca.SX:

@@ -6880,8 +6880,8 @@ static const int* const cantilever_constraints_sp_in[6] = {
 
 static const int cantilever_constraints_sp_out0[] = {6, 1, 0, 6, 0, 1, 2, 3, 4, 5};
 static const int cantilever_constraints_sp_out1[] = {
-    6, 18, 0, 1, 2, 3, 6, 9, 12, 12, 12, 12, 12, 12, 12, 12, 12, 12, 12, 12, 12, 0, 1,
-    2, 3, 4, 5, 3, 4, 5, 3, 4, 5
+    6, 18, 0, 1, 2, 3, 5, 7, 9, 9, 9, 9, 9, 9, 9, 9, 9, 9, 9, 9, 9, 0, 1, 2, 4, 5, 3, 4,
+    3, 5
 };
 static const int cantilever_constraints_sp_out2[] = {6, 1, 0, 0};
 static const int cantilever_constraints_sp_out3[] = {
@@ -6895,7 +6895,7 @@ static const int* const cantilever_constraints_sp_out[4] = {
     cantilever_constraints_sp_out3,
 };
 
-static const int cantilever_constraints_nnz[4] = {6, 12, 0, 27};
+static const int cantilever_constraints_nnz[4] = {6, 9, 0, 27};
 
 static const char* const cantilever_constraints_names_out[4] = {
     "g",
@@ -6905,8 +6905,7 @@ static const char* const cantilever_constraints_names_out[4] = {
 };
 
 int cantilever_constraints(const double** arg, double** res, double* w) {
-    double w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11, w12, w13, w14, w15;
-    double w16, w17, w18, w19, w20;
+    double w0, w1, w2, w3, w4, w5, w6, w7, w8, w9;
     (void)w;
     w0 = arg[1] ? arg[1][0] : 0.0;
     w0 = -w0;
@@ -6929,13 +6928,13 @@ int cantilever_constraints(const double** arg, double** res, double* w) {
     w3 = -w3;
     if (res[0]) res[0][3] = w3;
     w3 = w2 * w5;
-    w6 = w4 * w1;
-    w3 = w3 + w6;
+    w7 = w4 * w1;
+    w3 = w3 + w7;
     w3 = w0 * w3;
     if (res[0]) res[0][4] = w3;
     w3 = w5 * w1;
-    w6 = w4 * w2;
-    w3 = w3 + w6;
+    w8 = w4 * w2;
+    w3 = w3 + w8;
     w3 = w0 * w3;
     w3 = -w3;
     if (res[0]) res[0][5] = w3;
@@ -6943,104 +6942,72 @@ int cantilever_constraints(const double** arg, double** res, double* w) {
     if (res[1]) res[1][0] = w3;
     if (res[1]) res[1][1] = w3;
     if (res[1]) res[1][2] = w3;
-    w3 = w0 * w1;
-    w6 = 0.5;
-    w7 = w6 * w4;
-    w8 = w3 * w7;
-    w9 = w0 * w5;
-    w10 = w6 * w2;
-    w11 = w9 * w10;
-    w12 = w8 - w11;
+    w3 = w2 * w1;
+    w3 = w3 - w6;
+    w3 = w0 * w3;
+    w3 = -w3;
+    if (res[1]) res[1][3] = w3;
+    w3 = w0 * w4;
+    w3 = w3 * w4;
+    w6 = 1.0;
+    w3 = w3 - w6;
+    w9 = w5 * w5;
+    w9 = w0 * w9;
+    w9 = w3 + w9;
+    w9 = -w9;
+    if (res[1]) res[1][4] = w9;
+    w9 = w1 * w5;
+    w9 = w9 - w8;
+    w9 = w0 * w9;
+    if (res[1]) res[1][5] = w9;
+    w9 = w2 * w2;
+    w9 = w0 * w9;
+    w9 = w3 + w9;
+    if (res[1]) res[1][6] = w9;
+    w9 = w1 * w1;
+    w9 = w0 * w9;
+    w3 = w3 + w9;
+    w3 = -w3;
+    if (res[1]) res[1][7] = w3;
+    w3 = w5 * w2;
+    w3 = w3 - w7;
+    w0 = w0 * w3;
+    if (res[1]) res[1][8] = w0;
+    if (res[3]) res[3][0] = w6;
+    if (res[3]) res[3][1] = w6;
+    if (res[3]) res[3][2] = w6;
+    w0 = 0.5;
     w2 = w0 * w2;
-    w5 = w6 * w5;
-    w13 = w2 * w5;
-    w12 = w12 + w13;
-    w0 = w0 * w4;
-    w6 = w6 * w1;
-    w1 = w0 * w6;
-    w12 = w12 - w1;
-    w12 = -w12;
-    if (res[1]) res[1][3] = w12;
-    w12 = w9 * w7;
-    w4 = w3 * w10;
-    w14 = w12 - w4;
-    w15 = w0 * w5;
-    w14 = w14 + w15;
-    w16 = w2 * w6;
-    w14 = w14 - w16;
-    if (res[1]) res[1][4] = w14;
-    w14 = w0 * w7;
-    w17 = w2 * w10;
-    w18 = w14 - w17;
-    w19 = w9 * w5;
-    w18 = w18 + w19;
-    w20 = w3 * w6;
-    w18 = w18 - w20;
-    w18 = -w18;
-    if (res[1]) res[1][5] = w18;
-    w2 = w2 * w7;
-    w9 = w9 * w6;
-    w3 = w3 * w5;
-    w18 = w9 + w3;
-    w18 = w2 - w18;
-    w0 = w0 * w10;
-    w18 = w18 + w0;
-    w18 = -w18;
-    if (res[1]) res[1][6] = w18;
-    w18 = w20 + w19;
-    w18 = w14 - w18;
-    w18 = w18 + w17;
-    if (res[1]) res[1][7] = w18;
-    w16 = w16 + w15;
-    w12 = w12 - w16;
-    w12 = w12 + w4;
-    w12 = -w12;
-    if (res[1]) res[1][8] = w12;
-    w20 = w20 - w19;
-    w20 = w20 - w17;
-    w20 = w20 + w14;
-    w20 = -w20;
-    if (res[1]) res[1][9] = w20;
-    w9 = w9 - w3;
-    w9 = w9 - w0;
-    w9 = w9 + w2;
-    if (res[1]) res[1][10] = w9;
-    w1 = w1 - w13;
-    w1 = w1 - w11;
-    w1 = w1 + w8;
-    w1 = -w1;
-    if (res[1]) res[1][11] = w1;
-    w1 = 1.0;
-    if (res[3]) res[3][0] = w1;
-    if (res[3]) res[3][1] = w1;
-    if (res[3]) res[3][2] = w1;
-    w8 = -w10;
-    if (res[3]) res[3][3] = w8;
-    if (res[3]) res[3][4] = w7;
+    w3 = -w2;
+    if (res[3]) res[3][3] = w3;
+    w4 = w0 * w4;
+    if (res[3]) res[3][4] = w4;
+    w5 = w0 * w5;
     if (res[3]) res[3][5] = w5;
-    w11 = -w6;
-    if (res[3]) res[3][6] = w11;
-    if (res[3]) res[3][7] = w11;
+    w0 = w0 * w1;
+    w1 = -w0;
+    if (res[3]) res[3][6] = w1;
+    if (res[3]) res[3][7] = w1;
     w5 = -w5;
     if (res[3]) res[3][8] = w5;
-    if (res[3]) res[3][9] = w7;
-    if (res[3]) res[3][10] = w10;
+    if (res[3]) res[3][9] = w4;
+    if (res[3]) res[3][10] = w2;
     if (res[3]) res[3][11] = w5;
-    if (res[3]) res[3][12] = w6;
-    if (res[3]) res[3][13] = w8;
-    if (res[3]) res[3][14] = w7;
-    if (res[3]) res[3][15] = w1;
-    if (res[3]) res[3][16] = w1;
-    if (res[3]) res[3][17] = w1;
-    if (res[3]) res[3][18] = w1;
-    if (res[3]) res[3][19] = w1;
-    if (res[3]) res[3][20] = w1;
-    if (res[3]) res[3][21] = w1;
-    if (res[3]) res[3][22] = w1;
-    if (res[3]) res[3][23] = w1;
-    if (res[3]) res[3][24] = w1;
-    if (res[3]) res[3][25] = w1;
-    if (res[3]) res[3][26] = w1;
+    if (res[3]) res[3][12] = w0;
+    if (res[3]) res[3][13] = w3;
+    if (res[3]) res[3][14] = w4;
+    if (res[3]) res[3][15] = w6;
+    if (res[3]) res[3][16] = w6;
+    if (res[3]) res[3][17] = w6;
+    if (res[3]) res[3][18] = w6;
+    if (res[3]) res[3][19] = w6;
+    if (res[3]) res[3][20] = w6;
+    if (res[3]) res[3][21] = w6;
+    if (res[3]) res[3][22] = w6;
+    if (res[3]) res[3][23] = w6;
+    if (res[3]) res[3][24] = w6;
+    if (res[3]) res[3][25] = w6;
+    if (res[3]) res[3][26] = w6;
     return 0;
 }
 
@@ -7070,7 +7037,7 @@ int cantilever_constraints_nnz_out(int i) {
 
 int cantilever_constraints_n_w(void) { return 0; }
 
-int cantilever_constraints_n_ops(void) { return 77; }
+int cantilever_constraints_n_ops(void) { return 48; }
 
 /* ---- kernel constraints_g ---- */
 
@@ -7241,58 +7208,66 @@ static const char* const cantilever_constraints_jac_x_names_out[1] = {
 int cantilever_constraints_jac_x(const double** arg, double** res, double* w) {
     double w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11, w12;
     (void)w;
-    w0 = arg[2] ? arg[2][4] : 0.0;
-    w1 = arg[1] ? arg[1][4] : 0.0;
-    w1 = w1 + w1;
-    w2 = w0 * w1;
-    w3 = arg[2] ? arg[2][5] : 0.0;
-    w4 = arg[1] ? arg[1][3] : 0.0;
+    w0 = arg[2] ? arg[2][5] : 0.0;
+    w1 = 2.0;
+    w2 = arg[1] ? arg[1][3] : 0.0;
+    w2 = w1 * w2;
+    w3 = w2 + w2;
+    w4 = w0 * w3;
+    w5 = arg[2] ? arg[2][4] : 0.0;
+    w6 = arg[1] ? arg[1][4] : 0.0;
+    w7 = w1 * w6;
+    w8 = w5 * w7;
+    w4 = w4 + w8;
+    w4 = -w4;
+    if (res[0]) res[0][0] = w4;
+    w4 = w5 * w3;
+    w8 = arg[2] ? arg[2][3] : 0.0;
+    w9 = arg[1] ? arg[1][6] : 0.0;
+    w10 = w1 * w9;
+    w11 = w8 * w10;
+    w4 = w4 + w11;
+    if (res[0]) res[0][1] = w4;
+    w3 = w8 * w3;
+    w4 = arg[1] ? arg[1][5] : 0.0;
+    w11 = w1 * w4;
+    w12 = w0 * w11;
+    w3 = w3 + w12;
+    w3 = -w3;
+    if (res[0]) res[0][2] = w3;
+    w3 = w5 * w2;
+    w3 = -w3;
+    if (res[0]) res[0][3] = w3;
+    w6 = w6 + w6;
+    w6 = w1 * w6;
+    w6 = w5 * w6;
+    w3 = w8 * w11;
+    w6 = w6 - w3;
+    if (res[0]) res[0][4] = w6;
+    w6 = w0 * w10;
+    if (res[0]) res[0][5] = w6;
     w4 = w4 + w4;
-    w5 = w3 * w4;
-    w6 = w2 + w5;
-    w6 = -w6;
-    if (res[0]) res[0][0] = w6;
-    w6 = arg[2] ? arg[2][3] : 0.0;
-    w7 = arg[1] ? arg[1][6] : 0.0;
-    w7 = w7 + w7;
-    w8 = w6 * w7;
-    w9 = w0 * w4;
-    w10 = w8 + w9;
-    if (res[0]) res[0][1] = w10;
-    w4 = w6 * w4;
-    w10 = arg[1] ? arg[1][5] : 0.0;
-    w10 = w10 + w10;
-    w11 = w3 * w10;
-    w12 = w4 + w11;
-    w12 = -w12;
-    if (res[0]) res[0][2] = w12;
-    w12 = w3 * w1;
-    w9 = w9 - w12;
-    w9 = -w9;
-    if (res[0]) res[0][3] = w9;
-    w9 = w6 * w10;
-    w2 = w2 - w9;
-    if (res[0]) res[0][4] = w2;
-    w6 = w6 * w1;
-    w3 = w3 * w7;
-    w1 = w6 + w3;
-    if (res[0]) res[0][5] = w1;
-    w7 = w0 * w7;
-    w11 = w11 - w7;
-    w11 = -w11;
-    if (res[0]) res[0][6] = w11;
-    w0 = w0 * w10;
-    w6 = w6 + w0;
-    w6 = -w6;
-    if (res[0]) res[0][7] = w6;
-    w5 = w5 - w9;
-    w5 = -w5;
-    if (res[0]) res[0][8] = w5;
-    w0 = w0 + w3;
-    if (res[0]) res[0][9] = w0;
-    w4 = w4 - w7;
-    if (res[0]) res[0][10] = w4;
-    w8 = w8 - w12;
+    w4 = w1 * w4;
+    w4 = w0 * w4;
+    w10 = w5 * w10;
+    w4 = w4 - w10;
+    w4 = -w4;
+    if (res[0]) res[0][6] = w4;
+    w4 = w8 * w7;
+    w4 = -w4;
+    if (res[0]) res[0][7] = w4;
+    w4 = w0 * w2;
+    w4 = -w4;
+    if (res[0]) res[0][8] = w4;
+    w5 = w5 * w11;
+    if (res[0]) res[0][9] = w5;
+    w2 = w8 * w2;
+    if (res[0]) res[0][10] = w2;
+    w9 = w9 + w9;
+    w1 = w1 * w9;
+    w8 = w8 * w1;
+    w0 = w0 * w7;
+    w8 = w8 - w0;
     w8 = -w8;
     if (res[0]) res[0][11] = w8;
     return 0;
@@ -7324,7 +7299,7 @@ int cantilever_constraints_jac_x_nnz_out(int i) {
 
 int cantilever_constraints_jac_x_n_w(void) { return 0; }
 
-int cantilever_constraints_jac_x_n_ops(void) { return 35; }
+int cantilever_constraints_jac_x_n_ops(void) { return 42; }
 
 /* ---- kernel outputs ---- */
 

@@ -74,7 +74,7 @@ int cantilever_dynamics_nnz_out(int i);
 int cantilever_dynamics_n_w(void);
 int cantilever_dynamics_n_ops(void);
 
-/* Kernel constraints: 77 operations; outputs g (6x1, 6 nnz), G (6x18, 12 nnz), gt (6x1, 0 nnz), Z (19x18, 27 nnz). */
+/* Kernel constraints: 48 operations; outputs g (6x1, 6 nnz), G (6x18, 9 nnz), gt (6x1, 0 nnz), Z (19x18, 27 nnz). */
 int cantilever_constraints(const double** arg, double** res, double* w);
 int cantilever_constraints_n_in(void);
 int cantilever_constraints_n_out(void);
@@ -98,7 +98,7 @@ int cantilever_constraints_g_nnz_out(int i);
 int cantilever_constraints_g_n_w(void);
 int cantilever_constraints_g_n_ops(void);
 
-/* Kernel constraints_jac_x: 35 operations; outputs C (6x19, 12 nnz). */
+/* Kernel constraints_jac_x: 42 operations; outputs C (6x19, 12 nnz). */
 int cantilever_constraints_jac_x(const double** arg, double** res, double* w);
 int cantilever_constraints_jac_x_n_in(void);
 int cantilever_constraints_jac_x_n_out(void);

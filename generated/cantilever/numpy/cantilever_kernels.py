@@ -215,8 +215,8 @@ SPARSITY = {
         "G": (
             6,
             18,
-            (0, 1, 2, 3, 6, 9, 12, 12, 12, 12, 12, 12, 12, 12, 12, 12, 12, 12, 12),
-            (0, 1, 2, 3, 4, 5, 3, 4, 5, 3, 4, 5),
+            (0, 1, 2, 3, 5, 7, 9, 9, 9, 9, 9, 9, 9, 9, 9, 9, 9, 9, 9),
+            (0, 1, 2, 4, 5, 3, 4, 3, 5),
         ),
         "gt": (6, 1, (0, 0), ()),
         "Z": (
@@ -257,9 +257,9 @@ SPARSITY = {
 N_OPS = {
     "inputs": 0,
     "dynamics": 5104,
-    "constraints": 77,
+    "constraints": 48,
     "constraints_g": 24,
-    "constraints_jac_x": 35,
+    "constraints_jac_x": 42,
     "outputs": 90,
     "energy": 957,
 }
@@ -6925,16 +6925,16 @@ def dynamics(t, x, z, u, du, p):
 
 
 def constraints(t, x, z, u, du, p):
-    """Kernel ``constraints`` (77 operations); returns the nonzeros of
+    """Kernel ``constraints`` (48 operations); returns the nonzeros of
 
     g (6x1, 6 nnz)
-    G (6x18, 12 nnz)
+    G (6x18, 9 nnz)
     gt (6x1, 0 nnz)
     Z (19x18, 27 nnz)
     """
     x = _vec(x, 19, "x")
     r0 = _np.zeros(6)
-    r1 = _np.zeros(12)
+    r1 = _np.zeros(9)
     r2 = _np.zeros(0)
     r3 = _np.zeros(27)
     w0 = x[0]
@@ -6958,13 +6958,13 @@ def constraints(t, x, z, u, du, p):
     w3 = -w3
     r0[3] = w3
     w3 = w2 * w5
-    w6 = w4 * w1
-    w3 = w3 + w6
+    w7 = w4 * w1
+    w3 = w3 + w7
     w3 = w0 * w3
     r0[4] = w3
     w3 = w5 * w1
-    w6 = w4 * w2
-    w3 = w3 + w6
+    w8 = w4 * w2
+    w3 = w3 + w8
     w3 = w0 * w3
     w3 = -w3
     r0[5] = w3
@@ -6972,104 +6972,72 @@ def constraints(t, x, z, u, du, p):
     r1[0] = w3
     r1[1] = w3
     r1[2] = w3
-    w3 = w0 * w1
-    w6 = 0.5
-    w7 = w6 * w4
-    w8 = w3 * w7
-    w9 = w0 * w5
-    w10 = w6 * w2
-    w11 = w9 * w10
-    w12 = w8 - w11
+    w3 = w2 * w1
+    w3 = w3 - w6
+    w3 = w0 * w3
+    w3 = -w3
+    r1[3] = w3
+    w3 = w0 * w4
+    w3 = w3 * w4
+    w6 = 1.0
+    w3 = w3 - w6
+    w9 = w5 * w5
+    w9 = w0 * w9
+    w9 = w3 + w9
+    w9 = -w9
+    r1[4] = w9
+    w9 = w1 * w5
+    w9 = w9 - w8
+    w9 = w0 * w9
+    r1[5] = w9
+    w9 = w2 * w2
+    w9 = w0 * w9
+    w9 = w3 + w9
+    r1[6] = w9
+    w9 = w1 * w1
+    w9 = w0 * w9
+    w3 = w3 + w9
+    w3 = -w3
+    r1[7] = w3
+    w3 = w5 * w2
+    w3 = w3 - w7
+    w0 = w0 * w3
+    r1[8] = w0
+    r3[0] = w6
+    r3[1] = w6
+    r3[2] = w6
+    w0 = 0.5
     w2 = w0 * w2
-    w5 = w6 * w5
-    w13 = w2 * w5
-    w12 = w12 + w13
-    w0 = w0 * w4
-    w6 = w6 * w1
-    w1 = w0 * w6
-    w12 = w12 - w1
-    w12 = -w12
-    r1[3] = w12
-    w12 = w9 * w7
-    w4 = w3 * w10
-    w14 = w12 - w4
-    w15 = w0 * w5
-    w14 = w14 + w15
-    w16 = w2 * w6
-    w14 = w14 - w16
-    r1[4] = w14
-    w14 = w0 * w7
-    w17 = w2 * w10
-    w18 = w14 - w17
-    w19 = w9 * w5
-    w18 = w18 + w19
-    w20 = w3 * w6
-    w18 = w18 - w20
-    w18 = -w18
-    r1[5] = w18
-    w2 = w2 * w7
-    w9 = w9 * w6
-    w3 = w3 * w5
-    w18 = w9 + w3
-    w18 = w2 - w18
-    w0 = w0 * w10
-    w18 = w18 + w0
-    w18 = -w18
-    r1[6] = w18
-    w18 = w20 + w19
-    w18 = w14 - w18
-    w18 = w18 + w17
-    r1[7] = w18
-    w16 = w16 + w15
-    w12 = w12 - w16
-    w12 = w12 + w4
-    w12 = -w12
-    r1[8] = w12
-    w20 = w20 - w19
-    w20 = w20 - w17
-    w20 = w20 + w14
-    w20 = -w20
-    r1[9] = w20
-    w9 = w9 - w3
-    w9 = w9 - w0
-    w9 = w9 + w2
-    r1[10] = w9
-    w1 = w1 - w13
-    w1 = w1 - w11
-    w1 = w1 + w8
-    w1 = -w1
-    r1[11] = w1
-    w1 = 1.0
-    r3[0] = w1
-    r3[1] = w1
-    r3[2] = w1
-    w8 = -w10
-    r3[3] = w8
-    r3[4] = w7
+    w3 = -w2
+    r3[3] = w3
+    w4 = w0 * w4
+    r3[4] = w4
+    w5 = w0 * w5
     r3[5] = w5
-    w11 = -w6
-    r3[6] = w11
-    r3[7] = w11
+    w0 = w0 * w1
+    w1 = -w0
+    r3[6] = w1
+    r3[7] = w1
     w5 = -w5
     r3[8] = w5
-    r3[9] = w7
-    r3[10] = w10
+    r3[9] = w4
+    r3[10] = w2
     r3[11] = w5
-    r3[12] = w6
-    r3[13] = w8
-    r3[14] = w7
-    r3[15] = w1
-    r3[16] = w1
-    r3[17] = w1
-    r3[18] = w1
-    r3[19] = w1
-    r3[20] = w1
-    r3[21] = w1
-    r3[22] = w1
-    r3[23] = w1
-    r3[24] = w1
-    r3[25] = w1
-    r3[26] = w1
+    r3[12] = w0
+    r3[13] = w3
+    r3[14] = w4
+    r3[15] = w6
+    r3[16] = w6
+    r3[17] = w6
+    r3[18] = w6
+    r3[19] = w6
+    r3[20] = w6
+    r3[21] = w6
+    r3[22] = w6
+    r3[23] = w6
+    r3[24] = w6
+    r3[25] = w6
+    r3[26] = w6
     return (r0, r1, r2, r3)
 
 
@@ -7153,65 +7121,73 @@ def constraints_g(t, x, z, u, du, p):
 
 
 def constraints_jac_x(t, x, z, u, du, p):
-    """Kernel ``constraints_jac_x`` (35 operations); returns the nonzeros of
+    """Kernel ``constraints_jac_x`` (42 operations); returns the nonzeros of
 
     C (6x19, 12 nnz)
     """
     x = _vec(x, 19, "x")
     z = _vec(z, 18, "z")
     r0 = _np.zeros(12)
-    w0 = z[4]
-    w1 = x[4]
-    w1 = w1 + w1
-    w2 = w0 * w1
-    w3 = z[5]
-    w4 = x[3]
+    w0 = z[5]
+    w1 = 2.0
+    w2 = x[3]
+    w2 = w1 * w2
+    w3 = w2 + w2
+    w4 = w0 * w3
+    w5 = z[4]
+    w6 = x[4]
+    w7 = w1 * w6
+    w8 = w5 * w7
+    w4 = w4 + w8
+    w4 = -w4
+    r0[0] = w4
+    w4 = w5 * w3
+    w8 = z[3]
+    w9 = x[6]
+    w10 = w1 * w9
+    w11 = w8 * w10
+    w4 = w4 + w11
+    r0[1] = w4
+    w3 = w8 * w3
+    w4 = x[5]
+    w11 = w1 * w4
+    w12 = w0 * w11
+    w3 = w3 + w12
+    w3 = -w3
+    r0[2] = w3
+    w3 = w5 * w2
+    w3 = -w3
+    r0[3] = w3
+    w6 = w6 + w6
+    w6 = w1 * w6
+    w6 = w5 * w6
+    w3 = w8 * w11
+    w6 = w6 - w3
+    r0[4] = w6
+    w6 = w0 * w10
+    r0[5] = w6
     w4 = w4 + w4
-    w5 = w3 * w4
-    w6 = w2 + w5
-    w6 = -w6
-    r0[0] = w6
-    w6 = z[3]
-    w7 = x[6]
-    w7 = w7 + w7
-    w8 = w6 * w7
-    w9 = w0 * w4
-    w10 = w8 + w9
-    r0[1] = w10
-    w4 = w6 * w4
-    w10 = x[5]
-    w10 = w10 + w10
-    w11 = w3 * w10
-    w12 = w4 + w11
-    w12 = -w12
-    r0[2] = w12
-    w12 = w3 * w1
-    w9 = w9 - w12
-    w9 = -w9
-    r0[3] = w9
-    w9 = w6 * w10
-    w2 = w2 - w9
-    r0[4] = w2
-    w6 = w6 * w1
-    w3 = w3 * w7
-    w1 = w6 + w3
-    r0[5] = w1
-    w7 = w0 * w7
-    w11 = w11 - w7
-    w11 = -w11
-    r0[6] = w11
-    w0 = w0 * w10
-    w6 = w6 + w0
-    w6 = -w6
-    r0[7] = w6
-    w5 = w5 - w9
-    w5 = -w5
-    r0[8] = w5
-    w0 = w0 + w3
-    r0[9] = w0
-    w4 = w4 - w7
-    r0[10] = w4
-    w8 = w8 - w12
+    w4 = w1 * w4
+    w4 = w0 * w4
+    w10 = w5 * w10
+    w4 = w4 - w10
+    w4 = -w4
+    r0[6] = w4
+    w4 = w8 * w7
+    w4 = -w4
+    r0[7] = w4
+    w4 = w0 * w2
+    w4 = -w4
+    r0[8] = w4
+    w5 = w5 * w11
+    r0[9] = w5
+    w2 = w8 * w2
+    r0[10] = w2
+    w9 = w9 + w9
+    w1 = w1 * w9
+    w8 = w8 * w1
+    w0 = w0 * w7
+    w8 = w8 - w0
     w8 = -w8
     r0[11] = w8
     return (r0,)

@@ -62,7 +62,7 @@ int chain_inputs_nnz_out(int i);
 int chain_inputs_n_w(void);
 int chain_inputs_n_ops(void);
 
-/* Kernel dynamics: 4897 operations; outputs M (30x30, 60 nnz), f (30x1, 30 nnz), Z (35x30, 75 nnz), A (35x35, 60 nnz), K (30x35, 156 nnz), D (30x30, 117 nnz). */
+/* Kernel dynamics: 4408 operations; outputs M (30x30, 60 nnz), f (30x1, 30 nnz), Z (35x30, 75 nnz), A (35x35, 60 nnz), K (30x35, 156 nnz), D (30x30, 117 nnz). */
 int chain_dynamics(const double** arg, double** res, double* w);
 int chain_dynamics_n_in(void);
 int chain_dynamics_n_out(void);
@@ -74,7 +74,7 @@ int chain_dynamics_nnz_out(int i);
 int chain_dynamics_n_w(void);
 int chain_dynamics_n_ops(void);
 
-/* Kernel constraints: 1446 operations; outputs g (25x1, 25 nnz), G (25x30, 162 nnz), gt (25x1, 0 nnz), Z (35x30, 75 nnz). */
+/* Kernel constraints: 505 operations; outputs g (25x1, 25 nnz), G (25x30, 117 nnz), gt (25x1, 0 nnz), Z (35x30, 75 nnz). */
 int chain_constraints(const double** arg, double** res, double* w);
 int chain_constraints_n_in(void);
 int chain_constraints_n_out(void);
@@ -98,7 +98,7 @@ int chain_constraints_g_nnz_out(int i);
 int chain_constraints_g_n_w(void);
 int chain_constraints_g_n_ops(void);
 
-/* Kernel constraints_jac_x: 2539 operations; outputs C (25x35, 180 nnz). */
+/* Kernel constraints_jac_x: 1445 operations; outputs C (25x35, 180 nnz). */
 int chain_constraints_jac_x(const double** arg, double** res, double* w);
 int chain_constraints_jac_x_n_in(void);
 int chain_constraints_jac_x_n_out(void);

@@ -74,7 +74,7 @@ int double_pendulum_dynamics_nnz_out(int i);
 int double_pendulum_dynamics_n_w(void);
 int double_pendulum_dynamics_n_ops(void);
 
-/* Kernel constraints: 462 operations; outputs g (10x1, 10 nnz), G (10x12, 54 nnz), gt (10x1, 0 nnz), Z (14x12, 30 nnz). */
+/* Kernel constraints: 169 operations; outputs g (10x1, 10 nnz), G (10x12, 39 nnz), gt (10x1, 0 nnz), Z (14x12, 30 nnz). */
 int double_pendulum_constraints(const double** arg, double** res, double* w);
 int double_pendulum_constraints_n_in(void);
 int double_pendulum_constraints_n_out(void);
@@ -98,7 +98,7 @@ int double_pendulum_constraints_g_nnz_out(int i);
 int double_pendulum_constraints_g_n_w(void);
 int double_pendulum_constraints_g_n_ops(void);
 
-/* Kernel constraints_jac_x: 744 operations; outputs C (10x14, 60 nnz). */
+/* Kernel constraints_jac_x: 437 operations; outputs C (10x14, 60 nnz). */
 int double_pendulum_constraints_jac_x(const double** arg, double** res, double* w);
 int double_pendulum_constraints_jac_x_n_in(void);
 int double_pendulum_constraints_jac_x_n_out(void);

@@ -74,7 +74,7 @@ int pendulum_dynamics_nnz_out(int i);
 int pendulum_dynamics_n_w(void);
 int pendulum_dynamics_n_ops(void);
 
-/* Kernel constraints: 130 operations; outputs g (5x1, 5 nnz), G (5x6, 18 nnz), gt (5x1, 0 nnz), Z (7x6, 15 nnz). */
+/* Kernel constraints: 53 operations; outputs g (5x1, 5 nnz), G (5x6, 13 nnz), gt (5x1, 0 nnz), Z (7x6, 15 nnz). */
 int pendulum_constraints(const double** arg, double** res, double* w);
 int pendulum_constraints_n_in(void);
 int pendulum_constraints_n_out(void);
@@ -98,7 +98,7 @@ int pendulum_constraints_g_nnz_out(int i);
 int pendulum_constraints_g_n_w(void);
 int pendulum_constraints_g_n_ops(void);
 
-/* Kernel constraints_jac_x: 110 operations; outputs C (5x7, 20 nnz). */
+/* Kernel constraints_jac_x: 53 operations; outputs C (5x7, 20 nnz). */
 int pendulum_constraints_jac_x(const double** arg, double** res, double* w);
 int pendulum_constraints_jac_x_n_in(void);
 int pendulum_constraints_jac_x_n_out(void);

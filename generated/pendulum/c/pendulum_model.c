@@ -2,9 +2,9 @@
  * (casadi 3.7.2, jinja2 3.1.6). Generated, do not edit: regenerate instead.
  */
 /* Step matrix: 11 unknowns, 73 entries of L + U, 143 multiply-adds
- * per factorisation. Projection matrix: 11 unknowns, 73 entries of L + U,
- * 143 multiply-adds. U parts as runs of consecutive columns: 10 (step),
- * 10 (projection). S Z: 4 blocks, 15 entries.
+ * per factorisation. Projection matrix: 11 unknowns, 65 entries of L + U,
+ * 103 multiply-adds. U parts as runs of consecutive columns: 10 (step),
+ * 11 (projection). S Z: 4 blocks, 15 entries.
  */
 #include "pendulum_model.h"
 #include "pendulum_kernels.h"
@@ -70,27 +70,27 @@ static const int pendulum_d_step[] = {
 };
 
 static const int pendulum_g_step_b[] = {
-    30, 39, 48, 31, 40, 49, 57, 65, 32, 41, 50, 58, 66, 33, 42, 51, 59, 67
+    30, 39, 48, 57, 32, 41, 50, 58, 66, 33, 42, 51, 67
 };
 
 static const int pendulum_g_step_t[] = {
-    1, 3, 5, 9, 10, 11, 12, 13, 17, 18, 19, 20, 21, 25, 26, 27, 28, 29
+    1, 3, 5, 12, 17, 18, 19, 20, 21, 25, 26, 27, 29
 };
 
 static const int pendulum_m_proj[] = {
-    0, 2, 4, 6, 14, 22, 7, 15, 23, 8, 16, 24
+    0, 2, 4, 6, 10, 18, 7, 11, 19, 8, 12, 20
 };
 
 static const int pendulum_eye_proj[] = {
-    0, 2, 4, 6, 15, 24
+    0, 2, 4, 6, 11, 20
 };
 
 static const int pendulum_g_proj_b[] = {
-    30, 39, 48, 31, 40, 49, 57, 65, 32, 41, 50, 58, 66, 33, 42, 51, 59, 67
+    26, 34, 42, 50, 27, 35, 43, 51, 58, 28, 36, 44, 59
 };
 
 static const int pendulum_g_proj_t[] = {
-    1, 3, 5, 9, 10, 11, 12, 13, 17, 18, 19, 20, 21, 25, 26, 27, 28, 29
+    1, 3, 5, 9, 13, 14, 15, 16, 17, 21, 22, 23, 25
 };
 
 static const int pendulum_step_perm[] = {
@@ -140,37 +140,36 @@ static const int pendulum_proj_perm[] = {
 };
 
 static const int pendulum_proj_rowptr[] = {
-    0, 2, 4, 6, 14, 22, 30, 39, 48, 57, 65, 73
+    0, 2, 4, 6, 10, 18, 26, 34, 42, 50, 58, 65
 };
 
 static const int pendulum_proj_col[] = {
-    0, 6, 1, 7, 2, 8, 3, 4, 5, 6, 7, 8, 9, 10, 3, 4, 5, 6, 7, 8, 9, 10, 3, 4, 5, 6, 7,
-    8, 9, 10, 0, 3, 4, 5, 6, 7, 8, 9, 10, 1, 3, 4, 5, 6, 7, 8, 9, 10, 2, 3, 4, 5, 6, 7,
-    8, 9, 10, 3, 4, 5, 6, 7, 8, 9, 10, 3, 4, 5, 6, 7, 8, 9, 10
+    0, 6, 1, 7, 2, 8, 3, 4, 5, 9, 3, 4, 5, 6, 7, 8, 9, 10, 3, 4, 5, 6, 7, 8, 9, 10, 0,
+    4, 5, 6, 7, 8, 9, 10, 1, 4, 5, 6, 7, 8, 9, 10, 2, 4, 5, 6, 7, 8, 9, 10, 3, 4, 5, 6,
+    7, 8, 9, 10, 4, 5, 6, 7, 8, 9, 10
 };
 
 static const int pendulum_proj_diag[] = {
-    0, 2, 4, 6, 15, 24, 34, 44, 54, 63, 72
+    0, 2, 4, 6, 11, 20, 29, 38, 47, 56, 64
 };
 
 static const int pendulum_proj_run_ptr[] = {
-    0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 10
+    0, 1, 2, 3, 5, 6, 7, 8, 9, 10, 11, 11
 };
 
 static const int pendulum_proj_runs[] = {
-    1, 1, 3, 1, 5, 1, 7, 7, 16, 6, 25, 5, 35, 4, 45, 3, 55, 2, 64, 1
+    1, 1, 3, 1, 5, 1, 7, 2, 9, 1, 12, 6, 21, 5, 30, 4, 39, 3, 48, 2, 57, 1
 };
 
 static const int pendulum_proj_tpos[] = {
-    0, 30, 2, 39, 4, 48, 6, 14, 22, 31, 40, 49, 57, 65, 7, 15, 23, 32, 41, 50, 58, 66,
-    8, 16, 24, 33, 42, 51, 59, 67, 1, 9, 17, 25, 34, 43, 52, 60, 68, 3, 10, 18, 26, 35,
-    44, 53, 61, 69, 5, 11, 19, 27, 36, 45, 54, 62, 70, 12, 20, 28, 37, 46, 55, 63, 71,
-    13, 21, 29, 38, 47, 56, 64, 72
+    0, 26, 2, 34, 4, 42, 6, 10, 18, 50, 7, 11, 19, 27, 35, 43, 51, 58, 8, 12, 20, 28,
+    36, 44, 52, 59, 1, 13, 21, 29, 37, 45, 53, 60, 3, 14, 22, 30, 38, 46, 54, 61, 5, 15,
+    23, 31, 39, 47, 55, 62, 9, 16, 24, 32, 40, 48, 56, 63, 17, 25, 33, 41, 49, 57, 64
 };
 
 static const int pendulum_proj_target[] = {
-    34, 44, 54, 15, 23, 32, 41, 50, 58, 66, 24, 33, 42, 51, 59, 67, 34, 43, 52, 60, 68,
-    44, 53, 61, 69, 54, 62, 70, 63, 71, 72
+    29, 38, 47, 11, 19, 51, 16, 24, 56, 20, 28, 36, 44, 52, 59, 29, 37, 45, 53, 60, 38,
+    46, 54, 61, 47, 55, 62, 56, 63, 64
 };
 
 static const int pendulum_proj_live_rows[] = {
@@ -182,20 +181,20 @@ static const int pendulum_proj_live_ptr[] = {
 };
 
 static const int pendulum_proj_live_pos[] = {
-    43, 52, 53, 60, 61, 62, 68, 69, 70, 71
+    37, 45, 46, 53, 54, 55, 60, 61, 62, 63
 };
 
 static const int pendulum_proj_sym_ptr[] = {
-    0, 1, 2, 3, 10, 16, 21, 25, 28, 30, 31, 31
+    0, 1, 2, 3, 8, 14, 19, 23, 26, 28, 29, 29
 };
 
 static const int pendulum_proj_sym[] = {
-    34, 1, 1, 30, 44, 3, 1, 39, 54, 5, 1, 48, 15, 7, 7, 14, 24, 8, 6, 22, 34, 9, 5, 31,
-    44, 10, 4, 40, 54, 11, 3, 49, 63, 12, 2, 57, 72, 13, 1, 65, 24, 16, 6, 23, 34, 17,
-    5, 32, 44, 18, 4, 41, 54, 19, 3, 50, 63, 20, 2, 58, 72, 21, 1, 66, 34, 25, 5, 33,
-    44, 26, 4, 42, 54, 27, 3, 51, 63, 28, 2, 59, 72, 29, 1, 67, 44, 35, 4, 43, 54, 36,
-    3, 52, 63, 37, 2, 60, 72, 38, 1, 68, 54, 45, 3, 53, 63, 46, 2, 61, 72, 47, 1, 69,
-    63, 55, 2, 62, 72, 56, 1, 70, 72, 64, 1, 71
+    29, 1, 1, 26, 38, 3, 1, 34, 47, 5, 1, 42, 11, 7, 2, 10, 16, 9, 1, 10, 20, 8, 1, 18,
+    24, 9, 1, 18, 56, 9, 1, 50, 20, 12, 6, 19, 29, 13, 5, 27, 38, 14, 4, 35, 47, 15, 3,
+    43, 56, 16, 2, 51, 64, 17, 1, 58, 29, 21, 5, 28, 38, 22, 4, 36, 47, 23, 3, 44, 56,
+    24, 2, 52, 64, 25, 1, 59, 38, 30, 4, 37, 47, 31, 3, 45, 56, 32, 2, 53, 64, 33, 1,
+    60, 47, 39, 3, 46, 56, 40, 2, 54, 64, 41, 1, 61, 56, 48, 2, 55, 64, 49, 1, 62, 64,
+    57, 1, 63
 };
 
 static const int pendulum_csz_ptr[] = {
@@ -215,15 +214,15 @@ static const int pendulum_csz[] = {
 };
 
 static const int pendulum_g_rows_ptr[] = {
-    0, 4, 8, 12, 15, 18
+    0, 3, 6, 9, 11, 13
 };
 
 static const int pendulum_g_rows_pos[] = {
-    0, 3, 8, 13, 1, 4, 9, 14, 2, 5, 10, 15, 6, 11, 16, 7, 12, 17
+    0, 4, 9, 1, 5, 10, 2, 6, 11, 3, 7, 8, 12
 };
 
 static const int pendulum_g_rows_col[] = {
-    0, 3, 4, 5, 1, 3, 4, 5, 2, 3, 4, 5, 3, 4, 5, 3, 4, 5
+    0, 4, 5, 1, 4, 5, 2, 4, 5, 3, 4, 4, 5
 };
 
 static const int pendulum_k_rows_ptr[] = {
@@ -251,8 +250,8 @@ static const modeler_plan pendulum_plan = {
      pendulum_step_run_ptr, pendulum_step_runs, pendulum_step_tpos, 31, pendulum_step_target, 0,
      0, pendulum_step_live_ptr, 0, 0, 0,
      0},
-    {11, 73, pendulum_proj_perm, pendulum_proj_rowptr, pendulum_proj_col, pendulum_proj_diag, 10,
-     pendulum_proj_run_ptr, pendulum_proj_runs, pendulum_proj_tpos, 31, pendulum_proj_target, 5,
+    {11, 65, pendulum_proj_perm, pendulum_proj_rowptr, pendulum_proj_col, pendulum_proj_diag, 11,
+     pendulum_proj_run_ptr, pendulum_proj_runs, pendulum_proj_tpos, 30, pendulum_proj_target, 5,
      pendulum_proj_live_rows, pendulum_proj_live_ptr, pendulum_proj_live_pos, 1, pendulum_proj_sym_ptr,
      pendulum_proj_sym},
     pendulum_m_step, pendulum_d_step, pendulum_g_step_b, pendulum_g_step_t,

@@ -62,7 +62,7 @@ int quarter_car_inputs_nnz_out(int i);
 int quarter_car_inputs_n_w(void);
 int quarter_car_inputs_n_ops(void);
 
-/* Kernel dynamics: 2024 operations; outputs M (12x12, 24 nnz), f (12x1, 12 nnz), Z (14x12, 30 nnz), A (14x14, 24 nnz), K (12x14, 168 nnz), D (12x12, 144 nnz). */
+/* Kernel dynamics: 2082 operations; outputs M (12x12, 24 nnz), f (12x1, 12 nnz), Z (14x12, 30 nnz), A (14x14, 24 nnz), K (12x14, 168 nnz), D (12x12, 144 nnz). */
 int quarter_car_dynamics(const double** arg, double** res, double* w);
 int quarter_car_dynamics_n_in(void);
 int quarter_car_dynamics_n_out(void);
@@ -74,7 +74,7 @@ int quarter_car_dynamics_nnz_out(int i);
 int quarter_car_dynamics_n_w(void);
 int quarter_car_dynamics_n_ops(void);
 
-/* Kernel constraints: 1422 operations; outputs g (10x1, 10 nnz), G (10x12, 71 nnz), gt (10x1, 0 nnz), Z (14x12, 30 nnz). */
+/* Kernel constraints: 740 operations; outputs g (10x1, 10 nnz), G (10x12, 68 nnz), gt (10x1, 0 nnz), Z (14x12, 30 nnz). */
 int quarter_car_constraints(const double** arg, double** res, double* w);
 int quarter_car_constraints_n_in(void);
 int quarter_car_constraints_n_out(void);
@@ -98,7 +98,7 @@ int quarter_car_constraints_g_nnz_out(int i);
 int quarter_car_constraints_g_n_w(void);
 int quarter_car_constraints_g_n_ops(void);
 
-/* Kernel constraints_jac_x: 3453 operations; outputs C (10x14, 82 nnz). */
+/* Kernel constraints_jac_x: 2543 operations; outputs C (10x14, 82 nnz). */
 int quarter_car_constraints_jac_x(const double** arg, double** res, double* w);
 int quarter_car_constraints_jac_x_n_in(void);
 int quarter_car_constraints_jac_x_n_out(void);

@@ -74,7 +74,7 @@ int slider_crank_dynamics_nnz_out(int i);
 int slider_crank_dynamics_n_w(void);
 int slider_crank_dynamics_n_ops(void);
 
-/* Kernel constraints: 508 operations; outputs g (16x1, 16 nnz), G (16x18, 68 nnz), gt (16x1, 0 nnz), Z (21x18, 45 nnz). */
+/* Kernel constraints: 230 operations; outputs g (16x1, 16 nnz), G (16x18, 57 nnz), gt (16x1, 0 nnz), Z (21x18, 45 nnz). */
 int slider_crank_constraints(const double** arg, double** res, double* w);
 int slider_crank_constraints_n_in(void);
 int slider_crank_constraints_n_out(void);
@@ -98,7 +98,7 @@ int slider_crank_constraints_g_nnz_out(int i);
 int slider_crank_constraints_g_n_w(void);
 int slider_crank_constraints_g_n_ops(void);
 
-/* Kernel constraints_jac_x: 614 operations; outputs C (16x21, 68 nnz). */
+/* Kernel constraints_jac_x: 289 operations; outputs C (16x21, 68 nnz). */
 int slider_crank_constraints_jac_x(const double** arg, double** res, double* w);
 int slider_crank_constraints_jac_x_n_in(void);
 int slider_crank_constraints_jac_x_n_out(void);
