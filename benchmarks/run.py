@@ -219,7 +219,13 @@ BREAKDOWN = ["step [us]", "controllers", "kernels", "step factor + solve", "proj
              "other"]
 
 
-def profiled(built, params, t_end: float, x0=None, z0=None, repeats: int = 2) -> dict:
+#: profiled runs per model: the best of them is reported (the machine is shared; a run of
+#: 1-2 s simulated time is ~0.05-1 s of wall time)
+REPEATS_PROFILE = 5
+
+
+def profiled(built, params, t_end: float, x0=None, z0=None,
+             repeats: int = REPEATS_PROFILE) -> dict:
     """The C runtime's own per-phase timing (profile build of the options), best run."""
     from modeler.runtime.c.binding import simulate_c
     runs = [simulate_c(built.kernels, params, RuntimeOptions(h=H, t_end=t_end), x0, z0,
@@ -274,9 +280,9 @@ def section_d(t_end: float = 2.0) -> str:
             os.environ["MODELER_CACHE"] = saved
     note = (f"DLC manoeuvre (`maneuver=dlc`), from static equilibrium, {t_end:g} s at "
             "h = 1 ms; times per step from the C runtime's profile (clock_gettime around "
-            "each phase, best of 2 runs); RTF = step time / h. Kernels: dynamics, "
-            "constraints and jac_x at the start of the step plus the constraints in the "
-            "projection; step factor + solve: S Z, assembly, sparse LU and solve; "
+            f"each phase, best of {REPEATS_PROFILE} runs); RTF = step time / h. Kernels: "
+            "dynamics, constraints and jac_x at the start of the step plus the constraints in "
+            "the projection; step factor + solve: S Z, assembly, sparse LU and solve; "
             "projection: assembly and LU of the projection matrix (once per step) and its "
             "2 position and 3 velocity solves. Compile [s]: "
             "this run's compile, or 'cached' with the build time of the cached library.")
