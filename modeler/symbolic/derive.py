@@ -25,6 +25,7 @@ KERNEL_OUTPUTS: dict[str, tuple[str, ...]] = {
     "outputs": ("y",),
     "energy": ("kinetic", "potential"),
     "controllers": ("outputs", "states"),
+    "constraints_gt": ("gt",),            # with controllers: g_t after their rates change
 }
 
 
@@ -84,7 +85,8 @@ def derive(model, jacobian: str = "full") -> Derivation:
         _function("constraints_jac_x", sym, [eq.C]),
         _function("outputs", sym, [y_expr]),
         _function("energy", sym, [eq.kinetic, eq.potential]),
-    ) + ((_function("controllers", sym, [ctrl_out, ctrl_states]),) if model.controllers else ())
+    ) + ((_function("controllers", sym, [ctrl_out, ctrl_states]),
+          _function("constraints_gt", sym, [eq.gt])) if model.controllers else ())
     ref = full_ad(eq, sym)
     reference = {key: ca.Function(f"{key}_ad", sym.args(), [ca.densify(val)], list(KERNEL_ARGS),
                                   [key]) for key, val in ref.items()}

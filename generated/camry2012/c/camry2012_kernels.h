@@ -28,7 +28,7 @@ extern "C" {
 #define CAMRY2012_N_Y 23
 
 /* Number of kernels in camry2012_kernels[]. */
-#define CAMRY2012_N_KERNELS 8
+#define CAMRY2012_N_KERNELS 9
 
 #ifndef MODELER_KERNEL_ABI
 /* Version of the kernel ABI below; shared by all modeler-generated models. */
@@ -145,6 +145,18 @@ const int* camry2012_controllers_sparsity_out(int i);
 int camry2012_controllers_nnz_out(int i);
 int camry2012_controllers_n_w(void);
 int camry2012_controllers_n_ops(void);
+
+/* Kernel constraints_gt: 1033 operations; outputs gt (41x1, 2 nnz). */
+int camry2012_constraints_gt(const double** arg, double** res, double* w);
+int camry2012_constraints_gt_n_in(void);
+int camry2012_constraints_gt_n_out(void);
+const char* camry2012_constraints_gt_name_in(int i);
+const char* camry2012_constraints_gt_name_out(int i);
+const int* camry2012_constraints_gt_sparsity_in(int i);
+const int* camry2012_constraints_gt_sparsity_out(int i);
+int camry2012_constraints_gt_nnz_out(int i);
+int camry2012_constraints_gt_n_w(void);
+int camry2012_constraints_gt_n_ops(void);
 
 /* All kernels of the model, in generation order. */
 extern const modeler_kernel camry2012_kernels[CAMRY2012_N_KERNELS];

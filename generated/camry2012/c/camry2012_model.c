@@ -3525,6 +3525,7 @@ static const modeler_model camry2012_model_data = {
     &camry2012_kernels[4],  /* constraints_jac_x */
     &camry2012_kernels[5],  /* outputs */
     &camry2012_kernels[7],  /* controllers */
+    &camry2012_kernels[8],  /* constraints_gt */
     &camry2012_plan,
 };
 

@@ -534,6 +534,7 @@ static const modeler_model cantilever_model_data = {
     &cantilever_kernels[4],  /* constraints_jac_x */
     &cantilever_kernels[5],  /* outputs */
     0,  /* no controllers */
+    0,
     &cantilever_plan,
 };
 

@@ -808,6 +808,7 @@ static const modeler_model chain_model_data = {
     &chain_kernels[4],  /* constraints_jac_x */
     &chain_kernels[5],  /* outputs */
     0,  /* no controllers */
+    0,
     &chain_plan,
 };
 

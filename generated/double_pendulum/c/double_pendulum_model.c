@@ -378,6 +378,7 @@ static const modeler_model double_pendulum_model_data = {
     &double_pendulum_kernels[4],  /* constraints_jac_x */
     &double_pendulum_kernels[5],  /* outputs */
     0,  /* no controllers */
+    0,
     &double_pendulum_plan,
 };
 

@@ -497,6 +497,7 @@ static const modeler_model four_bar_model_data = {
     &four_bar_kernels[4],  /* constraints_jac_x */
     &four_bar_kernels[5],  /* outputs */
     0,  /* no controllers */
+    0,
     &four_bar_plan,
 };
 

@@ -402,6 +402,7 @@ static const modeler_model free_flex_model_data = {
     &free_flex_kernels[4],  /* constraints_jac_x */
     &free_flex_kernels[5],  /* outputs */
     0,  /* no controllers */
+    0,
     &free_flex_plan,
 };
 

@@ -275,6 +275,7 @@ static const modeler_model pendulum_model_data = {
     &pendulum_kernels[4],  /* constraints_jac_x */
     &pendulum_kernels[5],  /* outputs */
     0,  /* no controllers */
+    0,
     &pendulum_plan,
 };
 

@@ -516,6 +516,7 @@ static const modeler_model quarter_car_model_data = {
     &quarter_car_kernels[4],  /* constraints_jac_x */
     &quarter_car_kernels[5],  /* outputs */
     0,  /* no controllers */
+    0,
     &quarter_car_plan,
 };
 

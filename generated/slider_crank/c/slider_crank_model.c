@@ -448,6 +448,7 @@ static const modeler_model slider_crank_model_data = {
     &slider_crank_kernels[4],  /* constraints_jac_x */
     &slider_crank_kernels[5],  /* outputs */
     0,  /* no controllers */
+    0,
     &slider_crank_plan,
 };
 

@@ -95,6 +95,7 @@ def render_glue(model_ir) -> dict[str, str]:
         "kernel_index": {k: names.index(k) for k in RUNTIME_KERNELS},
         "runtime_kernels": RUNTIME_KERNELS,
         "controllers": names.index("controllers") if "controllers" in names else None,
+        "constraints_gt": names.index("constraints_gt") if "controllers" in names else None,
         "n_signals": meta.get("n_signals", meta["n_u"]),
         "n_ctrl_out": sum(len(c["outputs"]) for c in meta.get("controllers", [])),
         "n_ctrl_states": sum(len(c["states"]) for c in meta.get("controllers", [])),

@@ -218,15 +218,17 @@ static size_t carve(modeler_sim* s, const modeler_model* m, double* base) {
     const size_t n = (size_t)m->n_z + (size_t)m->n_g;
     size_t off = 0;
     int i, kw = 0;
-    const modeler_kernel* ks[6];
+    const modeler_kernel* ks[8];
     ks[0] = m->inputs;
     ks[1] = m->dynamics;
     ks[2] = m->constraints;
     ks[3] = m->constraints_jac_x;
     ks[4] = m->outputs;
     ks[5] = m->constraints_g;
-    for (i = 0; i < 6; ++i) {
-        if (ks[i]->n_w() > kw) kw = ks[i]->n_w();
+    ks[6] = m->controllers;
+    ks[7] = m->constraints_gt;
+    for (i = 0; i < 8; ++i) {
+        if (ks[i] && ks[i]->n_w() > kw) kw = ks[i]->n_w();
     }
 #define TAKE(ptr, count) do { (ptr) = base ? base + off : 0; off += (size_t)(count); } while (0)
     TAKE(s->x, m->n_x);
@@ -455,8 +457,14 @@ int modeler_step(modeler_sim* s, modeler_status* st) {
     res[5] = s->D;
     eval(s, m->dynamics, t, s->x, s->z, res);
     /* g, G, g_t, Z at (t, x) are still those of the last projection (or the initial
-     * conditions) unless controllers changed u or du since */
-    if (m->controllers || !s->constraints_current) eval_constraints(s, t, s->x, s->z);
+     * conditions); the controllers change only the rates du of their outputs here (the
+     * values follow at the end of the step), so only g_t is new */
+    if (!s->constraints_current) {
+        eval_constraints(s, t, s->x, s->z);
+    } else if (m->controllers) {
+        res[0] = s->gt;
+        eval(s, m->constraints_gt, t, s->x, s->z, res);
+    }
     s->constraints_current = 0;
     if (s->opt.velocity_linearised) {
         res[0] = s->C;

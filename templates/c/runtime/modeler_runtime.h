@@ -153,6 +153,7 @@ typedef struct modeler_model {
     const modeler_kernel* constraints_jac_x;
     const modeler_kernel* outputs;
     const modeler_kernel* controllers;  /* NULL without controllers */
+    const modeler_kernel* constraints_gt;  /* g_t only; NULL without controllers */
     const modeler_plan* plan;
 } modeler_model;
 
