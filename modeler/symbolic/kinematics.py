@@ -9,7 +9,9 @@ z_b = (v_W_B, omega_B). Per marker P the **marker quantities** are
 with V_P = W_P z_b + (a driven displacement's rate). The sensitivities dQ_P/dx_b,
 W_P = dV_P/dz_b and dV_P/dx_b (for forces) and T_P = dQ_P/dx_b Z_b with the rate
 Q_P' = T_P z_b + dQ_P/du du (for constraints) are computed once per marker and shared by
-every element that uses the marker: they are the ∂d/∂x factors of the chain rule.
+every element that uses the marker: they are the ∂d/∂x factors of the chain rule. They are
+written out from the marker's position and frame in body axes (:class:`MarkerLocal`)
+rather than differentiated, which takes a fraction of the operations.
 """
 from __future__ import annotations
 
@@ -196,7 +198,7 @@ class MarkerKinematics:
     @cached_property
     def dQ_dx(self) -> ca.SX:
         """dQ/dx_b (12 x n_x_b), the quaternion columns written out
-        (:func:`rotate_dp`), a node marker's elastic columns as P_Q d(s, vec X)/dq."""
+        (:func:`rotate_dp`), a node marker's elastic columns as P_Q N_Q."""
         b, loc = self.body, self.local
         if not b.has_coordinates:
             return ca.jacobian(self.Q, b.x)
@@ -205,9 +207,9 @@ class MarkerKinematics:
         out[0:3, 3:7] = rotate_dp(b.p, loc.s)
         for k in range(3):
             out[3 + 3 * k:6 + 3 * k, 3:7] = rotate_dp(b.p, loc.X[:, k])
-        if hasattr(b, "q"):
-            out[:, 7:] = ca.diagcat(b.A, b.A, b.A, b.A) @ ca.jacobian(
-                ca.vertcat(loc.s, ca.vec(loc.X)), b.q)
+        ef = self.elastic_factors
+        if ef is not None:            # (a K-frame marker does not move with q)
+            out[:, 7:] = ef[0] @ ef[1]
         return out
 
     @cached_property
@@ -232,9 +234,9 @@ class MarkerKinematics:
 
     @cached_property
     def T(self) -> ca.SX:
-        """dQ/dx_b Z_b (12 x n_z_b): Q' = T z_b + Qt_dot, the exact rate of Q (frame
-        columns written out, :meth:`BodyKinematics.frame_T`; a node marker's elastic
-        columns from its factors)."""
+        """dQ/dx_b Z_b (12 x n_z_b): Q' = T z_b + Qt_dot, the rate of Q (frame columns
+        written out, :meth:`BodyKinematics.frame_T`, equal to dQ/dx Z on unit quaternions;
+        a node marker's elastic columns from its factors)."""
         if not self.body.has_coordinates:
             return self.dQ_dx @ self.body.Zb
         frame = self.body.frame_T(self.local)

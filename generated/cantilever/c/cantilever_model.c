@@ -2,9 +2,9 @@
  * (casadi 3.7.2, jinja2 3.1.6). Generated, do not edit: regenerate instead.
  */
 /* Step matrix: 24 unknowns, 428 entries of L + U, 2212 multiply-adds
- * per factorisation. Projection matrix: 24 unknowns, 264 entries of L + U,
- * 694 multiply-adds. U parts as runs of consecutive columns: 28 (step),
- * 24 (projection). S Z: 16 blocks, 27 entries.
+ * per factorisation, U parts as 28 runs of consecutive columns. Projection
+ * matrix: 24 unknowns, 264 entries of L + U, 407 multiply-adds per
+ * factorisation (L D L^T). S Z: 16 blocks, 27 entries.
  */
 #include "cantilever_model.h"
 #include "cantilever_kernels.h"
@@ -258,17 +258,6 @@ static const int cantilever_proj_diag[] = {
     234, 243, 253, 263
 };
 
-static const int cantilever_proj_run_ptr[] = {
-    0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 17, 18, 19, 20, 21, 22, 23,
-    24, 24
-};
-
-static const int cantilever_proj_runs[] = {
-    1, 1, 3, 6, 10, 6, 17, 6, 24, 6, 31, 6, 38, 6, 45, 6, 52, 6, 59, 6, 66, 6, 73, 6,
-    91, 6, 110, 6, 130, 6, 152, 5, 157, 2, 175, 7, 199, 6, 212, 5, 224, 4, 235, 3, 244,
-    2, 254, 1
-};
-
 static const int cantilever_proj_tpos[] = {
     0, 136, 2, 79, 97, 116, 137, 159, 182, 9, 80, 98, 117, 138, 160, 183, 16, 81, 99,
     118, 139, 161, 184, 23, 82, 100, 119, 140, 162, 185, 30, 83, 101, 120, 141, 163,
@@ -285,17 +274,6 @@ static const int cantilever_proj_tpos[] = {
     200, 212, 223, 233, 241, 250, 259, 135, 156, 178, 201, 213, 224, 234, 242, 251, 260,
     179, 202, 214, 225, 235, 243, 252, 261, 157, 180, 203, 215, 226, 236, 244, 253, 262,
     158, 181, 204, 216, 227, 237, 245, 254, 263
-};
-
-static const int cantilever_proj_target[] = {
-    151, 90, 108, 127, 148, 170, 193, 90, 108, 127, 148, 170, 193, 90, 108, 127, 148,
-    170, 193, 90, 108, 127, 148, 170, 193, 90, 108, 127, 148, 170, 193, 90, 108, 127,
-    148, 170, 193, 90, 108, 127, 148, 170, 193, 90, 108, 127, 148, 170, 193, 90, 108,
-    127, 148, 170, 193, 90, 108, 127, 148, 170, 193, 90, 108, 127, 148, 170, 193, 109,
-    128, 149, 171, 194, 206, 129, 150, 172, 195, 207, 218, 151, 173, 196, 208, 219, 229,
-    174, 197, 209, 220, 230, 247, 256, 180, 203, 215, 226, 236, 253, 262, 198, 210, 221,
-    231, 239, 248, 257, 211, 222, 232, 240, 249, 258, 223, 233, 241, 250, 259, 234, 242,
-    251, 260, 243, 252, 261, 253, 262, 263
 };
 
 static const int cantilever_proj_live_rows[] = {
@@ -509,8 +487,8 @@ static const modeler_plan cantilever_plan = {
      cantilever_step_run_ptr, cantilever_step_runs, cantilever_step_tpos, 265, cantilever_step_target, 0,
      0, cantilever_step_live_ptr, 0, 0, 0,
      0},
-    {24, 264, cantilever_proj_perm, cantilever_proj_rowptr, cantilever_proj_col, cantilever_proj_diag, 24,
-     cantilever_proj_run_ptr, cantilever_proj_runs, cantilever_proj_tpos, 127, cantilever_proj_target, 6,
+    {24, 264, cantilever_proj_perm, cantilever_proj_rowptr, cantilever_proj_col, cantilever_proj_diag, 0,
+     0, 0, cantilever_proj_tpos, 0, 0, 6,
      cantilever_proj_live_rows, cantilever_proj_live_ptr, cantilever_proj_live_pos, 1, cantilever_proj_sym_ptr,
      cantilever_proj_sym},
     cantilever_m_step, cantilever_d_step, cantilever_g_step_b, cantilever_g_step_t,

@@ -2,9 +2,9 @@
  * (casadi 3.7.2, jinja2 3.1.6). Generated, do not edit: regenerate instead.
  */
 /* Step matrix: 22 unknowns, 232 entries of L + U, 775 multiply-adds
- * per factorisation. Projection matrix: 22 unknowns, 210 entries of L + U,
- * 616 multiply-adds. U parts as runs of consecutive columns: 26 (step),
- * 28 (projection). S Z: 8 blocks, 30 entries.
+ * per factorisation, U parts as 26 runs of consecutive columns. Projection
+ * matrix: 22 unknowns, 210 entries of L + U, 355 multiply-adds per
+ * factorisation (L D L^T). S Z: 8 blocks, 30 entries.
  */
 #include "double_pendulum_model.h"
 #include "double_pendulum_kernels.h"
@@ -201,16 +201,6 @@ static const int double_pendulum_proj_diag[] = {
     209
 };
 
-static const int double_pendulum_proj_run_ptr[] = {
-    0, 1, 2, 3, 5, 7, 9, 11, 14, 16, 17, 18, 19, 20, 21, 22, 23, 24, 25, 26, 27, 28, 28
-};
-
-static const int double_pendulum_proj_runs[] = {
-    1, 1, 3, 1, 5, 1, 7, 1, 8, 1, 10, 1, 11, 1, 13, 1, 14, 1, 16, 2, 18, 1, 20, 2, 22,
-    1, 23, 2, 27, 1, 28, 5, 36, 5, 43, 11, 57, 10, 71, 9, 85, 8, 99, 7, 113, 6, 126, 5,
-    143, 4, 160, 3, 177, 2, 194, 1
-};
-
 static const int double_pendulum_proj_tpos[] = {
     0, 131, 2, 147, 4, 163, 6, 67, 132, 9, 80, 148, 12, 93, 164, 15, 25, 33, 179, 19,
     41, 54, 106, 180, 195, 16, 26, 34, 133, 149, 165, 181, 196, 17, 27, 35, 134, 150,
@@ -224,16 +214,6 @@ static const int double_pendulum_proj_tpos[] = {
     51, 64, 77, 90, 103, 116, 128, 144, 160, 176, 192, 207, 18, 23, 31, 39, 52, 65, 78,
     91, 104, 117, 129, 145, 161, 177, 193, 208, 24, 32, 40, 53, 66, 79, 92, 105, 118,
     130, 146, 162, 178, 194, 209
-};
-
-static const int double_pendulum_proj_target[] = {
-    142, 159, 176, 70, 137, 75, 142, 84, 154, 89, 159, 98, 171, 103, 176, 26, 34, 181,
-    31, 39, 193, 42, 55, 107, 183, 198, 47, 60, 112, 188, 203, 52, 65, 117, 193, 208,
-    35, 134, 150, 166, 182, 197, 36, 142, 158, 174, 190, 205, 142, 158, 174, 190, 205,
-    56, 69, 82, 95, 108, 120, 136, 152, 168, 184, 199, 70, 83, 96, 109, 121, 137, 153,
-    169, 185, 200, 84, 97, 110, 122, 138, 154, 170, 186, 201, 98, 111, 123, 139, 155,
-    171, 187, 202, 112, 124, 140, 156, 172, 188, 203, 125, 141, 157, 173, 189, 204, 142,
-    158, 174, 190, 205, 159, 175, 191, 206, 176, 192, 207, 193, 208, 209
 };
 
 static const int double_pendulum_proj_live_rows[] = {
@@ -353,8 +333,8 @@ static const modeler_plan double_pendulum_plan = {
      double_pendulum_step_run_ptr, double_pendulum_step_runs, double_pendulum_step_tpos, 124, double_pendulum_step_target, 0,
      0, double_pendulum_step_live_ptr, 0, 0, 0,
      0},
-    {22, 210, double_pendulum_proj_perm, double_pendulum_proj_rowptr, double_pendulum_proj_col, double_pendulum_proj_diag, 28,
-     double_pendulum_proj_run_ptr, double_pendulum_proj_runs, double_pendulum_proj_tpos, 119, double_pendulum_proj_target, 10,
+    {22, 210, double_pendulum_proj_perm, double_pendulum_proj_rowptr, double_pendulum_proj_col, double_pendulum_proj_diag, 0,
+     0, 0, double_pendulum_proj_tpos, 0, 0, 10,
      double_pendulum_proj_live_rows, double_pendulum_proj_live_ptr, double_pendulum_proj_live_pos, 1, double_pendulum_proj_sym_ptr,
      double_pendulum_proj_sym},
     double_pendulum_m_step, double_pendulum_d_step, double_pendulum_g_step_b, double_pendulum_g_step_t,

@@ -2,9 +2,9 @@
  * (casadi 3.7.2, jinja2 3.1.6). Generated, do not edit: regenerate instead.
  */
 /* Step matrix: 35 unknowns, 397 entries of L + U, 1255 multiply-adds
- * per factorisation. Projection matrix: 35 unknowns, 383 entries of L + U,
- * 1136 multiply-adds. U parts as runs of consecutive columns: 49 (step),
- * 51 (projection). S Z: 12 blocks, 45 entries.
+ * per factorisation, U parts as 49 runs of consecutive columns. Projection
+ * matrix: 35 unknowns, 383 entries of L + U, 655 multiply-adds per
+ * factorisation (L D L^T). S Z: 12 blocks, 45 entries.
  */
 #include "four_bar_model.h"
 #include "four_bar_kernels.h"
@@ -257,19 +257,6 @@ static const int four_bar_proj_diag[] = {
     169, 194, 201, 215, 229, 243, 257, 270, 284, 304, 324, 344, 363, 382
 };
 
-static const int four_bar_proj_run_ptr[] = {
-    0, 2, 4, 6, 8, 10, 12, 14, 16, 18, 21, 24, 27, 29, 30, 31, 32, 33, 34, 35, 36, 37,
-    39, 40, 41, 42, 43, 44, 45, 46, 47, 48, 49, 50, 51, 51
-};
-
-static const int four_bar_proj_runs[] = {
-    1, 1, 2, 1, 4, 1, 5, 1, 7, 1, 8, 1, 10, 2, 12, 1, 14, 2, 16, 1, 18, 2, 20, 1, 22, 1,
-    23, 2, 26, 1, 27, 2, 30, 1, 31, 2, 34, 2, 36, 1, 37, 2, 40, 2, 42, 2, 44, 5, 51, 1,
-    52, 2, 54, 5, 62, 2, 64, 5, 70, 9, 81, 8, 92, 7, 104, 6, 116, 5, 128, 4, 139, 3,
-    150, 2, 170, 1, 171, 5, 195, 5, 202, 11, 216, 10, 230, 9, 244, 8, 258, 7, 271, 6,
-    285, 5, 305, 4, 325, 3, 345, 2, 364, 1
-};
-
 static const int four_bar_proj_tpos[] = {
     0, 226, 290, 3, 239, 309, 6, 252, 328, 9, 152, 176, 291, 13, 153, 177, 310, 17, 154,
     178, 329, 21, 99, 155, 179, 25, 110, 156, 180, 29, 121, 157, 181, 33, 200, 213, 277,
@@ -293,24 +280,6 @@ static const int four_bar_proj_tpos[] = {
     262, 274, 287, 306, 325, 344, 362, 380, 37, 47, 57, 67, 174, 198, 211, 224, 237,
     250, 263, 275, 288, 307, 326, 345, 363, 381, 38, 48, 58, 68, 175, 199, 212, 225,
     238, 251, 264, 276, 289, 308, 327, 346, 364, 382
-};
-
-static const int four_bar_proj_target[] = {
-    229, 299, 234, 304, 243, 319, 248, 324, 257, 339, 262, 344, 169, 193, 295, 171, 195,
-    304, 169, 193, 314, 172, 196, 324, 169, 193, 333, 173, 197, 344, 103, 164, 188, 108,
-    169, 193, 115, 165, 189, 119, 169, 193, 127, 166, 190, 130, 169, 193, 201, 214, 278,
-    353, 371, 207, 220, 284, 359, 377, 211, 224, 288, 363, 381, 50, 60, 159, 183, 293,
-    312, 331, 349, 367, 52, 62, 169, 193, 295, 314, 333, 351, 369, 54, 64, 171, 195,
-    304, 323, 342, 360, 378, 61, 160, 184, 294, 313, 332, 350, 368, 62, 169, 193, 295,
-    314, 333, 351, 369, 64, 171, 195, 304, 323, 342, 360, 378, 169, 193, 295, 314, 333,
-    351, 369, 171, 195, 304, 323, 342, 360, 378, 80, 90, 101, 112, 123, 133, 143, 162,
-    186, 91, 102, 113, 124, 134, 144, 163, 187, 103, 114, 125, 135, 145, 164, 188, 115,
-    126, 136, 146, 165, 189, 127, 137, 147, 166, 190, 138, 148, 167, 191, 149, 168, 192,
-    169, 193, 194, 296, 315, 334, 352, 370, 195, 304, 323, 342, 360, 378, 304, 323, 342,
-    360, 378, 215, 228, 241, 254, 266, 279, 298, 317, 336, 354, 372, 229, 242, 255, 267,
-    280, 299, 318, 337, 355, 373, 243, 256, 268, 281, 300, 319, 338, 356, 374, 257, 269,
-    282, 301, 320, 339, 357, 375, 270, 283, 302, 321, 340, 358, 376, 284, 303, 322, 341,
-    359, 377, 304, 323, 342, 360, 378, 324, 343, 361, 379, 344, 362, 380, 363, 381, 382
 };
 
 static const int four_bar_proj_live_rows[] = {
@@ -472,8 +441,8 @@ static const modeler_plan four_bar_plan = {
      four_bar_step_run_ptr, four_bar_step_runs, four_bar_step_tpos, 252, four_bar_step_target, 0,
      0, four_bar_step_live_ptr, 0, 0, 0,
      0},
-    {35, 383, four_bar_proj_perm, four_bar_proj_rowptr, four_bar_proj_col, four_bar_proj_diag, 51,
-     four_bar_proj_run_ptr, four_bar_proj_runs, four_bar_proj_tpos, 255, four_bar_proj_target, 17,
+    {35, 383, four_bar_proj_perm, four_bar_proj_rowptr, four_bar_proj_col, four_bar_proj_diag, 0,
+     0, 0, four_bar_proj_tpos, 0, 0, 17,
      four_bar_proj_live_rows, four_bar_proj_live_ptr, four_bar_proj_live_pos, 1, four_bar_proj_sym_ptr,
      four_bar_proj_sym},
     four_bar_m_step, four_bar_d_step, four_bar_g_step_b, four_bar_g_step_t,

@@ -2,9 +2,9 @@
  * (casadi 3.7.2, jinja2 3.1.6). Generated, do not edit: regenerate instead.
  */
 /* Step matrix: 22 unknowns, 306 entries of L + U, 1236 multiply-adds
- * per factorisation. Projection matrix: 22 unknowns, 116 entries of L + U,
- * 115 multiply-adds. U parts as runs of consecutive columns: 29 (step),
- * 23 (projection). S Z: 20 blocks, 31 entries.
+ * per factorisation, U parts as 29 runs of consecutive columns. Projection
+ * matrix: 22 unknowns, 116 entries of L + U, 81 multiply-adds per
+ * factorisation (L D L^T). S Z: 20 blocks, 31 entries.
  */
 #include "free_flex_model.h"
 #include "free_flex_kernels.h"
@@ -211,15 +211,6 @@ static const int free_flex_proj_diag[] = {
     115
 };
 
-static const int free_flex_proj_run_ptr[] = {
-    0, 1, 2, 3, 4, 5, 6, 8, 9, 10, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 23, 23
-};
-
-static const int free_flex_proj_runs[] = {
-    1, 1, 3, 1, 5, 2, 8, 2, 11, 2, 14, 2, 17, 1, 18, 1, 20, 2, 23, 2, 26, 1, 27, 1, 29,
-    2, 32, 3, 36, 3, 40, 3, 44, 3, 48, 3, 52, 3, 56, 3, 74, 3, 93, 2, 111, 1
-};
-
 static const int free_flex_proj_tpos[] = {
     0, 59, 2, 60, 4, 77, 95, 7, 78, 96, 10, 79, 97, 13, 61, 80, 16, 62, 98, 19, 63, 81,
     22, 64, 82, 25, 65, 99, 28, 83, 100, 31, 66, 84, 101, 35, 67, 85, 102, 39, 68, 86,
@@ -227,12 +218,6 @@ static const int free_flex_proj_tpos[] = {
     17, 20, 23, 26, 32, 36, 40, 44, 48, 52, 56, 73, 91, 108, 112, 5, 8, 11, 15, 21, 24,
     29, 33, 37, 41, 45, 49, 53, 57, 74, 92, 109, 113, 6, 9, 12, 18, 27, 30, 34, 38, 42,
     46, 50, 54, 58, 75, 93, 110, 114, 76, 94, 111, 115
-};
-
-static const int free_flex_proj_target[] = {
-    73, 73, 92, 109, 92, 109, 92, 109, 73, 91, 73, 108, 75, 110, 73, 91, 73, 91, 73,
-    108, 75, 110, 92, 109, 73, 91, 108, 73, 91, 108, 73, 91, 108, 73, 91, 108, 73, 91,
-    108, 73, 91, 108, 73, 91, 108, 92, 109, 113, 110, 114, 115
 };
 
 static const int free_flex_proj_live_ptr[] = {
@@ -377,8 +362,8 @@ static const modeler_plan free_flex_plan = {
      free_flex_step_run_ptr, free_flex_step_runs, free_flex_step_tpos, 217, free_flex_step_target, 0,
      0, free_flex_step_live_ptr, 0, 0, 0,
      0},
-    {22, 116, free_flex_proj_perm, free_flex_proj_rowptr, free_flex_proj_col, free_flex_proj_diag, 23,
-     free_flex_proj_run_ptr, free_flex_proj_runs, free_flex_proj_tpos, 51, free_flex_proj_target, 0,
+    {22, 116, free_flex_proj_perm, free_flex_proj_rowptr, free_flex_proj_col, free_flex_proj_diag, 0,
+     0, 0, free_flex_proj_tpos, 0, 0, 0,
      0, free_flex_proj_live_ptr, 0, 1, free_flex_proj_sym_ptr,
      free_flex_proj_sym},
     free_flex_m_step, free_flex_d_step, 0, 0,

@@ -2,9 +2,9 @@
  * (casadi 3.7.2, jinja2 3.1.6). Generated, do not edit: regenerate instead.
  */
 /* Step matrix: 11 unknowns, 73 entries of L + U, 143 multiply-adds
- * per factorisation. Projection matrix: 11 unknowns, 65 entries of L + U,
- * 103 multiply-adds. U parts as runs of consecutive columns: 10 (step),
- * 11 (projection). S Z: 4 blocks, 15 entries.
+ * per factorisation, U parts as 10 runs of consecutive columns. Projection
+ * matrix: 11 unknowns, 65 entries of L + U, 65 multiply-adds per
+ * factorisation (L D L^T). S Z: 4 blocks, 15 entries.
  */
 #include "pendulum_model.h"
 #include "pendulum_kernels.h"
@@ -153,23 +153,10 @@ static const int pendulum_proj_diag[] = {
     0, 2, 4, 6, 11, 20, 29, 38, 47, 56, 64
 };
 
-static const int pendulum_proj_run_ptr[] = {
-    0, 1, 2, 3, 5, 6, 7, 8, 9, 10, 11, 11
-};
-
-static const int pendulum_proj_runs[] = {
-    1, 1, 3, 1, 5, 1, 7, 2, 9, 1, 12, 6, 21, 5, 30, 4, 39, 3, 48, 2, 57, 1
-};
-
 static const int pendulum_proj_tpos[] = {
     0, 26, 2, 34, 4, 42, 6, 10, 18, 50, 7, 11, 19, 27, 35, 43, 51, 58, 8, 12, 20, 28,
     36, 44, 52, 59, 1, 13, 21, 29, 37, 45, 53, 60, 3, 14, 22, 30, 38, 46, 54, 61, 5, 15,
     23, 31, 39, 47, 55, 62, 9, 16, 24, 32, 40, 48, 56, 63, 17, 25, 33, 41, 49, 57, 64
-};
-
-static const int pendulum_proj_target[] = {
-    29, 38, 47, 11, 19, 51, 16, 24, 56, 20, 28, 36, 44, 52, 59, 29, 37, 45, 53, 60, 38,
-    46, 54, 61, 47, 55, 62, 56, 63, 64
 };
 
 static const int pendulum_proj_live_rows[] = {
@@ -250,8 +237,8 @@ static const modeler_plan pendulum_plan = {
      pendulum_step_run_ptr, pendulum_step_runs, pendulum_step_tpos, 31, pendulum_step_target, 0,
      0, pendulum_step_live_ptr, 0, 0, 0,
      0},
-    {11, 65, pendulum_proj_perm, pendulum_proj_rowptr, pendulum_proj_col, pendulum_proj_diag, 11,
-     pendulum_proj_run_ptr, pendulum_proj_runs, pendulum_proj_tpos, 30, pendulum_proj_target, 5,
+    {11, 65, pendulum_proj_perm, pendulum_proj_rowptr, pendulum_proj_col, pendulum_proj_diag, 0,
+     0, 0, pendulum_proj_tpos, 0, 0, 5,
      pendulum_proj_live_rows, pendulum_proj_live_ptr, pendulum_proj_live_pos, 1, pendulum_proj_sym_ptr,
      pendulum_proj_sym},
     pendulum_m_step, pendulum_d_step, pendulum_g_step_b, pendulum_g_step_t,

@@ -2,9 +2,9 @@
  * (casadi 3.7.2, jinja2 3.1.6). Generated, do not edit: regenerate instead.
  */
 /* Step matrix: 22 unknowns, 400 entries of L + U, 2061 multiply-adds
- * per factorisation. Projection matrix: 22 unknowns, 250 entries of L + U,
- * 698 multiply-adds. U parts as runs of consecutive columns: 30 (step),
- * 26 (projection). S Z: 8 blocks, 30 entries.
+ * per factorisation, U parts as 30 runs of consecutive columns. Projection
+ * matrix: 22 unknowns, 250 entries of L + U, 406 multiply-adds per
+ * factorisation (L D L^T). S Z: 8 blocks, 30 entries.
  */
 #include "quarter_car_model.h"
 #include "quarter_car_kernels.h"
@@ -244,16 +244,6 @@ static const int quarter_car_proj_diag[] = {
     226, 249
 };
 
-static const int quarter_car_proj_run_ptr[] = {
-    0, 1, 2, 3, 4, 6, 7, 9, 10, 12, 14, 15, 17, 18, 19, 20, 21, 22, 23, 24, 25, 26, 26
-};
-
-static const int quarter_car_proj_runs[] = {
-    1, 5, 7, 5, 13, 5, 19, 5, 25, 1, 26, 5, 33, 5, 39, 1, 40, 5, 47, 5, 53, 2, 55, 5,
-    62, 1, 63, 5, 71, 5, 77, 3, 80, 6, 88, 9, 100, 8, 112, 7, 123, 6, 135, 5, 158, 4,
-    181, 3, 204, 2, 227, 1
-};
-
 static const int quarter_car_proj_tpos[] = {
     0, 140, 162, 184, 206, 228, 6, 141, 163, 185, 207, 229, 12, 142, 164, 186, 208, 230,
     18, 143, 165, 187, 209, 231, 24, 31, 144, 166, 188, 210, 232, 25, 32, 145, 167, 189,
@@ -269,18 +259,6 @@ static const int quarter_car_proj_tpos[] = {
     159, 181, 203, 225, 247, 4, 10, 16, 22, 29, 36, 43, 50, 58, 66, 74, 84, 95, 106,
     117, 127, 138, 160, 182, 204, 226, 248, 5, 11, 17, 23, 30, 37, 44, 51, 59, 67, 75,
     85, 96, 107, 118, 128, 139, 161, 183, 205, 227, 249
-};
-
-static const int quarter_car_proj_target[] = {
-    157, 179, 201, 223, 245, 157, 179, 201, 223, 245, 157, 179, 201, 223, 245, 157, 179,
-    201, 223, 245, 32, 145, 167, 189, 211, 233, 33, 157, 179, 201, 223, 245, 157, 179,
-    201, 223, 245, 46, 147, 169, 191, 213, 235, 47, 157, 179, 201, 223, 245, 157, 179,
-    201, 223, 245, 61, 69, 149, 171, 193, 215, 237, 63, 71, 157, 179, 201, 223, 245, 70,
-    150, 172, 194, 216, 238, 71, 157, 179, 201, 223, 245, 157, 179, 201, 223, 245, 87,
-    98, 109, 130, 152, 174, 196, 218, 240, 91, 102, 113, 134, 156, 178, 200, 222, 244,
-    99, 110, 120, 131, 153, 175, 197, 219, 241, 111, 121, 132, 154, 176, 198, 220, 242,
-    122, 133, 155, 177, 199, 221, 243, 134, 156, 178, 200, 222, 244, 157, 179, 201, 223,
-    245, 180, 202, 224, 246, 203, 225, 247, 226, 248, 249
 };
 
 static const int quarter_car_proj_live_rows[] = {
@@ -491,8 +469,8 @@ static const modeler_plan quarter_car_plan = {
      quarter_car_step_run_ptr, quarter_car_step_runs, quarter_car_step_tpos, 300, quarter_car_step_target, 0,
      0, quarter_car_step_live_ptr, 0, 0, 0,
      0},
-    {22, 250, quarter_car_proj_perm, quarter_car_proj_rowptr, quarter_car_proj_col, quarter_car_proj_diag, 26,
-     quarter_car_proj_run_ptr, quarter_car_proj_runs, quarter_car_proj_tpos, 148, quarter_car_proj_target, 10,
+    {22, 250, quarter_car_proj_perm, quarter_car_proj_rowptr, quarter_car_proj_col, quarter_car_proj_diag, 0,
+     0, 0, quarter_car_proj_tpos, 0, 0, 10,
      quarter_car_proj_live_rows, quarter_car_proj_live_ptr, quarter_car_proj_live_pos, 1, quarter_car_proj_sym_ptr,
      quarter_car_proj_sym},
     quarter_car_m_step, quarter_car_d_step, quarter_car_g_step_b, quarter_car_g_step_t,

@@ -2,9 +2,9 @@
  * (casadi 3.7.2, jinja2 3.1.6). Generated, do not edit: regenerate instead.
  */
 /* Step matrix: 34 unknowns, 298 entries of L + U, 722 multiply-adds
- * per factorisation. Projection matrix: 34 unknowns, 262 entries of L + U,
- * 574 multiply-adds. U parts as runs of consecutive columns: 48 (step),
- * 46 (projection). S Z: 12 blocks, 45 entries.
+ * per factorisation, U parts as 48 runs of consecutive columns. Projection
+ * matrix: 34 unknowns, 262 entries of L + U, 344 multiply-adds per
+ * factorisation (L D L^T). S Z: 12 blocks, 45 entries.
  */
 #include "slider_crank_model.h"
 #include "slider_crank_kernels.h"
@@ -228,18 +228,6 @@ static const int slider_crank_proj_diag[] = {
     115, 128, 133, 145, 157, 169, 181, 192, 204, 223, 242, 261
 };
 
-static const int slider_crank_proj_run_ptr[] = {
-    0, 1, 3, 5, 7, 9, 11, 13, 15, 16, 18, 19, 21, 22, 23, 24, 25, 26, 26, 28, 30, 32,
-    34, 36, 37, 38, 39, 40, 41, 42, 43, 44, 45, 46, 46
-};
-
-static const int slider_crank_proj_runs[] = {
-    1, 1, 3, 1, 4, 1, 6, 1, 7, 1, 9, 1, 10, 1, 12, 1, 13, 1, 15, 1, 16, 1, 18, 1, 19, 1,
-    21, 1, 22, 1, 25, 1, 27, 1, 28, 1, 31, 1, 33, 2, 35, 1, 37, 4, 43, 4, 50, 3, 57, 2,
-    64, 1, 71, 5, 76, 3, 81, 4, 85, 3, 91, 3, 94, 3, 103, 2, 105, 3, 116, 1, 117, 3,
-    129, 3, 134, 9, 146, 8, 158, 7, 170, 6, 182, 5, 193, 4, 205, 3, 224, 2, 243, 1
-};
-
 static const int slider_crank_proj_tpos[] = {
     0, 97, 2, 154, 208, 5, 165, 226, 8, 176, 244, 11, 98, 209, 14, 108, 227, 17, 120,
     245, 20, 23, 109, 21, 24, 110, 26, 29, 121, 27, 30, 122, 32, 132, 143, 197, 36, 41,
@@ -256,19 +244,6 @@ static const int slider_crank_proj_tpos[] = {
     184, 194, 205, 223, 241, 259, 7, 16, 77, 86, 95, 106, 118, 130, 141, 152, 163, 174,
     185, 195, 206, 224, 242, 260, 10, 19, 78, 87, 96, 107, 119, 131, 142, 153, 164, 175,
     186, 196, 207, 225, 243, 261
-};
-
-static const int slider_crank_proj_target[] = {
-    102, 157, 218, 162, 223, 169, 237, 174, 242, 181, 256, 186, 261, 102, 213, 105, 223,
-    115, 232, 118, 242, 128, 251, 131, 261, 24, 110, 25, 115, 115, 30, 122, 31, 128,
-    128, 133, 144, 198, 139, 150, 204, 42, 48, 54, 60, 49, 55, 61, 66, 56, 62, 67, 63,
-    68, 69, 80, 89, 100, 112, 124, 211, 229, 247, 85, 94, 105, 117, 129, 223, 241, 259,
-    90, 101, 113, 125, 212, 230, 248, 94, 105, 117, 129, 223, 241, 259, 102, 114, 126,
-    213, 231, 249, 105, 117, 129, 223, 241, 259, 115, 127, 214, 232, 250, 117, 129, 223,
-    241, 259, 128, 215, 233, 251, 129, 223, 241, 259, 223, 241, 259, 145, 156, 167, 178,
-    188, 199, 217, 235, 253, 157, 168, 179, 189, 200, 218, 236, 254, 169, 180, 190, 201,
-    219, 237, 255, 181, 191, 202, 220, 238, 256, 192, 203, 221, 239, 257, 204, 222, 240,
-    258, 223, 241, 259, 242, 260, 261
 };
 
 static const int slider_crank_proj_live_rows[] = {
@@ -423,8 +398,8 @@ static const modeler_plan slider_crank_plan = {
      slider_crank_step_run_ptr, slider_crank_step_runs, slider_crank_step_tpos, 191, slider_crank_step_target, 0,
      0, slider_crank_step_live_ptr, 0, 0, 0,
      0},
-    {34, 262, slider_crank_proj_perm, slider_crank_proj_rowptr, slider_crank_proj_col, slider_crank_proj_diag, 46,
-     slider_crank_proj_run_ptr, slider_crank_proj_runs, slider_crank_proj_tpos, 163, slider_crank_proj_target, 16,
+    {34, 262, slider_crank_proj_perm, slider_crank_proj_rowptr, slider_crank_proj_col, slider_crank_proj_diag, 0,
+     0, 0, slider_crank_proj_tpos, 0, 0, 16,
      slider_crank_proj_live_rows, slider_crank_proj_live_ptr, slider_crank_proj_live_pos, 1, slider_crank_proj_sym_ptr,
      slider_crank_proj_sym},
     slider_crank_m_step, slider_crank_d_step, slider_crank_g_step_b, slider_crank_g_step_t,

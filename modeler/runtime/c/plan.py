@@ -15,8 +15,9 @@ S = (I - h A)^-1 is block diagonal: A only couples the coordinates of each quate
 the blocks are the connected components of A's pattern (4x4 per body, 1x1 elsewhere) and
 S Z is stored as one small dense block per component.
 
-Each saddle matrix is factored as P A P^T = L U without pivoting, on the fill pattern of a
-symbolic elimination in a fixed order: minimum degree, except that a constraint row may only
+Each saddle matrix is factored as P A P^T = L U (the symmetric projection matrix as
+L D L^T on the same storage) without pivoting, on the fill pattern of a symbolic
+elimination in a fixed order: minimum degree, except that a constraint row may only
 be eliminated after every velocity coordinate it touches, or that order with all velocity
 coordinates first, whichever the cost model says is cheaper. The (1,1) block is a perturbed
 mass matrix, so the velocity pivots are nonzero, and a constraint row's pivot is then an
@@ -127,6 +128,11 @@ class Factor:
     def nnz(self) -> int:
         return len(self.col)
 
+    @property
+    def update_flops(self) -> int:
+        """Multiply-adds of one factorisation as the runtime does it (L D L^T: about half)."""
+        return sum(self.sym[2::4]) if self.symmetric else self.flops
+
     def pos(self, i: int, j: int) -> int:
         """Storage position of original entry (i, j); it must be in the pattern."""
         return self.position[(i, j)]
@@ -225,9 +231,8 @@ COST_PER_TARGET_NS, COST_PER_FLOP_NS = 2.2, 0.33
 
 def factor_cost_ns(f: Factor) -> float:
     """Estimated time of one factorisation with ``f`` (cost model above)."""
-    if f.symmetric:
-        return COST_PER_TARGET_NS * (len(f.sym) // 4) + COST_PER_FLOP_NS * sum(f.sym[2::4])
-    return COST_PER_TARGET_NS * len(f.target) + COST_PER_FLOP_NS * f.flops
+    targets = len(f.sym) // 4 if f.symmetric else len(f.target)
+    return COST_PER_TARGET_NS * targets + COST_PER_FLOP_NS * f.update_flops
 
 
 def order_and_fill(n: int, n_z: int, entries: set[tuple[int, int]],
