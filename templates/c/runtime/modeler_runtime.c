@@ -360,11 +360,11 @@ static void assemble_projection(modeler_sim* s) {
         for (k = 0; k < s->m->n_z; ++k) s->fp[pl->eye_proj[k]] = 1.0;
     } else {
         const int n_m = s->m->dynamics->nnz_out(0);
-        for (k = 0; k < n_m; ++k) s->fp[pl->m_proj[k]] += s->M[k];
+        for (k = 0; k < n_m; ++k) s->fp[pl->m_proj[k]] = s->M[k];
     }
     for (k = 0; k < n_g; ++k) {
-        s->fp[pl->g_proj_b[k]] += s->G[k];
-        s->fp[pl->g_proj_t[k]] += s->G[k];
+        s->fp[pl->g_proj_b[k]] = s->G[k];
+        s->fp[pl->g_proj_t[k]] = s->G[k];
     }
 }
 
@@ -416,12 +416,14 @@ static void assemble_step(modeler_sim* s) {
     const int n_G = sp_nnz(s->sp_G);
     double* fs = s->fs;
     int k;
+    /* M and G land on distinct entries of their own (stores, not read-modify-writes);
+     * D and K S Z add to the velocity block */
     for (k = 0; k < pl->step.nnz; ++k) fs[k] = 0.0;
-    for (k = 0; k < n_m; ++k) fs[pl->m_step[k]] += s->M[k];
+    for (k = 0; k < n_m; ++k) fs[pl->m_step[k]] = s->M[k];
     for (k = 0; k < n_d; ++k) fs[pl->d_step[k]] -= h * s->D[k];
     for (k = 0; k < n_G; ++k) {
-        fs[pl->g_step_b[k]] += s->G[k];
-        fs[pl->g_step_t[k]] += s->G[k];
+        fs[pl->g_step_b[k]] = s->G[k];
+        fs[pl->g_step_t[k]] = s->G[k];
     }
     add_products(&pl->ksz, s->K, s->sz, -h2, fs);
     if (s->opt.velocity_linearised) add_products(&pl->csz, s->C, s->sz, h, fs);
