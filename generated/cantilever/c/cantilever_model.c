@@ -464,6 +464,18 @@ static const int cantilever_k_rows_col[] = {
     7, 8, 9, 10, 11, 12, 13, 14, 16, 17, 18
 };
 
+static const int cantilever_c_rows_ptr[] = {
+    0, 0, 0, 0, 4, 8, 12
+};
+
+static const int cantilever_c_rows_pos[] = {
+    0, 3, 6, 9, 1, 4, 7, 10, 2, 5, 8, 11
+};
+
+static const int cantilever_c_rows_col[] = {
+    3, 4, 5, 6, 3, 4, 5, 6, 3, 4, 5, 6
+};
+
 static const int cantilever_z_rows_ptr[] = {
     0, 1, 2, 3, 6, 9, 12, 15, 16, 17, 18, 19, 20, 21, 22, 23, 24, 25, 26, 27
 };
@@ -496,6 +508,7 @@ static const modeler_plan cantilever_plan = {
     {9, cantilever_csz_ptr, cantilever_csz_dest, cantilever_csz},
     {6, cantilever_g_rows_ptr, cantilever_g_rows_pos, cantilever_g_rows_col},
     {18, cantilever_k_rows_ptr, cantilever_k_rows_pos, cantilever_k_rows_col},
+    {6, cantilever_c_rows_ptr, cantilever_c_rows_pos, cantilever_c_rows_col},
     {19, cantilever_z_rows_ptr, cantilever_z_rows_pos, cantilever_z_rows_col},
     cantilever_m_proj, cantilever_eye_proj, cantilever_g_proj_b, cantilever_g_proj_t,
 };

@@ -310,6 +310,22 @@ static const int double_pendulum_k_rows_ptr[] = {
     0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0
 };
 
+static const int double_pendulum_c_rows_ptr[] = {
+    0, 4, 8, 12, 16, 20, 28, 36, 44, 52, 60
+};
+
+static const int double_pendulum_c_rows_pos[] = {
+    0, 10, 20, 30, 1, 11, 21, 31, 2, 12, 22, 32, 3, 13, 23, 33, 4, 14, 24, 34, 5, 15,
+    25, 35, 40, 45, 50, 55, 6, 16, 26, 36, 41, 46, 51, 56, 7, 17, 27, 37, 42, 47, 52,
+    57, 8, 18, 28, 38, 43, 48, 53, 58, 9, 19, 29, 39, 44, 49, 54, 59
+};
+
+static const int double_pendulum_c_rows_col[] = {
+    3, 4, 5, 6, 3, 4, 5, 6, 3, 4, 5, 6, 3, 4, 5, 6, 3, 4, 5, 6, 3, 4, 5, 6, 10, 11, 12,
+    13, 3, 4, 5, 6, 10, 11, 12, 13, 3, 4, 5, 6, 10, 11, 12, 13, 3, 4, 5, 6, 10, 11, 12,
+    13, 3, 4, 5, 6, 10, 11, 12, 13
+};
+
 static const int double_pendulum_z_rows_ptr[] = {
     0, 1, 2, 3, 6, 9, 12, 15, 16, 17, 18, 21, 24, 27, 30
 };
@@ -342,6 +358,7 @@ static const modeler_plan double_pendulum_plan = {
     {45, double_pendulum_csz_ptr, double_pendulum_csz_dest, double_pendulum_csz},
     {10, double_pendulum_g_rows_ptr, double_pendulum_g_rows_pos, double_pendulum_g_rows_col},
     {12, double_pendulum_k_rows_ptr, 0, 0},
+    {10, double_pendulum_c_rows_ptr, double_pendulum_c_rows_pos, double_pendulum_c_rows_col},
     {14, double_pendulum_z_rows_ptr, double_pendulum_z_rows_pos, double_pendulum_z_rows_col},
     double_pendulum_m_proj, double_pendulum_eye_proj, double_pendulum_g_proj_b, double_pendulum_g_proj_t,
 };

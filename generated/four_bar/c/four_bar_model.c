@@ -417,6 +417,27 @@ static const int four_bar_k_rows_ptr[] = {
     0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0
 };
 
+static const int four_bar_c_rows_ptr[] = {
+    0, 4, 8, 12, 16, 20, 28, 36, 44, 52, 60, 74, 88, 92, 96, 100, 104, 108
+};
+
+static const int four_bar_c_rows_pos[] = {
+    0, 10, 20, 30, 1, 11, 21, 31, 2, 12, 22, 32, 3, 13, 23, 33, 4, 14, 24, 34, 5, 15,
+    25, 35, 46, 53, 60, 67, 6, 16, 26, 36, 47, 54, 61, 68, 7, 17, 27, 37, 48, 55, 62,
+    69, 8, 18, 28, 38, 49, 56, 63, 70, 9, 19, 29, 39, 50, 57, 64, 71, 40, 42, 44, 51,
+    58, 65, 72, 74, 76, 78, 80, 87, 94, 101, 41, 43, 45, 52, 59, 66, 73, 75, 77, 79, 81,
+    88, 95, 102, 82, 89, 96, 103, 83, 90, 97, 104, 84, 91, 98, 105, 85, 92, 99, 106, 86,
+    93, 100, 107
+};
+
+static const int four_bar_c_rows_col[] = {
+    3, 4, 5, 6, 3, 4, 5, 6, 3, 4, 5, 6, 3, 4, 5, 6, 3, 4, 5, 6, 3, 4, 5, 6, 10, 11, 12,
+    13, 3, 4, 5, 6, 10, 11, 12, 13, 3, 4, 5, 6, 10, 11, 12, 13, 3, 4, 5, 6, 10, 11, 12,
+    13, 3, 4, 5, 6, 10, 11, 12, 13, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20,
+    7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20, 17, 18, 19, 20, 17, 18, 19, 20,
+    17, 18, 19, 20, 17, 18, 19, 20, 17, 18, 19, 20
+};
+
 static const int four_bar_z_rows_ptr[] = {
     0, 1, 2, 3, 6, 9, 12, 15, 16, 17, 18, 21, 24, 27, 30, 31, 32, 33, 36, 39, 42, 45
 };
@@ -450,6 +471,7 @@ static const modeler_plan four_bar_plan = {
     {84, four_bar_csz_ptr, four_bar_csz_dest, four_bar_csz},
     {17, four_bar_g_rows_ptr, four_bar_g_rows_pos, four_bar_g_rows_col},
     {18, four_bar_k_rows_ptr, 0, 0},
+    {17, four_bar_c_rows_ptr, four_bar_c_rows_pos, four_bar_c_rows_col},
     {21, four_bar_z_rows_ptr, four_bar_z_rows_pos, four_bar_z_rows_col},
     four_bar_m_proj, four_bar_eye_proj, four_bar_g_proj_b, four_bar_g_proj_t,
 };

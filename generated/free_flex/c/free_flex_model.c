@@ -338,6 +338,10 @@ static const int free_flex_k_rows_col[] = {
     19, 20, 18, 19, 21, 7, 8, 10, 11, 13, 14, 15, 17, 18, 19, 22
 };
 
+static const int free_flex_c_rows_ptr[] = {
+    0
+};
+
 static const int free_flex_z_rows_ptr[] = {
     0, 1, 2, 3, 6, 9, 12, 15, 16, 17, 18, 19, 20, 21, 22, 23, 24, 25, 26, 27, 28, 29,
     30, 31
@@ -371,6 +375,7 @@ static const modeler_plan free_flex_plan = {
     {0, 0, 0, 0},
     {0, free_flex_g_rows_ptr, 0, 0},
     {22, free_flex_k_rows_ptr, free_flex_k_rows_pos, free_flex_k_rows_col},
+    {0, free_flex_c_rows_ptr, 0, 0},
     {23, free_flex_z_rows_ptr, free_flex_z_rows_pos, free_flex_z_rows_col},
     free_flex_m_proj, free_flex_eye_proj, 0, 0,
 };

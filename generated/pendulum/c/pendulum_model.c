@@ -216,6 +216,18 @@ static const int pendulum_k_rows_ptr[] = {
     0, 0, 0, 0, 0, 0, 0
 };
 
+static const int pendulum_c_rows_ptr[] = {
+    0, 4, 8, 12, 16, 20
+};
+
+static const int pendulum_c_rows_pos[] = {
+    0, 5, 10, 15, 1, 6, 11, 16, 2, 7, 12, 17, 3, 8, 13, 18, 4, 9, 14, 19
+};
+
+static const int pendulum_c_rows_col[] = {
+    3, 4, 5, 6, 3, 4, 5, 6, 3, 4, 5, 6, 3, 4, 5, 6, 3, 4, 5, 6
+};
+
 static const int pendulum_z_rows_ptr[] = {
     0, 1, 2, 3, 6, 9, 12, 15
 };
@@ -246,6 +258,7 @@ static const modeler_plan pendulum_plan = {
     {15, pendulum_csz_ptr, pendulum_csz_dest, pendulum_csz},
     {5, pendulum_g_rows_ptr, pendulum_g_rows_pos, pendulum_g_rows_col},
     {6, pendulum_k_rows_ptr, 0, 0},
+    {5, pendulum_c_rows_ptr, pendulum_c_rows_pos, pendulum_c_rows_col},
     {7, pendulum_z_rows_ptr, pendulum_z_rows_pos, pendulum_z_rows_col},
     pendulum_m_proj, pendulum_eye_proj, pendulum_g_proj_b, pendulum_g_proj_t,
 };

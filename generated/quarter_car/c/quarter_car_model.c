@@ -446,6 +446,24 @@ static const int quarter_car_k_rows_col[] = {
     13, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13
 };
 
+static const int quarter_car_c_rows_ptr[] = {
+    0, 0, 0, 4, 8, 12, 26, 40, 54, 68, 82
+};
+
+static const int quarter_car_c_rows_pos[] = {
+    15, 23, 31, 39, 16, 24, 32, 40, 17, 25, 33, 41, 0, 5, 10, 18, 26, 34, 42, 47, 52,
+    57, 62, 67, 72, 77, 1, 6, 11, 19, 27, 35, 43, 48, 53, 58, 63, 68, 73, 78, 2, 7, 12,
+    20, 28, 36, 44, 49, 54, 59, 64, 69, 74, 79, 3, 8, 13, 21, 29, 37, 45, 50, 55, 60,
+    65, 70, 75, 80, 4, 9, 14, 22, 30, 38, 46, 51, 56, 61, 66, 71, 76, 81
+};
+
+static const int quarter_car_c_rows_col[] = {
+    3, 4, 5, 6, 3, 4, 5, 6, 3, 4, 5, 6, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 0,
+    1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12,
+    13, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10,
+    11, 12, 13
+};
+
 static const int quarter_car_z_rows_ptr[] = {
     0, 1, 2, 3, 6, 9, 12, 15, 16, 17, 18, 21, 24, 27, 30
 };
@@ -478,6 +496,7 @@ static const modeler_plan quarter_car_plan = {
     {69, quarter_car_csz_ptr, quarter_car_csz_dest, quarter_car_csz},
     {10, quarter_car_g_rows_ptr, quarter_car_g_rows_pos, quarter_car_g_rows_col},
     {12, quarter_car_k_rows_ptr, quarter_car_k_rows_pos, quarter_car_k_rows_col},
+    {10, quarter_car_c_rows_ptr, quarter_car_c_rows_pos, quarter_car_c_rows_col},
     {14, quarter_car_z_rows_ptr, quarter_car_z_rows_pos, quarter_car_z_rows_col},
     quarter_car_m_proj, quarter_car_eye_proj, quarter_car_g_proj_b, quarter_car_g_proj_t,
 };

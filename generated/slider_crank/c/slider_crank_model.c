@@ -374,6 +374,23 @@ static const int slider_crank_k_rows_col[] = {
     3, 4, 5, 6, 3, 5, 3, 4, 5, 6, 14, 15, 16, 14, 15, 16, 14, 15, 16
 };
 
+static const int slider_crank_c_rows_ptr[] = {
+    0, 4, 8, 12, 16, 20, 28, 36, 44, 48, 52, 56, 56, 56, 60, 64, 68
+};
+
+static const int slider_crank_c_rows_pos[] = {
+    0, 8, 16, 24, 1, 9, 17, 25, 2, 10, 18, 26, 3, 11, 19, 27, 4, 12, 20, 28, 5, 13, 21,
+    29, 32, 38, 44, 50, 6, 14, 22, 30, 33, 39, 45, 51, 7, 15, 23, 31, 34, 40, 46, 52,
+    35, 41, 47, 53, 36, 42, 48, 54, 37, 43, 49, 55, 56, 59, 62, 65, 57, 60, 63, 66, 58,
+    61, 64, 67
+};
+
+static const int slider_crank_c_rows_col[] = {
+    3, 4, 5, 6, 3, 4, 5, 6, 3, 4, 5, 6, 3, 4, 5, 6, 3, 4, 5, 6, 3, 4, 5, 6, 10, 11, 12,
+    13, 3, 4, 5, 6, 10, 11, 12, 13, 3, 4, 5, 6, 10, 11, 12, 13, 10, 11, 12, 13, 10, 11,
+    12, 13, 10, 11, 12, 13, 17, 18, 19, 20, 17, 18, 19, 20, 17, 18, 19, 20
+};
+
 static const int slider_crank_z_rows_ptr[] = {
     0, 1, 2, 3, 6, 9, 12, 15, 16, 17, 18, 21, 24, 27, 30, 31, 32, 33, 36, 39, 42, 45
 };
@@ -407,6 +424,7 @@ static const modeler_plan slider_crank_plan = {
     {51, slider_crank_csz_ptr, slider_crank_csz_dest, slider_crank_csz},
     {16, slider_crank_g_rows_ptr, slider_crank_g_rows_pos, slider_crank_g_rows_col},
     {18, slider_crank_k_rows_ptr, slider_crank_k_rows_pos, slider_crank_k_rows_col},
+    {16, slider_crank_c_rows_ptr, slider_crank_c_rows_pos, slider_crank_c_rows_col},
     {21, slider_crank_z_rows_ptr, slider_crank_z_rows_pos, slider_crank_z_rows_col},
     slider_crank_m_proj, slider_crank_eye_proj, slider_crank_g_proj_b, slider_crank_g_proj_t,
 };

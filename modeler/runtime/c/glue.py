@@ -13,7 +13,7 @@ from modeler.codegen.errors import CodegenError
 from modeler.codegen.templating import render_template
 from modeler.codegen.text import pack
 
-from .plan import Factor, Pattern, Plan, Rows, make_plan
+from .plan import Factor, Pattern, Plan, Products, Rows, make_plan
 
 #: Kernels the runtime calls, in the order of the modeler_model fields.
 RUNTIME_KERNELS: tuple[str, ...] = ("inputs", "dynamics", "constraints", "constraints_g",
@@ -67,17 +67,10 @@ def render_glue(model_ir) -> dict[str, str]:
                                                                 f.sym_ptr if f.sym else []),
                 "sym": array(f"{name}_sym", f.sym)}
 
-    def grouped(name: str, triples: list[tuple[int, int, int]]) -> dict[str, Any]:
-        """(dest, a, b) sorted by dest -> one group of pairs (a, b) per dest."""
-        dest, ptr, pairs = [], [], []
-        for d, a, b in triples:
-            if not dest or dest[-1] != d:
-                dest.append(d)
-                ptr.append(len(pairs) // 2)
-            pairs += [a, b]
-        ptr.append(len(pairs) // 2)
-        return {"n": len(dest), "ptr": array(f"{name}_ptr", ptr if dest else []),
-                "dest": array(f"{name}_dest", dest), "pairs": array(name, pairs)}
+    def products(name: str, pr: Products) -> dict[str, Any]:
+        return {"n": len(pr.dest), "ptr": array(f"{name}_ptr", pr.ptr if pr.dest else []),
+                "dest": array(f"{name}_dest", pr.dest),
+                "pairs": array(name, [v for pair in pr.pairs for v in pair])}
 
     def by_rows(name: str, rows: Rows) -> dict[str, Any]:
         return {"n": len(rows.ptr) - 1, "ptr": array(f"{name}_rows_ptr", rows.ptr),
@@ -100,7 +93,7 @@ def render_glue(model_ir) -> dict[str, str]:
         "kernel_index": {k: names.index(k) for k in RUNTIME_KERNELS},
         "runtime_kernels": RUNTIME_KERNELS,
         "controllers": names.index("controllers") if "controllers" in names else None,
-        "constraints_gt": names.index("constraints_gt") if "controllers" in names else None,
+        "constraints_gt": names.index("constraints_gt") if "constraints_gt" in names else None,
         "n_signals": meta.get("n_signals", meta["n_u"]),
         "n_ctrl_out": sum(len(c["outputs"]) for c in meta.get("controllers", [])),
         "n_ctrl_states": sum(len(c["states"]) for c in meta.get("controllers", [])),
@@ -112,10 +105,10 @@ def render_glue(model_ir) -> dict[str, str]:
             "eye_proj", "g_proj_b", "g_proj_t")},
         "step": factor("step", plan.step),
         "proj": factor("proj", plan.proj),
-        "ksz": grouped("ksz", plan.ksz),
-        "csz": grouped("csz", plan.csz),
+        "ksz": products("ksz", plan.ksz),
+        "csz": products("csz", plan.csz),
         **{f"{name}_rows": by_rows(name, getattr(plan, f"{name}_rows"))
-           for name in ("g", "k", "z")},
+           for name in ("g", "k", "c", "z")},
     }
     context["arrays"] = arrays
     return {

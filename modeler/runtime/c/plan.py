@@ -159,6 +159,27 @@ class Rows:
 
 
 @dataclass
+class Products:
+    """Sums of products a[i] b[j] into storage entries, one group per destination:
+    group g adds to entry dest[g] the pairs (a index, b index) pairs[ptr[g]:ptr[g+1]]."""
+
+    dest: list[int]
+    ptr: list[int]
+    pairs: list[tuple[int, int]]
+
+    @classmethod
+    def of(cls, triples: list[tuple[int, int, int]]) -> Products:
+        """From (destination, a index, b index) triples (grouped by sorting)."""
+        dest, ptr, pairs = [], [], []
+        for d, a, b in sorted(triples):
+            if not dest or dest[-1] != d:
+                dest.append(d)
+                ptr.append(len(pairs))
+            pairs.append((a, b))
+        return cls(dest, ptr + [len(pairs)], pairs)
+
+
+@dataclass
 class Plan:
     """All index arrays the C runtime needs for one model (see module docstring)."""
 
@@ -183,16 +204,17 @@ class Plan:
     d_step: list[int]
     g_step_b: list[int]         # G (i, j) -> B entry (n_z + i, j)
     g_step_t: list[int]         # G (i, j) -> G^T entry (j, n_z + i)
-    ksz: list[tuple[int, int, int]]   # (dest, K nonzero, S Z entry): T -= h^2 K SZ
-    csz: list[tuple[int, int, int]]   # (dest, C nonzero, S Z entry): B += h C SZ
+    ksz: Products               # (K nonzero, S Z entry) per step entry: T -= h^2 K SZ
+    csz: Products               # (C nonzero, S Z entry) per step entry: B += h C SZ
     # projection matrix assembly
     m_proj: list[int]
     eye_proj: list[int]         # diagonal (i, i), i < n_z
     g_proj_b: list[int]
     g_proj_t: list[int]
-    # G, K and the constraints kernel's Z by rows (products with vectors)
+    # G, K, C and the constraints kernel's Z by rows (products with vectors)
     g_rows: Rows
     k_rows: Rows
+    c_rows: Rows
     z_rows: Rows
 
     @property
@@ -375,8 +397,8 @@ def make_plan(meta: dict, sparsity: dict[str, dict[str, Pattern]]) -> Plan:
     proj_entries |= {(n_z + i, j) for i, j in g_entries} | {(j, n_z + i) for i, j in g_entries}
     proj = order_and_fill(n_z + n_g, n_z, proj_entries, zero_top=True, symmetric=True)
 
-    def triples(prod: list[tuple[int, int, int]], f: Factor) -> list[tuple[int, int, int]]:
-        return sorted((f.pos(i, sz_col[s]), k, s) for i, k, s in prod)
+    def products(prod: list[tuple[int, int, int]], f: Factor) -> Products:
+        return Products.of([(f.pos(i, sz_col[s]), k, s) for i, k, s in prod])
 
     return Plan(
         n_x=n_x, n_z=n_z, n_g=n_g,
@@ -387,10 +409,10 @@ def make_plan(meta: dict, sparsity: dict[str, dict[str, Pattern]]) -> Plan:
         d_step=[step.pos(i, j) for i, j in D.entries()],
         g_step_b=[step.pos(n_z + i, j) for i, j in g_entries],
         g_step_t=[step.pos(j, n_z + i) for i, j in g_entries],
-        ksz=triples(ksz, step), csz=triples(csz, step),
+        ksz=products(ksz, step), csz=products(csz, step),
         m_proj=[proj.pos(i, j) for i, j in M.entries()],
         eye_proj=[proj.pos(i, i) for i in range(n_z)],
         g_proj_b=[proj.pos(n_z + i, j) for i, j in g_entries],
         g_proj_t=[proj.pos(j, n_z + i) for i, j in g_entries],
-        g_rows=Rows.of(G), k_rows=Rows.of(K), z_rows=Rows.of(con["Z"]),
+        g_rows=Rows.of(G), k_rows=Rows.of(K), c_rows=Rows.of(C), z_rows=Rows.of(con["Z"]),
     )

@@ -32,6 +32,23 @@ static inline double row_max_abs(const double* MODELER_RESTRICT v, int begin, in
     return m2 > m0 ? m2 : m0;
 }
 
+/* Pivot k: nonzero relative to w[k], the max |entry| of its original row? Then the
+ * diagonal keeps 1 / u_kk from here on (one division per pivot: the multipliers and the
+ * solves multiply by it) and 1 is returned; else 0, with w zeroed for the caller's return.
+ * w[k] is zeroed either way (w is returned zeroed). */
+static int invert_pivot(const modeler_factor_plan* f, double* val, double* w, int k) {
+    const int d = f->diag[k];
+    const double scale = w[k];
+    int i;
+    w[k] = 0.0;
+    if (fabs(val[d]) <= 1e-14 * scale) {
+        for (i = k + 1; i < f->n; ++i) w[i] = 0.0;
+        return 0;
+    }
+    val[d] = 1.0 / val[d];
+    return 1;
+}
+
 int modeler_lu_factor(const modeler_factor_plan* f, double* val, double* w) {
     const int* rowptr = f->rowptr;
     const int* diag = f->diag;
@@ -48,18 +65,9 @@ int modeler_lu_factor(const modeler_factor_plan* f, double* val, double* w) {
      * time for all rows i, its length fixed, so the short inner loops predict well. */
     for (k = 0; k < f->n; ++k) {
         const int d = diag[k], end = rowptr[k + 1];
-        const double ukk = val[d];
-        const double scale = w[k];
         double rkk;
-        w[k] = 0.0;
-        if (fabs(ukk) <= 1e-14 * scale) {
-            for (i = k + 1; i < f->n; ++i) w[i] = 0.0;
-            return f->perm[k];
-        }
-        /* one division per pivot: the multipliers and the solve multiply by 1 / u_kk,
-         * which the diagonal keeps from here on */
-        rkk = 1.0 / ukk;
-        val[d] = rkk;
+        if (!invert_pivot(f, val, w, k)) return f->perm[k];
+        rkk = val[d];
         for (q = d + 1; q < end; ++q) val[tpos[q]] *= rkk;
         for (r = run_ptr[k]; r < run_ptr[k + 1]; ++r) {
             const double* MODELER_RESTRICT src = val + runs[2 * r];
@@ -110,17 +118,10 @@ int modeler_ldl_factor(const modeler_factor_plan* f, double* val, double* w) {
     for (i = 0; i < f->n; ++i) w[i] = row_max_abs(val, rowptr[i], rowptr[i + 1]);
     for (k = 0; k < f->n; ++k) {
         const int d = diag[k], end = rowptr[k + 1];
-        const double ukk = val[d];
-        const double scale = w[k];
         double rkk;
-        w[k] = 0.0;
-        if (fabs(ukk) <= 1e-14 * scale) {
-            for (i = k + 1; i < f->n; ++i) w[i] = 0.0;
-            return f->perm[k];
-        }
-        rkk = 1.0 / ukk;
-        val[d] = rkk;
-        for (q = d + 1; q < end; ++q) val[tpos[q]] = val[q] * rkk;
+        if (!invert_pivot(f, val, w, k)) return f->perm[k];
+        rkk = val[d];
+        for (q = d + 1; q < end; ++q) val[tpos[q]] = val[q] * rkk;   /* l_ik = u_ki / u_kk */
         for (t = f->sym_ptr[k]; t < f->sym_ptr[k + 1]; ++t) {
             const int* e = f->sym + 4 * t;
             double* MODELER_RESTRICT dst = val + e[0];

@@ -52,7 +52,6 @@ static void scatter(const int* sp, const double* nz, double* dense, int n) {
     for (k = 0; k < nnz; ++k) dense[row[k]] = nz[k];
 }
 
-/* y += alpha A v for a CSC matrix A */
 /* y += alpha A v with A by rows (r: its row view, nz: its nonzeros): one sum in a
  * register per row, so the terms of a row do not wait on each other's stores */
 static void rows_matvec_add(const modeler_rows* r, const double* nz, double alpha,
@@ -75,16 +74,6 @@ static void add_products(const modeler_products* pr, const double* a, const doub
             acc += a[pr->pairs[2 * t]] * b[pr->pairs[2 * t + 1]];
         }
         y[pr->dest[g]] += alpha * acc;
-    }
-}
-
-static void matvec_add(const int* sp, const double* nz, double alpha, const double* v,
-                       double* y) {
-    const int* colind = sp_colind(sp);
-    const int* row = sp_row(sp);
-    int j, k;
-    for (j = 0; j < sp[1]; ++j) {
-        for (k = colind[j]; k < colind[j + 1]; ++k) y[row[k]] += alpha * nz[k] * v[j];
     }
 }
 
@@ -302,7 +291,6 @@ int modeler_init(modeler_sim* s, const modeler_model* m, const modeler_options* 
     s->sp_g = m->constraints->sparsity_out(0);
     s->sp_G = m->constraints->sparsity_out(1);
     s->sp_gt = m->constraints->sparsity_out(2);
-    s->sp_C = m->constraints_jac_x->sparsity_out(0);
     s->sp_y = m->outputs->sparsity_out(0);
     s->sp_u = m->inputs->sparsity_out(0);
     s->sp_du = m->inputs->sparsity_out(1);
@@ -398,6 +386,12 @@ static int projection_solve(modeler_sim* s, int* index) {
     return code == MODELER_OK ? projection_backsolve(s) : code;
 }
 
+/* x += Z ds with the constraints kernel's Z (s->Zc, at x), quaternions renormalised */
+static void move_along(modeler_sim* s, double* x, const double* ds) {
+    rows_matvec_add(&s->m->plan->z_rows, s->Zc, 1.0, ds, x);
+    normalize_quaternions(s->m, x);
+}
+
 /* s->vg = G z + g_t with the current constraint values */
 static void velocity_residual(modeler_sim* s, const double* z) {
     scatter(s->sp_gt, s->gt, s->vg, s->m->n_g);
@@ -434,7 +428,7 @@ static void assemble_step(modeler_sim* s) {
     rows_matvec_add(&pl->k_rows, s->K, h2, s->vx, s->rhs);
     velocity_residual(s, s->z);
     for (k = 0; k < n_g; ++k) s->rhs[n_z + k] = -s->vg[k];
-    if (s->opt.velocity_linearised) matvec_add(s->sp_C, s->C, -h, s->vx, s->rhs + n_z);
+    if (s->opt.velocity_linearised) rows_matvec_add(&pl->c_rows, s->C, -h, s->vx, s->rhs + n_z);
 }
 
 int modeler_step(modeler_sim* s, modeler_status* st) {
@@ -514,10 +508,7 @@ int modeler_step(modeler_sim* s, modeler_status* st) {
         scatter(s->sp_g, s->g, s->vg, n_g);
         code = projection_backsolve(s);
         if (code != MODELER_OK) break;
-        for (k = 0; k < n_x; ++k) s->vx[k] = 0.0;
-        rows_matvec_add(&m->plan->z_rows, s->Zc, 1.0, s->sol, s->vx);
-        for (k = 0; k < n_x; ++k) s->xs[k] += s->vx[k];
-        normalize_quaternions(m, s->xs);
+        move_along(s, s->xs, s->sol);
         lap(s, MODELER_T_PROJ_SOLVE);
         /* the simplified projection needs G again only at the projected pose */
         if (s->opt.projection_newton || it + 1 == s->opt.projection_iterations) {
@@ -611,10 +602,7 @@ static int initial_state(modeler_sim* s, double t0, const double* x0, const doub
         if (res <= s->opt.initial_tol) break;
         code = projection_solve(s, &index);
         if (code != MODELER_OK) break;
-        for (k = 0; k < n_x; ++k) s->vx[k] = 0.0;
-        rows_matvec_add(&m->plan->z_rows, s->Zc, 1.0, s->sol, s->vx);
-        for (k = 0; k < n_x; ++k) s->x[k] += s->vx[k];
-        normalize_quaternions(m, s->x);
+        move_along(s, s->x, s->sol);
         eval_constraints(s, t0, s->x, s->z);
         scatter(s->sp_g, s->g, s->vg, n_g);
         res = max_abs(s->vg, n_g);

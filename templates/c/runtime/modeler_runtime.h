@@ -126,8 +126,8 @@ typedef struct modeler_plan {
     const int* g_step_t;
     modeler_products ksz;   /* step entry -= h^2 (K nonzero) (S Z entry) */
     modeler_products csz;   /* step entry += h (C nonzero) (S Z entry) */
-    /* G, K and the constraints kernel's Z by rows, for the products with vectors */
-    modeler_rows g_rows, k_rows, z_rows;
+    /* G, K, C and the constraints kernel's Z by rows, for the products with vectors */
+    modeler_rows g_rows, k_rows, c_rows, z_rows;
     /* projection matrix */
     const int* m_proj;
     const int* eye_proj;
@@ -242,7 +242,7 @@ typedef struct modeler_sim {
     /* kernel outputs (nonzeros) */
     double *M, *f, *Z, *A, *K, *D, *g, *G, *gt, *Zc, *C;
     /* kernel patterns (CasADi compressed) */
-    const int *sp_f, *sp_Z, *sp_A, *sp_g, *sp_G, *sp_gt, *sp_C, *sp_y, *sp_u,
+    const int *sp_f, *sp_Z, *sp_A, *sp_g, *sp_G, *sp_gt, *sp_y, *sp_u,
         *sp_du;
     /* linear algebra */
     double *ablk, *sz, *fs, *fp, *w, *ly, *rhs, *sol, *vx, *vz, *vg, *dense_g;
