@@ -348,10 +348,10 @@ def test_plan_keeps_the_cheaper_of_the_two_orders():
     G = patterns["constraints"]["G"].entries()
     proj_entries = ({(i, i) for i in range(n_z)} | set(patterns["dynamics"]["M"].entries())
                     | {(n_z + i, j) for i, j in G} | {(j, n_z + i) for i, j in G})
-    md = P._fill(n, proj_entries, P._min_degree(n, n_z, proj_entries), n_z)
+    md = P._fill(n, proj_entries, P._min_degree(n, n_z, proj_entries), n_z, symmetric=True)
     assert max(plan.proj.perm[:n_z]) < n_z        # velocity coordinates first
     assert (plan.proj.nnz, plan.proj.flops) == (md.nnz, md.flops)
-    assert len(plan.proj.target) < len(md.target)
+    assert len(plan.proj.sym) < len(md.sym)       # fewer (destination, source) updates
     assert P.factor_cost_ns(plan.proj) < P.factor_cost_ns(md)
     assert max(plan.step.perm[:n_z]) >= n_z       # the step interleaves constraint rows
 
@@ -368,7 +368,7 @@ def test_symmetric_factor_plan_solves_the_projection_matrix():
     derivation = derive(load_model("chain", {"n": "6"}))
     meta = derivation.kernel_set.meta
     f = P.make_plan(meta, patterns_of_ir(lower(derivation.kernel_set))).proj
-    assert f.symmetric and sum(f.sym[2::4]) < 0.7 * f.flops
+    assert f.symmetric and f.update_flops < 0.7 * f.flops
     rng = np.random.default_rng(8)
     n, n_z = f.n, meta["n_z"]
     dense = np.zeros((n, n))

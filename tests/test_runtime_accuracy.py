@@ -146,7 +146,6 @@ def worst_residuals(built, params, res) -> tuple[float, float]:
     return worst_g, worst_v
 
 
-
 SHIPPED = [("pendulum", {}), ("double_pendulum", {}), ("slider_crank", {}), ("four_bar", {}),
            ("quarter_car", {}), ("chain", {})]
 

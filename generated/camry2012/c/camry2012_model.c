@@ -1434,10 +1434,6 @@ static const int camry2012_step_target[] = {
     4296
 };
 
-static const int camry2012_step_live_ptr[] = {
-    0
-};
-
 static const int camry2012_proj_perm[] = {
     52, 53, 54, 64, 65, 66, 76, 77, 78, 88, 89, 90, 94, 95, 96, 56, 68, 80, 92, 55, 57,
     67, 69, 79, 81, 91, 93, 97, 98, 99, 46, 47, 48, 58, 59, 60, 70, 71, 72, 82, 83, 84,
@@ -3473,7 +3469,7 @@ static const modeler_plan camry2012_plan = {
     camry2012_sz_col,
     {141, 4297, camry2012_step_perm, camry2012_step_rowptr, camry2012_step_col, camry2012_step_diag, 260,
      camry2012_step_run_ptr, camry2012_step_runs, camry2012_step_tpos, 3630, camry2012_step_target, 0,
-     0, camry2012_step_live_ptr, 0, 0, 0,
+     0, 0, 0, 0, 0,
      0},
     {141, 3279, camry2012_proj_perm, camry2012_proj_rowptr, camry2012_proj_col, camry2012_proj_diag, 0,
      0, 0, camry2012_proj_tpos, 0, 0, 41,

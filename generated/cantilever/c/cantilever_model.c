@@ -224,10 +224,6 @@ static const int cantilever_step_target[] = {
     397, 406, 415, 424, 407, 416, 425, 417, 426, 427
 };
 
-static const int cantilever_step_live_ptr[] = {
-    0
-};
-
 static const int cantilever_proj_perm[] = {
     14, 6, 7, 8, 9, 10, 11, 12, 13, 15, 16, 17, 0, 1, 2, 3, 4, 5, 18, 19, 20, 21, 22,
     23
@@ -497,7 +493,7 @@ static const modeler_plan cantilever_plan = {
     cantilever_sz_col,
     {24, 428, cantilever_step_perm, cantilever_step_rowptr, cantilever_step_col, cantilever_step_diag, 28,
      cantilever_step_run_ptr, cantilever_step_runs, cantilever_step_tpos, 265, cantilever_step_target, 0,
-     0, cantilever_step_live_ptr, 0, 0, 0,
+     0, 0, 0, 0, 0,
      0},
     {24, 264, cantilever_proj_perm, cantilever_proj_rowptr, cantilever_proj_col, cantilever_proj_diag, 0,
      0, 0, cantilever_proj_tpos, 0, 0, 6,

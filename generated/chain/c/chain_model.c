@@ -311,10 +311,6 @@ static const int chain_step_target[] = {
     869, 870
 };
 
-static const int chain_step_live_ptr[] = {
-    0
-};
-
 static const int chain_proj_perm[] = {
     24, 25, 26, 0, 1, 2, 6, 7, 8, 12, 13, 14, 18, 19, 20, 27, 3, 9, 15, 21, 28, 29, 4,
     5, 10, 11, 16, 17, 22, 23, 30, 31, 32, 33, 34, 35, 36, 37, 38, 39, 40, 41, 42, 43,
@@ -766,7 +762,7 @@ static const modeler_plan chain_plan = {
     chain_sz_col,
     {55, 871, chain_step_perm, chain_step_rowptr, chain_step_col, chain_step_diag, 71,
      chain_step_run_ptr, chain_step_runs, chain_step_tpos, 478, chain_step_target, 0,
-     0, chain_step_live_ptr, 0, 0, 0,
+     0, 0, 0, 0, 0,
      0},
     {55, 645, chain_proj_perm, chain_proj_rowptr, chain_proj_col, chain_proj_diag, 0,
      0, 0, chain_proj_tpos, 0, 0, 25,

@@ -170,10 +170,6 @@ static const int double_pendulum_step_target[] = {
     230, 231
 };
 
-static const int double_pendulum_step_live_ptr[] = {
-    0
-};
-
 static const int double_pendulum_proj_perm[] = {
     6, 7, 8, 0, 1, 2, 9, 3, 10, 11, 4, 5, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21
 };
@@ -347,7 +343,7 @@ static const modeler_plan double_pendulum_plan = {
     double_pendulum_sz_col,
     {22, 232, double_pendulum_step_perm, double_pendulum_step_rowptr, double_pendulum_step_col, double_pendulum_step_diag, 26,
      double_pendulum_step_run_ptr, double_pendulum_step_runs, double_pendulum_step_tpos, 124, double_pendulum_step_target, 0,
-     0, double_pendulum_step_live_ptr, 0, 0, 0,
+     0, 0, 0, 0, 0,
      0},
     {22, 210, double_pendulum_proj_perm, double_pendulum_proj_rowptr, double_pendulum_proj_col, double_pendulum_proj_diag, 0,
      0, 0, double_pendulum_proj_tpos, 0, 0, 10,

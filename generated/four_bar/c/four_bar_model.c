@@ -217,10 +217,6 @@ static const int four_bar_step_target[] = {
     336, 356, 374, 392, 337, 357, 375, 393, 358, 376, 394, 377, 395, 396
 };
 
-static const int four_bar_step_live_ptr[] = {
-    0
-};
-
 static const int four_bar_proj_perm[] = {
     0, 1, 2, 6, 7, 8, 12, 13, 14, 3, 9, 10, 11, 15, 16, 17, 30, 31, 32, 33, 34, 28, 29,
     4, 5, 18, 19, 20, 21, 22, 23, 24, 25, 26, 27
@@ -460,7 +456,7 @@ static const modeler_plan four_bar_plan = {
     four_bar_sz_col,
     {35, 397, four_bar_step_perm, four_bar_step_rowptr, four_bar_step_col, four_bar_step_diag, 49,
      four_bar_step_run_ptr, four_bar_step_runs, four_bar_step_tpos, 252, four_bar_step_target, 0,
-     0, four_bar_step_live_ptr, 0, 0, 0,
+     0, 0, 0, 0, 0,
      0},
     {35, 383, four_bar_proj_perm, four_bar_proj_rowptr, four_bar_proj_col, four_bar_proj_diag, 0,
      0, 0, four_bar_proj_tpos, 0, 0, 17,

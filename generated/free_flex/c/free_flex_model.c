@@ -184,10 +184,6 @@ static const int free_flex_step_target[] = {
     286, 301, 249, 268, 287, 302, 269, 288, 303, 289, 304, 305
 };
 
-static const int free_flex_step_live_ptr[] = {
-    0
-};
-
 static const int free_flex_proj_perm[] = {
     15, 20, 0, 1, 2, 6, 7, 8, 9, 12, 21, 10, 11, 13, 14, 16, 17, 18, 3, 4, 5, 19
 };
@@ -364,7 +360,7 @@ static const modeler_plan free_flex_plan = {
     free_flex_sz_col,
     {22, 306, free_flex_step_perm, free_flex_step_rowptr, free_flex_step_col, free_flex_step_diag, 29,
      free_flex_step_run_ptr, free_flex_step_runs, free_flex_step_tpos, 217, free_flex_step_target, 0,
-     0, free_flex_step_live_ptr, 0, 0, 0,
+     0, 0, 0, 0, 0,
      0},
     {22, 116, free_flex_proj_perm, free_flex_proj_rowptr, free_flex_proj_col, free_flex_proj_diag, 0,
      0, 0, free_flex_proj_tpos, 0, 0, 0,

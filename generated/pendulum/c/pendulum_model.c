@@ -131,10 +131,6 @@ static const int pendulum_step_target[] = {
     44, 53, 61, 69, 54, 62, 70, 63, 71, 72
 };
 
-static const int pendulum_step_live_ptr[] = {
-    0
-};
-
 static const int pendulum_proj_perm[] = {
     0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10
 };
@@ -247,7 +243,7 @@ static const modeler_plan pendulum_plan = {
     pendulum_sz_col,
     {11, 73, pendulum_step_perm, pendulum_step_rowptr, pendulum_step_col, pendulum_step_diag, 10,
      pendulum_step_run_ptr, pendulum_step_runs, pendulum_step_tpos, 31, pendulum_step_target, 0,
-     0, pendulum_step_live_ptr, 0, 0, 0,
+     0, 0, 0, 0, 0,
      0},
     {11, 65, pendulum_proj_perm, pendulum_proj_rowptr, pendulum_proj_col, pendulum_proj_diag, 0,
      0, 0, pendulum_proj_tpos, 0, 0, 5,

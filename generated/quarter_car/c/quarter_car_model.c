@@ -211,10 +211,6 @@ static const int quarter_car_step_target[] = {
     352, 374, 396, 353, 375, 397, 376, 398, 399
 };
 
-static const int quarter_car_step_live_ptr[] = {
-    0
-};
-
 static const int quarter_car_proj_perm[] = {
     2, 6, 7, 8, 0, 13, 1, 12, 9, 10, 11, 3, 4, 5, 14, 15, 16, 17, 18, 19, 20, 21
 };
@@ -485,7 +481,7 @@ static const modeler_plan quarter_car_plan = {
     quarter_car_sz_col,
     {22, 400, quarter_car_step_perm, quarter_car_step_rowptr, quarter_car_step_col, quarter_car_step_diag, 30,
      quarter_car_step_run_ptr, quarter_car_step_runs, quarter_car_step_tpos, 300, quarter_car_step_target, 0,
-     0, quarter_car_step_live_ptr, 0, 0, 0,
+     0, 0, 0, 0, 0,
      0},
     {22, 250, quarter_car_proj_perm, quarter_car_proj_rowptr, quarter_car_proj_col, quarter_car_proj_diag, 0,
      0, 0, quarter_car_proj_tpos, 0, 0, 10,

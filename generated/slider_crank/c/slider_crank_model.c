@@ -193,10 +193,6 @@ static const int slider_crank_step_target[] = {
     292, 225, 236, 255, 274, 293, 237, 256, 275, 294, 257, 276, 295, 277, 296, 297
 };
 
-static const int slider_crank_step_live_ptr[] = {
-    0
-};
-
 static const int slider_crank_proj_perm[] = {
     12, 0, 1, 2, 6, 7, 8, 13, 30, 14, 29, 3, 15, 16, 17, 31, 32, 33, 9, 10, 11, 26, 27,
     28, 4, 5, 18, 19, 20, 21, 22, 23, 24, 25
@@ -413,7 +409,7 @@ static const modeler_plan slider_crank_plan = {
     slider_crank_sz_col,
     {34, 298, slider_crank_step_perm, slider_crank_step_rowptr, slider_crank_step_col, slider_crank_step_diag, 48,
      slider_crank_step_run_ptr, slider_crank_step_runs, slider_crank_step_tpos, 191, slider_crank_step_target, 0,
-     0, slider_crank_step_live_ptr, 0, 0, 0,
+     0, 0, 0, 0, 0,
      0},
     {34, 262, slider_crank_proj_perm, slider_crank_proj_rowptr, slider_crank_proj_col, slider_crank_proj_diag, 0,
      0, 0, slider_crank_proj_tpos, 0, 0, 16,

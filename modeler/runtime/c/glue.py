@@ -48,23 +48,19 @@ def render_glue(model_ir) -> dict[str, str]:
         return symbol
 
     def factor(name: str, f: Factor) -> dict[str, Any]:
-        # the L D L^T of a symmetric matrix needs no runs or LU targets
-        run_pos, run_len, target = ([], [], []) if f.symmetric else (f.run_pos, f.run_len,
-                                                                      f.target)
-        runs = [v for r in zip(run_pos, run_len) for v in r]
+        runs = [v for r in zip(f.run_pos, f.run_len) for v in r]
         return {"n": f.n, "nnz": f.nnz, "flops": f.update_flops,
                 "perm": array(f"{name}_perm", f.perm),
                 "rowptr": array(f"{name}_rowptr", f.rowptr), "col": array(f"{name}_col", f.col),
-                "diag": array(f"{name}_diag", f.diag), "n_runs": len(run_pos),
-                "run_ptr": array(f"{name}_run_ptr", f.run_ptr if run_pos else []),
+                "diag": array(f"{name}_diag", f.diag), "n_runs": len(f.run_pos),
+                "run_ptr": array(f"{name}_run_ptr", f.run_ptr),
                 "runs": array(f"{name}_runs", runs),
-                "tpos": array(f"{name}_tpos", f.tpos), "n_target": len(target),
-                "target": array(f"{name}_target", target), "n_live": len(f.live_rows),
+                "tpos": array(f"{name}_tpos", f.tpos), "n_target": len(f.target),
+                "target": array(f"{name}_target", f.target), "n_live": len(f.live_rows),
                 "live_rows": array(f"{name}_live_rows", f.live_rows),
                 "live_ptr": array(f"{name}_live_ptr", f.live_ptr),
                 "live_pos": array(f"{name}_live_pos", f.live_pos),
-                "symmetric": int(f.symmetric), "sym_ptr": array(f"{name}_sym_ptr",
-                                                                f.sym_ptr if f.sym else []),
+                "symmetric": int(f.symmetric), "sym_ptr": array(f"{name}_sym_ptr", f.sym_ptr),
                 "sym": array(f"{name}_sym", f.sym)}
 
     def products(name: str, pr: Products) -> dict[str, Any]:

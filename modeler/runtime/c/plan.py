@@ -82,7 +82,7 @@ class Factor:
     live_rows: list[int] = field(init=False)
     live_ptr: list[int] = field(init=False)
     live_pos: list[int] = field(init=False)
-    sym_ptr: list[int] = field(init=False)
+    sym_ptr: list[int] = field(init=False)     # (symmetric only; then run_*, target empty)
     sym: list[int] = field(init=False)
 
     def __post_init__(self) -> None:
@@ -100,10 +100,10 @@ class Factor:
                     self.run_len.append(1)
             self.run_ptr.append(len(run_col))
         self.tpos = [at[(col[p], k)] for k in range(n) for p in range(rowptr[k], rowptr[k + 1])]
-        self.target = [at[(col[q], run_col[r])] for k in range(n)
+        self.target = [at[(col[q], run_col[r])] for k in range(n if not self.symmetric else 0)
                        for r in range(self.run_ptr[k], self.run_ptr[k + 1])
                        for q in range(diag[k] + 1, rowptr[k + 1])]
-        self.sym_ptr, self.sym = [0], []
+        self.sym_ptr, self.sym = ([0] if self.symmetric else []), []
         for k in range(n if self.symmetric else 0):
             for q in range(diag[k] + 1, rowptr[k + 1]):
                 i = col[q]
@@ -114,8 +114,10 @@ class Factor:
                         self.sym += [at[(i, c0 + skip)], self.run_pos[r] + skip,
                                      length - skip, self.tpos[q]]
             self.sym_ptr.append(len(self.sym) // 4)
+        if self.symmetric:     # the runs only serve to derive sym: the runtime needs neither
+            self.run_ptr, self.run_pos, self.run_len = [], [], []
         live = [False] * n
-        self.live_rows, self.live_ptr, self.live_pos = [], [0], []
+        self.live_rows, self.live_ptr, self.live_pos = [], ([0] if self.n_zero else []), []
         for i in range(n if self.n_zero else 0):
             reached = [p for p in range(rowptr[i], diag[i]) if live[col[p]]]
             live[i] = self.perm[i] >= self.n_zero or bool(reached)

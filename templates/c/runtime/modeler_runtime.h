@@ -182,7 +182,7 @@ enum {
     MODELER_T_FACTOR,            /* sparse LU of the step matrix */
     MODELER_T_SOLVE,             /* its solve and the state update */
     MODELER_T_PROJ_KERNELS,      /* inputs and constraints evaluated in the projection */
-    MODELER_T_PROJ_FACTOR,       /* assembly and sparse LU of the projection matrices */
+    MODELER_T_PROJ_FACTOR,       /* assembly and factorisation of the projection matrix */
     MODELER_T_PROJ_SOLVE,        /* their solves and updates, residual checks */
     MODELER_T_STEP,              /* whole modeler_step calls */
     MODELER_N_TIMERS
