@@ -281,9 +281,10 @@ def section_d(t_end: float = 2.0) -> str:
     note = (f"DLC manoeuvre (`maneuver=dlc`), from static equilibrium, {t_end:g} s at "
             "h = 1 ms; times per step from the C runtime's profile (clock_gettime around "
             f"each phase, best of {REPEATS_PROFILE} runs); RTF = step time / h. Kernels: "
-            "dynamics, constraints and jac_x at the start of the step plus the constraints in "
-            "the projection; step factor + solve: S Z, assembly, sparse LU and solve; "
-            "projection: assembly and LU of the projection matrix (once per step) and its "
+            "dynamics at the start of the step (with the controllers also g_t) plus the "
+            "constraints in the projection; step factor + solve: S Z, assembly, sparse LU "
+            "and solve; projection: assembly and L D L^T of the projection matrix (once per "
+            "step) and its "
             "2 position and 3 velocity solves. Compile [s]: "
             "this run's compile, or 'cached' with the build time of the cached library.")
     return table(["variant", "n_z", "n_g", "dynamics ops", "compile [s]", "RTF", *BREAKDOWN],

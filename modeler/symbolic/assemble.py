@@ -214,7 +214,8 @@ class Assembler:
             # W_i^T X: factored for a node marker's elastic rows unless the Jacobian sees
             # the marker through its frame only (then those rows are zero)
             WiT = (lambda X, Wi=Wi: Wi.T @ X) if self._frame_only(mi) else mi.contract_W
-            # with fewer intermediates than load components, W_i^T ∂L_i/∂d first
+            # with fewer intermediates than load components, W_i^T ∂L_i/∂d first (no d:
+            # the products with ∂L_i/∂d are empty, structurally zero)
             narrow = 0 < d.numel() < 6
             dLi_dd = WiT(JLd[i]) if narrow else None
             for j, mj in enumerate(markers):
@@ -223,13 +224,12 @@ class Assembler:
                     continue
                 if narrow:
                     K_ij = WiT(JLQ[i][j] @ sens[j][1]) + dLi_dd @ dd_dx[j]
-                    self.D[bi.z_slice, bj.z_slice] += dLi_dd @ dd_dz[j]
-                elif d.numel():
-                    K_ij = WiT(JLQ[i][j] @ sens[j][1] + JLd[i] @ dd_dx[j])
-                    self.D[bi.z_slice, bj.z_slice] += WiT(JLd[i] @ dd_dz[j])
+                    D_ij = dLi_dd @ dd_dz[j]
                 else:
-                    K_ij = WiT(JLQ[i][j] @ sens[j][1])
+                    K_ij = WiT(JLQ[i][j] @ sens[j][1] + JLd[i] @ dd_dx[j])
+                    D_ij = WiT(JLd[i] @ dd_dz[j])
                 self.K[bi.z_slice, bj.x_slice] += K_ij
+                self.D[bi.z_slice, bj.z_slice] += D_ij
 
     def _frame_only(self, mk: MarkerKinematics) -> bool:
         """Whether the step Jacobian sees this marker through its body's reference frame

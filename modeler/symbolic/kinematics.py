@@ -173,7 +173,7 @@ class MarkerKinematics:
     def elastic_factors(self):
         """(P_Q, N_Q, P_V, N_V) of a flexible-body node marker
         (:meth:`FlexibleBodyKinematics.elastic_factors`), None for any other marker."""
-        if getattr(self.marker, "node", None) is None or not hasattr(self.body, "q"):
+        if not isinstance(self.body, FlexibleBodyKinematics) or self.marker.node is None:
             return None
         return self.body.elastic_factors(self.local)
 
@@ -228,7 +228,7 @@ class MarkerKinematics:
         out = ca.SX(6, b.x.numel())
         out[0:3, 3:7] = rotate_dp(b.p, rel_v)
         out[3:6, 3:7] = rotate_dp(b.p, rel_w)
-        if hasattr(b, "q"):
+        if isinstance(b, FlexibleBodyKinematics):
             out[:, 7:] = ca.diagcat(b.A, b.A) @ ca.jacobian(ca.vertcat(rel_v, rel_w), b.q)
         return out
 
