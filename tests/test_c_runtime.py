@@ -398,3 +398,64 @@ def test_symmetric_factor_plan_solves_the_projection_matrix():
     x[f.perm] = y
     want = np.linalg.solve(dense, b)
     assert np.max(np.abs(x - want)) <= 1e-10 * np.max(np.abs(want))
+
+
+def test_condensed_coordinates_are_eliminated_as_dense_blocks():
+    """The flexible Camry's 40 elastic coordinates (diagonal in the velocity block under the
+    modal Jacobian at inertia order 0) leave both saddle matrices as one condensed group on
+    the 21 constraint rows of car-body nodes. The plan's dense blocks hold exactly those
+    entries, and its Schur complement positions, replayed in NumPy (the rows' block minus
+    B E^-1 G^T, the sparse rest solved, then x_c = E^-1 (b_c - G^T x_rows)), solve a random
+    matrix of the pattern as numpy.linalg.solve does. A rigid chain has nothing to condense."""
+    from modeler.codegen import lower
+    from modeler.runtime.c import plan as P
+    from modeler.runtime.c.glue import patterns_of_ir
+    from modeler.symbolic import derive
+
+    chain = derive(load_model("chain", {"n": "4"}))
+    chain_plan = P.make_plan(chain.kernel_set.meta, patterns_of_ir(lower(chain.kernel_set)))
+    assert chain_plan.step.cond is None and chain_plan.proj.cond is None
+
+    derivation = derive(load_model("camry2012", {}), "modal")
+    meta = derivation.kernel_set.meta
+    plan = P.make_plan(meta, patterns_of_ir(lower(derivation.kernel_set)))
+    n_z, n = meta["n_z"], meta["n_z"] + meta["n_g"]
+    elastic = list(range(6, 46))          # car body: 6 frame velocities, then 40 elastic
+    rng = np.random.default_rng(12)
+    for f in (plan.step, plan.proj):
+        cond = f.cond
+        c, r, e, b, gt, s_off, col0, row_off = cond.grp
+        rows = cond.rows[row_off:row_off + r]
+        assert cond.n_groups == 1 and cond.cols == elastic and r == 21
+        assert f.size == n and f.n == n - 40 and sorted(f.perm) == sorted(set(range(n)) - set(elastic))
+        dense = np.zeros((n, n))
+        for (i, j) in f.position:
+            dense[i, j] = rng.standard_normal()
+        dense[range(n_z), range(n_z)] += 8.0
+        val = np.zeros(f.nnz)
+        for (i, j), p in f.position.items():
+            val[p] = dense[i, j]
+        rg = -(-r // 8) * 8
+        E, B = val[e:e + c], val[b:b + r * c].reshape(r, c)
+        GT = val[gt:gt + c * rg].reshape(c, rg)
+        assert np.array_equal(E, dense[elastic, elastic])
+        assert np.array_equal(B, dense[np.ix_(rows, elastic)])
+        assert np.array_equal(GT[:, :r], dense[np.ix_(elastic, rows)]) and not GT[:, r:].any()
+        S = (B / E) @ GT[:, :r]
+        for i in range(r):
+            for l in range(r):
+                val[cond.s[s_off + i * r + l]] -= S[i, l]
+        keep = sorted(f.perm)
+        index = {v: k for k, v in enumerate(keep)}
+        reduced = np.zeros((f.n, f.n))
+        for (i, j), p in f.position.items():
+            if i in index and j in index:
+                reduced[index[i], index[j]] = val[p]
+        rhs = rng.standard_normal(n)
+        eliminated = rhs.copy()
+        eliminated[rows] -= (B / E) @ rhs[elastic]
+        x = np.zeros(n)
+        x[keep] = np.linalg.solve(reduced, eliminated[keep])
+        x[elastic] = (rhs[elastic] - GT[:, :r] @ x[rows]) / E
+        want = np.linalg.solve(dense, rhs)
+        assert np.max(np.abs(x - want)) <= 1e-9 * np.max(np.abs(want))

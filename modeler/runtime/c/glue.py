@@ -61,7 +61,12 @@ def render_glue(model_ir) -> dict[str, str]:
                 "live_ptr": array(f"{name}_live_ptr", f.live_ptr),
                 "live_pos": array(f"{name}_live_pos", f.live_pos),
                 "symmetric": int(f.symmetric), "sym_ptr": array(f"{name}_sym_ptr", f.sym_ptr),
-                "sym": array(f"{name}_sym", f.sym)}
+                "sym": array(f"{name}_sym", f.sym),
+                "n_cond": f.cond.n_groups if f.cond else 0,
+                "n_cond_cols": len(f.cond.cols) if f.cond else 0,
+                "cond_grp": array(f"{name}_cond_grp", f.cond.grp if f.cond else []),
+                "cond_rows": array(f"{name}_cond_rows", f.cond.rows if f.cond else []),
+                "cond_s": array(f"{name}_cond_s", f.cond.s if f.cond else [])}
 
     def products(name: str, pr: Products) -> dict[str, Any]:
         return {"n": len(pr.dest), "ptr": array(f"{name}_ptr", pr.ptr if pr.dest else []),

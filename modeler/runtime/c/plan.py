@@ -39,7 +39,9 @@ Pattern = Sparsity
 class Factor:
     """Fill pattern of P A P^T = L U for an n x n matrix, rows in pivot order (CSR).
 
-    perm[k]: original index of the k-th pivot; rowptr/col: pattern of L + U (columns sorted,
+    With condensed coordinates (``cond``, see :class:`Condensed`) the sparse part is the
+    n x n system of the other unknowns, and ``size`` counts them all; indices are always
+    those of the whole system. perm[k]: original index of the k-th pivot; rowptr/col: pattern of L + U (columns sorted,
     permuted indices); diag[k]: position of the pivot in col; flops: multiply-adds of one
     factorisation. The U part of row k (after the pivot) as runs of consecutive columns:
     runs run_ptr[k] .. run_ptr[k+1]-1, run r stored from position run_pos[r], run_len[r]
@@ -84,6 +86,7 @@ class Factor:
     live_pos: list[int] = field(init=False)
     sym_ptr: list[int] = field(init=False)     # (symmetric only; then run_*, target empty)
     sym: list[int] = field(init=False)
+    cond: Condensed | None = None
 
     def __post_init__(self) -> None:
         n, rowptr, col, diag = self.n, self.rowptr, self.col, self.diag
@@ -128,16 +131,117 @@ class Factor:
 
     @property
     def nnz(self) -> int:
-        return len(self.col)
+        """Doubles of storage: L + U, then the condensed blocks."""
+        return len(self.col) + (self.cond.size if self.cond else 0)
+
+    @property
+    def size(self) -> int:
+        """Unknowns of the whole system (the sparse pivots and the condensed coordinates)."""
+        return self.n + (len(self.cond.cols) if self.cond else 0)
 
     @property
     def update_flops(self) -> int:
-        """Multiply-adds of one factorisation as the runtime does it (L D L^T: about half)."""
-        return sum(self.sym[2::4]) if self.symmetric else self.flops
+        """Multiply-adds of one factorisation as the runtime does it (L D L^T: about half),
+        the condensation included."""
+        lu = sum(self.sym[2::4]) if self.symmetric else self.flops
+        return lu + (self.cond.flops if self.cond else 0)
 
     def pos(self, i: int, j: int) -> int:
         """Storage position of original entry (i, j); it must be in the pattern."""
         return self.position[(i, j)]
+
+
+@dataclass
+class Condensed:
+    """Velocity coordinates eliminated before the sparse LU, group by group.
+
+    A velocity coordinate is condensable when its row and column of the velocity block
+    hold only the diagonal: it couples to the rest only through the constraint rows of its
+    G column (the elastic coordinates of a modal body at inertia order 0 under the modal
+    Jacobian: Me - h De - h^2 Ke is diagonal). Consecutive coordinates with the same
+    constraint rows form a group g (c coordinates from col0, r rows) whose entries sit in
+    dense blocks after the sparse L + U storage: e (the c diagonal entries), b (B's r x c
+    block, row-major: B[i, k] at b + i c + k, padded with zero rows to a multiple of 4) and
+    gt (G^T's c x r block, row-major with its rows padded to a multiple of 8: G^T[k, i] at
+    gt + k pad8(r) + i). Eliminating the group subtracts B E^-1 G^T from the r x r block of
+    its rows, entry (i, l) at the sparse position s[s_off + i r + l]: a small dense matrix
+    product (register tiles of 4 x 8) instead of c sparse pivots with r x r updates each.
+    The padding is never written, so it stays zero (the runtime zeroes the storage).
+
+    grp[8 g: 8 g + 8] = (c, r, e, b, gt, s_off, col0, row_off); rows[row_off: row_off + r]
+    are original indices of the constraint rows.
+    """
+
+    grp: list[int]
+    rows: list[int]
+    s: list[int]
+    cols: list[int]
+    size: int
+
+    @property
+    def n_groups(self) -> int:
+        return len(self.grp) // 8
+
+    @property
+    def flops(self) -> int:
+        """Multiply-adds of one condensation (the r x r dot products and the scaling)."""
+        return sum(c * r * (r + 1) for c, r in zip(self.grp[0::8], self.grp[1::8]))
+
+
+#: a group of fewer condensable coordinates is left to the sparse LU (it costs about as much
+#: there; the chain's translations, one coordinate per group, stay sparse)
+MIN_CONDENSED = 4
+
+
+def _condensable(n_z: int, entries: set[tuple[int, int]]) -> list[tuple[list[int], list[int]]]:
+    """Groups (coordinates, constraint rows) of condensable velocity coordinates (see
+    :class:`Condensed`): runs of consecutive coordinates with the same rows, at least
+    MIN_CONDENSED long, in increasing order."""
+    adj: list[set[int]] = [set() for _ in range(n_z)]
+    for i, j in entries:
+        if i != j:
+            if i < n_z:
+                adj[i].add(j)
+            if j < n_z:
+                adj[j].add(i)
+    groups: list[tuple[list[int], list[int]]] = []
+    for j in range(n_z):
+        if any(v < n_z for v in adj[j]):
+            continue
+        rows = sorted(adj[j])
+        if groups and groups[-1][0][-1] == j - 1 and groups[-1][1] == rows:
+            groups[-1][0].append(j)
+        else:
+            groups.append(([j], rows))
+    return [g for g in groups if len(g[0]) >= MIN_CONDENSED]
+
+
+def _with_condensed(f: Factor, keep: list[int],
+                    groups: list[tuple[list[int], list[int]]]) -> Factor:
+    """``f`` (a factor of the reduced system, unknowns ``keep``) in the original indices,
+    with the condensed groups' blocks appended to its storage."""
+    if f.n_zero:      # the live rows stay; "zero in the velocity rows" in original indices
+        f.n_zero += sum(len(cols) for cols, _ in groups)
+    f.perm = [keep[v] for v in f.perm]
+    f.position = {(keep[i], keep[j]): p for (i, j), p in f.position.items()}
+    grp, rows_all, s_all, cols_all = [], [], [], []
+    base = len(f.col)
+    for cols, rows in groups:
+        c, r = len(cols), len(rows)
+        e, b, gt = base, base + c, base + c + -(-r // 4) * 4 * c
+        base = gt + c * -(-r // 8) * 8
+        grp += [c, r, e, b, gt, len(s_all), cols[0], len(rows_all)]
+        rows_all += rows
+        cols_all += cols
+        s_all += [f.position[(a, d)] for a in rows for d in rows]
+        for k, j in enumerate(cols):
+            f.position[(j, j)] = e + k
+            for i, a in enumerate(rows):
+                f.position[(a, j)] = b + i * c + k
+                f.position[(j, a)] = gt + k * -(-r // 8) * 8 + i
+    if groups:
+        f.cond = Condensed(grp, rows_all, s_all, cols_all, base - len(f.col))
+    return f
 
 
 @dataclass
@@ -272,12 +376,22 @@ def order_and_fill(n: int, n_z: int, entries: set[tuple[int, int]],
     longer). The cheaper by :func:`factor_cost_ns` is kept (the first on a tie), so the
     result is deterministic. zero_top: the right-hand sides solved with it vanish in the
     velocity rows (Factor's live rows are then those of [0; c]); symmetric: the matrix is
-    (its values, not only its pattern), factor it as L D L^T.
+    (its values, not only its pattern), factor it as L D L^T. Condensable velocity
+    coordinates (:class:`Condensed`) are taken out first; the orders are those of the rest,
+    whose constraint rows of a group then form a dense block.
     """
-    order = _min_degree(n, n_z, entries)
+    groups = _condensable(n_z, entries)
+    condensed = {j for cols, _ in groups for j in cols}
+    keep = [v for v in range(n) if v not in condensed]
+    index = {v: k for k, v in enumerate(keep)}
+    reduced = {(index[i], index[j]) for i, j in entries if i in index and j in index}
+    for _, rows in groups:
+        reduced |= {(index[a], index[b]) for a in rows for b in rows}
+    n, n_z = len(keep), n_z - len(condensed)
+    order = _min_degree(n, n_z, reduced)
     candidates = [order, [v for v in order if v < n_z] + [v for v in order if v >= n_z]]
-    factors = [_fill(n, entries, o, n_z if zero_top else 0, symmetric) for o in candidates]
-    return min(factors, key=factor_cost_ns)
+    factors = [_fill(n, reduced, o, n_z if zero_top else 0, symmetric) for o in candidates]
+    return _with_condensed(min(factors, key=factor_cost_ns), keep, groups)
 
 
 def _min_degree(n: int, n_z: int, entries: set[tuple[int, int]]) -> list[int]:

@@ -3,6 +3,7 @@
 
 #include <float.h>
 #include <math.h>
+#include <string.h>
 
 #if defined(__STDC_VERSION__) && __STDC_VERSION__ >= 199901L
 #define MODELER_RESTRICT restrict
@@ -32,6 +33,146 @@ static inline double row_max_abs(const double* MODELER_RESTRICT v, int begin, in
     return m2 > m0 ? m2 : m0;
 }
 
+/* x . y over n entries with eight partial sums: one vector register, so the compiler
+ * vectorises it without reassociating the sum (the result does not depend on the flags) */
+static inline double dot8(const double* MODELER_RESTRICT x, const double* MODELER_RESTRICT y,
+                          int n) {
+    double a[8] = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0};
+    int k = 0, u;
+    for (; k + 8 <= n; k += 8) {
+        for (u = 0; u < 8; ++u) a[u] += x[k + u] * y[k + u];
+    }
+    for (u = 0; k < n; ++k, ++u) a[u] += x[k] * y[k];
+    return ((a[0] + a[4]) + (a[1] + a[5])) + ((a[2] + a[6]) + (a[3] + a[7]));
+}
+
+#define MODELER_PAD(n, m) (((n) + (m) - 1) / (m) * (m))
+
+/* acc[a][u] = sum_k w[a ldw + k] y[k ldy + u], a < 4, u < 8, k < c: one register tile of a
+ * small dense product (with GCC or Clang in vector registers, else plain loops) */
+#if defined(__GNUC__)
+typedef double modeler_v4 __attribute__((vector_size(32)));
+static void tile_4x8(const double* w, int ldw, const double* y, int ldy, double acc[4][8]) {
+    modeler_v4 s[4][2];
+    int a, k, u;
+    for (a = 0; a < 4; ++a) s[a][0] = s[a][1] = (modeler_v4){0.0, 0.0, 0.0, 0.0};
+    for (k = 0; k < ldw; ++k) {
+        modeler_v4 y0, y1;
+        memcpy(&y0, y + k * ldy, sizeof y0);
+        memcpy(&y1, y + k * ldy + 4, sizeof y1);
+        for (a = 0; a < 4; ++a) {
+            const double wk = w[a * ldw + k];
+            s[a][0] += wk * y0;
+            s[a][1] += wk * y1;
+        }
+    }
+    for (a = 0; a < 4; ++a) {
+        for (u = 0; u < 4; ++u) {
+            acc[a][u] = s[a][0][u];
+            acc[a][u + 4] = s[a][1][u];
+        }
+    }
+}
+#else
+static void tile_4x8(const double* w, int ldw, const double* y, int ldy, double acc[4][8]) {
+    int a, k, u;
+    for (a = 0; a < 4; ++a) {
+        for (u = 0; u < 8; ++u) acc[a][u] = 0.0;
+    }
+    for (k = 0; k < ldw; ++k) {
+        for (a = 0; a < 4; ++a) {
+            for (u = 0; u < 8; ++u) acc[a][u] += w[a * ldw + k] * y[k * ldy + u];
+        }
+    }
+}
+#endif
+
+/* Eliminate the condensed coordinates (modeler_runtime.h): e <- 1 / e, B <- B E^-1 and the
+ * rows' block -= B E^-1 G^T, in register tiles of 4 rows x 8 columns (when B = G, the
+ * product is symmetric: only the tiles that reach the upper triangle, mirrored). A diagonal entry is
+ * a zero pivot when |e| <= 1e-14 max |entry of its row|. Returns -1, or the original index
+ * of the first zero pivot. */
+static int condense(const modeler_factor_plan* f, double* val, int symmetric) {
+    int g, i, k, l, u, a;
+    for (g = 0; g < f->n_cond; ++g) {
+        const int* d = f->cond_grp + 8 * g;
+        const int c = d[0], r = d[1], rb = MODELER_PAD(r, 4), rg = MODELER_PAD(r, 8);
+        double* MODELER_RESTRICT e = val + d[2];
+        double* MODELER_RESTRICT b = val + d[3];
+        const double* MODELER_RESTRICT gt = val + d[4];
+        const int* s = f->cond_s + d[5];
+        for (k = 0; k < c; ++k) {
+            double m[8] = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0}, scale = fabs(e[k]);
+            for (i = 0; i < rg; i += 8) {
+                for (u = 0; u < 8; ++u) {
+                    const double v = fabs(gt[k * rg + i + u]);
+                    m[u] = v > m[u] ? v : m[u];
+                }
+            }
+            for (u = 0; u < 8; ++u) scale = m[u] > scale ? m[u] : scale;
+            if (!(fabs(e[k]) > 1e-14 * scale)) return d[6] + k;
+            e[k] = 1.0 / e[k];
+        }
+        for (i = 0; i < r; ++i) {
+            for (k = 0; k < c; ++k) b[i * c + k] *= e[k];
+        }
+        for (i = 0; i < rb; i += 4) {
+            for (l = symmetric ? i / 8 * 8 : 0; l < rg; l += 8) {
+                double acc[4][8];
+                tile_4x8(b + i * c, c, gt + l, rg, acc);
+                for (a = 0; a < 4 && i + a < r; ++a) {
+                    for (u = 0; u < 8 && l + u < r; ++u) {
+                        if (!symmetric) {
+                            val[s[(i + a) * r + l + u]] -= acc[a][u];
+                        } else if (l + u >= i + a) {
+                            val[s[(i + a) * r + l + u]] -= acc[a][u];
+                            if (l + u != i + a) val[s[(l + u) * r + i + a]] -= acc[a][u];
+                        }
+                    }
+                }
+            }
+        }
+    }
+    return -1;
+}
+
+/* The right-hand side of the sparse part: b with the condensed coordinates eliminated from
+ * the rows they touch (b_rows -= B E^-1 b_c), into t (all unknowns); returns t, or b
+ * itself when nothing is condensed. */
+static const double* condensed_rhs(const modeler_factor_plan* f, const double* val,
+                                   const double* b, double* t) {
+    const int size = f->n + f->n_cond_cols;
+    int g, i;
+    if (!f->n_cond) return b;
+    for (i = 0; i < size; ++i) t[i] = b[i];
+    for (g = 0; g < f->n_cond; ++g) {
+        const int* d = f->cond_grp + 8 * g;
+        const int c = d[0], r = d[1];
+        const int* rows = f->cond_rows + d[7];
+        for (i = 0; i < r; ++i) t[rows[i]] -= dot8(val + d[3] + i * c, b + d[6], c);
+    }
+    return t;
+}
+
+/* The condensed coordinates of the solution from the others: x_c = E^-1 (b_c - G^T x_rows)
+ * (b_c = 0 for a null b); t: pad8(r) doubles of work. */
+static void condensed_back(const modeler_factor_plan* f, const double* val, const double* b,
+                           double* x, double* t) {
+    int g, i, k;
+    for (g = 0; g < f->n_cond; ++g) {
+        const int* d = f->cond_grp + 8 * g;
+        const int c = d[0], r = d[1], rg = MODELER_PAD(r, 8);
+        const int* rows = f->cond_rows + d[7];
+        const double* MODELER_RESTRICT e = val + d[2];
+        const double* MODELER_RESTRICT gt = val + d[4];
+        double* MODELER_RESTRICT xc = x + d[6];
+        for (i = 0; i < rg; ++i) t[i] = i < r ? x[rows[i]] : 0.0;
+        for (k = 0; k < c; ++k) {
+            xc[k] = ((b ? b[d[6] + k] : 0.0) - dot8(gt + k * rg, t, rg)) * e[k];
+        }
+    }
+}
+
 /* Pivot k: nonzero relative to w[k], the max |entry| of its original row? Then the
  * diagonal keeps 1 / u_kk from here on (one division per pivot: the multipliers and the
  * solves multiply by it) and 1 is returned; else 0, with w zeroed for the caller's return.
@@ -49,7 +190,7 @@ static int invert_pivot(const modeler_factor_plan* f, double* val, double* w, in
     return 1;
 }
 
-int modeler_lu_factor(const modeler_factor_plan* f, double* val, double* w) {
+int modeler_lu_factor(const modeler_factor_plan* f, double* val, double* w, int b_is_g) {
     const int* rowptr = f->rowptr;
     const int* diag = f->diag;
     const int* run_ptr = f->run_ptr;
@@ -57,7 +198,9 @@ int modeler_lu_factor(const modeler_factor_plan* f, double* val, double* w) {
     const int* tpos = f->tpos;
     const int* target = f->target;
     int i, k, q, r, j, t = 0;
-    /* w[i] = max |entry| of the original row i */
+    k = condense(f, val, b_is_g);
+    if (k >= 0) return k;
+    /* w[i] = max |entry| of the original row i (after the condensation) */
     for (i = 0; i < f->n; ++i) w[i] = row_max_abs(val, rowptr[i], rowptr[i + 1]);
     /* right-looking: at pivot k, row k is final; its multipliers l_ik (column k of L) each
      * subtract l_ik times the U part of row k (a few runs of consecutive columns) from row
@@ -115,6 +258,8 @@ int modeler_ldl_factor(const modeler_factor_plan* f, double* val, double* w) {
     const int* diag = f->diag;
     const int* tpos = f->tpos;
     int i, k, q, t, j;
+    k = condense(f, val, 1);
+    if (k >= 0) return k;
     for (i = 0; i < f->n; ++i) w[i] = row_max_abs(val, rowptr[i], rowptr[i + 1]);
     for (k = 0; k < f->n; ++k) {
         const int d = diag[k], end = rowptr[k + 1];
@@ -139,13 +284,15 @@ void modeler_lu_solve(const modeler_factor_plan* f, const double* val, const dou
     const int* rowptr = f->rowptr;
     const int* col = f->col;
     const int* diag = f->diag;
+    const double* bs = condensed_rhs(f, val, b, y + f->n);
     int i, p;
     for (i = 0; i < f->n; ++i) {
-        double s = b[f->perm[i]];
+        double s = bs[f->perm[i]];
         for (p = rowptr[i]; p < diag[i]; ++p) s -= val[p] * y[col[p]];
         y[i] = s;
     }
     backward(f, val, x, y);
+    if (f->n_cond) condensed_back(f, val, b, x, y);
 }
 
 void modeler_lu_solve_zero_top(const modeler_factor_plan* f, const double* val,
@@ -163,6 +310,7 @@ void modeler_lu_solve_zero_top(const modeler_factor_plan* f, const double* val,
         y[i] = s;
     }
     backward(f, val, x, y);
+    if (f->n_cond) condensed_back(f, val, 0, x, y);
 }
 
 int modeler_dense_solve(int r, int c, double* a, double* b) {

@@ -10,26 +10,31 @@
 
 #include "modeler_runtime.h"
 
-/* Factor the matrix whose entries sit in val (the plan's storage order) in place: L's
+/* Factor the matrix whose entries sit in val (the plan's storage order) in place, the
+ * condensed coordinates first (modeler_runtime.h), then the sparse pivots: L's
  * multipliers below the diagonal, U above it, and on the diagonal the reciprocal pivots
  * 1 / u_kk (so neither the elimination nor the solve divides more than once per pivot).
  * w: n zeroed doubles, returned zeroed. Returns -1, or the original index of the first
  * pivot that is zero relative to its row of the matrix as given (|pivot| <= 1e-14 max
  * |entry of that row before the elimination|). A NaN pivot is not reported here; it shows
- * up as a non-finite solution. */
-int modeler_lu_factor(const modeler_factor_plan* f, double* val, double* w);
+ * up as a non-finite solution. b_is_g: the constraint rows below the velocity block equal
+ * the constraint columns' transpose in the condensed coordinates (the condensation's
+ * product is then symmetric and half of it is computed). */
+int modeler_lu_factor(const modeler_factor_plan* f, double* val, double* w, int b_is_g);
 
 /* The same for a symmetric matrix (f->symmetric): L D L^T, L taken from the U rows and
  * only the upper parts updated; the factors sit where modeler_lu_factor puts them, so
  * the solves are shared. The lower triangle of val is only overwritten, never read. */
 int modeler_ldl_factor(const modeler_factor_plan* f, double* val, double* w);
 
-/* Solve with the factors: x = A^-1 b (original order); y: n doubles of work. */
+/* Solve with the factors: x = A^-1 b (original order, all unknowns); y: 2 (n +
+ * n_cond_cols) doubles of work. */
 void modeler_lu_solve(const modeler_factor_plan* f, const double* val, const double* b,
                       double* x, double* y);
 
-/* The same for a b that is zero in the first n_zero original unknowns (the plan's
- * live rows): the forward sweep skips the unknowns that stay zero. */
+/* The same for a b that is zero in the velocity rows (the plan's live rows): the forward
+ * sweep skips the unknowns that stay zero, the condensed coordinates need no elimination
+ * from the right-hand side. */
 void modeler_lu_solve_zero_top(const modeler_factor_plan* f, const double* val,
                                const double* b, double* x, double* y);
 

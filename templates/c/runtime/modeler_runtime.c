@@ -253,7 +253,7 @@ static size_t carve(modeler_sim* s, const modeler_model* m, double* base) {
     TAKE(s->fs, pl->step.nnz);
     TAKE(s->fp, pl->proj.nnz);
     TAKE(s->w, n);
-    TAKE(s->ly, n);
+    TAKE(s->ly, 2 * n);
     TAKE(s->rhs, n);
     TAKE(s->sol, n);
     TAKE(s->dense_g, (size_t)m->n_z * (size_t)m->n_g);
@@ -363,7 +363,7 @@ static int projection_factor(modeler_sim* s, int* index) {
     lap(s, MODELER_T_PROJ_SOLVE);
     assemble_projection(s);
     *index = f->symmetric ? modeler_ldl_factor(f, s->fp, s->w)
-                          : modeler_lu_factor(f, s->fp, s->w);
+                          : modeler_lu_factor(f, s->fp, s->w, 1);
     lap(s, MODELER_T_PROJ_FACTOR);
     return *index >= 0 ? MODELER_SINGULAR : MODELER_OK;
 }
@@ -473,7 +473,8 @@ int modeler_step(modeler_sim* s, modeler_status* st) {
     }
     assemble_step(s);
     lap(s, MODELER_T_ASSEMBLY);
-    index = modeler_lu_factor(&m->plan->step, s->fs, s->w);
+    /* B = G + h C S Z: G itself unless the velocity constraint is linearised */
+    index = modeler_lu_factor(&m->plan->step, s->fs, s->w, !s->opt.velocity_linearised);
     lap(s, MODELER_T_FACTOR);
     if (index >= 0) {
         return fail(st, MODELER_SINGULAR, 1, step, t_new, index, 0.0,

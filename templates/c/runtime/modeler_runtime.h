@@ -58,7 +58,15 @@ typedef struct modeler_kernel {
  * symmetric; tpos[p] is the position of the transposed entry. Right-looking elimination:
  * pivot k in order, for each run of row k and each of its L entries (i, k) (at tpos[q] for
  * the U entries q of row k, i = col[q]), the run is subtracted (times l_ik) from row i at
- * position target[t], t counting up over the whole factorisation (n_target entries). */
+ * position target[t], t counting up over the whole factorisation (n_target entries).
+ * Condensed coordinates (n_cond groups; plan.py's Condensed) are eliminated before the
+ * sparse pivots: group g = cond_grp[8g .. 8g+7] = (c, r, e, b, gt, s_off, col0, row_off),
+ * coordinates col0 .. col0+c-1 with their diagonal at val + e, the constraint rows
+ * cond_rows[row_off .. row_off+r-1], B's r x c block at val + b (row-major, zero rows to a
+ * multiple of 4), G^T's c x r block at val + gt (row-major, rows padded with zeros to a
+ * multiple of 8), the rows' r x r block at the positions cond_s[s_off ..]. The
+ * sparse part then has n pivots; right-hand sides and solutions have all n + n_cond_cols
+ * unknowns. */
 typedef struct modeler_factor_plan {
     int n, nnz;
     const int* perm;
@@ -82,6 +90,10 @@ typedef struct modeler_factor_plan {
     int symmetric;
     const int* sym_ptr;
     const int* sym;
+    int n_cond, n_cond_cols;
+    const int* cond_grp;
+    const int* cond_rows;
+    const int* cond_s;
 } modeler_factor_plan;
 
 /* A kernel output's nonzeros row by row (its pattern is column-compressed): row i has
