@@ -47,17 +47,22 @@ def run(variant: str, maneuver: str, t_end: float | None = None):
     b = built(variant)
     params = parameter_vector(b.meta, {"maneuver_id": camry.MANEUVER_IDS[maneuver]})
     t_end = t_end or mv.MANEUVERS[maneuver].duration
-    res = simulate(b, params, RuntimeOptions(h=1e-3, t_end=t_end, static_start=True))
+    runtime = camry.simulation_defaults({})["runtime"]     # as `modeler simulate` runs it
+    res = simulate(b, params, RuntimeOptions(h=1e-3, t_end=t_end, static_start=True, **runtime))
     return res, report.summarize(res, maneuver)
 
 
 @pytest.mark.parametrize("variant", ["rigid", "flexible", "modal"])
 def test_maneuvers(variant):
-    _, straight = run(variant, "straight")
+    """The manoeuvre figures, and the model's runtime defaults (two velocity corrections)
+    leave the constraint residuals at round-off in every step."""
+    res_straight, straight = run(variant, "straight")
     assert straight["speed_error_kmh"] < 0.5
-    _, dlc = run(variant, "dlc")
+    res_dlc, dlc = run(variant, "dlc")
     assert dlc["cones_hit"] == 0 and dlc["passed"], dlc
-    _, step = run(variant, "step_steer")
+    res_step, step = run(variant, "step_steer")
+    for res in (res_straight, res_dlc, res_step):
+        assert res.position_residual.max() < 1e-13 and res.velocity_residual.max() < 1e-13
     # a passenger car at 80 km/h: yaw-rate gain 0.1-0.4 1/s per rad of steering-wheel
     # angle, ISO 7401 response time 0.08-0.4 s, steady lateral acceleration ~4 m/s^2
     assert 0.1 < step["yaw_rate_gain"] < 0.4, step
@@ -106,7 +111,8 @@ def test_c_runtime_equals_reference_on_flexible_dlc(variant):
     NumPy kernels equal C kernels along the run to 1e-12."""
     b = built(variant)
     params = parameter_vector(b.meta, {"maneuver_id": camry.MANEUVER_IDS["dlc"]})
-    opts = RuntimeOptions(h=1e-3, t_end=1.0, static_start=True)
+    opts = RuntimeOptions(h=1e-3, t_end=1.0, static_start=True,
+                          **camry.simulation_defaults({})["runtime"])
     c_res = simulate(b, params, opts)
     ck = CKernels(b.kernels, b.derivation.kernel_set)
     ref = simulate_reference(ck, params, opts)

@@ -40,7 +40,8 @@ class UserError(Exception):
 
 def model_defaults(model) -> dict:
     """The model file's ``simulation_defaults(args)`` (t_end, static_start, jacobian,
-    parameters), or {} without that hook."""
+    parameters, runtime: RuntimeOptions fields such as velocity_iterations), or {} without
+    that hook."""
     hooks = getattr(model, "source_module", None)
     if hooks is None or not hasattr(hooks, "simulation_defaults"):
         return {}

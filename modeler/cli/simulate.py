@@ -40,6 +40,10 @@ def add_parser(sub) -> None:
     p.add_argument("--projection", choices=("simplified", "newton"), default="simplified",
                    help="simplified (default): the projection matrix is factored once per "
                    "step and reused by every correction; newton: refactored at each iterate")
+    p.add_argument("--projection-iterations", type=int, default=None, metavar="N",
+                   help="position corrections per step (default: the model's, else 2)")
+    p.add_argument("--velocity-iterations", type=int, default=None, metavar="N",
+                   help="velocity corrections per step (default: the model's, else 3)")
     p.add_argument("--velocity-constraint", choices=("tangent", "linearised"),
                    default="tangent",
                    help="tangent (default): G(x_n) z_n+1 + g_t = 0, constraint forces do no "
@@ -68,7 +72,10 @@ def run(args) -> int:
         static = (args.static_start if args.static_start is not None
                   else defaults.get("static_start", False))
         jacobian = args.jacobian or defaults.get("jacobian", "full")
-        options = RuntimeOptions(h=args.h, t_end=t_end,
+        iterations = {**defaults.get("runtime", {}),
+                      **{k: v for k in ("projection_iterations", "velocity_iterations")
+                         if (v := getattr(args, k)) is not None}}
+        options = RuntimeOptions(h=args.h, t_end=t_end, **iterations,
                                  projection_weight=args.projection_weight,
                                  projection=args.projection,
                                  log_every=args.log_every, static_start=static,

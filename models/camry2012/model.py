@@ -48,11 +48,14 @@ def simulation_defaults(args: dict) -> dict:
     the car body are linearised through its reference frame only, which keeps the DLC's
     trajectory within 0.03 mm of the full Jacobian's at about a fifth of the cost per step
     (docs/camry.md, benchmarks/results/bench.md). The rigid variant keeps the full
-    Jacobian (for rigid bodies "modal" would only drop the wheels' gyroscopic terms)."""
+    Jacobian (for rigid bodies "modal" would only drop the wheels' gyroscopic terms).
+    Two velocity corrections per step instead of the runtime's three: they leave
+    max |G z + g_t| below 5e-14 m/s on every manoeuvre and variant (tests/test_camry.py)."""
     name = args.get("maneuver", "dlc")
     jacobian = "modal" if args.get("flexible", True) else "full"
     return {"static_start": True, "t_end": mv.MANEUVERS[name].duration, "jacobian": jacobian,
-            "parameters": {"maneuver_id": float(MANEUVER_IDS[name])}}
+            "parameters": {"maneuver_id": float(MANEUVER_IDS[name])},
+            "runtime": {"velocity_iterations": 2}}
 
 
 def summarize(result, args: dict) -> dict:
