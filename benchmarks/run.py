@@ -225,10 +225,12 @@ REPEATS_PROFILE = 5
 
 
 def profiled(built, params, t_end: float, x0=None, z0=None,
-             repeats: int = REPEATS_PROFILE) -> dict:
-    """The C runtime's own per-phase timing (profile build of the options), best run."""
+             repeats: int = REPEATS_PROFILE, runtime: dict | None = None) -> dict:
+    """The C runtime's own per-phase timing (profile build of the options), best run;
+    runtime: RuntimeOptions fields (a model's simulation defaults)."""
     from modeler.runtime.c.binding import simulate_c
-    runs = [simulate_c(built.kernels, params, RuntimeOptions(h=H, t_end=t_end), x0, z0,
+    options = RuntimeOptions(h=H, t_end=t_end, **(runtime or {}))
+    runs = [simulate_c(built.kernels, params, options, x0, z0,
                        profile=True).extra["timing"] for _ in range(repeats)]
     return min(runs, key=lambda t: t["step"])
 
@@ -265,7 +267,7 @@ def section_d(t_end: float = 2.0) -> str:
             # then every timed run starts from it
             first = simulate(built, params, RuntimeOptions(h=H, t_end=0.01, static_start=True))
             x0, z0 = first.x[0], first.z[0]
-            timing = profiled(built, params, t_end, x0, z0)
+            timing = profiled(built, params, t_end, x0, z0, runtime=defaults.get("runtime"))
             meta = built.meta
             dyn_ops = next(k.n_ops for k in codegen.lower(built.derivation.kernel_set).kernels
                            if k.name == "dynamics")
@@ -285,7 +287,7 @@ def section_d(t_end: float = 2.0) -> str:
             "constraints in the projection; step factor + solve: S Z, assembly, sparse LU "
             "and solve; projection: assembly and L D L^T of the projection matrix (once per "
             "step) and its "
-            "2 position and 3 velocity solves. Compile [s]: "
+            "2 position and 2 velocity solves (the model's runtime defaults). Compile [s]: "
             "this run's compile, or 'cached' with the build time of the cached library.")
     return table(["variant", "n_z", "n_g", "dynamics ops", "compile [s]", "RTF", *BREAKDOWN],
                  rows) + "\n\n" + note

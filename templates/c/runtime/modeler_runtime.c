@@ -235,6 +235,7 @@ static size_t carve(modeler_sim* s, const modeler_model* m, double* base) {
     TAKE(s->vx, m->n_x);
     TAKE(s->vz, m->n_z);
     TAKE(s->vg, m->n_g);
+    TAKE(s->gz, m->n_g);
     TAKE(s->y, m->n_y);
     TAKE(s->yn, m->n_y);
     TAKE(s->M, m->dynamics->nnz_out(0));
@@ -392,16 +393,27 @@ static void move_along(modeler_sim* s, double* x, const double* ds) {
     normalize_quaternions(s->m, x);
 }
 
-/* s->vg = G z + g_t with the current constraint values */
-static void velocity_residual(modeler_sim* s, const double* z) {
+/* s->vg = s->gz + g_t with the current g_t */
+static void add_gt(modeler_sim* s) {
+    int k;
     scatter(s->sp_gt, s->gt, s->vg, s->m->n_g);
-    rows_matvec_add(&s->m->plan->g_rows, s->G, 1.0, z, s->vg);
+    for (k = 0; k < s->m->n_g; ++k) s->vg[k] += s->gz[k];
+}
+
+/* s->vg = G z + g_t with the current constraint values; s->gz keeps G z (the next step
+ * starts from the same G and z, only g_t may change) */
+static void velocity_residual(modeler_sim* s, const double* z) {
+    int k;
+    for (k = 0; k < s->m->n_g; ++k) s->gz[k] = 0.0;
+    rows_matvec_add(&s->m->plan->g_rows, s->G, 1.0, z, s->gz);
+    add_gt(s);
 }
 
 /* ------------------------------------------------------------------ one step */
 
-/* The step matrix and right-hand side from the kernel values at the start of the step. */
-static void assemble_step(modeler_sim* s) {
+/* The step matrix and right-hand side from the kernel values at the start of the step;
+ * gz_current: s->gz is G z at the start of the step (the constraints were current). */
+static void assemble_step(modeler_sim* s, int gz_current) {
     const modeler_model* m = s->m;
     const modeler_plan* pl = m->plan;
     const double h = s->opt.h, h2 = h * h;
@@ -426,7 +438,11 @@ static void assemble_step(modeler_sim* s) {
     scatter(s->sp_f, s->f, s->rhs, n_z);
     for (k = 0; k < n_z; ++k) s->rhs[k] *= h;
     rows_matvec_add(&pl->k_rows, s->K, h2, s->vx, s->rhs);
-    velocity_residual(s, s->z);
+    if (gz_current) {
+        add_gt(s);
+    } else {
+        velocity_residual(s, s->z);
+    }
     for (k = 0; k < n_g; ++k) s->rhs[n_z + k] = -s->vg[k];
     if (s->opt.velocity_linearised) rows_matvec_add(&pl->c_rows, s->C, -h, s->vx, s->rhs + n_z);
 }
@@ -439,6 +455,7 @@ int modeler_step(modeler_sim* s, modeler_status* st) {
     double* res[6];
     int code = MODELER_OK, index, it, k;
     double t_start = 0.0;
+    const int gz_current = s->constraints_current;
 
     if (s->opt.profile) s->t_mark = t_start = clock_s();
     if (m->controllers) {
@@ -471,7 +488,7 @@ int modeler_step(modeler_sim* s, modeler_status* st) {
         return fail(st, MODELER_SINGULAR, 1, step, t_new, -1, 0.0,
                     "singular matrix in the step (Singular matrix)");
     }
-    assemble_step(s);
+    assemble_step(s, gz_current);
     lap(s, MODELER_T_ASSEMBLY);
     /* B = G + h C S Z: G itself unless the velocity constraint is linearised */
     index = modeler_lu_factor(&m->plan->step, s->fs, s->w, !s->opt.velocity_linearised);

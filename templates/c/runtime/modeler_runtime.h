@@ -250,14 +250,14 @@ typedef struct modeler_sim {
     double *x, *z, *u, *du, *un, *lam, *lam_new, *xs, *zs, *y, *yn;
     double *u_ctrl, *du_ctrl, *ctrl_new;   /* controller values, ramp rates, targets */
     double pr, vr;
-    int constraints_current;  /* g, G, g_t, Zc hold the values at (t, x, u, du) */
+    int constraints_current;  /* g, G, g_t, Zc hold the values at (t, x, u, du), gz = G z */
     /* kernel outputs (nonzeros) */
     double *M, *f, *Z, *A, *K, *D, *g, *G, *gt, *Zc, *C;
     /* kernel patterns (CasADi compressed) */
     const int *sp_f, *sp_Z, *sp_A, *sp_g, *sp_G, *sp_gt, *sp_y, *sp_u,
         *sp_du;
     /* linear algebra */
-    double *ablk, *sz, *fs, *fp, *w, *ly, *rhs, *sol, *vx, *vz, *vg, *dense_g;
+    double *ablk, *sz, *fs, *fp, *w, *ly, *rhs, *sol, *vx, *vz, *vg, *gz, *dense_g;
     double *kw;            /* kernel work */
     int *iw;               /* integer work (rank check) */
     double timing[MODELER_N_TIMERS], t_mark;  /* profile: phase sums, last clock reading */
