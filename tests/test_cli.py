@@ -205,6 +205,7 @@ BAD = [
     (["simulate", "chain", "--model-arg", "links=3"], "--model-arg links"),
     (["info", "chain", "--model-arg", "n"], "expected KEY=VALUE"),
     (["simulate", "pendulum", "--h", "-1"], "h: expected a positive step"),
+    (["simulate", "pendulum", "--velocity-iterations", "0"], "velocity_iterations: expected >= 1"),
 ]
 
 
@@ -250,3 +251,21 @@ def test_velocity_constraint_option_reaches_the_runtime(tmp_path):
         ends[form] = out.read_text().splitlines()[-1]
         assert json.loads((out.parent / "summary.json").read_text())["status"] == "ok"
     assert ends["tangent"] != ends["linearised"]
+
+
+def test_iteration_options_reach_the_runtime(tmp_path):
+    """--velocity-iterations sets the velocity corrections per step: one leaves the double
+    pendulum's velocity residual far above round-off (the simplified projection's factors
+    are those of the predicted pose), three reach it."""
+    import json
+
+    from modeler.cli import main as cli_main
+
+    residual = {}
+    for n in (1, 3):
+        out = tmp_path / str(n) / "r.csv"
+        assert cli_main(["simulate", "double_pendulum", "--backend", "numpy", "--t-end", "0.5",
+                         "--no-plot", "--velocity-iterations", str(n), "--out", str(out)]) == 0
+        residual[n] = json.loads((out.parent / "summary.json").read_text())[
+            "max_velocity_residual"]
+    assert residual[1] > 1e-9 and residual[3] < 1e-13, residual
