@@ -40,9 +40,9 @@ class Factor:
     """Fill pattern of P A P^T = L U for an n x n matrix, rows in pivot order (CSR).
 
     With condensed coordinates (``cond``, see :class:`Condensed`) the sparse part is the
-    n x n system of the other unknowns, and ``size`` counts them all; indices are always
-    those of the whole system. perm[k]: original index of the k-th pivot; rowptr/col: pattern of L + U (columns sorted,
-    permuted indices); diag[k]: position of the pivot in col; flops: multiply-adds of one
+    n x n system of the other unknowns and ``size`` counts them all; original indices are
+    those of the whole system. perm[k]: original index of the k-th pivot; rowptr/col:
+    pattern of L + U (columns sorted, permuted indices); diag[k]: position of the pivot in col; flops: multiply-adds of one
     factorisation. The U part of row k (after the pivot) as runs of consecutive columns:
     runs run_ptr[k] .. run_ptr[k+1]-1, run r stored from position run_pos[r], run_len[r]
     entries long. The pattern is structurally symmetric: tpos[p] is the position of the
@@ -184,7 +184,8 @@ class Condensed:
 
     @property
     def flops(self) -> int:
-        """Multiply-adds of one condensation (the r x r dot products and the scaling)."""
+        """Multiply-adds of one condensation: the r x r product (a symmetric one computes
+        about half of it) and the scaling of B."""
         return sum(c * r * (r + 1) for c, r in zip(self.grp[0::8], self.grp[1::8]))
 
 
@@ -220,7 +221,7 @@ def _with_condensed(f: Factor, keep: list[int],
                     groups: list[tuple[list[int], list[int]]]) -> Factor:
     """``f`` (a factor of the reduced system, unknowns ``keep``) in the original indices,
     with the condensed groups' blocks appended to its storage."""
-    if f.n_zero:      # the live rows stay; "zero in the velocity rows" in original indices
+    if f.n_zero:      # the velocity unknowns of the whole system, the condensed included
         f.n_zero += sum(len(cols) for cols, _ in groups)
     f.perm = [keep[v] for v in f.perm]
     f.position = {(keep[i], keep[j]): p for (i, j), p in f.position.items()}
@@ -228,8 +229,9 @@ def _with_condensed(f: Factor, keep: list[int],
     base = len(f.col)
     for cols, rows in groups:
         c, r = len(cols), len(rows)
-        e, b, gt = base, base + c, base + c + -(-r // 4) * 4 * c
-        base = gt + c * -(-r // 8) * 8
+        r4, r8 = -(-r // 4) * 4, -(-r // 8) * 8        # rows padded to multiples of 4, 8
+        e, b, gt = base, base + c, base + c + r4 * c
+        base = gt + c * r8
         grp += [c, r, e, b, gt, len(s_all), cols[0], len(rows_all)]
         rows_all += rows
         cols_all += cols
@@ -238,7 +240,7 @@ def _with_condensed(f: Factor, keep: list[int],
             f.position[(j, j)] = e + k
             for i, a in enumerate(rows):
                 f.position[(a, j)] = b + i * c + k
-                f.position[(j, a)] = gt + k * -(-r // 8) * 8 + i
+                f.position[(j, a)] = gt + k * r8 + i
     if groups:
         f.cond = Condensed(grp, rows_all, s_all, cols_all, base - len(f.col))
     return f
