@@ -36,6 +36,15 @@ PART_TEMPLATE = "c/kernels_part.c.jinja"
 #: parts of 12000), so on 2 cores the wall time is about the same. Kept for many-core hosts.
 PART_INSTRUCTIONS: int | None = None
 
+#: Functions of at most this many instructions read their input and output pointers into
+#: locals once (``a1 = arg[1]``, ``r0 = res[0]``). Without strict aliasing (gcc -O1) a
+#: store through an output may alias the pointer arrays, so the pointers are otherwise
+#: reloaded after every store. Measured on the flexible Camry (benchmarks/README.md): the
+#: constraints kernels run ~12 % faster (projection kernels 8.6 -> 7.6 us per step) for
+#: +2.6 s of compile; for the 45k-instruction dynamics kernel the same gains ~0.5 us but
+#: triples the compile (10 -> 31 s in all), so large functions keep the reloads.
+POINTER_LOCALS_MAX_INSTRUCTIONS = 20000
+
 #: Integer sizes taken from the model description into ``#define <MODEL>_N_X`` etc.
 META_SIZES: tuple[str, ...] = ("n_x", "n_z", "n_g", "n_u", "n_p", "n_y")
 
@@ -158,6 +167,17 @@ def _int_array(port: Port) -> list[str]:
     return pack([str(v) for v in port.sparsity.compressed()], indent="    ")
 
 
+def _pointer_locals(instructions) -> list[str]:
+    """Declarations of the pointer locals of a function with these instructions, or none
+    (see POINTER_LOCALS_MAX_INSTRUCTIONS)."""
+    if len(instructions) > POINTER_LOCALS_MAX_INSTRUCTIONS:
+        return []
+    ins = sorted({i.arg for i in instructions if isinstance(i, ReadInput)})
+    outs = sorted({i.out for i in instructions if isinstance(i, WriteOutput)})
+    return ([f"const double* a{a} = arg[{a}];" for a in ins]
+            + [f"double* r{o} = res[{o}];" for o in outs])
+
+
 def _body(kernel: KernelIR) -> list[str]:
     """Statements of the evaluation function (without the enclosing braces)."""
     slots = [f"w{s}" for s in range(kernel.n_slots)]
@@ -167,7 +187,9 @@ def _body(kernel: KernelIR) -> list[str]:
         lines.append("(void)arg;")
     if not any(isinstance(i, WriteOutput) for i in kernel.instructions):
         lines.append("(void)res;")
-    lines += [_statement(kernel, i) for i in kernel.instructions]
+    pointers = _pointer_locals(kernel.instructions)
+    lines += pointers
+    lines += [_statement(kernel, i, bool(pointers)) for i in kernel.instructions]
     lines.append("return 0;")
     return lines
 
@@ -208,6 +230,8 @@ def _parts(prefix: str, kernel: KernelIR) -> list[dict[str, Any]]:
             lines.append("(void)arg;")
         if not any(isinstance(ins, WriteOutput) for ins in chunk):
             lines.append("(void)res;")
+        pointers = _pointer_locals(chunk)
+        lines += pointers
         # load a shared slot just before its first read, store it just after its last
         # write: short live ranges keep the register allocator fast
         last_write = {ins.slot: j for j, ins in enumerate(chunk)
@@ -219,7 +243,7 @@ def _parts(prefix: str, kernel: KernelIR) -> list[dict[str, Any]]:
                 if a in pending and a not in loaded:
                     lines.append(f"w{a} = v[{shared[a]}];")
                     loaded.add(a)
-            lines.append(_statement(kernel, ins))
+            lines.append(_statement(kernel, ins, bool(pointers)))
             if not isinstance(ins, WriteOutput):
                 pending.discard(ins.slot)
                 if ins.slot in shared and last_write[ins.slot] == j:
@@ -251,15 +275,18 @@ def _split_body(kernel: KernelIR, parts: list[dict[str, Any]]) -> list[str]:
     return lines
 
 
-def _statement(kernel: KernelIR, instruction: ReadInput | SetConst | Apply | WriteOutput) -> str:
+def _statement(kernel: KernelIR, instruction: ReadInput | SetConst | Apply | WriteOutput,
+               pointer_locals: bool = False) -> str:
     if isinstance(instruction, ReadInput):
         a = instruction.arg
-        return f"w{instruction.slot} = arg[{a}] ? arg[{a}][{instruction.nz}] : 0.0;"
+        src = f"a{a}" if pointer_locals else f"arg[{a}]"
+        return f"w{instruction.slot} = {src} ? {src}[{instruction.nz}] : 0.0;"
     if isinstance(instruction, SetConst):
         return f"w{instruction.slot} = {c_float(instruction.value)};"
     if isinstance(instruction, WriteOutput):
         o = instruction.out
-        return f"if (res[{o}]) res[{o}][{instruction.nz}] = w{instruction.slot};"
+        dst = f"r{o}" if pointer_locals else f"res[{o}]"
+        return f"if ({dst}) {dst}[{instruction.nz}] = w{instruction.slot};"
     if instruction.op not in _C_OPS:
         raise CodegenError(f"kernel {kernel.name!r}: C backend cannot print op {instruction.op!r}")
     return f"w{instruction.slot} = {_C_OPS[instruction.op].format(*(f'w{a}' for a in instruction.args))};"
