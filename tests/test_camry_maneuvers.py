@@ -131,3 +131,22 @@ def test_c_runtime_equals_reference_on_flexible_dlc(variant):
             for got, want in zip(n, a):
                 scale = max(1.0, float(np.max(np.abs(want))))
                 assert np.max(np.abs(got - want)) <= 1e-12 * scale, name
+
+
+@pytest.mark.parametrize("options", [{"velocity_constraint": "linearised"},
+                                     {"projection_weight": "identity"}],
+                         ids=["linearised", "identity-weight"])
+def test_condensed_elastic_coordinates_in_the_other_runtime_modes(options):
+    """The car body's condensed elastic coordinates in the runtime's other modes: with the
+    linearised velocity constraint the step's constraint rows are B = G + h C S Z (no
+    longer G, so the condensation's product is not symmetric); with W = I the projection's
+    condensed diagonal is the identity. 0.2 s of the DLC, C runtime against the reference
+    algorithm on the same kernels, to 1e-9 m."""
+    b = built("modal")
+    params = parameter_vector(b.meta, {"maneuver_id": camry.MANEUVER_IDS["dlc"]})
+    opts = RuntimeOptions(h=1e-3, t_end=0.2, static_start=True, **options)
+    c_res = simulate(b, params, opts)
+    ref = simulate_reference(CKernels(b.kernels, b.derivation.kernel_set), params, opts)
+    assert len(c_res.t) == len(ref.t) == 201
+    assert np.max(np.abs(c_res.x - ref.x)) <= 1e-9
+    assert np.max(np.abs(c_res.z - ref.z)) <= 1e-8
