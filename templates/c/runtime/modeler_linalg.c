@@ -48,20 +48,20 @@ static inline double dot8(const double* MODELER_RESTRICT x, const double* MODELE
 
 #define MODELER_PAD(n, m) (((n) + (m) - 1) / (m) * (m))
 
-/* acc[a][u] = sum_k w[a ldw + k] y[k ldy + u], a < 4, u < 8, k < c: one register tile of a
- * small dense product (with GCC or Clang in vector registers, else plain loops) */
+/* acc[a][u] = sum_k w[a c + k] y[k ldy + u] for a < 4, u < 8, k < c: one register tile of
+ * a small dense product (with GCC or Clang in vector registers, else plain loops) */
 #if defined(__GNUC__)
 typedef double modeler_v4 __attribute__((vector_size(32)));
-static void tile_4x8(const double* w, int ldw, const double* y, int ldy, double acc[4][8]) {
+static void tile_4x8(const double* w, int c, const double* y, int ldy, double acc[4][8]) {
     modeler_v4 s[4][2];
     int a, k, u;
     for (a = 0; a < 4; ++a) s[a][0] = s[a][1] = (modeler_v4){0.0, 0.0, 0.0, 0.0};
-    for (k = 0; k < ldw; ++k) {
+    for (k = 0; k < c; ++k) {
         modeler_v4 y0, y1;
         memcpy(&y0, y + k * ldy, sizeof y0);
         memcpy(&y1, y + k * ldy + 4, sizeof y1);
         for (a = 0; a < 4; ++a) {
-            const double wk = w[a * ldw + k];
+            const double wk = w[a * c + k];
             s[a][0] += wk * y0;
             s[a][1] += wk * y1;
         }
@@ -74,14 +74,14 @@ static void tile_4x8(const double* w, int ldw, const double* y, int ldy, double 
     }
 }
 #else
-static void tile_4x8(const double* w, int ldw, const double* y, int ldy, double acc[4][8]) {
+static void tile_4x8(const double* w, int c, const double* y, int ldy, double acc[4][8]) {
     int a, k, u;
     for (a = 0; a < 4; ++a) {
         for (u = 0; u < 8; ++u) acc[a][u] = 0.0;
     }
-    for (k = 0; k < ldw; ++k) {
+    for (k = 0; k < c; ++k) {
         for (a = 0; a < 4; ++a) {
-            for (u = 0; u < 8; ++u) acc[a][u] += w[a * ldw + k] * y[k * ldy + u];
+            for (u = 0; u < 8; ++u) acc[a][u] += w[a * c + k] * y[k * ldy + u];
         }
     }
 }
