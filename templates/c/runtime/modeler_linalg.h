@@ -15,11 +15,12 @@
  * multipliers below the diagonal, U above it, and on the diagonal the reciprocal pivots
  * 1 / u_kk (so neither the elimination nor the solve divides more than once per pivot).
  * w: n zeroed doubles, returned zeroed. Returns -1, or the original index of the first
- * pivot that is zero relative to its row of the matrix as given (|pivot| <= 1e-14 max
- * |entry of that row before the elimination|). A NaN pivot is not reported here; it shows
- * up as a non-finite solution. b_is_g: the constraint rows below the velocity block equal
- * the constraint columns' transpose in the condensed coordinates (the condensation's
- * product is then symmetric and half of it is computed). */
+ * pivot that is zero relative to its row (|pivot| <= 1e-14 max |entry of that row|: a
+ * condensed coordinate's row as given, a sparse pivot's row after the condensation, before
+ * the sparse elimination). A NaN pivot is not reported here; it shows up as a non-finite
+ * solution. b_is_g: the constraint rows below the velocity block equal the constraint
+ * columns' transpose in the condensed coordinates (the condensation's product is then
+ * symmetric and half of it is computed). */
 int modeler_lu_factor(const modeler_factor_plan* f, double* val, double* w, int b_is_g);
 
 /* The same for a symmetric matrix (f->symmetric): L D L^T, L taken from the U rows and
