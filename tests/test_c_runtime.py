@@ -459,3 +459,45 @@ def test_condensed_coordinates_are_eliminated_as_dense_blocks():
         x[elastic] = (rhs[elastic] - GT[:, :r] @ x[rows]) / E
         want = np.linalg.solve(dense, rhs)
         assert np.max(np.abs(x - want)) <= 1e-9 * np.max(np.abs(want))
+
+
+@pytest.mark.parametrize("pinned", [False, True], ids=["free", "pinned"])
+def test_condensed_coordinates_of_a_small_flexible_body(pinned):
+    """A free-floating beam (Buckens frame) at inertia order 0 under the modal Jacobian: its
+    16 elastic coordinates are condensed with no constraint rows at all (free) or with the
+    3 rows of a spherical joint at its root node (pinned, falling under gravity); the C
+    runtime equals the reference algorithm on the same kernels over 0.5 s."""
+    import sys
+
+    from modeler.codegen import lower
+    from modeler.model import Model
+    from modeler.runtime import simulate_reference
+    from modeler.runtime.c import plan as P
+    from modeler.runtime.c.glue import patterns_of_ir
+    from modeler.runtime.c.kernels import CKernels
+
+    sys.path.insert(0, str(MODELS_DIR))
+    import free_flex
+
+    m = Model("pinned_beam" if pinned else "free_beam", gravity=(0.0, 0.0, -9.81))
+    sid = free_flex.build_sid(10, 4)
+    beam = m.flexible_body("beam", sid, position=(0.0, 0.0, 1.0), angular_velocity=(0, 0, 1.0),
+                           inertia_order=0)
+    root = beam.node_marker("root", 1)
+    if pinned:
+        m.spherical("pin", m.ground.marker("pin", tuple(np.array([0.0, 0.0, 1.0])
+                                                        + sid.node(1).origin0)), root)
+    built_beam = build(m, "c", "modal")
+    plan = P.make_plan(built_beam.meta, patterns_of_ir(lower(built_beam.derivation.kernel_set)))
+    for f in (plan.step, plan.proj):
+        c, r = f.cond.grp[0:2]
+        assert f.cond.n_groups == 1 and (c, r) == (16, 3 if pinned else 0)
+    params = parameter_vector(built_beam.meta)
+    opts = RuntimeOptions(h=1e-3, t_end=0.5)
+    c_res = simulate(built_beam, params, opts)
+    ref = simulate_reference(CKernels(built_beam.kernels, built_beam.derivation.kernel_set),
+                             params, opts)
+    assert len(c_res.t) == len(ref.t) == 501
+    assert np.max(np.abs(c_res.x - ref.x)) <= 1e-9
+    assert np.max(np.abs(c_res.z - ref.z)) <= 1e-9
+    assert c_res.position_residual.max() < 1e-13 and c_res.velocity_residual.max() < 1e-13
