@@ -90,16 +90,16 @@ def test_check_fails_on_one_byte_template_change_and_passes_after_update(repo_co
     assert _in_copy(repo_copy, *check).returncode == 0
     template = repo_copy / "templates" / "c" / "model.c.jinja"
     text = template.read_bytes()
-    template.write_bytes(text.replace(b"multiply-adds\n", b"multiply-addS\n", 1))
+    template.write_bytes(text.replace(b"factor storage", b"factor storagE", 1))
     assert template.read_bytes() != text
     failed = _in_copy(repo_copy, *check)
     assert failed.returncode == 1
-    assert "multiply-addS" in failed.stdout and "+++" in failed.stdout  # unified diff
+    assert "factor storagE" in failed.stdout and "+++" in failed.stdout  # unified diff
     assert "make update-golden" in failed.stderr
     bin_dir = Path(sys.executable).parent
     update = _in_copy(repo_copy, "make", "-s", "update-golden", "MODELS=pendulum",
                       f"VENV={bin_dir.parent}")
     assert update.returncode == 0, update.stdout + update.stderr
-    assert "multiply-addS" in (repo_copy / "generated" / "pendulum" / "c"
+    assert "factor storagE" in (repo_copy / "generated" / "pendulum" / "c"
                                / "pendulum_model.c").read_text()
     assert _in_copy(repo_copy, *check).returncode == 0

@@ -49,7 +49,7 @@ def render_glue(model_ir) -> dict[str, str]:
 
     def factor(name: str, f: Factor) -> dict[str, Any]:
         runs = [v for r in zip(f.run_pos, f.run_len) for v in r]
-        return {"n": f.n, "nnz": f.nnz, "flops": f.update_flops,
+        return {"n": f.n, "size": f.size, "nnz": f.nnz, "flops": f.update_flops,
                 "perm": array(f"{name}_perm", f.perm),
                 "rowptr": array(f"{name}_rowptr", f.rowptr), "col": array(f"{name}_col", f.col),
                 "diag": array(f"{name}_diag", f.diag), "n_runs": len(f.run_pos),
@@ -60,7 +60,7 @@ def render_glue(model_ir) -> dict[str, str]:
                 "live_rows": array(f"{name}_live_rows", f.live_rows),
                 "live_ptr": array(f"{name}_live_ptr", f.live_ptr),
                 "live_pos": array(f"{name}_live_pos", f.live_pos),
-                "symmetric": int(f.symmetric), "sym_ptr": array(f"{name}_sym_ptr", f.sym_ptr),
+                "sym_ptr": array(f"{name}_sym_ptr", f.sym_ptr),
                 "sym": array(f"{name}_sym", f.sym),
                 "n_cond": f.cond.n_groups if f.cond else 0,
                 "n_cond_cols": len(f.cond.cols) if f.cond else 0,

@@ -42,8 +42,8 @@ class Factor:
     With condensed coordinates (``cond``, see :class:`Condensed`) the sparse part is the
     n x n system of the other unknowns and ``size`` counts them all; original indices are
     those of the whole system. perm[k]: original index of the k-th pivot; rowptr/col:
-    pattern of L + U (columns sorted, permuted indices); diag[k]: position of the pivot in col; flops: multiply-adds of one
-    factorisation. The U part of row k (after the pivot) as runs of consecutive columns:
+    pattern of L + U (columns sorted, permuted indices); diag[k]: position of the pivot in
+    col; flops: multiply-adds of one LU of the sparse part. The U part of row k (after the pivot) as runs of consecutive columns:
     runs run_ptr[k] .. run_ptr[k+1]-1, run r stored from position run_pos[r], run_len[r]
     entries long. The pattern is structurally symmetric: tpos[p] is the position of the
     transposed entry. The runtime eliminates right-looking, pivot by pivot: for each run of
@@ -144,7 +144,7 @@ class Factor:
         """Multiply-adds of one factorisation as the runtime does it (L D L^T: about half),
         the condensation included."""
         lu = sum(self.sym[2::4]) if self.symmetric else self.flops
-        return lu + (self.cond.flops if self.cond else 0)
+        return lu + (self.cond.flops(self.symmetric) if self.cond else 0)
 
     def pos(self, i: int, j: int) -> int:
         """Storage position of original entry (i, j); it must be in the pattern."""
@@ -182,11 +182,11 @@ class Condensed:
     def n_groups(self) -> int:
         return len(self.grp) // 8
 
-    @property
-    def flops(self) -> int:
-        """Multiply-adds of one condensation: the r x r product (a symmetric one computes
-        about half of it) and the scaling of B."""
-        return sum(c * r * (r + 1) for c, r in zip(self.grp[0::8], self.grp[1::8]))
+    def flops(self, symmetric: bool = False) -> int:
+        """Multiply-adds of one condensation: the r x r product (its upper triangle when
+        symmetric) and the scaling of B."""
+        return sum(c * ((r * (r + 1) // 2 if symmetric else r * r) + r)
+                   for c, r in zip(self.grp[0::8], self.grp[1::8]))
 
 
 #: a group of fewer condensable coordinates is left to the sparse LU (it costs about as much

@@ -89,9 +89,9 @@ static void tile_4x8(const double* w, int c, const double* y, int ldy, double ac
 
 /* Eliminate the condensed coordinates (modeler_runtime.h): e <- 1 / e, B <- B E^-1 and the
  * rows' block -= B E^-1 G^T, in register tiles of 4 rows x 8 columns (when B = G, the
- * product is symmetric: only the tiles that reach the upper triangle, mirrored). A diagonal entry is
- * a zero pivot when |e| <= 1e-14 max |entry of its row|. Returns -1, or the original index
- * of the first zero pivot. */
+ * product is symmetric: only the tiles that reach the upper triangle, mirrored). A
+ * diagonal entry is a zero pivot when |e| <= 1e-14 max |entry of its row|. Returns -1, or
+ * the original index of the first zero pivot. */
 static int condense(const modeler_factor_plan* f, double* val, int symmetric) {
     int g, i, k, l, u, a;
     for (g = 0; g < f->n_cond; ++g) {

@@ -23,9 +23,11 @@
  * symmetric and half of it is computed). */
 int modeler_lu_factor(const modeler_factor_plan* f, double* val, double* w, int b_is_g);
 
-/* The same for a symmetric matrix (f->symmetric): L D L^T, L taken from the U rows and
- * only the upper parts updated; the factors sit where modeler_lu_factor puts them, so
- * the solves are shared. The lower triangle of val is only overwritten, never read. */
+/* The same for a symmetric matrix (the projection's; its plan has the sym updates):
+ * L D L^T, L taken from the U rows and only the upper parts updated; the factors sit where
+ * modeler_lu_factor puts them, so the solves are shared. The lower triangle of val is read
+ * only for the pivots' row scales (so the condensation keeps both triangles) and then
+ * overwritten by L. */
 int modeler_ldl_factor(const modeler_factor_plan* f, double* val, double* w);
 
 /* Solve with the factors: x = A^-1 b (original order, all unknowns); y: 2 (n +

@@ -360,11 +360,9 @@ static void assemble_projection(modeler_sim* s) {
 /* Assemble [W G^T; G 0] with W and s->G and factor it in s->fp. Returns MODELER_OK or
  * MODELER_SINGULAR (*index: the unknown of the zero pivot). */
 static int projection_factor(modeler_sim* s, int* index) {
-    const modeler_factor_plan* f = &s->m->plan->proj;
     lap(s, MODELER_T_PROJ_SOLVE);
     assemble_projection(s);
-    *index = f->symmetric ? modeler_ldl_factor(f, s->fp, s->w)
-                          : modeler_lu_factor(f, s->fp, s->w, 1);
+    *index = modeler_ldl_factor(&s->m->plan->proj, s->fp, s->w);
     lap(s, MODELER_T_PROJ_FACTOR);
     return *index >= 0 ? MODELER_SINGULAR : MODELER_OK;
 }

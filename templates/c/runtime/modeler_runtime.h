@@ -85,9 +85,9 @@ typedef struct modeler_factor_plan {
     const int* live_rows;
     const int* live_ptr;
     const int* live_pos;
-    /* symmetric: factor as L D L^T with the updates sym[4t .. 4t+3] = (destination,
-     * source, length, multiplier position), t = sym_ptr[k] .. sym_ptr[k+1]-1 at pivot k */
-    int symmetric;
+    /* L D L^T (the projection; plan.py makes it symmetric): the updates sym[4t .. 4t+3] =
+     * (destination, source, length, multiplier position), t = sym_ptr[k] .. sym_ptr[k+1]-1
+     * at pivot k */
     const int* sym_ptr;
     const int* sym;
     int n_cond, n_cond_cols;

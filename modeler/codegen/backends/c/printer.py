@@ -40,7 +40,7 @@ PART_INSTRUCTIONS: int | None = None
 #: locals once (``a1 = arg[1]``, ``r0 = res[0]``). Without strict aliasing (gcc -O1) a
 #: store through an output may alias the pointer arrays, so the pointers are otherwise
 #: reloaded after every store. Measured on the flexible Camry (benchmarks/README.md): the
-#: constraints kernels run ~12 % faster (projection kernels 8.6 -> 7.6 us per step) for
+#: constraints kernels run ~12 % faster (projection kernels 8.6 -> 7.5 us per step) for
 #: +2.6 s of compile; for the 45k-instruction dynamics kernel the same gains ~0.5 us but
 #: triples the compile (10 -> 31 s in all), so large functions keep the reloads.
 POINTER_LOCALS_MAX_INSTRUCTIONS = 20000
@@ -289,7 +289,8 @@ def _statement(kernel: KernelIR, instruction: ReadInput | SetConst | Apply | Wri
         return f"if ({dst}) {dst}[{instruction.nz}] = w{instruction.slot};"
     if instruction.op not in _C_OPS:
         raise CodegenError(f"kernel {kernel.name!r}: C backend cannot print op {instruction.op!r}")
-    return f"w{instruction.slot} = {_C_OPS[instruction.op].format(*(f'w{a}' for a in instruction.args))};"
+    args = (f"w{a}" for a in instruction.args)
+    return f"w{instruction.slot} = {_C_OPS[instruction.op].format(*args)};"
 
 
 def _check_unique_identifiers(
