@@ -253,19 +253,52 @@ def test_velocity_constraint_option_reaches_the_runtime(tmp_path):
     assert ends["tangent"] != ends["linearised"]
 
 
-def test_iteration_options_reach_the_runtime(tmp_path):
-    """--velocity-iterations sets the velocity corrections per step: one leaves the double
-    pendulum's velocity residual far above round-off (the simplified projection's factors
-    are those of the predicted pose), three reach it."""
-    import json
+HOOKED_PENDULUM = '''
+from modeler.model import Model
 
+
+def model():
+    m = Model("hooked", gravity=(0.0, 0.0, -9.81))
+    prev = m.ground.marker("o", (0.0, 0.0, 0.0))
+    for i in range(2):                                   # a double pendulum
+        bob = m.rigid_body(f"bob{i}", mass=1.0, inertia=(0.01, 0.01, 0.01),
+                           position=(0.5 + i, 0.0, 0.0))
+        m.spherical(f"pivot{i}", prev, bob.marker("a", (-0.5, 0.0, 0.0)))
+        prev = bob.marker("b", (0.5, 0.0, 0.0))
+    return m
+
+
+def simulation_defaults(args):
+    return {"t_end": 0.2, "runtime": RUNTIME}
+'''
+
+
+@pytest.mark.parametrize("flags,converged", [
+    ([], False),                                    # the model's one correction applies
+    (["--velocity-iterations", "3"], True),         # the flag overrides it
+])
+def test_model_runtime_defaults_and_flags(tmp_path, flags, converged):
+    """simulation_defaults' runtime fields reach the runtime unless a flag overrides them:
+    one velocity correction leaves a falling double pendulum's velocity residual above 1e-9
+    (the simplified projection's factors are those of the predicted pose), three bring it
+    to round-off."""
     from modeler.cli import main as cli_main
 
-    residual = {}
-    for n in (1, 3):
-        out = tmp_path / str(n) / "r.csv"
-        assert cli_main(["simulate", "double_pendulum", "--backend", "numpy", "--t-end", "0.5",
-                         "--no-plot", "--velocity-iterations", str(n), "--out", str(out)]) == 0
-        residual[n] = json.loads((out.parent / "summary.json").read_text())[
-            "max_velocity_residual"]
-    assert residual[1] > 1e-9 and residual[3] < 1e-13, residual
+    path = tmp_path / "hooked.py"
+    path.write_text(HOOKED_PENDULUM.replace("RUNTIME", repr({"velocity_iterations": 1})))
+    out = tmp_path / "r" / "r.csv"
+    assert cli_main(["simulate", str(path), "--backend", "numpy", "--no-plot",
+                     "--out", str(out), *flags]) == 0
+    residual = json.loads((out.parent / "summary.json").read_text())["max_velocity_residual"]
+    assert (residual < 1e-13) if converged else (residual > 1e-9), residual
+
+
+def test_unknown_model_runtime_field_is_a_one_line_error(tmp_path, capsys):
+    path = tmp_path / "hooked.py"
+    path.write_text(HOOKED_PENDULUM.replace("RUNTIME", repr({"velocity_iters": 2})))
+    with pytest.raises(SystemExit) as info:
+        main(["simulate", str(path), "--backend", "numpy", "--no-plot",
+              "--out", str(tmp_path / "r.csv")])
+    assert info.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "velocity_iters" in err[0] and "velocity_iterations" in err[0]

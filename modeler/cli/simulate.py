@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from dataclasses import fields
 from pathlib import Path
 
 from ..codegen.backends.c.build import CompileError
@@ -35,9 +36,11 @@ def add_parser(sub) -> None:
                    "and D; modal also linearises element loads on flexible bodies through "
                    "their reference frames only (docs/method.md; default: the model's, else "
                    "full)")
-    p.add_argument("--projection-weight", choices=("mass", "identity"), default="mass",
+    # the runtime flags default to None: then the model's simulation_defaults "runtime",
+    # else RuntimeOptions' own default applies
+    p.add_argument("--projection-weight", choices=("mass", "identity"), default=None,
                    help="metric of the projections: W = M (default) or W = I")
-    p.add_argument("--projection", choices=("simplified", "newton"), default="simplified",
+    p.add_argument("--projection", choices=("simplified", "newton"), default=None,
                    help="simplified (default): the projection matrix is factored once per "
                    "step and reused by every correction; newton: refactored at each iterate")
     p.add_argument("--projection-iterations", type=int, default=None, metavar="N",
@@ -45,10 +48,11 @@ def add_parser(sub) -> None:
     p.add_argument("--velocity-iterations", type=int, default=None, metavar="N",
                    help="velocity corrections per step (default: the model's, else 3)")
     p.add_argument("--velocity-constraint", choices=("tangent", "linearised"),
-                   default="tangent",
+                   default=None,
                    help="tangent (default): G(x_n) z_n+1 + g_t = 0, constraint forces do no "
                    "work in a step; linearised: with DESIGN's C dx term (energy grows at O(h))")
-    p.add_argument("--log-every", type=int, default=1, help="keep every n-th step")
+    p.add_argument("--log-every", type=int, default=None,
+                   help="keep every n-th step (default 1)")
     p.add_argument("--out", type=Path, default=None,
                    help="results CSV (default results/<model>/results.csv)")
     p.add_argument("--summary-json", type=Path, default=None,
@@ -58,6 +62,24 @@ def add_parser(sub) -> None:
                    "(default: the model's choice, else off)")
     p.add_argument("--no-plot", action="store_true", help="do not write the PNG plots")
     p.set_defaults(run=run)
+
+
+#: RuntimeOptions fields that have a flag of the same name (--projection-weight ...)
+RUNTIME_FLAGS = ("projection_weight", "projection", "projection_iterations",
+                 "velocity_iterations", "velocity_constraint", "log_every")
+
+
+def runtime_options(model, model_runtime: dict, args) -> dict:
+    """RuntimeOptions fields from the model's simulation_defaults()["runtime"], overridden
+    by the flags given on the command line."""
+    known = {f.name for f in fields(RuntimeOptions)} - {"h", "t_end", "static_start"}
+    unknown = sorted(set(model_runtime) - known)
+    if unknown:
+        raise UserError(f"model {model.name!r}: simulation_defaults runtime: unknown "
+                        f"RuntimeOptions field(s) {', '.join(unknown)}; expected some of "
+                        f"{', '.join(sorted(known))}")
+    return {**model_runtime,
+            **{k: v for k in RUNTIME_FLAGS if (v := getattr(args, k)) is not None}}
 
 
 def run(args) -> int:
@@ -72,14 +94,8 @@ def run(args) -> int:
         static = (args.static_start if args.static_start is not None
                   else defaults.get("static_start", False))
         jacobian = args.jacobian or defaults.get("jacobian", "full")
-        iterations = {**defaults.get("runtime", {}),
-                      **{k: v for k in ("projection_iterations", "velocity_iterations")
-                         if (v := getattr(args, k)) is not None}}
-        options = RuntimeOptions(h=args.h, t_end=t_end, **iterations,
-                                 projection_weight=args.projection_weight,
-                                 projection=args.projection,
-                                 log_every=args.log_every, static_start=static,
-                                 velocity_constraint=args.velocity_constraint)
+        runtime = runtime_options(model, defaults.get("runtime", {}), args)
+        options = RuntimeOptions(h=args.h, t_end=t_end, static_start=static, **runtime)
         try:
             options.check()
         except ValueError as exc:
