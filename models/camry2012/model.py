@@ -50,7 +50,8 @@ def simulation_defaults(args: dict) -> dict:
     (docs/camry.md, benchmarks/results/bench.md). The rigid variant keeps the full
     Jacobian (for rigid bodies "modal" would only drop the wheels' gyroscopic terms).
     Two velocity corrections per step instead of the runtime's three: they leave
-    max |G z + g_t| below 5e-14 m/s on every manoeuvre and variant (tests/test_camry.py)."""
+    max |G z + g_t| below 5e-14 m/s on every manoeuvre and variant (measured;
+    tests/test_camry_maneuvers.py asserts < 1e-13)."""
     name = args.get("maneuver", "dlc")
     jacobian = "modal" if args.get("flexible", True) else "full"
     return {"static_start": True, "t_end": mv.MANEUVERS[name].duration, "jacobian": jacobian,
