@@ -260,7 +260,9 @@ def test_modal_jacobian_keeps_only_modal_terms_on_elastic_coordinates():
         ks = [np.array(o) for o in simple.function("dynamics")(*args)]
         km = [np.array(o) for o in modal.function("dynamics")(*args)]
         for a, b in zip(km[:4], ks[:4]):           # M, f, Z, A: the same model
-            np.testing.assert_array_equal(a, b)
+            # (to round-off: the modal variant's nodal form sums f's elastic rows as
+            # E^T times the nodal loads)
+            np.testing.assert_allclose(a, b, rtol=0, atol=1e-14 * max(1.0, np.abs(b).max()))
         Ks, Ds, Km, Dm = ks[4], ks[5], km[4], km[5]
         assert _rel(Km[np.ix_(fz, fx)], Ks[np.ix_(fz, fx)]) <= 1e-12
         assert _rel(Dm[np.ix_(fz, fz)], Ds[np.ix_(fz, fz)]) <= 1e-12

@@ -119,14 +119,65 @@ Instruction = Union[ReadInput, SetConst, Apply, WriteOutput]
 
 
 @dataclass(frozen=True)
+class NodalPost:
+    """Products added to plain output ``out`` from the core's nodal output ``nodal_out``
+    (numbered after the plain outputs): per group, ``out[dest[j]] += sum over terms (t, k)
+    of nodal[t] * E_block[k, j]`` for j < nq (k: the row within the block's E)."""
+
+    out: int
+    nodal_out: int
+    block: int
+    groups: tuple[tuple[tuple[int, ...], tuple[tuple[int, int], ...]], ...]
+
+    @property
+    def flops(self) -> int:
+        return sum(len(terms) * len(dest) for dest, terms in self.groups)
+
+
+@dataclass(frozen=True)
+class NodalIR:
+    """A kernel's nodal form (:class:`~modeler.symbolic.kernelset.NodalKernel`): its
+    instructions are the core's, which read inputs 6 (eta) and 7 (eta_rate) and write the
+    nodal outputs ``outputs`` (numbered after the plain ones). Before them the runtime's
+    kernel computes eta[k] = E[k] . x[q_x:] for k in eta_used (eta_rate from z for
+    rate_used), after them the ``posts``."""
+
+    blocks: tuple[Any, ...]
+    eta_used: tuple[int, ...]
+    rate_used: tuple[int, ...]
+    outputs: tuple[Port, ...]
+    posts: tuple[NodalPost, ...]
+
+    @property
+    def n_eta(self) -> int:
+        return sum(len(b.E) for b in self.blocks)
+
+    def block_of(self, k: int) -> int:
+        """Index of the block holding eta row k."""
+        for i, b in enumerate(self.blocks):
+            if b.offset <= k < b.offset + len(b.E):
+                return i
+        raise IndexError(k)
+
+    @property
+    def flops(self) -> int:
+        """Multiply-adds of the products with E per evaluation."""
+        pre = sum(len(self.blocks[self.block_of(k)].E[0])
+                  for k in self.eta_used + self.rate_used)
+        return pre + sum(p.flops for p in self.posts)
+
+
+@dataclass(frozen=True)
 class KernelIR:
-    """One kernel as straight-line code on ``n_slots`` work slots."""
+    """One kernel as straight-line code on ``n_slots`` work slots (with ``nodal``: the
+    core's code, see :class:`NodalIR`)."""
 
     name: str
     inputs: tuple[Port, ...]
     outputs: tuple[Port, ...]
     n_slots: int
     instructions: tuple[Instruction, ...]
+    nodal: NodalIR | None = None
 
     @property
     def op_counts(self) -> dict[str, int]:
@@ -143,8 +194,13 @@ class KernelIR:
         return {i.op for i in self.instructions if isinstance(i, Apply)}
 
     def args_read(self) -> set[int]:
-        """Indices of the inputs this kernel actually reads."""
-        return {i.arg for i in self.instructions if isinstance(i, ReadInput)}
+        """Indices of the inputs this kernel actually reads (a nodal kernel: of its plain
+        inputs, x and z included where the nodal coordinates come from them)."""
+        read = {i.arg for i in self.instructions if isinstance(i, ReadInput)}
+        if self.nodal is None:
+            return read
+        return ({a for a in read if a < len(self.inputs)} | ({1} if self.nodal.eta_used else set())
+                | ({2} if self.nodal.rate_used else set()))
 
 
 @dataclass(frozen=True)
@@ -170,8 +226,111 @@ def lower(kernel_set: KernelSet) -> ModelIR:
         if kname in seen:
             raise CodegenError(f"model {name!r}: duplicate kernel name {kname!r}")
         seen.add(kname)
-        kernels.append(lower_function(fn))
+        nodal = kernel_set.nodal.get(kname)
+        kernels.append(lower_nodal(fn, nodal) if nodal is not None else lower_function(fn))
     return ModelIR(name, kernel_set.meta, tuple(kernels))
+
+
+def lower_nodal(fn: ca.Function, nodal) -> KernelIR:
+    """Lower the plain kernel ``fn`` as its nodal form ``nodal`` (a
+    :class:`~modeler.symbolic.kernelset.NodalKernel`): the core's instructions plus the
+    products with E (:class:`NodalIR`), checked equal to ``fn`` at a seeded random point."""
+    name = fn.name()
+    _validate_signature(fn)
+    n_out = fn.n_out()
+    core = eliminate_common_subexpressions(nodal.core)
+    for i in range(n_out):
+        if core.sparsity_out(i) != fn.sparsity_out(i):
+            raise CodegenError(f"kernel {name!r}: the nodal core's output {fn.name_out(i)!r} "
+                               "has another sparsity than the kernel's")
+    instructions = [_instruction(core, k) for k in range(core.n_instructions())]
+    inputs = tuple(Port(fn.name_in(i), Sparsity.of(fn.sparsity_in(i))) for i in range(fn.n_in()))
+    outputs = tuple(Port(fn.name_out(i), Sparsity.of(fn.sparsity_out(i))) for i in range(n_out))
+    extra = tuple(Port(core.name_out(i), Sparsity.of(core.sparsity_out(i)))
+                  for i in range(n_out, core.n_out()))
+    _check_all_written(name, outputs + extra, instructions)
+    read = {(i.arg, i.nz) for i in instructions if isinstance(i, ReadInput)}
+    eta_used = tuple(sorted(nz for a, nz in read if a == len(inputs)))
+    rate_used = tuple(sorted(nz for a, nz in read if a == len(inputs) + 1))
+    ir = NodalIR(tuple(nodal.blocks), eta_used, rate_used, extra, ())
+    out_index = {p.name: i for i, p in enumerate(outputs + extra)}
+    posts = tuple(_nodal_post(name, ir, outputs[out_index[o]], out_index[o], out_index[a],
+                              extra[out_index[a] - n_out], kind) for o, a, kind in nodal.post)
+    posts = tuple(p for p in posts if p.groups)     # (no element load / row at a node)
+    ir = NodalIR(ir.blocks, eta_used, rate_used, extra, posts)
+    kernel = KernelIR(name, inputs, outputs, _n_slots(instructions), tuple(instructions), ir)
+    _check_nodal(fn, core, kernel)
+    return kernel
+
+
+def _nodal_post(name: str, ir: NodalIR, port: Port, out: int, nodal_out: int,
+                nodal_port: Port, kind: str) -> NodalPost:
+    """The groups of one post product (see :class:`NodalPost`)."""
+    position = {e: nz for nz, e in enumerate(port.sparsity.entries())}
+    by_group: dict[tuple[int, int], list[tuple[int, int]]] = {}
+    for t, (r, k) in enumerate(nodal_port.sparsity.entries()):
+        eta_row = r if kind == "rows" else k
+        b = ir.block_of(eta_row)
+        row = 0 if kind == "rows" else r
+        by_group.setdefault((b, row), []).append((t, eta_row - ir.blocks[b].offset))
+    blocks = {b for b, _ in by_group}
+    if len(blocks) > 1:
+        raise CodegenError(f"kernel {name!r}: nodal output {nodal_port.name!r} spans "
+                           "several flexible bodies (one post product per body is supported)")
+    groups = []
+    for (b, row), terms in sorted(by_group.items()):
+        blk = ir.blocks[b]
+        nq = len(blk.E[0])
+        try:
+            dest = tuple(position[(blk.q_z + j, 0)] if kind == "rows" else position[(row, blk.q_z + j)]
+                         for j in range(nq))
+        except KeyError as exc:
+            raise CodegenError(f"kernel {name!r}: output {port.name!r} lacks the entry {exc} "
+                               "its nodal product writes") from None
+        groups.append((dest, tuple(terms)))
+    return NodalPost(out, nodal_out, next(iter(blocks)) if blocks else 0, tuple(groups))
+
+
+def evaluate_nodal(kernel: KernelIR, core_outputs):
+    """The plain outputs (arrays of nonzeros) of a nodal kernel from its core's outputs
+    (the plain ones first, then the nodal ones) by the post products (:func:`nodal_inputs`
+    gives the core's eta inputs): the reference of the generated loops."""
+    ir = kernel.nodal
+    out = [np.array(v, dtype=float).copy() for v in core_outputs[:len(kernel.outputs)]]
+    for post in ir.posts:
+        E = np.asarray(ir.blocks[post.block].E)
+        values = np.asarray(core_outputs[post.nodal_out], dtype=float)
+        for dest, terms in post.groups:
+            acc = sum(values[t] * E[k] for t, k in terms)
+            out[post.out][list(dest)] += acc
+    return out
+
+
+def nodal_inputs(kernel: KernelIR, x: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """eta and eta_rate of a nodal kernel at (x, z) (all rows)."""
+    ir = kernel.nodal
+    eta, rate = np.zeros(ir.n_eta), np.zeros(ir.n_eta)
+    for b in ir.blocks:
+        E = np.asarray(b.E)
+        nq = E.shape[1]
+        eta[b.offset:b.offset + len(E)] = E @ x[b.q_x:b.q_x + nq]
+        rate[b.offset:b.offset + len(E)] = E @ z[b.q_z:b.q_z + nq]
+    return eta, rate
+
+
+def _check_nodal(fn: ca.Function, core: ca.Function, kernel: KernelIR) -> None:
+    """The nodal form equals the plain kernel at a seeded random point (1e-12 of scale)."""
+    rng = np.random.default_rng(_CSE_CHECK_SEED)
+    point = [rng.uniform(-1.0, 1.0, fn.sparsity_in(i).nnz()) for i in range(fn.n_in())]
+    eta, rate = nodal_inputs(kernel, point[1], point[2])
+    core_out = [np.asarray(v.nonzeros()) for v in core.call(point + [eta, rate])]
+    mine = evaluate_nodal(kernel, core_out)
+    for i, ref in enumerate(fn.call(point)):
+        b = np.asarray(ref.nonzeros())
+        scale = max(1.0, float(np.max(np.abs(b[np.isfinite(b)]), initial=0.0)))
+        if not np.allclose(mine[i], b, rtol=0.0, atol=1e-12 * scale, equal_nan=True):
+            raise CodegenError(f"kernel {fn.name()!r}: the nodal form differs from the kernel "
+                               f"in output {fn.name_out(i)!r}")
 
 
 def lower_function(fn: ca.Function) -> KernelIR:

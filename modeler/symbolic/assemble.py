@@ -13,11 +13,12 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import casadi as ca
+import numpy as np
 
 from ..model import elements as el
 from .element_laws import constraint_residual, force_stencil
 from .flexible import flexible_terms
-from .kinematics import BodyKinematics, FlexibleBodyKinematics, MarkerKinematics
+from .kinematics import BodyKinematics, FlexibleBodyKinematics, MarkerKinematics, NodalCoordinates
 from .layout import Layout
 from .laws import user_law
 
@@ -57,6 +58,39 @@ class Equations:
     potential: ca.SX
     constraint_rows: list = field(default_factory=list)
     quantities: dict = field(default_factory=dict)
+    nodal: NodalForm | None = None
+
+
+@dataclass
+class NodalMap:
+    """A flexible body's nodal coordinates in the stacked eta: rows eta_offset .. +E rows,
+    eta_b = E q_b (q_b from x[q_x]), eta_b' = E q_b' (from z[q_z]); rows: first row of
+    each node (by node id)."""
+
+    body: str
+    q_x: int
+    q_z: int
+    E: np.ndarray
+    eta_offset: int
+    rows: dict
+
+
+@dataclass
+class NodalForm:
+    """The equations before the nodal coordinates are multiplied out (nodal mode).
+
+    core: M, f, Z, A, K, D, g, G, g_t in the kernel arguments and eta, eta' (SX symbols);
+    f and G there lack the element loads' and constraint rows' elastic parts, which are
+    f_e += E^T f_eta and G_e += G_eta E per body (:class:`NodalMap`). ``plain`` substitutes
+    eta = E q, eta' = E q' into an expression."""
+
+    eta: ca.SX
+    eta_rate: ca.SX
+    maps: list
+    plain: object
+    core: dict
+    f_eta: ca.SX
+    G_eta: ca.SX
 
 
 #: Jacobian variants of the step matrix (f, M, g, G are the same in all of them):
@@ -83,11 +117,19 @@ def frame_part(S: ca.SX, n: int, columns: bool = True) -> ca.SX:
 class Assembler:
     """Builds :class:`Equations` for a validated model."""
 
-    def __init__(self, model, layout: Layout, sym: Symbols, jacobian: str = "full"):
+    def __init__(self, model, layout: Layout, sym: Symbols, jacobian: str = "full",
+                 nodal: bool = False):
         if jacobian not in JACOBIANS:
             raise ValueError(f"jacobian: expected one of {', '.join(map(repr, JACOBIANS))}, "
                              f"got {jacobian!r}")
+        if nodal and jacobian != "modal":
+            raise ValueError("nodal: the nodal form needs the modal Jacobian (the others "
+                             "differentiate element loads with respect to q)")
         self.model, self.layout, self.sym, self.jacobian = model, layout, sym, jacobian
+        self.nodal = nodal
+        # nodal mode: the loads' and constraint rows' nodal components, (node, value)
+        self._f_nodal: list[tuple[NodalCoordinates, ca.SX]] = []
+        self._g_nodal: list[tuple[slice, NodalCoordinates, ca.SX]] = []
         self.bodies: dict[str, BodyKinematics] = {}
         for body in model.bodies.values():
             if body.is_ground:
@@ -97,7 +139,8 @@ class Assembler:
                 s = layout.slot(body.name)
                 kind = FlexibleBodyKinematics if getattr(body, "sid", None) is not None \
                     else BodyKinematics
-                self.bodies[body.name] = kind(body, sym.x[s.x], sym.z[s.z], s.x, s.z)
+                extra = {"nodal": nodal} if kind is FlexibleBodyKinematics else {}
+                self.bodies[body.name] = kind(body, sym.x[s.x], sym.z[s.z], s.x, s.z, **extra)
         self._markers: dict[int, MarkerKinematics] = {}
         self._marker_loads: dict[int, ca.SX] = {}
         n_x, n_z = layout.n_x, layout.n_z
@@ -208,7 +251,13 @@ class Assembler:
             bi = mi.body
             if not bi.has_coordinates:
                 continue
-            self.f[bi.z_slice] += mi.contract_W(loads[i])
+            if mi.nodal is not None:
+                frame, at_node = mi.contract_W_nodal(loads[i])
+                z0 = bi.z_slice.start
+                self.f[z0:z0 + 6] += frame
+                self._f_nodal.append((mi.nodal, at_node))
+            else:
+                self.f[bi.z_slice] += mi.contract_W(loads[i])
             self._marker_loads[id(mi.marker)] = self._marker_loads.get(id(mi.marker), 0) + loads[i]
             Wi = sens[i][0]
             # W_i^T X: factored for a node marker's elastic rows unless the Jacobian sees
@@ -284,7 +333,13 @@ class Assembler:
                 if not mj.body.has_coordinates:
                     continue
                 dgam_dQd, dgam_dQ = pieces[2 + 2 * j], pieces[3 + 2 * j]
-                G[rs, mj.body.z_slice] += mj.contract_T(dgam_dQd)
+                if mj.nodal is not None:
+                    frame, at_node = mj.contract_T_nodal(dgam_dQd)
+                    z0 = mj.body.z_slice.start
+                    G[rs, z0:z0 + 6] += frame
+                    self._g_nodal.append((rs, mj.nodal, at_node))
+                else:
+                    G[rs, mj.body.z_slice] += mj.contract_T(dgam_dQd)
                 C[rs, mj.body.x_slice] += dgam_dQ @ mj.dQ_dx + dgam_dQd @ mj.dQdot_dx
         return g, G, gt, C, rows
 
@@ -296,8 +351,69 @@ class Assembler:
         self.add_geometric_terms()
         g, G, gt, C, rows = self.add_constraints()
         kinetic = 0.5 * ca.dot(self.sym.z, self.M @ self.sym.z)
-        return Equations(self.M, self.f, self.Z, self.A, self.K, self.D, g, G, gt, C,
-                         kinetic, self.potential, rows, self.quantities)
+        eq = Equations(self.M, self.f, self.Z, self.A, self.K, self.D, g, G, gt, C,
+                       kinetic, self.potential, rows, self.quantities)
+        return self._plain(eq) if self.nodal else eq
+
+    def _plain(self, core: Equations) -> Equations:
+        """Nodal mode: the equations with the nodal components multiplied out and the
+        nodal coordinates substituted (the kernels' plain form), the nodal form kept in
+        ``nodal``."""
+        maps, etas, rates, defs, rate_defs, row = [], [], [], [], [], 0
+        for name, bk in self.bodies.items():
+            if not isinstance(bk, FlexibleBodyKinematics) or not bk.nodes:
+                continue
+            nodes = list(bk.nodes.values())
+            E = np.vstack([nc.E for nc in nodes])
+            maps.append(NodalMap(name, bk.x_slice.start + 7, bk.z_slice.start + 6, E, row,
+                                 {nc.node_id: row + int(k) for nc, k in
+                                  zip(nodes, np.cumsum([0] + [nc.E.shape[0] for nc in nodes]))}))
+            row += E.shape[0]
+            etas += [nc.eta for nc in nodes]
+            rates += [nc.eta_rate for nc in nodes]
+            defs.append(ca.DM(E) @ bk.q)
+            rate_defs.append(ca.DM(E) @ bk.qd)
+        n_g, n_eta = core.G.shape[0], row
+        G_eta, f_eta = ca.SX(n_g, n_eta), ca.SX(n_eta, 1)
+        start = {nc.node_id: (mp, mp.rows[nc.node_id]) for mp in maps for nc in
+                 self.bodies[mp.body].nodes.values()}
+        for nc, value in self._f_nodal:
+            _, r0 = start[nc.node_id]
+            f_eta[r0:r0 + value.numel()] += value
+        for rs, nc, value in self._g_nodal:
+            _, r0 = start[nc.node_id]
+            G_eta[rs, r0:r0 + value.shape[1]] += value
+        f, G = ca.SX(core.f), ca.SX(core.G)
+        for mp in maps:
+            cols = slice(mp.eta_offset, mp.eta_offset + mp.E.shape[0])
+            nq = mp.E.shape[1]
+            f[mp.q_z:mp.q_z + nq] += ca.DM(mp.E).T @ f_eta[cols]
+            G[:, mp.q_z:mp.q_z + nq] += G_eta[:, cols] @ ca.DM(mp.E)
+        eta, eta_rate = ca.vertcat(*etas), ca.vertcat(*rates)
+        values = [ca.vertcat(*defs), ca.vertcat(*rate_defs)]
+
+        symbols, products = [ca.vertcat(eta, eta_rate)], [ca.vertcat(*values)]
+
+        def plain(expr):
+            if isinstance(expr, list):
+                return ca.substitute(expr, symbols, products)
+            return ca.substitute([ca.SX(expr)], symbols, products)[0]
+
+        names = list(core.quantities)
+        flat = plain([core.M, f, core.Z, core.A, core.K, core.D, core.g, G, core.gt,
+                      core.kinetic, core.potential]
+                     + [v for q in core.quantities.values() for v in q.values()])
+        M, f_p, Z, A, K, D, g, G_p, gt, kinetic, potential = flat[:11]
+        it = iter(flat[11:])
+        quantities = {n: {k: next(it) for k in core.quantities[n]} for n in names}
+        # C by differentiation of the plain G z + g_t (the velocity-linearised option only)
+        C = ca.jacobian(G_p @ self.sym.z + gt, self.sym.x)
+        nodal = NodalForm(eta, eta_rate, maps, plain,
+                          {"M": core.M, "f": core.f, "Z": core.Z, "A": core.A, "K": core.K,
+                           "D": core.D, "g": core.g, "G": core.G, "gt": core.gt},
+                          f_eta, G_eta)
+        return Equations(M, f_p, Z, A, K, D, g, G_p, gt, C, kinetic, potential,
+                         core.constraint_rows, quantities, nodal=nodal)
 
 
 def full_ad(eq: Equations, sym: Symbols, simplified: bool = False) -> dict[str, ca.SX]:

@@ -8,7 +8,7 @@ import casadi as ca
 import numpy as np
 
 from .assemble import Assembler, Equations, Symbols, full_ad
-from .kernelset import KERNEL_ARGS, KernelSet
+from .kernelset import KERNEL_ARGS, NODAL_ARGS, KernelSet, NodalBlock, NodalKernel
 from .layout import Layout
 from .namespaces import Namespace
 from .outputs import OutputContext
@@ -66,16 +66,19 @@ def derive(model, jacobian: str = "full") -> Derivation:
     model.validate()
     layout = Layout.of(model)
     sym = make_symbols(model, layout)
-    asm = Assembler(model, layout, sym, jacobian)
+    nodal = jacobian == "modal" and any(getattr(b, "sid", None) is not None
+                                        for b in model.rigid_bodies)
+    asm = Assembler(model, layout, sym, jacobian, nodal=nodal)
     eq = asm.equations()
+    plain = eq.nodal.plain if eq.nodal else (lambda e: e)
 
     u_sig = [ca.SX(inp.signal(sym.t, sym.p_ns)) for inp in model.inputs.values()]
     u_expr = ca.vertcat(*u_sig) if u_sig else ca.SX(0, 1)
     du_expr = ca.jacobian(u_expr, sym.t) if u_sig else ca.SX(0, 1)
     ctx = OutputContext(asm)
-    ctrl_out, ctrl_states = controller_expressions(model, ctx, sym)
+    ctrl_out, ctrl_states = (plain(e) for e in controller_expressions(model, ctx, sym))
     y = [ca.SX(out.expr(ctx)) for out in model.outputs.values()]
-    y_expr = ca.vertcat(*y) if y else ca.SX(0, 1)
+    y_expr = plain(ca.vertcat(*y)) if y else ca.SX(0, 1)
 
     functions = (
         _function("inputs", sym, [u_expr, du_expr]),
@@ -87,11 +90,48 @@ def derive(model, jacobian: str = "full") -> Derivation:
         _function("energy", sym, [eq.kinetic, eq.potential]),
     ) + ((_function("controllers", sym, [ctrl_out, ctrl_states]),
           _function("constraints_gt", sym, [eq.gt])) if model.controllers else ())
+    # (a flexible body none of whose nodes an element uses has no nodal coordinates)
+    nodal_kernels = nodal_forms(eq, sym, functions) if eq.nodal and eq.nodal.maps else {}
     ref = full_ad(eq, sym)
     reference = {key: ca.Function(f"{key}_ad", sym.args(), [ca.densify(val)], list(KERNEL_ARGS),
                                   [key]) for key, val in ref.items()}
     meta = model_meta(model, layout, eq, jacobian)
-    return Derivation(model, layout, sym, eq, KernelSet(model.name, functions, meta), reference)
+    return Derivation(model, layout, sym, eq, KernelSet(model.name, functions, meta,
+                                                        nodal_kernels), reference)
+
+
+#: kernels evaluated in nodal form: kernel -> {output: nodal output (NodalForm attribute)}
+NODAL_KERNELS: dict[str, dict[str, str]] = {
+    "dynamics": {"f": "f_eta"},
+    "constraints": {"G": "G_eta"},
+    "constraints_g": {},
+    "constraints_gt": {},
+}
+
+
+def nodal_forms(eq: Equations, sym: Symbols, functions) -> dict[str, NodalKernel]:
+    """The nodal forms (:class:`NodalKernel`) of the kernels in NODAL_KERNELS."""
+    nf = eq.nodal
+    blocks = tuple(NodalBlock(mp.eta_offset, mp.q_x, mp.q_z,
+                              tuple(tuple(float(v) for v in row) for row in mp.E))
+                   for mp in nf.maps)
+    by_name = {fn.name(): fn for fn in functions}
+    out = {}
+    for name, post in NODAL_KERNELS.items():
+        if name not in by_name:
+            continue
+        plain = by_name[name]
+        outs, names = [], list(KERNEL_OUTPUTS[name])
+        for i, o in enumerate(names):
+            core = ca.sparsify(ca.SX(nf.core[o]))
+            outs.append(ca.project(core, plain.sparsity_out(i)))
+        extra = [ca.sparsify(ca.SX(getattr(nf, attr))) for attr in post.values()]
+        kinds = ["rows" if getattr(nf, attr).shape[1] == 1 else "cols" for attr in post.values()]
+        core_fn = ca.Function(f"{name}_core", sym.args() + [nf.eta, nf.eta_rate], outs + extra,
+                              list(KERNEL_ARGS + NODAL_ARGS), names + list(post.values()))
+        out[name] = NodalKernel(core_fn, blocks, tuple((o, a, k) for (o, a), k in
+                                                       zip(post.items(), kinds)))
+    return out
 
 
 def controller_expressions(model, ctx, sym) -> tuple[ca.SX, ca.SX]:

@@ -25,6 +25,36 @@ from typing import Any
 import casadi as ca
 
 KERNEL_ARGS: tuple[str, ...] = ("t", "x", "z", "u", "du", "p")
+#: The extra inputs of a nodal kernel's core (:class:`NodalKernel`).
+NODAL_ARGS: tuple[str, ...] = ("eta", "eta_rate")
+
+
+@dataclass(frozen=True)
+class NodalBlock:
+    """One flexible body's nodal coordinates: eta[offset: offset + rows] = E q and
+    eta_rate[...] = E q', q = x[q_x: q_x + nq], q' = z[q_z: q_z + nq]; E is rows x nq."""
+
+    offset: int
+    q_x: int
+    q_z: int
+    E: tuple[tuple[float, ...], ...]
+
+
+@dataclass(frozen=True)
+class NodalKernel:
+    """A kernel evaluated in nodal form (flexible bodies under the modal Jacobian).
+
+    ``core`` takes KERNEL_ARGS + NODAL_ARGS and returns the kernel's outputs (the same
+    sparsity) followed by one nodal output per ``post`` entry. Evaluation: eta, eta_rate
+    from the blocks, then the core, then per post entry (output, nodal output, kind):
+    kind "rows" (a vector over eta): output[q_z + j] += sum_k v[k] E[k, j]; kind "cols"
+    (rows x n_eta): output[r, q_z + j] += sum_k v[r, k] E[k, j]. The result equals the plain
+    kernel (checked when lowered); the products with the constant E are left to dense loops
+    instead of nq terms per use in the straight-line code."""
+
+    core: ca.Function
+    blocks: tuple[NodalBlock, ...]
+    post: tuple[tuple[str, str, str], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -36,11 +66,15 @@ class KernelSet:
     meta:       JSON-serialisable model description (sizes ``n_x``, ``n_z``, ``n_g``,
                 ``n_u``, ``n_p``, ``n_y``; names of coordinates, parameters with defaults,
                 inputs, outputs; constraint rows per element; body table).
+    nodal:      kernels that code generation evaluates in nodal form (:class:`NodalKernel`);
+                ``functions`` stays the plain definition of each.
     """
 
     model_name: str
     functions: tuple[ca.Function, ...]
     meta: dict[str, Any] = field(default_factory=dict)
+    #: kernel name -> its nodal form (code generation evaluates the kernel that way)
+    nodal: dict[str, NodalKernel] = field(default_factory=dict)
 
     def function(self, name: str) -> ca.Function:
         for fn in self.functions:

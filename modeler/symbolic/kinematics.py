@@ -107,16 +107,51 @@ class MarkerLocal:
     X: ca.SX
     s_rate: ca.SX
     theta_rate: ca.SX
+    node: NodalCoordinates | None = None
+
+
+@dataclass
+class NodalCoordinates:
+    """An interface node's displacement in body axes K as coordinates of its own:
+    eta = E q (translation phi q [m], then rotation psi q [rad] when the node has one) and
+    eta' = E q', E = (phi; psi) constant. In nodal mode eta and eta' are SX symbols: the
+    kernels take them as inputs computed by dense products with E (and return the loads'
+    nodal components, multiplied by E^T the same way), instead of carrying nq terms per
+    node through every expression."""
+
+    node_id: int
+    E: np.ndarray
+    eta: ca.SX
+    eta_rate: ca.SX
 
 
 class FlexibleBodyKinematics(BodyKinematics):
     """A flexible body: x_b = (r, p, q), z_b = (v, omega_K, q'); markers on interface nodes
     move with the node's translational (phi) and rotational (psi) mode shapes."""
 
-    def __init__(self, body, x_b, z_b, x_slice, z_slice):
+    def __init__(self, body, x_b, z_b, x_slice, z_slice, nodal: bool = False):
         super().__init__(body, x_b, z_b, x_slice, z_slice)
         self.sid = body.sid
         self.q, self.qd = x_b[7:], z_b[6:]
+        self.nodal = nodal
+        #: node id -> NodalCoordinates, in the order the markers first used them
+        self.nodes: dict[int, NodalCoordinates] = {}
+
+    def node_coordinates(self, node) -> NodalCoordinates:
+        """The nodal coordinates of ``node``: symbols in nodal mode (created on first use),
+        else the products with the mode shapes themselves."""
+        nc = self.nodes.get(node.id)
+        if nc is None:
+            E = node.phi if node.psi is None else np.vstack([node.phi, node.psi])
+            if self.nodal:
+                tag = f"{self.body.name}.node{node.id}"
+                eta, eta_d = ca.SX.sym(tag, E.shape[0]), ca.SX.sym(tag + "_rate", E.shape[0])
+            else:
+                eta, eta_d = _dm(E) @ self.q, _dm(E) @ self.qd
+            nc = NodalCoordinates(node.id, E, eta, eta_d)
+            if self.nodal:
+                self.nodes[node.id] = nc
+        return nc
 
     def Z(self) -> ca.SX:
         nq = self.sid.nq
@@ -131,12 +166,13 @@ class FlexibleBodyKinematics(BodyKinematics):
         if node is None:  # a point of the reference frame K itself
             return super().marker_local(marker, delta, ddelta)
         offset = _dm(marker.node_offset) + delta
-        theta = _dm(node.psi) @ self.q if node.psi is not None else ca.SX.zeros(3, 1)
-        theta_d = _dm(node.psi) @ self.qd if node.psi is not None else ca.SX(3, 1)
+        nc = self.node_coordinates(node)
+        theta = nc.eta[3:6] if node.psi is not None else ca.SX.zeros(3, 1)
+        theta_d = nc.eta_rate[3:6] if node.psi is not None else ca.SX(3, 1)
         turn = ca.SX.eye(3) + skew(theta)  # first-order node rotation (SID convention)
-        s = _dm(node.origin0) + _dm(node.phi) @ self.q + turn @ offset
-        s_rate = _dm(node.phi) @ self.qd + ca.cross(theta_d, offset) + turn @ ddelta
-        return MarkerLocal(s, turn @ _dm(marker.rotation), s_rate, theta_d)
+        s = _dm(node.origin0) + nc.eta[0:3] + turn @ offset
+        s_rate = nc.eta_rate[0:3] + ca.cross(theta_d, offset) + turn @ ddelta
+        return MarkerLocal(s, turn @ _dm(marker.rotation), s_rate, theta_d, nc)
 
     def elastic_factors(self, loc: MarkerLocal):
         """The elastic columns of a node marker's T and W as products with the body
@@ -146,9 +182,20 @@ class FlexibleBodyKinematics(BodyKinematics):
         driven offset enters). An element then contracts its 1 x 12 (or 6) row with A
         first and with the nq columns of N second: nq multiply-adds per nonzero of N
         instead of forming A N."""
-        N_Q = ca.jacobian(ca.vertcat(loc.s, ca.vec(loc.X)), self.q)
+        P_Q, N_Q, P_V, N_V = self.nodal_factors(loc)
+        if self.nodal:      # the nodal coordinates' mode shapes: d eta / dq = E
+            N_Q, N_V = N_Q @ _dm(loc.node.E), N_V @ _dm(loc.node.E)
+        return P_Q, N_Q, P_V, N_V
+
+    def nodal_factors(self, loc: MarkerLocal):
+        """As :meth:`elastic_factors`, with N_Q, N_V taken with respect to the marker's
+        nodal coordinates (eta, eta') in nodal mode: the products with their mode shapes
+        E are left to the kernels' nodal maps (see :class:`NodalCoordinates`)."""
+        wrt_x = loc.node.eta if self.nodal else self.q
+        wrt_z = loc.node.eta_rate if self.nodal else self.qd
+        N_Q = ca.jacobian(ca.vertcat(loc.s, ca.vec(loc.X)), wrt_x)
         N_V = ca.jacobian(ca.vertcat(ca.cross(self.omega_B, loc.s) + loc.s_rate,
-                                     self.omega_B + loc.theta_rate), self.qd)
+                                     self.omega_B + loc.theta_rate), wrt_z)
         P_Q = ca.diagcat(self.A, self.A, self.A, self.A)
         P_V = ca.diagcat(self.A, self.A)
         return P_Q, N_Q, P_V, N_V
@@ -183,6 +230,23 @@ class MarkerKinematics:
         if ef is None:
             return row @ self.T
         return ca.horzcat(row @ self.T[:, :6], (row @ ef[0]) @ ef[1])
+
+    def contract_T_nodal(self, row: ca.SX):
+        """(row @ T's frame columns, row @ P_Q @ dQ/d eta) of a node marker in nodal mode:
+        the elastic columns are the second times E."""
+        P_Q, N_Q, _, _ = self.body.nodal_factors(self.local)
+        return row @ self.T[:, :6], (row @ P_Q) @ N_Q
+
+    def contract_W_nodal(self, load: ca.SX):
+        """(W's frame columns^T load, (P_V dV/d eta')^T load) of a node marker in nodal
+        mode: the elastic rows are E^T times the second."""
+        _, _, P_V, N_V = self.body.nodal_factors(self.local)
+        return self.W[:, :6].T @ load, N_V.T @ (P_V.T @ load)
+
+    @property
+    def nodal(self) -> NodalCoordinates | None:
+        """The nodal coordinates this marker moves with, in nodal mode (else None)."""
+        return self.local.node if getattr(self.body, "nodal", False) else None
 
     def contract_W(self, load: ca.SX) -> ca.SX:
         """W^T @ load (n_z_b x cols), the elastic rows associated as N_V^T (P_V^T load)."""

@@ -94,6 +94,7 @@ def render(model: ModelIR) -> dict[str, str]:
     _check_unique_identifiers(model, kernels, defines)
     header = f"{prefix}_kernels.h"
     context: dict[str, Any] = {
+        "nodal_helpers": any(k.nodal is not None for k in model.kernels),
         "prefix": prefix,
         "header": header,
         "guard": f"{upper}_KERNELS_H",
@@ -159,7 +160,80 @@ def _kernel(prefix: str, kernel: KernelIR) -> dict[str, Any]:
         "sparsity_out": [(f"{symbol}_sp_out{i}", _int_array(p)) for i, p in enumerate(kernel.outputs)],
         "body": _split_body(kernel, parts) if parts else _body(kernel),
         "parts": parts,
+        "core_body": None,
+        "arrays": [],
+        **(_nodal(prefix, symbol, kernel) if kernel.nodal is not None else {}),
     }
+
+
+def _nodal(prefix: str, symbol: str, kernel: KernelIR) -> dict[str, Any]:
+    """Context of a kernel in nodal form (ir.NodalIR): the core as a static function
+    ``<symbol>_core`` (8 inputs, the nodal outputs after the plain ones) and the exported
+    function around it: eta = E q by dot products, the core, the post products E^T v as
+    4-wide axpys into a local row, added at the output's positions."""
+    ir = kernel.nodal
+    core = KernelIR(kernel.name, kernel.inputs + (Port("eta", None), Port("eta_rate", None)),
+                    kernel.outputs + ir.outputs, kernel.n_slots, kernel.instructions)
+    n_out, n_all = len(kernel.outputs), len(kernel.outputs) + len(ir.outputs)
+    arrays: list[tuple[str, str, list[str]]] = []
+
+    def array(name: str, values, ctype: str = "int") -> str:
+        text = [c_float(float(v)) for v in values] if ctype == "double" else [str(int(v)) for v in values]
+        arrays.append((ctype, f"{symbol}_{name}", pack(text or ["0"], indent="    ")))
+        return f"{symbol}_{name}"
+
+    pads = []
+    for b, blk in enumerate(ir.blocks):
+        nq = len(blk.E[0])
+        nq4 = -(-nq // 4) * 4
+        pads.append((nq, nq4))
+        array(f"E{b}", [v for row in blk.E for v in list(row) + [0.0] * (nq4 - nq)], "double")
+    acc = max(n4 for _, n4 in pads)
+    n_eta = max(ir.n_eta, 1)
+    lines = [f"double eta[{n_eta}], eta_rate[{n_eta}], acc[{acc}];"]
+    lines += [f"double n{i}[{max(p.sparsity.nnz, 1)}];" for i, p in enumerate(ir.outputs)]
+    lines += ["const double* carg[8];", f"double* cres[{n_all}];",
+              "const double* x = arg[1];", "const double* z = arg[2];", "int i, j, g;",
+              "(void)x;", "(void)z;", "(void)acc;", "(void)j;", "(void)g;",
+              "for (i = 0; i < 6; ++i) carg[i] = arg[i];", "carg[6] = eta;", "carg[7] = eta_rate;",
+              f"for (i = 0; i < {n_out}; ++i) cres[i] = res[i];"]
+    lines += [f"cres[{n_out + i}] = n{i};" for i in range(len(ir.outputs))]
+    for used, src, name, arg in ((ir.eta_used, "x", "eta", "q_x"), (ir.rate_used, "z", "eta_rate", "q_z")):
+        for b, blk in enumerate(ir.blocks):
+            rows = [k - blk.offset for k in used if blk.offset <= k < blk.offset + len(blk.E)]
+            if not rows:
+                continue
+            nq, nq4 = pads[b]
+            idx = array(f"{name}{b}", rows)
+            start = getattr(blk, arg)
+            lines.append(f"for (i = 0; i < {len(rows)}; ++i) {name}[{blk.offset} + {idx}[i]] = "
+                         f"{src} ? {prefix}_nodal_dot({symbol}_E{b} + {idx}[i] * {nq4}, "
+                         f"{src} + {start}, {nq}) : 0.0;")
+    lines.append(f"{symbol}_core(carg, cres, w);")
+    for i, post in enumerate(ir.posts):
+        nq, nq4 = pads[post.block]
+        ptr, terms, dest = [0], [], []
+        for d, ts in post.groups:
+            terms += [v for t in ts for v in t]
+            ptr.append(len(terms) // 2)
+            dest += list(d)
+        gp, tm, ds = array(f"post{i}_ptr", ptr), array(f"post{i}_terms", terms), array(f"post{i}_dest", dest)
+        e = post.nodal_out - n_out
+        lines += [f"if (res[{post.out}]) {{",
+                  f"    double* out = res[{post.out}];",
+                  f"    for (g = 0; g < {len(post.groups)}; ++g) {{",
+                  f"        const int* dest = {ds} + g * {nq};",
+                  f"        for (j = 0; j < {nq4}; ++j) acc[j] = 0.0;",
+                  f"        for (i = {gp}[g]; i < {gp}[g + 1]; ++i) {{",
+                  f"            {prefix}_nodal_axpy(acc, n{e}[{tm}[2 * i]], "
+                  f"{symbol}_E{post.block} + {tm}[2 * i + 1] * {nq4}, {nq4});",
+                  "        }",
+                  f"        for (j = 0; j < {nq}; ++j) out[dest[j]] += acc[j];",
+                  "    }",
+                  "}"]
+    lines.append("return 0;")
+    return {"core_body": _body(core), "body": lines, "arrays": arrays,
+            "n_ops": kernel.n_ops + 2 * ir.flops}
 
 
 def _int_array(port: Port) -> list[str]:

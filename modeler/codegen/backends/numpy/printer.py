@@ -183,10 +183,51 @@ def _kernel(kernel: KernelIR) -> dict[str, Any]:
         body.append(f'{port.name} = _vec({port.name}, {port.sparsity.nrow}, "{port.name}")')
     for o, port in enumerate(kernel.outputs):
         body.append(f"r{o} = _np.zeros({port.sparsity.nnz})")
-    body += [_statement(kernel, i) for i in kernel.instructions]
+    constants: list[tuple[str, str]] = []
+    code = kernel
+    if kernel.nodal is not None:
+        code, pre, post, constants = _nodal(kernel)
+        body += pre
+    body += [_statement(code, i) for i in kernel.instructions]
+    if kernel.nodal is not None:
+        body += post
     results = [f"r{o}" for o in range(len(kernel.outputs))]
     body.append("return (" + ", ".join(results) + ("," if len(results) == 1 else "") + ")")
-    return {"name": kernel.name, "n_ops": kernel.n_ops, "outputs": outputs, "body": body}
+    n_ops = kernel.n_ops + (2 * kernel.nodal.flops if kernel.nodal is not None else 0)
+    return {"name": kernel.name, "n_ops": n_ops, "outputs": outputs, "body": body,
+            "constants": constants}
+
+
+def _nodal(kernel: KernelIR):
+    """A kernel in nodal form (ir.NodalIR): the core's reads of eta / eta_rate, the
+    products with E before and after it (NumPy matrix products), module constants."""
+    from modeler.codegen.ir import Port
+
+    ir = kernel.nodal
+    n_out = len(kernel.outputs)
+    code = KernelIR(kernel.name, kernel.inputs + (Port("eta", None), Port("eta_rate", None)),
+                    kernel.outputs + ir.outputs, kernel.n_slots, kernel.instructions)
+    prefix = f"_NODAL_{kernel.name.upper()}"
+    constants = [(f"{prefix}_E{b}", f"_np.array({py_literal([list(r) for r in blk.E])})")
+                 for b, blk in enumerate(ir.blocks)]
+    pre = [f"r{n_out + i} = _np.zeros({p.sparsity.nnz})" for i, p in enumerate(ir.outputs)]
+    for used, src, name, start in ((ir.eta_used, "x", "eta", "q_x"), (ir.rate_used, "z", "eta_rate", "q_z")):
+        if not used:
+            continue
+        pre.append(f"{name} = _np.zeros({ir.n_eta})")
+        for b, blk in enumerate(ir.blocks):
+            lo, nq = getattr(blk, start), len(blk.E[0])
+            pre.append(f"{name}[{blk.offset}:{blk.offset + len(blk.E)}] = "
+                       f"{prefix}_E{b} @ _np.asarray({src}[{lo}:{lo + nq}])")
+        pre.append(f"{name} = {name}.tolist()")
+    post = []
+    for i, p in enumerate(ir.posts):
+        groups = tuple((dest, terms) for dest, terms in p.groups)
+        constants.append((f"{prefix}_POST{i}", py_literal(groups)))
+        post += [f"for _dest, _terms in {prefix}_POST{i}:",
+                 f"    r{p.out}[list(_dest)] += sum(r{p.nodal_out}[t] * {prefix}_E{p.block}[k] "
+                 "for t, k in _terms)"]
+    return code, pre, post, constants
 
 
 def _statement(kernel: KernelIR, instruction: ReadInput | SetConst | Apply | WriteOutput) -> str:

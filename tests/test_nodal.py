@@ -1,0 +1,119 @@
+"""Kernels in nodal form (flexible bodies under the modal Jacobian): the generated C and
+NumPy kernels equal the plain CasADi kernels, the core carries no mode-shape products, a
+wrong nodal form is caught when lowered, and the C runtime follows the reference algorithm."""
+from __future__ import annotations
+
+import dataclasses
+import sys
+
+import numpy as np
+import pytest
+
+from modeler.codegen import CodegenError, lower
+from modeler.loader import MODELS_DIR
+from modeler.model import Model
+from modeler.pipeline import build, simulate
+from modeler.runtime import CasadiKernels, RuntimeOptions, simulate_reference
+from modeler.runtime.c.kernels import CKernels
+from modeler.symbolic import derive, parameter_vector
+
+NODAL = ("dynamics", "constraints", "constraints_g")
+
+
+def beam_model() -> Model:
+    """A spinning flexible beam (Buckens frame, inertia order 0) pinned at its root node,
+    held by a spring-damper at its tip node and a bushing 5 cm off its middle node (the
+    offset turns with the node: rotational mode shapes enter)."""
+    sys.path.insert(0, str(MODELS_DIR))
+    import free_flex
+
+    m = Model("nodal_beam", gravity=(0.0, 0.0, -9.81))
+    sid = free_flex.build_sid(10, 4)
+    beam = m.flexible_body("beam", sid, position=(0.0, 0.0, 1.0), angular_velocity=(0, 0, 1.0),
+                           inertia_order=0)
+    base = np.array([0.0, 0.0, 1.0])
+    m.spherical("pin", m.ground.marker("pin", tuple(base + sid.node(1).origin0)),
+                beam.node_marker("root", 1))
+    tip = sid.node(11).origin0
+    m.spring_damper("spring", beam.node_marker("tip", 11),
+                    m.ground.marker("anchor", tuple(base + tip + [0.0, 0.0, 0.5])),
+                    stiffness=2000.0, damping=20.0)
+    m.bushing("mount", beam.node_marker("mid", 6, offset=(0.0, 0.05, 0.0)),
+              m.ground.marker("mount", tuple(base + sid.node(6).origin0 + [0.0, 0.05, 0.0])),
+              stiffness=(1e4, 2e4, 3e4), damping=(10.0, 20.0, 30.0))
+    return m
+
+
+@pytest.fixture(scope="module")
+def beam():
+    model = beam_model()
+    return build(model, "c", "modal"), build(model, "numpy", "modal")
+
+
+def test_only_the_modal_jacobian_of_a_flexible_model_is_nodal():
+    ks = derive(beam_model(), "modal").kernel_set
+    assert set(ks.nodal) == set(NODAL)
+    assert ks.nodal["dynamics"].post == (("f", "f_eta", "rows"),)
+    assert ks.nodal["constraints"].post == (("G", "G_eta", "cols"),)
+    assert not derive(beam_model(), "full").kernel_set.nodal
+
+
+def test_nodal_kernels_equal_the_plain_kernels(beam):
+    """C and NumPy kernels in nodal form against CasADi's plain functions on random
+    arguments (the nodal coordinates of nodes with rotations, both post products)."""
+    c_built, np_built = beam
+    ks = c_built.derivation.kernel_set
+    c_k, ca_k = CKernels(c_built.kernels, ks), CasadiKernels(ks)
+    rng = np.random.default_rng(5)
+    for _ in range(3):
+        args = [rng.uniform(0, 1, 1)] + [rng.uniform(-1, 1, n) for n in
+                                         (ks.meta["n_x"], ks.meta["n_z"], 0, 0)]
+        args.append(parameter_vector(ks.meta) * rng.uniform(0.9, 1.1, len(ks.meta["parameters"])))
+        for name in NODAL:
+            want = ca_k(name, *args)
+            for got in (c_k(name, *args), np_built.kernels(name, *args)):
+                for g, w in zip(got, want):
+                    scale = max(1.0, float(np.max(np.abs(w), initial=0.0)))
+                    assert np.max(np.abs(np.asarray(g) - w), initial=0.0) <= 1e-12 * scale, name
+
+
+def test_the_core_leaves_the_mode_shape_products_to_the_nodal_loops():
+    """The constraints kernel's core has a fraction of the plain kernel's operations: the
+    elastic columns of G (3 nodes x 16 modes here) are the post product's, nq terms each."""
+    ks = derive(beam_model(), "modal").kernel_set
+    ir = {k.name: k for k in lower(ks).kernels}
+    plain = lower(dataclasses.replace(ks, nodal={})).kernels
+    plain = {k.name: k for k in plain}
+    con = ir["constraints"]
+    assert con.nodal is not None and con.nodal.posts[0].flops > 0
+    assert con.n_ops < 0.5 * plain["constraints"].n_ops
+    assert ir["dynamics"].n_ops < plain["dynamics"].n_ops
+
+
+def test_a_wrong_nodal_form_is_rejected_when_lowered():
+    ks = derive(beam_model(), "modal").kernel_set
+    form = ks.nodal["constraints"]
+    block = form.blocks[0]
+    wrong = dataclasses.replace(block, E=tuple(tuple(2.0 * v for v in row) for row in block.E))
+    broken = dataclasses.replace(ks, nodal={**ks.nodal, "constraints":
+                                            dataclasses.replace(form, blocks=(wrong,))})
+    with pytest.raises(CodegenError, match="nodal form differs from the kernel in output 'g'"):
+        lower(broken)
+
+
+def test_c_runtime_follows_the_reference_with_nodal_kernels(beam):
+    """0.5 s of the pinned beam: the C runtime on its nodal kernels equals the reference
+    algorithm on the same kernels, and the reference on the NumPy kernels (a second,
+    independent evaluation of the nodal form)."""
+    c_built, np_built = beam
+    params = parameter_vector(c_built.meta)
+    opts = RuntimeOptions(h=1e-3, t_end=0.5)
+    c_res = simulate(c_built, params, opts)
+    ref = simulate_reference(CKernels(c_built.kernels, c_built.derivation.kernel_set),
+                             params, opts)
+    np_res = simulate(np_built, params, opts)
+    assert len(c_res.t) == len(ref.t) == len(np_res.t) == 501
+    assert np.max(np.abs(c_res.x - ref.x)) <= 1e-9
+    assert np.max(np.abs(c_res.x - np_res.x)) <= 1e-9
+    assert np.max(np.abs(c_res.x[-1] - c_res.x[0])) > 1e-3       # it moved
+    assert c_res.position_residual.max() < 1e-13 and c_res.velocity_residual.max() < 1e-13
