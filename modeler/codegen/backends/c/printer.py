@@ -169,8 +169,9 @@ def _kernel(prefix: str, kernel: KernelIR) -> dict[str, Any]:
 def _nodal(prefix: str, symbol: str, kernel: KernelIR) -> dict[str, Any]:
     """Context of a kernel in nodal form (ir.NodalIR): the core as a static function
     ``<symbol>_core`` (8 inputs, the nodal outputs after the plain ones) and the exported
-    function around it: eta = E q by dot products, the core, the post products E^T v as
-    4-wide axpys into a local row, added at the output's positions."""
+    function around it: eta = E q as axpys over the used rows of E by columns, the core,
+    the post products E^T v as axpys into a local row, added at the output's positions
+    (the axpys 4-wide, :data:`nodal_helpers` in the template)."""
     ir = kernel.nodal
     core = KernelIR(kernel.name, kernel.inputs + (Port("eta", None), Port("eta_rate", None)),
                     kernel.outputs + ir.outputs, kernel.n_slots, kernel.instructions)
@@ -187,8 +188,10 @@ def _nodal(prefix: str, symbol: str, kernel: KernelIR) -> dict[str, Any]:
         nq = len(blk.E[0])
         nq4 = -(-nq // 4) * 4
         pads.append((nq, nq4))
-        array(f"E{b}", [v for row in blk.E for v in list(row) + [0.0] * (nq4 - nq)], "double")
-    acc = max(n4 for _, n4 in pads)
+        if any(post.block == b for post in ir.posts):     # rows padded to nq4, for the posts
+            array(f"E{b}", [v for row in blk.E for v in list(row) + [0.0] * (nq4 - nq)], "double")
+    n_used = [len(u) for u in (ir.eta_used, ir.rate_used)]
+    acc = max([n4 for _, n4 in pads] + [-(-n // 4) * 4 for n in n_used])
     n_eta = max(ir.n_eta, 1)
     lines = [f"double eta[{n_eta}], eta_rate[{n_eta}], acc[{acc}];"]
     lines += [f"double n{i}[{max(p.sparsity.nnz, 1)}];" for i, p in enumerate(ir.outputs)]
@@ -203,12 +206,20 @@ def _nodal(prefix: str, symbol: str, kernel: KernelIR) -> dict[str, Any]:
             rows = [k - blk.offset for k in used if blk.offset <= k < blk.offset + len(blk.E)]
             if not rows:
                 continue
-            nq, nq4 = pads[b]
+            # the used rows of E by columns (each padded to 4): eta = sum_j E[:, j] q_j as
+            # axpys, independent lanes (a dot product per row would wait on its sum)
+            nq, r4 = len(blk.E[0]), -(-len(rows) // 4) * 4
+            cols = array(f"{name}{b}_cols", [blk.E[r][j] if i < len(rows) else 0.0
+                                             for j in range(nq) for i, r in
+                                             enumerate(rows + [0] * (r4 - len(rows)))], "double")
             idx = array(f"{name}{b}", rows)
             start = getattr(blk, arg)
-            lines.append(f"for (i = 0; i < {len(rows)}; ++i) {name}[{blk.offset} + {idx}[i]] = "
-                         f"{src} ? {prefix}_nodal_dot({symbol}_E{b} + {idx}[i] * {nq4}, "
-                         f"{src} + {start}, {nq}) : 0.0;")
+            lines += [f"for (i = 0; i < {r4}; ++i) acc[i] = 0.0;",
+                      f"if ({src}) {{",
+                      f"    for (j = 0; j < {nq}; ++j) {prefix}_nodal_axpy(acc, {src}[{start} + j], "
+                      f"{cols} + j * {r4}, {r4});",
+                      "}",
+                      f"for (i = 0; i < {len(rows)}; ++i) {name}[{blk.offset} + {idx}[i]] = acc[i];"]
     lines.append(f"{symbol}_core(carg, cres, w);")
     for i, post in enumerate(ir.posts):
         nq, nq4 = pads[post.block]
