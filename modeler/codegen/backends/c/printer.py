@@ -228,18 +228,26 @@ def _nodal(prefix: str, symbol: str, kernel: KernelIR) -> dict[str, Any]:
             terms += [v for t in ts for v in t]
             ptr.append(len(terms) // 2)
             dest += list(d)
-        gp, tm, ds = array(f"post{i}_ptr", ptr), array(f"post{i}_terms", terms), array(f"post{i}_dest", dest)
+        # each group's destinations an arithmetic progression with one stride (the elastic
+        # columns of G in CSC: one entry per row and column): no index array for them
+        stride = post.groups[0][0][1] - post.groups[0][0][0] if nq > 1 else 1
+        strided = all(d[j] == d[0] + j * stride for d, _ in post.groups for j in range(nq))
+        gp, tm = array(f"post{i}_ptr", ptr), array(f"post{i}_terms", terms)
+        ds = array(f"post{i}_dest", [d[0] for d, _ in post.groups] if strided else dest)
         e = post.nodal_out - n_out
+        add = (f"        for (j = 0; j < {nq}; ++j) dest[j * {stride}] += acc[j];" if strided else
+               f"        for (j = 0; j < {nq}; ++j) out[dest[j]] += acc[j];")
         lines += [f"if (res[{post.out}]) {{",
                   f"    double* out = res[{post.out}];",
                   f"    for (g = 0; g < {len(post.groups)}; ++g) {{",
-                  f"        const int* dest = {ds} + g * {nq};",
+                  (f"        double* dest = out + {ds}[g];" if strided else
+                   f"        const int* dest = {ds} + g * {nq};"),
                   f"        for (j = 0; j < {nq4}; ++j) acc[j] = 0.0;",
                   f"        for (i = {gp}[g]; i < {gp}[g + 1]; ++i) {{",
                   f"            {prefix}_nodal_axpy(acc, n{e}[{tm}[2 * i]], "
                   f"{symbol}_E{post.block} + {tm}[2 * i + 1] * {nq4}, {nq4});",
                   "        }",
-                  f"        for (j = 0; j < {nq}; ++j) out[dest[j]] += acc[j];",
+                  add,
                   "    }",
                   "}"]
     lines.append("return 0;")
