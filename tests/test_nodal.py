@@ -17,13 +17,13 @@ from modeler.runtime import CasadiKernels, RuntimeOptions, simulate_reference
 from modeler.runtime.c.kernels import CKernels
 from modeler.symbolic import derive, parameter_vector
 
-NODAL = ("dynamics", "constraints", "constraints_g")
+NODAL = ("dynamics", "constraints", "constraints_g", "outputs")
 
 
 def beam_model() -> Model:
     """A spinning flexible beam (Buckens frame, inertia order 0) pinned at its root node,
     held by a spring-damper at its tip node and a bushing 5 cm off its middle node (the
-    offset turns with the node: rotational mode shapes enter)."""
+    offset turns with the node: rotational mode shapes enter); the tip height as output."""
     sys.path.insert(0, str(MODELS_DIR))
     import free_flex
 
@@ -35,9 +35,11 @@ def beam_model() -> Model:
     m.spherical("pin", m.ground.marker("pin", tuple(base + sid.node(1).origin0)),
                 beam.node_marker("root", 1))
     tip = sid.node(11).origin0
-    m.spring_damper("spring", beam.node_marker("tip", 11),
+    tip_marker = beam.node_marker("tip", 11)
+    m.spring_damper("spring", tip_marker,
                     m.ground.marker("anchor", tuple(base + tip + [0.0, 0.0, 0.5])),
                     stiffness=2000.0, damping=20.0)
+    m.output("tip_z", lambda s: s.position(tip_marker)[2], unit="m")
     m.bushing("mount", beam.node_marker("mid", 6, offset=(0.0, 0.05, 0.0)),
               m.ground.marker("mount", tuple(base + sid.node(6).origin0 + [0.0, 0.05, 0.0])),
               stiffness=(1e4, 2e4, 3e4), damping=(10.0, 20.0, 30.0))

@@ -79,6 +79,8 @@ def derive(model, jacobian: str = "full") -> Derivation:
     ctrl_out, ctrl_states = (plain(e) for e in controller_expressions(model, ctx, sym))
     y = [ca.SX(out.expr(ctx)) for out in model.outputs.values()]
     y_expr = plain(ca.vertcat(*y)) if y else ca.SX(0, 1)
+    if eq.nodal:            # the outputs kernel (logged every step) in nodal form too
+        eq.nodal.core["y"] = ca.vertcat(*y) if y else ca.SX(0, 1)
 
     functions = (
         _function("inputs", sym, [u_expr, du_expr]),
@@ -106,6 +108,7 @@ NODAL_KERNELS: dict[str, dict[str, str]] = {
     "constraints": {"G": "G_eta"},
     "constraints_g": {},
     "constraints_gt": {},
+    "outputs": {},
 }
 
 
@@ -126,6 +129,9 @@ def nodal_forms(eq: Equations, sym: Symbols, functions) -> dict[str, NodalKernel
             core = ca.sparsify(ca.SX(nf.core[o]))
             outs.append(ca.project(core, plain.sparsity_out(i)))
         extra = [ca.sparsify(ca.SX(getattr(nf, attr))) for attr in post.values()]
+        if not any(ca.depends_on(ca.vec(o), ca.vertcat(nf.eta, nf.eta_rate))
+                   for o in outs + extra if o.nnz()):
+            continue                    # (it never sees a node: nothing to gain)
         kinds = ["rows" if getattr(nf, attr).shape[1] == 1 else "cols" for attr in post.values()]
         core_fn = ca.Function(f"{name}_core", sym.args() + [nf.eta, nf.eta_rate], outs + extra,
                               list(KERNEL_ARGS + NODAL_ARGS), names + list(post.values()))
