@@ -17,7 +17,7 @@ from modeler.runtime import CasadiKernels, RuntimeOptions, simulate_reference
 from modeler.runtime.c.kernels import CKernels
 from modeler.symbolic import derive, parameter_vector
 
-NODAL = ("dynamics", "constraints", "constraints_g", "outputs")
+NODAL = ("dynamics", "constraints", "constraints_g")
 
 
 def beam_model() -> Model:

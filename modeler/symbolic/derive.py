@@ -79,8 +79,6 @@ def derive(model, jacobian: str = "full") -> Derivation:
     ctrl_out, ctrl_states = (plain(e) for e in controller_expressions(model, ctx, sym))
     y = [ca.SX(out.expr(ctx)) for out in model.outputs.values()]
     y_expr = plain(ca.vertcat(*y)) if y else ca.SX(0, 1)
-    if eq.nodal:            # the outputs kernel (logged every step) in nodal form too
-        eq.nodal.core["y"] = ca.vertcat(*y) if y else ca.SX(0, 1)
 
     functions = (
         _function("inputs", sym, [u_expr, du_expr]),
@@ -102,13 +100,14 @@ def derive(model, jacobian: str = "full") -> Derivation:
                                                         nodal_kernels), reference)
 
 
-#: kernels evaluated in nodal form: kernel -> {output: nodal output (NodalForm attribute)}
+#: kernels evaluated in nodal form: kernel -> {output: nodal output (NodalForm attribute)}.
+#: (The outputs kernel, logged every step, would drop from 3.8k to 1.9k operations on the
+#: Camry, but measured it made the next step's first phase ~2 us slower: left plain.)
 NODAL_KERNELS: dict[str, dict[str, str]] = {
     "dynamics": {"f": "f_eta"},
     "constraints": {"G": "G_eta"},
     "constraints_g": {},
     "constraints_gt": {},
-    "outputs": {},
 }
 
 

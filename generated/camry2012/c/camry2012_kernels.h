@@ -110,7 +110,7 @@ int camry2012_constraints_jac_x_nnz_out(int i);
 int camry2012_constraints_jac_x_n_w(void);
 int camry2012_constraints_jac_x_n_ops(void);
 
-/* Kernel outputs: 3824 operations; outputs y (23x1, 23 nnz). */
+/* Kernel outputs: 3800 operations; outputs y (23x1, 23 nnz). */
 int camry2012_outputs(const double** arg, double** res, double* w);
 int camry2012_outputs_n_in(void);
 int camry2012_outputs_n_out(void);

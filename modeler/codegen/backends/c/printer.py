@@ -95,6 +95,7 @@ def render(model: ModelIR) -> dict[str, str]:
     header = f"{prefix}_kernels.h"
     context: dict[str, Any] = {
         "nodal_helpers": any(k.nodal is not None for k in model.kernels),
+        "nodal_lanes": NODAL_LANES,
         "prefix": prefix,
         "header": header,
         "guard": f"{upper}_KERNELS_H",
@@ -166,12 +167,22 @@ def _kernel(prefix: str, kernel: KernelIR) -> dict[str, Any]:
     }
 
 
+#: Vector width (doubles) of the nodal form's axpys: rows padded to a multiple of it.
+#: 4 (one AVX2 register); 8 (AVX-512) made the flexible Camry's step slower, the phase after
+#: the kernels by ~2 us (benchmarks/README.md, fifth round).
+NODAL_LANES = 4
+
+
+def _pad(n: int) -> int:
+    return -(-n // NODAL_LANES) * NODAL_LANES
+
+
 def _nodal(prefix: str, symbol: str, kernel: KernelIR) -> dict[str, Any]:
     """Context of a kernel in nodal form (ir.NodalIR): the core as a static function
     ``<symbol>_core`` (8 inputs, the nodal outputs after the plain ones) and the exported
     function around it: eta = E q as axpys over the used rows of E by columns, the core,
     the post products E^T v as axpys into a local row, added at the output's positions
-    (the axpys 4-wide, :data:`nodal_helpers` in the template)."""
+    (the axpys NODAL_LANES wide, :data:`nodal_helpers` in the template)."""
     ir = kernel.nodal
     core = KernelIR(kernel.name, kernel.inputs + (Port("eta", None), Port("eta_rate", None)),
                     kernel.outputs + ir.outputs, kernel.n_slots, kernel.instructions)
@@ -186,12 +197,12 @@ def _nodal(prefix: str, symbol: str, kernel: KernelIR) -> dict[str, Any]:
     pads = []
     for b, blk in enumerate(ir.blocks):
         nq = len(blk.E[0])
-        nq4 = -(-nq // 4) * 4
+        nq4 = _pad(nq)
         pads.append((nq, nq4))
         if any(post.block == b for post in ir.posts):     # rows padded to nq4, for the posts
             array(f"E{b}", [v for row in blk.E for v in list(row) + [0.0] * (nq4 - nq)], "double")
     n_used = [len(u) for u in (ir.eta_used, ir.rate_used)]
-    acc = max([n4 for _, n4 in pads] + [-(-n // 4) * 4 for n in n_used])
+    acc = max([n4 for _, n4 in pads] + [_pad(n) for n in n_used])
     n_eta = max(ir.n_eta, 1)
     lines = [f"double eta[{n_eta}], eta_rate[{n_eta}], acc[{acc}];"]
     lines += [f"double n{i}[{max(p.sparsity.nnz, 1)}];" for i, p in enumerate(ir.outputs)]
@@ -206,9 +217,9 @@ def _nodal(prefix: str, symbol: str, kernel: KernelIR) -> dict[str, Any]:
             rows = [k - blk.offset for k in used if blk.offset <= k < blk.offset + len(blk.E)]
             if not rows:
                 continue
-            # the used rows of E by columns (each padded to 4): eta = sum_j E[:, j] q_j as
+            # the used rows of E by columns (padded to NODAL_LANES): eta = sum_j E[:, j] q_j as
             # axpys, independent lanes (a dot product per row would wait on its sum)
-            nq, r4 = len(blk.E[0]), -(-len(rows) // 4) * 4
+            nq, r4 = len(blk.E[0]), _pad(len(rows))
             cols = array(f"{name}{b}_cols", [blk.E[r][j] if i < len(rows) else 0.0
                                              for j in range(nq) for i, r in
                                              enumerate(rows + [0] * (r4 - len(rows)))], "double")
