@@ -168,8 +168,8 @@ def _kernel(prefix: str, kernel: KernelIR) -> dict[str, Any]:
 
 
 #: Vector width (doubles) of the nodal form's axpys: rows padded to a multiple of it.
-#: 4 (one AVX2 register); 8 (AVX-512) made the flexible Camry's step slower, the phase after
-#: the kernels by ~2 us (benchmarks/README.md, fifth round).
+#: 4 (one AVX2 register); 8 (AVX-512) made the flexible Camry's step 1-3 us slower, though
+#: its projection kernels ~0.2 us faster (benchmarks/README.md, fifth round).
 NODAL_LANES = 4
 
 
