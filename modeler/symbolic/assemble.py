@@ -10,7 +10,9 @@ g and Z z directly.
 """
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -87,7 +89,7 @@ class NodalForm:
     eta: ca.SX
     eta_rate: ca.SX
     maps: list
-    plain: object
+    plain: Callable[[Any], Any]
     core: dict
     f_eta: ca.SX
     G_eta: ca.SX
@@ -127,9 +129,9 @@ class Assembler:
                              "differentiate element loads with respect to q)")
         self.model, self.layout, self.sym, self.jacobian = model, layout, sym, jacobian
         self.nodal = nodal
-        # nodal mode: the loads' and constraint rows' nodal components, (node, value)
-        self._f_nodal: list[tuple[NodalCoordinates, ca.SX]] = []
-        self._g_nodal: list[tuple[slice, NodalCoordinates, ca.SX]] = []
+        # nodal mode: the loads' and constraint rows' nodal components, (body, node, value)
+        self._f_nodal: list[tuple[str, NodalCoordinates, ca.SX]] = []
+        self._g_nodal: list[tuple[slice, str, NodalCoordinates, ca.SX]] = []
         self.bodies: dict[str, BodyKinematics] = {}
         for body in model.bodies.values():
             if body.is_ground:
@@ -255,7 +257,7 @@ class Assembler:
                 frame, at_node = mi.contract_W_nodal(loads[i])
                 z0 = bi.z_slice.start
                 self.f[z0:z0 + 6] += frame
-                self._f_nodal.append((mi.nodal, at_node))
+                self._f_nodal.append((bi.body.name, mi.nodal, at_node))
             else:
                 self.f[bi.z_slice] += mi.contract_W(loads[i])
             self._marker_loads[id(mi.marker)] = self._marker_loads.get(id(mi.marker), 0) + loads[i]
@@ -337,7 +339,7 @@ class Assembler:
                     frame, at_node = mj.contract_T_nodal(dgam_dQd)
                     z0 = mj.body.z_slice.start
                     G[rs, z0:z0 + 6] += frame
-                    self._g_nodal.append((rs, mj.nodal, at_node))
+                    self._g_nodal.append((rs, mj.body.body.name, mj.nodal, at_node))
                 else:
                     G[rs, mj.body.z_slice] += mj.contract_T(dgam_dQd)
                 C[rs, mj.body.x_slice] += dgam_dQ @ mj.dQ_dx + dgam_dQd @ mj.dQdot_dx
@@ -360,14 +362,17 @@ class Assembler:
         nodal coordinates substituted (the kernels' plain form), the nodal form kept in
         ``nodal``."""
         maps, etas, rates, defs, rate_defs, row = [], [], [], [], [], 0
+        start: dict[tuple[str, int], int] = {}      # (body, node id) -> its first eta row
         for name, bk in self.bodies.items():
             if not isinstance(bk, FlexibleBodyKinematics) or not bk.nodes:
                 continue
             nodes = list(bk.nodes.values())
             E = np.vstack([nc.E for nc in nodes])
-            maps.append(NodalMap(name, bk.x_slice.start + 7, bk.z_slice.start + 6, E, row,
-                                 {nc.node_id: row + int(k) for nc, k in
-                                  zip(nodes, np.cumsum([0] + [nc.E.shape[0] for nc in nodes]))}))
+            first = {}
+            for nc in nodes:
+                first[nc.node_id] = start[(name, nc.node_id)] = row + sum(
+                    len(o.E) for o in nodes[:nodes.index(nc)])
+            maps.append(NodalMap(name, bk.x_slice.start + 7, bk.z_slice.start + 6, E, row, first))
             row += E.shape[0]
             etas += [nc.eta for nc in nodes]
             rates += [nc.eta_rate for nc in nodes]
@@ -375,13 +380,11 @@ class Assembler:
             rate_defs.append(ca.DM(E) @ bk.qd)
         n_g, n_eta = core.G.shape[0], row
         G_eta, f_eta = ca.SX(n_g, n_eta), ca.SX(n_eta, 1)
-        start = {nc.node_id: (mp, mp.rows[nc.node_id]) for mp in maps for nc in
-                 self.bodies[mp.body].nodes.values()}
-        for nc, value in self._f_nodal:
-            _, r0 = start[nc.node_id]
+        for body, nc, value in self._f_nodal:
+            r0 = start[(body, nc.node_id)]
             f_eta[r0:r0 + value.numel()] += value
-        for rs, nc, value in self._g_nodal:
-            _, r0 = start[nc.node_id]
+        for rs, body, nc, value in self._g_nodal:
+            r0 = start[(body, nc.node_id)]
             G_eta[rs, r0:r0 + value.shape[1]] += value
         f, G = ca.SX(core.f), ca.SX(core.G)
         for mp in maps:
@@ -406,7 +409,8 @@ class Assembler:
         M, f_p, Z, A, K, D, g, G_p, gt, kinetic, potential = flat[:11]
         it = iter(flat[11:])
         quantities = {n: {k: next(it) for k in core.quantities[n]} for n in names}
-        # C by differentiation of the plain G z + g_t (the velocity-linearised option only)
+        # C by differentiation of the plain G z + g_t (the velocity-linearised option only;
+        # the structured form would differentiate through eta)
         C = ca.jacobian(G_p @ self.sym.z + gt, self.sym.x)
         nodal = NodalForm(eta, eta_rate, maps, plain,
                           {"M": core.M, "f": core.f, "Z": core.Z, "A": core.A, "K": core.K,

@@ -76,7 +76,7 @@ def derive(model, jacobian: str = "full") -> Derivation:
     u_expr = ca.vertcat(*u_sig) if u_sig else ca.SX(0, 1)
     du_expr = ca.jacobian(u_expr, sym.t) if u_sig else ca.SX(0, 1)
     ctx = OutputContext(asm)
-    ctrl_out, ctrl_states = (plain(e) for e in controller_expressions(model, ctx, sym))
+    ctrl_out, ctrl_states = tuple(plain(e) for e in controller_expressions(model, ctx, sym))
     y = [ca.SX(out.expr(ctx)) for out in model.outputs.values()]
     y_expr = plain(ca.vertcat(*y)) if y else ca.SX(0, 1)
 
