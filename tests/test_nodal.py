@@ -119,3 +119,39 @@ def test_c_runtime_follows_the_reference_with_nodal_kernels(beam):
     assert np.max(np.abs(c_res.x - np_res.x)) <= 1e-9
     assert np.max(np.abs(c_res.x[-1] - c_res.x[0])) > 1e-3       # it moved
     assert c_res.position_residual.max() < 1e-13 and c_res.velocity_residual.max() < 1e-13
+
+
+def test_two_flexible_bodies_each_get_their_nodal_products():
+    """Two pinned beams joined by a spring-damper between nodes of each: the nodal load and
+    G's rows reach both bodies (one post product per body); C and NumPy kernels equal the
+    plain CasADi kernels."""
+    sys.path.insert(0, str(MODELS_DIR))
+    import free_flex
+
+    m = Model("two_beams", gravity=(0.0, 0.0, -9.81))
+    sid = free_flex.build_sid(6, 2)
+    beams = []
+    for k, y in enumerate((0.0, 0.5)):
+        base = np.array([0.0, y, 1.0])
+        beam = m.flexible_body(f"beam{k}", sid, position=tuple(base), inertia_order=0)
+        m.spherical(f"pin{k}", m.ground.marker(f"pin{k}", tuple(base + sid.node(1).origin0)),
+                    beam.node_marker("root", 1))
+        beams.append(beam)
+    m.spring_damper("link", beams[0].node_marker("tip", 7), beams[1].node_marker("tip", 7),
+                    stiffness=500.0, damping=5.0)
+    c_built, np_built = build(m, "c", "modal"), build(m, "numpy", "modal")
+    ks = c_built.derivation.kernel_set
+    ir = {k.name: k for k in lower(ks).kernels}
+    assert {p.block for p in ir["dynamics"].nodal.posts} == {0, 1}
+    assert {p.block for p in ir["constraints"].nodal.posts} == {0, 1}
+    c_k, ca_k = CKernels(c_built.kernels, ks), CasadiKernels(ks)
+    rng = np.random.default_rng(8)
+    args = [rng.uniform(0, 1, 1)] + [rng.uniform(-1, 1, n) for n in
+                                     (ks.meta["n_x"], ks.meta["n_z"], 0, 0)]
+    args.append(parameter_vector(ks.meta))
+    for name in NODAL:
+        want = ca_k(name, *args)
+        for got in (c_k(name, *args), np_built.kernels(name, *args)):
+            for g, w in zip(got, want):
+                scale = max(1.0, float(np.max(np.abs(w), initial=0.0)))
+                assert np.max(np.abs(np.asarray(g) - w), initial=0.0) <= 1e-12 * scale, name

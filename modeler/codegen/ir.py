@@ -254,18 +254,19 @@ def lower_nodal(fn: ca.Function, nodal) -> KernelIR:
     rate_used = tuple(sorted(nz for a, nz in read if a == len(inputs) + 1))
     ir = NodalIR(tuple(nodal.blocks), eta_used, rate_used, extra, ())
     out_index = {p.name: i for i, p in enumerate(outputs + extra)}
-    posts = tuple(_nodal_post(name, ir, outputs[out_index[o]], out_index[o], out_index[a],
-                              extra[out_index[a] - n_out], kind) for o, a, kind in nodal.post)
-    posts = tuple(p for p in posts if p.groups)     # (no element load / row at a node)
+    posts = tuple(p for o, a, kind in nodal.post
+                  for p in _nodal_posts(name, ir, outputs[out_index[o]], out_index[o],
+                                        out_index[a], extra[out_index[a] - n_out], kind))
     ir = NodalIR(ir.blocks, eta_used, rate_used, extra, posts)
     kernel = KernelIR(name, inputs, outputs, _n_slots(instructions), tuple(instructions), ir)
     _check_nodal(fn, core, kernel)
     return kernel
 
 
-def _nodal_post(name: str, ir: NodalIR, port: Port, out: int, nodal_out: int,
-                nodal_port: Port, kind: str) -> NodalPost:
-    """The groups of one post product (see :class:`NodalPost`)."""
+def _nodal_posts(name: str, ir: NodalIR, port: Port, out: int, nodal_out: int,
+                 nodal_port: Port, kind: str) -> list[NodalPost]:
+    """The post products of one nodal output, one per flexible body it reaches (see
+    :class:`NodalPost`); none where no element load or constraint row sits at a node."""
     position = {e: nz for nz, e in enumerate(port.sparsity.entries())}
     by_group: dict[tuple[int, int], list[tuple[int, int]]] = {}
     for t, (r, k) in enumerate(nodal_port.sparsity.entries()):
@@ -273,22 +274,23 @@ def _nodal_post(name: str, ir: NodalIR, port: Port, out: int, nodal_out: int,
         b = ir.block_of(eta_row)
         row = 0 if kind == "rows" else r
         by_group.setdefault((b, row), []).append((t, eta_row - ir.blocks[b].offset))
-    blocks = {b for b, _ in by_group}
-    if len(blocks) > 1:
-        raise CodegenError(f"kernel {name!r}: nodal output {nodal_port.name!r} spans "
-                           "several flexible bodies (one post product per body is supported)")
-    groups = []
-    for (b, row), terms in sorted(by_group.items()):
+    posts = []
+    for b in sorted({b for b, _ in by_group}):
         blk = ir.blocks[b]
         nq = len(blk.E[0])
-        try:
-            dest = tuple(position[(blk.q_z + j, 0)] if kind == "rows" else position[(row, blk.q_z + j)]
-                         for j in range(nq))
-        except KeyError as exc:
-            raise CodegenError(f"kernel {name!r}: output {port.name!r} lacks the entry {exc} "
-                               "its nodal product writes") from None
-        groups.append((dest, tuple(terms)))
-    return NodalPost(out, nodal_out, next(iter(blocks)) if blocks else 0, tuple(groups))
+        groups = []
+        for (gb, row), terms in sorted(by_group.items()):
+            if gb != b:
+                continue
+            try:
+                dest = tuple(position[(blk.q_z + j, 0)] if kind == "rows"
+                             else position[(row, blk.q_z + j)] for j in range(nq))
+            except KeyError as exc:
+                raise CodegenError(f"kernel {name!r}: output {port.name!r} lacks the entry "
+                                   f"{exc} its nodal product writes") from None
+            groups.append((dest, tuple(terms)))
+        posts.append(NodalPost(out, nodal_out, b, tuple(groups)))
+    return posts
 
 
 def evaluate_nodal(kernel: KernelIR, core_outputs):
