@@ -52,15 +52,25 @@ static void scatter(const int* sp, const double* nz, double* dense, int n) {
     for (k = 0; k < nnz; ++k) dense[row[k]] = nz[k];
 }
 
-/* y += alpha A v with A by rows (r: its row view, nz: its nonzeros): one sum in a
- * register per row, so the terms of a row do not wait on each other's stores */
+/* y += alpha A v with A by rows (r: its row view, nz: its nonzeros): four partial sums
+ * in registers per row, so a long row (a constraint on a flexible body's node: 46 terms)
+ * is not one chain of dependent additions */
 static void rows_matvec_add(const modeler_rows* r, const double* nz, double alpha,
                             const double* v, double* y) {
+    const int* pos = r->pos;
+    const int* col = r->col;
     int i, p;
     for (i = 0; i < r->n; ++i) {
-        double acc = 0.0;
-        for (p = r->ptr[i]; p < r->ptr[i + 1]; ++p) acc += nz[r->pos[p]] * v[r->col[p]];
-        y[i] += alpha * acc;
+        const int end = r->ptr[i + 1];
+        double a0 = 0.0, a1 = 0.0, a2 = 0.0, a3 = 0.0;
+        for (p = r->ptr[i]; p + 4 <= end; p += 4) {
+            a0 += nz[pos[p]] * v[col[p]];
+            a1 += nz[pos[p + 1]] * v[col[p + 1]];
+            a2 += nz[pos[p + 2]] * v[col[p + 2]];
+            a3 += nz[pos[p + 3]] * v[col[p + 3]];
+        }
+        for (; p < end; ++p) a0 += nz[pos[p]] * v[col[p]];
+        y[i] += alpha * ((a0 + a1) + (a2 + a3));
     }
 }
 
