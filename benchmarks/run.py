@@ -269,7 +269,7 @@ def section_d(t_end: float = 2.0) -> str:
             x0, z0 = first.x[0], first.z[0]
             timing = profiled(built, params, t_end, x0, z0, runtime=defaults.get("runtime"))
             meta = built.meta
-            dyn_ops = next(k.n_ops for k in codegen.lower(built.derivation.kernel_set).kernels
+            dyn_ops = next(k.evaluation_ops for k in codegen.lower(built.derivation.kernel_set).kernels
                            if k.name == "dynamics")
             compile_txt = f"{built.compile_s:.0f}" if built.compiled else f"cached ({t_build:.0f})"
             rows.append([name, str(meta["n_z"]), str(meta["n_g"]), str(dyn_ops), compile_txt,

@@ -20,7 +20,7 @@ from modeler.symbolic import derive, parameter_vector
 NODAL = ("dynamics", "constraints", "constraints_g")
 
 
-def beam_model() -> Model:
+def beam_model(inner_modes: int = 4) -> Model:
     """A spinning flexible beam (Buckens frame, inertia order 0) pinned at its root node,
     held by a spring-damper at its tip node and a bushing 5 cm off its middle node (the
     offset turns with the node: rotational mode shapes enter); the tip height as output."""
@@ -28,7 +28,7 @@ def beam_model() -> Model:
     import free_flex
 
     m = Model("nodal_beam", gravity=(0.0, 0.0, -9.81))
-    sid = free_flex.build_sid(10, 4)
+    sid = free_flex.build_sid(10, inner_modes)
     beam = m.flexible_body("beam", sid, position=(0.0, 0.0, 1.0), angular_velocity=(0, 0, 1.0),
                            inertia_order=0)
     base = np.array([0.0, 0.0, 1.0])
@@ -80,16 +80,20 @@ def test_nodal_kernels_equal_the_plain_kernels(beam):
 
 
 def test_the_core_leaves_the_mode_shape_products_to_the_nodal_loops():
-    """The constraints kernel's core has a fraction of the plain kernel's operations: the
-    elastic columns of G (3 nodes x 16 modes here) are the post product's, nq terms each."""
-    ks = derive(beam_model(), "modal").kernel_set
-    ir = {k.name: k for k in lower(ks).kernels}
-    plain = lower(dataclasses.replace(ks, nodal={})).kernels
-    plain = {k.name: k for k in plain}
-    con = ir["constraints"]
-    assert con.nodal is not None and con.nodal.posts[0].flops > 0
-    assert con.n_ops < 0.5 * plain["constraints"].n_ops
-    assert ir["dynamics"].n_ops < plain["dynamics"].n_ops
+    """The constraints kernel's core sees the beam only through its nodes: its operation
+    count does not change with the number of modes (16 and 20 here), while the plain
+    kernel's grows with the elastic columns of G (nq terms per entry); the products with
+    E are the post's and prologue's multiply-adds, which do grow."""
+    counts = {}
+    for inner in (4, 8):
+        ks = derive(beam_model(inner), "modal").kernel_set
+        nodal = {k.name: k for k in lower(ks).kernels}
+        plain = {k.name: k for k in lower(dataclasses.replace(ks, nodal={})).kernels}
+        counts[inner] = (nodal["constraints"].n_ops, nodal["constraints"].nodal.flops,
+                         plain["constraints"].n_ops)
+        assert nodal["dynamics"].n_ops < plain["dynamics"].n_ops
+    (core4, flops4, plain4), (core8, flops8, plain8) = counts[4], counts[8]
+    assert core4 == core8 and flops8 > flops4 and plain8 > plain4
 
 
 def test_a_wrong_nodal_form_is_rejected_when_lowered():

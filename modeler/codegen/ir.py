@@ -27,7 +27,7 @@ import casadi as ca
 import numpy as np
 
 from modeler.codegen.errors import CodegenError
-from modeler.symbolic.kernelset import KERNEL_ARGS, KernelSet
+from modeler.symbolic.kernelset import KERNEL_ARGS, KernelSet, NodalKernel
 
 #: Supported operation names and their arity.
 OPS: dict[str, int] = {
@@ -152,19 +152,20 @@ class NodalIR:
     def n_eta(self) -> int:
         return sum(len(b.E) for b in self.blocks)
 
-    def block_of(self, k: int) -> int:
-        """Index of the block holding eta row k."""
-        for i, b in enumerate(self.blocks):
-            if b.offset <= k < b.offset + len(b.E):
-                return i
-        raise IndexError(k)
-
     @property
     def flops(self) -> int:
         """Multiply-adds of the products with E per evaluation."""
-        pre = sum(len(self.blocks[self.block_of(k)].E[0])
+        pre = sum(len(self.blocks[_block_of(self.blocks, k)].E[0])
                   for k in self.eta_used + self.rate_used)
         return pre + sum(p.flops for p in self.posts)
+
+
+def _block_of(blocks, k: int) -> int:
+    """Index of the nodal block holding eta row k."""
+    for i, b in enumerate(blocks):
+        if b.offset <= k < b.offset + len(b.E):
+            return i
+    raise IndexError(k)
 
 
 @dataclass(frozen=True)
@@ -189,6 +190,20 @@ class KernelIR:
     def n_ops(self) -> int:
         """Total number of arithmetic operations (input reads, constants, writes excluded)."""
         return sum(1 for i in self.instructions if isinstance(i, Apply))
+
+    @property
+    def evaluation_ops(self) -> int:
+        """Arithmetic operations of one evaluation: n_ops, and for a nodal kernel the
+        multiply-adds of its products with E (two operations each)."""
+        return self.n_ops + (2 * self.nodal.flops if self.nodal is not None else 0)
+
+    def core(self) -> KernelIR:
+        """A nodal kernel's core as a kernel of its own: the plain inputs, then eta and
+        eta_rate; the plain outputs, then the nodal ones (what its instructions address)."""
+        eta = Port("eta", Sparsity(self.nodal.n_eta, 1, (0, self.nodal.n_eta),
+                                   tuple(range(self.nodal.n_eta))))
+        return KernelIR(f"{self.name}_core", self.inputs + (eta, Port("eta_rate", eta.sparsity)),
+                        self.outputs + self.nodal.outputs, self.n_slots, self.instructions)
 
     def ops_used(self) -> set[str]:
         return {i.op for i in self.instructions if isinstance(i, Apply)}
@@ -231,10 +246,10 @@ def lower(kernel_set: KernelSet) -> ModelIR:
     return ModelIR(name, kernel_set.meta, tuple(kernels))
 
 
-def lower_nodal(fn: ca.Function, nodal) -> KernelIR:
-    """Lower the plain kernel ``fn`` as its nodal form ``nodal`` (a
-    :class:`~modeler.symbolic.kernelset.NodalKernel`): the core's instructions plus the
-    products with E (:class:`NodalIR`), checked equal to ``fn`` at a seeded random point."""
+def lower_nodal(fn: ca.Function, nodal: NodalKernel) -> KernelIR:
+    """Lower the plain kernel ``fn`` as its nodal form ``nodal``: the core's instructions
+    plus the products with E (:class:`NodalIR`), checked equal to ``fn`` at the seeded
+    random point of the CSE check."""
     name = fn.name()
     _validate_signature(fn)
     n_out = fn.n_out()
@@ -244,26 +259,27 @@ def lower_nodal(fn: ca.Function, nodal) -> KernelIR:
             raise CodegenError(f"kernel {name!r}: the nodal core's output {fn.name_out(i)!r} "
                                "has another sparsity than the kernel's")
     instructions = [_instruction(core, k) for k in range(core.n_instructions())]
-    inputs = tuple(Port(fn.name_in(i), Sparsity.of(fn.sparsity_in(i))) for i in range(fn.n_in()))
-    outputs = tuple(Port(fn.name_out(i), Sparsity.of(fn.sparsity_out(i))) for i in range(n_out))
-    extra = tuple(Port(core.name_out(i), Sparsity.of(core.sparsity_out(i)))
-                  for i in range(n_out, core.n_out()))
+    inputs, outputs = _ports(fn)
+    extra = _ports(core)[1][n_out:]
     _check_all_written(name, outputs + extra, instructions)
     read = {(i.arg, i.nz) for i in instructions if isinstance(i, ReadInput)}
     eta_used = tuple(sorted(nz for a, nz in read if a == len(inputs)))
     rate_used = tuple(sorted(nz for a, nz in read if a == len(inputs) + 1))
-    ir = NodalIR(tuple(nodal.blocks), eta_used, rate_used, extra, ())
     out_index = {p.name: i for i, p in enumerate(outputs + extra)}
     posts = tuple(p for o, a, kind in nodal.post
-                  for p in _nodal_posts(name, ir, outputs[out_index[o]], out_index[o],
+                  for p in _nodal_posts(name, nodal.blocks, outputs[out_index[o]], out_index[o],
                                         out_index[a], extra[out_index[a] - n_out], kind))
-    ir = NodalIR(ir.blocks, eta_used, rate_used, extra, posts)
-    kernel = KernelIR(name, inputs, outputs, _n_slots(instructions), tuple(instructions), ir)
-    _check_nodal(fn, core, kernel)
+    kernel = KernelIR(name, inputs, outputs, _n_slots(instructions), tuple(instructions),
+                      NodalIR(tuple(nodal.blocks), eta_used, rate_used, extra, posts))
+    point = _check_point(fn)
+    eta, rate = nodal_inputs(kernel, point[1], point[2])
+    core_out = [np.asarray(v.nonzeros()) for v in core.call(point + [eta, rate])]
+    _check_agree(fn, point, evaluate_nodal(kernel, core_out), "the nodal form differs from "
+                 "the kernel in output")
     return kernel
 
 
-def _nodal_posts(name: str, ir: NodalIR, port: Port, out: int, nodal_out: int,
+def _nodal_posts(name: str, blocks, port: Port, out: int, nodal_out: int,
                  nodal_port: Port, kind: str) -> list[NodalPost]:
     """The post products of one nodal output, one per flexible body it reaches (see
     :class:`NodalPost`); none where no element load or constraint row sits at a node."""
@@ -271,12 +287,12 @@ def _nodal_posts(name: str, ir: NodalIR, port: Port, out: int, nodal_out: int,
     by_group: dict[tuple[int, int], list[tuple[int, int]]] = {}
     for t, (r, k) in enumerate(nodal_port.sparsity.entries()):
         eta_row = r if kind == "rows" else k
-        b = ir.block_of(eta_row)
+        b = _block_of(blocks, eta_row)
         row = 0 if kind == "rows" else r
-        by_group.setdefault((b, row), []).append((t, eta_row - ir.blocks[b].offset))
+        by_group.setdefault((b, row), []).append((t, eta_row - blocks[b].offset))
     posts = []
     for b in sorted({b for b, _ in by_group}):
-        blk = ir.blocks[b]
+        blk = blocks[b]
         nq = len(blk.E[0])
         groups = []
         for (gb, row), terms in sorted(by_group.items()):
@@ -295,8 +311,8 @@ def _nodal_posts(name: str, ir: NodalIR, port: Port, out: int, nodal_out: int,
 
 def evaluate_nodal(kernel: KernelIR, core_outputs):
     """The plain outputs (arrays of nonzeros) of a nodal kernel from its core's outputs
-    (the plain ones first, then the nodal ones) by the post products (:func:`nodal_inputs`
-    gives the core's eta inputs): the reference of the generated loops."""
+    (the plain ones first, then the nodal ones) and the post products: the reference of
+    the generated loops (the core's eta inputs: :func:`nodal_inputs`)."""
     ir = kernel.nodal
     out = [np.array(v, dtype=float).copy() for v in core_outputs[:len(kernel.outputs)]]
     for post in ir.posts:
@@ -320,31 +336,37 @@ def nodal_inputs(kernel: KernelIR, x: np.ndarray, z: np.ndarray) -> tuple[np.nda
     return eta, rate
 
 
-def _check_nodal(fn: ca.Function, core: ca.Function, kernel: KernelIR) -> None:
-    """The nodal form equals the plain kernel at a seeded random point (1e-12 of scale)."""
-    rng = np.random.default_rng(_CSE_CHECK_SEED)
-    point = [rng.uniform(-1.0, 1.0, fn.sparsity_in(i).nnz()) for i in range(fn.n_in())]
-    eta, rate = nodal_inputs(kernel, point[1], point[2])
-    core_out = [np.asarray(v.nonzeros()) for v in core.call(point + [eta, rate])]
-    mine = evaluate_nodal(kernel, core_out)
-    for i, ref in enumerate(fn.call(point)):
-        b = np.asarray(ref.nonzeros())
-        scale = max(1.0, float(np.max(np.abs(b[np.isfinite(b)]), initial=0.0)))
-        if not np.allclose(mine[i], b, rtol=0.0, atol=1e-12 * scale, equal_nan=True):
-            raise CodegenError(f"kernel {fn.name()!r}: the nodal form differs from the kernel "
-                               f"in output {fn.name_out(i)!r}")
-
-
 def lower_function(fn: ca.Function) -> KernelIR:
     """Lower one SX function with the kernel argument convention to IR."""
     name = fn.name()
     _validate_signature(fn)
     fn = eliminate_common_subexpressions(fn)
     instructions = [_instruction(fn, k) for k in range(fn.n_instructions())]
-    inputs = tuple(Port(fn.name_in(i), Sparsity.of(fn.sparsity_in(i))) for i in range(fn.n_in()))
-    outputs = tuple(Port(fn.name_out(i), Sparsity.of(fn.sparsity_out(i))) for i in range(fn.n_out()))
+    inputs, outputs = _ports(fn)
     _check_all_written(name, outputs, instructions)
     return KernelIR(name, inputs, outputs, _n_slots(instructions), tuple(instructions))
+
+
+def _ports(fn: ca.Function) -> tuple[tuple[Port, ...], tuple[Port, ...]]:
+    """The input and output ports of ``fn``."""
+    return (tuple(Port(fn.name_in(i), Sparsity.of(fn.sparsity_in(i))) for i in range(fn.n_in())),
+            tuple(Port(fn.name_out(i), Sparsity.of(fn.sparsity_out(i))) for i in range(fn.n_out())))
+
+
+def _check_point(fn: ca.Function) -> list[np.ndarray]:
+    """The seeded random point at which lowered kernels are checked against ``fn``."""
+    rng = np.random.default_rng(_CSE_CHECK_SEED)
+    return [rng.uniform(-1.0, 1.0, fn.sparsity_in(i).nnz()) for i in range(fn.n_in())]
+
+
+def _check_agree(fn: ca.Function, point, values, what: str) -> None:
+    """``values`` (nonzeros per output) equal ``fn`` at ``point`` to 1e-12 of each output's
+    scale, else a CodegenError "kernel ...: <what> <output>"."""
+    for i, ref in enumerate(fn.call(point)):
+        b, a = np.asarray(ref.nonzeros()), np.asarray(values[i])
+        scale = max(1.0, float(np.max(np.abs(b[np.isfinite(b)]), initial=0.0)))
+        if not np.allclose(a, b, rtol=0.0, atol=1e-12 * scale, equal_nan=True):
+            raise CodegenError(f"kernel {fn.name()!r}: {what} {fn.name_out(i)!r}")
 
 
 def eliminate_common_subexpressions(fn: ca.Function) -> ca.Function:
@@ -361,14 +383,9 @@ def eliminate_common_subexpressions(fn: ca.Function) -> ca.Function:
     for i in range(fn.n_out()):
         if reduced.sparsity_out(i) != fn.sparsity_out(i):
             raise CodegenError(f"kernel {fn.name()!r}: CSE changed the sparsity of output {fn.name_out(i)!r}")
-    rng = np.random.default_rng(_CSE_CHECK_SEED)
-    point = [rng.uniform(-1.0, 1.0, fn.sparsity_in(i).nnz()) for i in range(fn.n_in())]
-    before, after = fn.call(point), reduced.call(point)
-    for i, (b, a) in enumerate(zip(before, after)):
-        b, a = np.asarray(b.nonzeros()), np.asarray(a.nonzeros())
-        scale = max(1.0, float(np.max(np.abs(b[np.isfinite(b)]), initial=0.0)))
-        if not np.allclose(a, b, rtol=0.0, atol=1e-12 * scale, equal_nan=True):
-            raise CodegenError(f"kernel {fn.name()!r}: CSE changed the value of output {fn.name_out(i)!r}")
+    point = _check_point(fn)
+    _check_agree(fn, point, [v.nonzeros() for v in reduced.call(point)],
+                 "CSE changed the value of output")
     return reduced
 
 

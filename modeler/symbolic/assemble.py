@@ -20,6 +20,7 @@ import numpy as np
 from ..model import elements as el
 from .element_laws import constraint_residual, force_stencil
 from .flexible import flexible_terms
+from .kernelset import NodalBlock
 from .kinematics import BodyKinematics, FlexibleBodyKinematics, MarkerKinematics, NodalCoordinates
 from .layout import Layout
 from .laws import user_law
@@ -64,31 +65,18 @@ class Equations:
 
 
 @dataclass
-class NodalMap:
-    """A flexible body's nodal coordinates in the stacked eta: rows eta_offset .. +E rows,
-    eta_b = E q_b (q_b from x[q_x]), eta_b' = E q_b' (from z[q_z]); rows: first row of
-    each node (by node id)."""
-
-    body: str
-    q_x: int
-    q_z: int
-    E: np.ndarray
-    eta_offset: int
-    rows: dict
-
-
-@dataclass
 class NodalForm:
     """The equations before the nodal coordinates are multiplied out (nodal mode).
 
     core: M, f, Z, A, K, D, g, G, g_t in the kernel arguments and eta, eta' (SX symbols);
     f and G there lack the element loads' and constraint rows' elastic parts, which are
-    f_e += E^T f_eta and G_e += G_eta E per body (:class:`NodalMap`). ``plain`` substitutes
-    eta = E q, eta' = E q' into an expression."""
+    f_e += E^T f_eta and G_e += G_eta E per body (``blocks``, one
+    :class:`~.kernelset.NodalBlock` per flexible body with nodal coordinates). ``plain``
+    substitutes eta = E q, eta' = E q' into an expression."""
 
     eta: ca.SX
     eta_rate: ca.SX
-    maps: list
+    blocks: list
     plain: Callable[[Any], Any]
     core: dict
     f_eta: ca.SX
@@ -361,21 +349,19 @@ class Assembler:
         """Nodal mode: the equations with the nodal components multiplied out and the
         nodal coordinates substituted (the kernels' plain form), the nodal form kept in
         ``nodal``."""
-        maps, etas, rates, defs, rate_defs, row = [], [], [], [], [], 0
+        blocks, etas, rates, defs, rate_defs, row = [], [], [], [], [], 0
         start: dict[tuple[str, int], int] = {}      # (body, node id) -> its first eta row
         for name, bk in self.bodies.items():
             if not isinstance(bk, FlexibleBodyKinematics) or not bk.nodes:
                 continue
-            nodes = list(bk.nodes.values())
-            E = np.vstack([nc.E for nc in nodes])
-            first = {}
-            for nc in nodes:
-                first[nc.node_id] = start[(name, nc.node_id)] = row + sum(
-                    len(o.E) for o in nodes[:nodes.index(nc)])
-            maps.append(NodalMap(name, bk.x_slice.start + 7, bk.z_slice.start + 6, E, row, first))
-            row += E.shape[0]
-            etas += [nc.eta for nc in nodes]
-            rates += [nc.eta_rate for nc in nodes]
+            E = np.vstack([nc.E for nc in bk.nodes.values()])
+            blocks.append(NodalBlock(row, bk.x_slice.start + 7, bk.z_slice.start + 6,
+                                     tuple(tuple(float(v) for v in r) for r in E)))
+            for nc in bk.nodes.values():
+                start[(name, nc.node_id)] = row
+                row += nc.E.shape[0]
+            etas += [nc.eta for nc in bk.nodes.values()]
+            rates += [nc.eta_rate for nc in bk.nodes.values()]
             defs.append(ca.DM(E) @ bk.q)
             rate_defs.append(ca.DM(E) @ bk.qd)
         n_g, n_eta = core.G.shape[0], row
@@ -387,11 +373,11 @@ class Assembler:
             r0 = start[(body, nc.node_id)]
             G_eta[rs, r0:r0 + value.shape[1]] += value
         f, G = ca.SX(core.f), ca.SX(core.G)
-        for mp in maps:
-            cols = slice(mp.eta_offset, mp.eta_offset + mp.E.shape[0])
-            nq = mp.E.shape[1]
-            f[mp.q_z:mp.q_z + nq] += ca.DM(mp.E).T @ f_eta[cols]
-            G[:, mp.q_z:mp.q_z + nq] += G_eta[:, cols] @ ca.DM(mp.E)
+        for blk in blocks:
+            E = ca.DM(np.array(blk.E))
+            cols = slice(blk.offset, blk.offset + E.shape[0])
+            f[blk.q_z:blk.q_z + E.shape[1]] += E.T @ f_eta[cols]
+            G[:, blk.q_z:blk.q_z + E.shape[1]] += G_eta[:, cols] @ E
         eta, eta_rate = ca.vertcat(*etas), ca.vertcat(*rates)
         values = [ca.vertcat(*defs), ca.vertcat(*rate_defs)]
 
@@ -412,7 +398,7 @@ class Assembler:
         # C by differentiation of the plain G z + g_t (the velocity-linearised option only;
         # the structured form would differentiate through eta)
         C = ca.jacobian(G_p @ self.sym.z + gt, self.sym.x)
-        nodal = NodalForm(eta, eta_rate, maps, plain,
+        nodal = NodalForm(eta, eta_rate, blocks, plain,
                           {"M": core.M, "f": core.f, "Z": core.Z, "A": core.A, "K": core.K,
                            "D": core.D, "g": core.g, "G": core.G, "gt": core.gt},
                           f_eta, G_eta)

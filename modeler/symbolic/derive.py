@@ -8,7 +8,7 @@ import casadi as ca
 import numpy as np
 
 from .assemble import Assembler, Equations, Symbols, full_ad
-from .kernelset import KERNEL_ARGS, NODAL_ARGS, KernelSet, NodalBlock, NodalKernel
+from .kernelset import KERNEL_ARGS, NODAL_ARGS, KernelSet, NodalKernel
 from .layout import Layout
 from .namespaces import Namespace
 from .outputs import OutputContext
@@ -91,7 +91,7 @@ def derive(model, jacobian: str = "full") -> Derivation:
     ) + ((_function("controllers", sym, [ctrl_out, ctrl_states]),
           _function("constraints_gt", sym, [eq.gt])) if model.controllers else ())
     # (a flexible body none of whose nodes an element uses has no nodal coordinates)
-    nodal_kernels = nodal_forms(eq, sym, functions) if eq.nodal and eq.nodal.maps else {}
+    nodal_kernels = nodal_forms(eq, sym, functions) if eq.nodal and eq.nodal.blocks else {}
     ref = full_ad(eq, sym)
     reference = {key: ca.Function(f"{key}_ad", sym.args(), [ca.densify(val)], list(KERNEL_ARGS),
                                   [key]) for key, val in ref.items()}
@@ -114,9 +114,7 @@ NODAL_KERNELS: dict[str, dict[str, str]] = {
 def nodal_forms(eq: Equations, sym: Symbols, functions) -> dict[str, NodalKernel]:
     """The nodal forms (:class:`NodalKernel`) of the kernels in NODAL_KERNELS."""
     nf = eq.nodal
-    blocks = tuple(NodalBlock(mp.eta_offset, mp.q_x, mp.q_z,
-                              tuple(tuple(float(v) for v in row) for row in mp.E))
-                   for mp in nf.maps)
+    blocks = tuple(nf.blocks)
     by_name = {fn.name(): fn for fn in functions}
     out = {}
     for name, post in NODAL_KERNELS.items():

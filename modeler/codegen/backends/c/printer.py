@@ -148,7 +148,7 @@ def _kernel(prefix: str, kernel: KernelIR) -> dict[str, Any]:
     return {
         "name": kernel.name,
         "symbol": symbol,
-        "n_ops": kernel.n_ops,
+        "n_ops": kernel.evaluation_ops,
         "n_w": 0,
         "n_in": len(kernel.inputs),
         "n_out": len(kernel.outputs),
@@ -184,8 +184,6 @@ def _nodal(prefix: str, symbol: str, kernel: KernelIR) -> dict[str, Any]:
     the post products E^T v as axpys into a local row, added at the output's positions
     (the axpys NODAL_LANES wide, :data:`nodal_helpers` in the template)."""
     ir = kernel.nodal
-    core = KernelIR(kernel.name, kernel.inputs + (Port("eta", None), Port("eta_rate", None)),
-                    kernel.outputs + ir.outputs, kernel.n_slots, kernel.instructions)
     n_out, n_all = len(kernel.outputs), len(kernel.outputs) + len(ir.outputs)
     arrays: list[tuple[str, str, list[str]]] = []
 
@@ -262,8 +260,7 @@ def _nodal(prefix: str, symbol: str, kernel: KernelIR) -> dict[str, Any]:
                   "    }",
                   "}"]
     lines.append("return 0;")
-    return {"core_body": _body(core), "body": lines, "arrays": arrays,
-            "n_ops": kernel.n_ops + 2 * ir.flops}
+    return {"core_body": _body(kernel.core()), "body": lines, "arrays": arrays}
 
 
 def _int_array(port: Port) -> list[str]:

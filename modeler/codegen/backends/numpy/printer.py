@@ -104,7 +104,7 @@ def render(model: ModelIR) -> dict[str, str]:
         input_sizes=py_literal({k.name: tuple(p.sparsity.nrow for p in k.inputs) for k in model.kernels}),
         output_names=py_literal({k.name: tuple(p.name for p in k.outputs) for k in model.kernels}),
         sparsity=py_literal({k.name: _sparsity(k) for k in model.kernels}),
-        n_ops=py_literal({k.name: k.n_ops for k in model.kernels}),
+        n_ops=py_literal({k.name: k.evaluation_ops for k in model.kernels}),
         helpers=sorted(helpers, key=lambda h: h.name),
         kernels=[_kernel(k) for k in model.kernels],
     )
@@ -193,20 +193,16 @@ def _kernel(kernel: KernelIR) -> dict[str, Any]:
         body += post
     results = [f"r{o}" for o in range(len(kernel.outputs))]
     body.append("return (" + ", ".join(results) + ("," if len(results) == 1 else "") + ")")
-    n_ops = kernel.n_ops + (2 * kernel.nodal.flops if kernel.nodal is not None else 0)
-    return {"name": kernel.name, "n_ops": n_ops, "outputs": outputs, "body": body,
+    return {"name": kernel.name, "n_ops": kernel.evaluation_ops, "outputs": outputs, "body": body,
             "constants": constants}
 
 
 def _nodal(kernel: KernelIR):
     """A kernel in nodal form (ir.NodalIR): the core's reads of eta / eta_rate, the
     products with E before and after it (NumPy matrix products), module constants."""
-    from modeler.codegen.ir import Port
-
     ir = kernel.nodal
     n_out = len(kernel.outputs)
-    code = KernelIR(kernel.name, kernel.inputs + (Port("eta", None), Port("eta_rate", None)),
-                    kernel.outputs + ir.outputs, kernel.n_slots, kernel.instructions)
+    code = kernel.core()
     prefix = f"_NODAL_{kernel.name.upper()}"
     constants = [(f"{prefix}_E{b}", f"_np.array({py_literal([list(r) for r in blk.E])})")
                  for b, blk in enumerate(ir.blocks)]
