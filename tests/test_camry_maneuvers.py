@@ -18,6 +18,7 @@ from modeler.pipeline import build, simulate
 from modeler.runtime import RuntimeOptions, simulate_reference
 from modeler.runtime.c.kernels import CKernels
 from modeler.symbolic import parameter_vector
+from residuals import worst_residuals
 
 CAMRY = Path(__file__).resolve().parent.parent / "models" / "camry2012"
 sys.path.insert(0, str(CAMRY))
@@ -55,14 +56,20 @@ def run(variant: str, maneuver: str, t_end: float | None = None):
 @pytest.mark.parametrize("variant", ["rigid", "flexible", "modal"])
 def test_maneuvers(variant):
     """The manoeuvre figures, and the model's runtime defaults (two velocity corrections)
-    leave the constraint residuals at round-off in every step."""
+    leave the constraint residuals at round-off in every step: as the runtime logs them,
+    and recomputed by CasADi from every 100th logged state (the rows of the driven tie
+    rods left out: the controllers' rack values are not logged)."""
     res_straight, straight = run(variant, "straight")
     assert straight["speed_error_kmh"] < 0.5
     res_dlc, dlc = run(variant, "dlc")
     assert dlc["cones_hit"] == 0 and dlc["passed"], dlc
     res_step, step = run(variant, "step_steer")
-    for res in (res_straight, res_dlc, res_step):
+    for res, maneuver in ((res_straight, "straight"), (res_dlc, "dlc"), (res_step, "step_steer")):
         assert res.position_residual.max() < 1e-13 and res.velocity_residual.max() < 1e-13
+        params = parameter_vector(built(variant).meta,
+                                  {"maneuver_id": camry.MANEUVER_IDS[maneuver]})
+        worst_g, worst_v = worst_residuals(built(variant), params, res, every=100)
+        assert worst_g < 1e-13 and worst_v < 1e-12, (maneuver, worst_g, worst_v)
     # a passenger car at 80 km/h: yaw-rate gain 0.1-0.4 1/s per rad of steering-wheel
     # angle, ISO 7401 response time 0.08-0.4 s, steady lateral acceleration ~4 m/s^2
     assert 0.1 < step["yaw_rate_gain"] < 0.4, step

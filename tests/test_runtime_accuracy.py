@@ -19,6 +19,7 @@ from modeler.model import Model
 from modeler.pipeline import build, simulate
 from modeler.runtime import CasadiKernels, RuntimeOptions, simulate_reference
 from modeler.symbolic import parameter_vector
+from residuals import worst_residuals
 
 _RUNS: dict = {}
 
@@ -131,21 +132,6 @@ def test_joint_spring_damper_oscillates_at_sqrt_k_over_I():
 
 
 # ------------------------------------------------------------------ residuals
-def worst_residuals(built, params, res) -> tuple[float, float]:
-    """max |g| and max |G z + g_t| along a result, recomputed by CasADi from the logged
-    states (independent of the runtime's own log)."""
-    ref = CasadiKernels(built.derivation.kernel_set)
-    meta, n_g = built.meta, built.meta["n_g"]
-    zeros = np.zeros(meta["n_u"])
-    worst_g = worst_v = 0.0
-    for t, x, z in zip(res.t, res.x, res.z):
-        u, du = ref("inputs", t, x, z, zeros, zeros, params)
-        g, G, gt, _ = ref("constraints", t, x, z, np.atleast_1d(u), np.atleast_1d(du), params)
-        worst_g = max(worst_g, np.max(np.abs(g)))
-        worst_v = max(worst_v, np.max(np.abs(G.reshape(n_g, -1) @ z + gt)))
-    return worst_g, worst_v
-
-
 SHIPPED = [("pendulum", {}), ("double_pendulum", {}), ("slider_crank", {}), ("four_bar", {}),
            ("quarter_car", {}), ("chain", {})]
 
