@@ -109,18 +109,18 @@ def test_a_wrong_nodal_form_is_rejected_when_lowered():
 
 def test_c_runtime_follows_the_reference_with_nodal_kernels(beam):
     """0.5 s of the pinned beam: the C runtime on its nodal kernels equals the reference
-    algorithm on the same kernels, and the reference on the NumPy kernels (a second,
-    independent evaluation of the nodal form)."""
-    c_built, np_built = beam
+    algorithm on the same kernels, and the reference algorithm on CasADi's plain kernels
+    (no nodal form at all)."""
+    c_built, _ = beam
+    ks = c_built.derivation.kernel_set
     params = parameter_vector(c_built.meta)
     opts = RuntimeOptions(h=1e-3, t_end=0.5)
     c_res = simulate(c_built, params, opts)
-    ref = simulate_reference(CKernels(c_built.kernels, c_built.derivation.kernel_set),
-                             params, opts)
-    np_res = simulate(np_built, params, opts)
-    assert len(c_res.t) == len(ref.t) == len(np_res.t) == 501
+    ref = simulate_reference(CKernels(c_built.kernels, ks), params, opts)
+    plain = simulate_reference(CasadiKernels(ks), params, opts)
+    assert len(c_res.t) == len(ref.t) == len(plain.t) == 501
     assert np.max(np.abs(c_res.x - ref.x)) <= 1e-9
-    assert np.max(np.abs(c_res.x - np_res.x)) <= 1e-9
+    assert np.max(np.abs(c_res.x - plain.x)) <= 1e-9
     assert np.max(np.abs(c_res.x[-1] - c_res.x[0])) > 1e-3       # it moved
     assert c_res.position_residual.max() < 1e-13 and c_res.velocity_residual.max() < 1e-13
 
