@@ -237,6 +237,90 @@ static const int pendulum_z_rows_col[] = {
     0, 1, 2, 3, 4, 5, 3, 4, 5, 3, 4, 5, 3, 4, 5
 };
 
+/* A solve's two sweeps with the step factors v written out (62 multiply-adds):
+ * y = L^-1 P b, then y = U^-1 y, x = P^T y. */
+static void pendulum_step_sweeps(const double* restrict v, const double* restrict b,
+                                 double* restrict x, double* restrict y) {
+    y[0] = b[0];
+    y[1] = b[1];
+    y[2] = b[2];
+    y[3] = b[3];
+    y[4] = b[4] - v[14] * y[3];
+    y[5] = b[5] - v[22] * y[3] - v[23] * y[4];
+    y[6] = b[6] - v[30] * y[0] - v[31] * y[3] - v[32] * y[4] - v[33] * y[5];
+    y[7] = b[7] - v[39] * y[1] - v[40] * y[3] - v[41] * y[4] - v[42] * y[5] - v[43] * y[6];
+    y[8] = b[8] - v[48] * y[2] - v[49] * y[3] - v[50] * y[4] - v[51] * y[5] - v[52] * y[6]
+         - v[53] * y[7];
+    y[9] = b[9] - v[57] * y[3] - v[58] * y[4] - v[59] * y[5] - v[60] * y[6] - v[61] * y[7]
+         - v[62] * y[8];
+    y[10] = b[10] - v[65] * y[3] - v[66] * y[4] - v[67] * y[5] - v[68] * y[6] - v[69] * y[7]
+         - v[70] * y[8] - v[71] * y[9];
+    y[10] = (y[10]) * v[72];
+    y[9] = (y[9] - v[64] * y[10]) * v[63];
+    y[8] = (y[8] - v[56] * y[10] - v[55] * y[9]) * v[54];
+    y[7] = (y[7] - v[47] * y[10] - v[46] * y[9] - v[45] * y[8]) * v[44];
+    y[6] = (y[6] - v[38] * y[10] - v[37] * y[9] - v[36] * y[8] - v[35] * y[7]) * v[34];
+    y[5] = (y[5] - v[29] * y[10] - v[28] * y[9] - v[27] * y[8] - v[26] * y[7] - v[25] * y[6]) * v[24];
+    y[4] = (y[4] - v[21] * y[10] - v[20] * y[9] - v[19] * y[8] - v[18] * y[7] - v[17] * y[6]
+         - v[16] * y[5]) * v[15];
+    y[3] = (y[3] - v[13] * y[10] - v[12] * y[9] - v[11] * y[8] - v[10] * y[7] - v[9] * y[6]
+         - v[8] * y[5] - v[7] * y[4]) * v[6];
+    y[2] = (y[2] - v[5] * y[8]) * v[4];
+    y[1] = (y[1] - v[3] * y[7]) * v[2];
+    y[0] = (y[0] - v[1] * y[6]) * v[0];
+    x[0] = y[0];
+    x[1] = y[1];
+    x[2] = y[2];
+    x[3] = y[3];
+    x[4] = y[4];
+    x[5] = y[5];
+    x[6] = y[6];
+    x[7] = y[7];
+    x[8] = y[8];
+    x[9] = y[9];
+    x[10] = y[10];
+}
+
+/* A solve's two sweeps with the projection factors v written out (37 multiply-adds):
+ * y = L^-1 P b (b zero in the velocity rows), then y = U^-1 y, x = P^T y. */
+static void pendulum_proj_sweeps(const double* restrict v, const double* restrict b,
+                                 double* restrict x, double* restrict y) {
+    y[0] = 0.0;
+    y[1] = 0.0;
+    y[2] = 0.0;
+    y[3] = 0.0;
+    y[4] = 0.0;
+    y[5] = 0.0;
+    y[6] = b[6];
+    y[7] = b[7] - v[37] * y[6];
+    y[8] = b[8] - v[45] * y[6] - v[46] * y[7];
+    y[9] = b[9] - v[53] * y[6] - v[54] * y[7] - v[55] * y[8];
+    y[10] = b[10] - v[60] * y[6] - v[61] * y[7] - v[62] * y[8] - v[63] * y[9];
+    y[10] = (y[10]) * v[64];
+    y[9] = (y[9] - v[57] * y[10]) * v[56];
+    y[8] = (y[8] - v[49] * y[10] - v[48] * y[9]) * v[47];
+    y[7] = (y[7] - v[41] * y[10] - v[40] * y[9] - v[39] * y[8]) * v[38];
+    y[6] = (y[6] - v[33] * y[10] - v[32] * y[9] - v[31] * y[8] - v[30] * y[7]) * v[29];
+    y[5] = (y[5] - v[25] * y[10] - v[24] * y[9] - v[23] * y[8] - v[22] * y[7] - v[21] * y[6]) * v[20];
+    y[4] = (y[4] - v[17] * y[10] - v[16] * y[9] - v[15] * y[8] - v[14] * y[7] - v[13] * y[6]
+         - v[12] * y[5]) * v[11];
+    y[3] = (y[3] - v[9] * y[9] - v[8] * y[5] - v[7] * y[4]) * v[6];
+    y[2] = (y[2] - v[5] * y[8]) * v[4];
+    y[1] = (y[1] - v[3] * y[7]) * v[2];
+    y[0] = (y[0] - v[1] * y[6]) * v[0];
+    x[0] = y[0];
+    x[1] = y[1];
+    x[2] = y[2];
+    x[3] = y[3];
+    x[4] = y[4];
+    x[5] = y[5];
+    x[6] = y[6];
+    x[7] = y[7];
+    x[8] = y[8];
+    x[9] = y[9];
+    x[10] = y[10];
+}
+
 static const modeler_plan pendulum_plan = {
     4, 15, 19,
     pendulum_blk_ptr, pendulum_blk_rows, pendulum_blk_cols_ptr, pendulum_blk_cols,
@@ -246,12 +330,12 @@ static const modeler_plan pendulum_plan = {
      pendulum_step_run_ptr, pendulum_step_runs, pendulum_step_tpos, 31, pendulum_step_target, 0,
      0, 0, 0, 0,
      0, 0, 0, 0, 0,
-     0},
+     0, pendulum_step_sweeps},
     {11, 65, pendulum_proj_perm, pendulum_proj_rowptr, pendulum_proj_col, pendulum_proj_diag, 0,
      0, 0, pendulum_proj_tpos, 0, 0, 5,
      pendulum_proj_live_rows, pendulum_proj_live_ptr, pendulum_proj_live_pos, pendulum_proj_sym_ptr,
      pendulum_proj_sym, 0, 0, 0, 0,
-     0},
+     0, pendulum_proj_sweeps},
     pendulum_m_step, pendulum_d_step, pendulum_g_step_b, pendulum_g_step_t,
     {0, 0, 0, 0},
     {15, pendulum_csz_ptr, pendulum_csz_dest, pendulum_csz},

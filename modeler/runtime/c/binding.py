@@ -20,7 +20,7 @@ from ..options import RuntimeOptions
 from ..reference import describe_rows, with_step_size
 from ..results import LOG_FIELDS, Result, log_arrays, logged_rows
 
-RUNTIME_VERSION = 4
+RUNTIME_VERSION = 5
 _dp = ctypes.POINTER(ctypes.c_double)
 
 # status codes (modeler_runtime.h)
@@ -34,7 +34,8 @@ class Options(ctypes.Structure):
                 ("projection_fail_tol", ctypes.c_double), ("initial_iterations", ctypes.c_int),
                 ("initial_tol", ctypes.c_double), ("log_every", ctypes.c_int),
                 ("velocity_linearised", ctypes.c_int), ("profile", ctypes.c_int),
-                ("projection_newton", ctypes.c_int), ("velocity_iterations", ctypes.c_int)]
+                ("projection_newton", ctypes.c_int), ("velocity_iterations", ctypes.c_int),
+                ("loop_sweeps", ctypes.c_int)]
 
 #: Phases of MODELER_T_* (modeler_runtime.h), the keys of ``Result.extra["timing"]``.
 TIMERS = ("controllers", "kernels", "assembly", "factor", "solve", "projection_kernels",
@@ -114,12 +115,15 @@ def timing_of(st: Status) -> dict:
 
 
 def simulate_c(cmodel: CModel, params: np.ndarray, options: RuntimeOptions,
-               x0=None, z0=None, profile: bool | None = None) -> Result:
+               x0=None, z0=None, profile: bool | None = None,
+               loop_sweeps: bool = False) -> Result:
     """Simulate with the C runtime (one call); same contract as ``simulate_reference``.
 
     ``profile`` (default: environment variable ``MODELER_PROFILE`` set to 1) times the phases
     of every step in C (clock_gettime, a few tens of ns per phase) and puts the mean
     seconds per step into ``Result.extra["timing"]`` (see :func:`timing_of`).
+    ``loop_sweeps`` solves with the runtime's loops instead of the model's written-out
+    sweeps (``modeler/runtime/c/sweeps.py``; the same results to the last bit, for tests).
     """
     options.check()
     if profile is None:
@@ -132,7 +136,8 @@ def simulate_c(cmodel: CModel, params: np.ndarray, options: RuntimeOptions,
                    options.projection_iterations, options.projection_fail_tol,
                    options.initial_iterations, options.initial_tol, options.log_every,
                    int(options.velocity_constraint == "linearised"), int(bool(profile)),
-                   int(options.projection == "newton"), options.velocity_iterations)
+                   int(options.projection == "newton"), options.velocity_iterations,
+                   int(bool(loop_sweeps)))
     p = np.ascontiguousarray(with_step_size(meta, params, options.h), dtype=float)
     if p.shape != (meta["n_p"],):
         raise ValueError(f"params: expected {meta['n_p']} values, got shape {p.shape}")

@@ -14,6 +14,7 @@ from modeler.codegen.templating import render_template
 from modeler.codegen.text import pack
 
 from .plan import Factor, Pattern, Plan, Products, Rows, make_plan
+from .sweeps import sweep_body, sweep_terms
 
 #: Kernels the runtime calls, in the order of the modeler_model fields.
 RUNTIME_KERNELS: tuple[str, ...] = ("inputs", "dynamics", "constraints", "constraints_g",
@@ -47,8 +48,14 @@ def render_glue(model_ir) -> dict[str, str]:
         arrays.append((ctype, symbol, pack(text, indent="    ")))
         return symbol
 
-    def factor(name: str, f: Factor) -> dict[str, Any]:
+    sweeps: list[dict[str, Any]] = []
+
+    def factor(name: str, f: Factor, zero_top: bool) -> dict[str, Any]:
         runs = [v for r in zip(f.run_pos, f.run_len) for v in r]
+        body = sweep_body(f, zero_top)
+        if body is not None:
+            sweeps.append({"name": f"{prefix}_{name}_sweeps", "lines": body,
+                           "terms": sweep_terms(f, zero_top), "zero_top": zero_top})
         return {"n": f.n, "size": f.size, "nnz": f.nnz, "flops": f.update_flops,
                 "perm": array(f"{name}_perm", f.perm),
                 "rowptr": array(f"{name}_rowptr", f.rowptr), "col": array(f"{name}_col", f.col),
@@ -66,7 +73,8 @@ def render_glue(model_ir) -> dict[str, str]:
                 "n_cond_cols": len(f.cond.cols) if f.cond else 0,
                 "cond_grp": array(f"{name}_cond_grp", f.cond.grp if f.cond else []),
                 "cond_rows": array(f"{name}_cond_rows", f.cond.rows if f.cond else []),
-                "cond_s": array(f"{name}_cond_s", f.cond.s if f.cond else [])}
+                "cond_s": array(f"{name}_cond_s", f.cond.s if f.cond else []),
+                "sweeps": sweeps[-1]["name"] if body is not None else "0"}
 
     def products(name: str, pr: Products) -> dict[str, Any]:
         return {"n": len(pr.dest), "ptr": array(f"{name}_ptr", pr.ptr if pr.dest else []),
@@ -104,14 +112,15 @@ def render_glue(model_ir) -> dict[str, str]:
             "blk_ptr", "blk_rows", "blk_cols_ptr", "blk_cols", "blk_sz", "blk_a", "a_dest",
             "z_dest", "sz_row", "sz_col", "m_step", "d_step", "g_step_b", "g_step_t", "m_proj",
             "eye_proj", "g_proj_b", "g_proj_t")},
-        "step": factor("step", plan.step),
-        "proj": factor("proj", plan.proj),
+        "step": factor("step", plan.step, zero_top=False),
+        "proj": factor("proj", plan.proj, zero_top=True),
         "ksz": products("ksz", plan.ksz),
         "csz": products("csz", plan.csz),
         **{f"{name}_rows": by_rows(name, getattr(plan, f"{name}_rows"))
            for name in ("g", "k", "c", "z")},
     }
     context["arrays"] = arrays
+    context["sweeps"] = sweeps
     return {
         f"{prefix}_model.h": render_template("c/model.h.jinja", prefix, **context),
         f"{prefix}_model.c": render_template("c/model.c.jinja", prefix, **context),

@@ -286,6 +286,11 @@ void modeler_lu_solve(const modeler_factor_plan* f, const double* val, const dou
     const int* diag = f->diag;
     const double* bs = condensed_rhs(f, val, b, y + f->n);
     int i, p;
+    if (f->sweeps) {
+        f->sweeps(val, bs, x, y);
+        if (f->n_cond) condensed_back(f, val, b, x, y);
+        return;
+    }
     for (i = 0; i < f->n; ++i) {
         double s = bs[f->perm[i]];
         for (p = rowptr[i]; p < diag[i]; ++p) s -= val[p] * y[col[p]];
@@ -299,6 +304,11 @@ void modeler_lu_solve_zero_top(const modeler_factor_plan* f, const double* val,
                                const double* b, double* x, double* y) {
     const int* col = f->col;
     int r, p;
+    if (f->sweeps) {
+        f->sweeps(val, b, x, y);
+        if (f->n_cond) condensed_back(f, val, 0, x, y);
+        return;
+    }
     for (r = 0; r < f->n; ++r) y[r] = 0.0;
     for (r = 0; r < f->n_live; ++r) {
         const int i = f->live_rows[r];

@@ -31,7 +31,8 @@ int modeler_lu_factor(const modeler_factor_plan* f, double* val, double* w, int 
 int modeler_ldl_factor(const modeler_factor_plan* f, double* val, double* w);
 
 /* Solve with the factors: x = A^-1 b (original order, all unknowns); y: 2 (n +
- * n_cond_cols) doubles of work. */
+ * n_cond_cols) doubles of work. The sweeps are f->sweeps where the model has them written
+ * out, else loops over the pattern (the same operations in the same order). */
 void modeler_lu_solve(const modeler_factor_plan* f, const double* val, const double* b,
                       double* x, double* y);
 

@@ -12,8 +12,9 @@
 
 #include "modeler_linalg.h"
 
-#define MODELER_RUNTIME_VERSION 4  /* 2: options.profile, status.timing; 3: projection_newton,
-                                      velocity_iterations; 4: constraints_g kernel */
+#define MODELER_RUNTIME_VERSION 5  /* 2: options.profile, status.timing; 3: projection_newton,
+                                      velocity_iterations; 4: constraints_g kernel; 5: written-out
+                                      sweeps, options.loop_sweeps */
 
 int modeler_runtime_version(void) { return MODELER_RUNTIME_VERSION; }
 
@@ -294,6 +295,9 @@ int modeler_init(modeler_sim* s, const modeler_model* m, const modeler_options* 
     s->m = m;
     s->opt = *opt;
     s->p = p;
+    s->step = m->plan->step;
+    s->proj = m->plan->proj;
+    if (opt->loop_sweeps) s->step.sweeps = s->proj.sweeps = 0;
     n_d = carve(s, m, (double*)work);
     s->iw = (int*)((double*)work + n_d);
     s->sp_f = m->dynamics->sparsity_out(1);
@@ -372,7 +376,7 @@ static void assemble_projection(modeler_sim* s) {
 static int projection_factor(modeler_sim* s, int* index) {
     lap(s, MODELER_T_PROJ_SOLVE);
     assemble_projection(s);
-    *index = modeler_ldl_factor(&s->m->plan->proj, s->fp, s->w);
+    *index = modeler_ldl_factor(&s->proj, s->fp, s->w);
     lap(s, MODELER_T_PROJ_FACTOR);
     return *index >= 0 ? MODELER_SINGULAR : MODELER_OK;
 }
@@ -384,7 +388,7 @@ static int projection_backsolve(modeler_sim* s) {
     int k;
     for (k = 0; k < n_z; ++k) s->rhs[k] = 0.0;
     for (k = 0; k < s->m->n_g; ++k) s->rhs[n_z + k] = -s->vg[k];
-    modeler_lu_solve_zero_top(&s->m->plan->proj, s->fp, s->rhs, s->sol, s->ly);
+    modeler_lu_solve_zero_top(&s->proj, s->fp, s->rhs, s->sol, s->ly);
     if (!all_finite(s->sol, n)) return MODELER_NONFINITE_SOLUTION;
     return MODELER_OK;
 }
@@ -499,13 +503,13 @@ int modeler_step(modeler_sim* s, modeler_status* st) {
     assemble_step(s, gz_current);
     lap(s, MODELER_T_ASSEMBLY);
     /* B = G + h C S Z: G itself unless the velocity constraint is linearised */
-    index = modeler_lu_factor(&m->plan->step, s->fs, s->w, !s->opt.velocity_linearised);
+    index = modeler_lu_factor(&s->step, s->fs, s->w, !s->opt.velocity_linearised);
     lap(s, MODELER_T_FACTOR);
     if (index >= 0) {
         return fail(st, MODELER_SINGULAR, 1, step, t_new, index, 0.0,
                     "singular matrix in the step (Singular matrix)");
     }
-    modeler_lu_solve(&m->plan->step, s->fs, s->rhs, s->sol, s->ly);
+    modeler_lu_solve(&s->step, s->fs, s->rhs, s->sol, s->ly);
     if (!all_finite(s->sol, n_z + n_g)) {
         return fail(st, MODELER_NONFINITE_SOLUTION, 1, step, t_new, -1, 0.0,
                     "singular matrix in the step (non-finite solution)");

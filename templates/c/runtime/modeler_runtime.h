@@ -94,6 +94,10 @@ typedef struct modeler_factor_plan {
     const int* cond_grp;
     const int* cond_rows;
     const int* cond_s;
+    /* the two triangular sweeps of a solve written out for this pattern (modeler/runtime/
+     * c/sweeps.py; step: a full right-hand side, projection: zero in the velocity rows), or
+     * NULL for the loops; (v, b, x, y) as the solve's (val, b, x, y) */
+    void (*sweeps)(const double* v, const double* b, double* x, double* y);
 } modeler_factor_plan;
 
 /* A kernel output's nonzeros row by row (its pattern is column-compressed): row i has
@@ -183,6 +187,8 @@ typedef struct modeler_options {
     int profile;                 /* 1: time the phases of each step (modeler_status.timing) */
     int projection_newton;       /* 0: "simplified" (one projection factorisation), 1: "newton" */
     int velocity_iterations;     /* velocity corrections per step (>= 1) */
+    int loop_sweeps;             /* 1: the solves' loops even where the model has written-out
+                                  * sweeps (the same results to the last bit; for tests) */
 } modeler_options;
 
 /* Phases of a step timed with profile = 1 (wall seconds summed over the steps, from
@@ -258,6 +264,8 @@ typedef struct modeler_sim {
         *sp_du;
     /* linear algebra */
     double *ablk, *sz, *fs, *fp, *w, *ly, *rhs, *sol, *vx, *vz, *vg, *gz, *dense_g;
+    modeler_factor_plan step, proj;  /* the model's factor plans (without the written-out
+                                      * sweeps when opt.loop_sweeps) */
     double *kw;            /* kernel work */
     int *iw;               /* integer work (rank check) */
     double timing[MODELER_N_TIMERS], t_mark;  /* profile: phase sums, last clock reading */
