@@ -469,6 +469,7 @@ static void free_flex_step_sweeps(const double* restrict v, const double* restri
  * y = L^-1 P b (b zero in the velocity rows), then y = U^-1 y, x = P^T y. */
 static void free_flex_proj_sweeps(const double* restrict v, const double* restrict b,
                                   double* restrict x, double* restrict y) {
+    (void)b;
     y[0] = 0.0;
     y[1] = 0.0;
     y[2] = 0.0;

@@ -34,10 +34,18 @@ from modeler.codegen.templating import TEMPLATE_DIR
 log = logging.getLogger(__name__)
 
 RUNTIME_DIR: Path = TEMPLATE_DIR / "c" / "runtime"
-#: Optimisation flags unless MODELER_CFLAGS is set. Measured on chain N=20: -O1 compiles the
-#: large straight-line kernels 2-3x faster than -O2 (12 s vs 30 s) and runs them as fast;
-#: -march=native makes the dynamics kernel ~20 % faster (the key then includes the CPU).
-DEFAULT_CFLAGS: tuple[str, ...] = ("-O1", "-march=native")
+#: Optimisation flags unless MODELER_CFLAGS is set: -O2 without the four passes that take
+#: most of its compile time on long straight-line kernels (partial redundancy elimination,
+#: global CSE, code hoisting, value-range propagation; CasADi's code has no redundancy left
+#: for them). Measured on the flexible Camry's kernels (gcc 12, stand-alone harness,
+#: benchmarks/README.md): dynamics 10.1 -> 8.0 us and constraints 2.3 -> 1.65 us against
+#: -O1, the same as full -O2 (which takes 31-35 s to compile them against 10-14 s for -O1 and
+#: 12-16 s for these flags). Large chains compile slower than at -O1 (chain N=80's kernels
+#: 44 vs 25 s). -march=native makes the dynamics kernel ~20 % faster (the key then includes
+#: the CPU). No flag here changes the arithmetic (no -ffast-math; -std=c99 keeps
+#: multiply-adds unfused), so the results do not depend on them.
+DEFAULT_CFLAGS: tuple[str, ...] = ("-O2", "-fno-tree-pre", "-fno-gcse", "-fno-code-hoisting",
+                                   "-fno-tree-vrp", "-march=native")
 #: The runtime (sparse LU, assembly): -O3 vectorises the LU's update loops; measured on chain
 #: N=20 the step factorisation takes ~25 % less time than at -O1 (benchmarks/README.md).
 DEFAULT_RUNTIME_CFLAGS: tuple[str, ...] = ("-O3", "-march=native")

@@ -68,4 +68,6 @@ def sweep_body(f: Factor, zero_top: bool) -> list[str] | None:
         lines += _statement(f"y[{i}] = (y[{i}]", terms(range(f.rowptr[i + 1] - 1, f.diag[i], -1)),
                             f") * v[{f.diag[i]}];")
     lines += [f"x[{f.perm[i]}] = y[{i}];" for i in range(f.n)]
-    return lines
+    # a model without constraints never reads the projection's b (nor, without pivots, v)
+    unused = [name for name in ("v", "b") if not any(f"{name}[" in line for line in lines)]
+    return [f"(void){name};" for name in unused] + lines
