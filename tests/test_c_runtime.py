@@ -159,32 +159,35 @@ def test_c_runs_are_bitwise_deterministic(built):
 
 
 @pytest.mark.parametrize("name", MODELS)
-def test_written_out_sweeps_equal_the_loops(built, name):
-    """The solves' sweeps written out per model (modeler/runtime/c/sweeps.py) keep the loops'
-    operations and order: the trajectories are the same to the last bit."""
+def test_written_out_loops_equal_the_runtime_loops(built, name):
+    """The solves' sweeps and the row-wise products written out per model
+    (modeler/runtime/c/unrolled.py) keep the runtime loops' operations and order: the
+    trajectories are the same to the last bit."""
     c_built, _ = built[name]
     source = (c_built.directory / f"{c_built.meta['model']}_model.c").read_text()
-    assert "_step_sweeps(" in source and "_proj_sweeps(" in source
+    for function in ("_step_sweeps(", "_proj_sweeps(", "_g_matvec_add("):
+        assert function in source, function
     params, options = parameter_vector(c_built.meta), RuntimeOptions(h=1e-3, t_end=0.2)
     a = simulate_c(c_built.kernels, params, options)
-    b = simulate_c(c_built.kernels, params, options, loop_sweeps=True)
+    b = simulate_c(c_built.kernels, params, options, generic_loops=True)
     for field in ("x", "z", "lam"):
         np.testing.assert_array_equal(getattr(a, field), getattr(b, field))
 
 
-def test_sweeps_stay_loops_beyond_the_size_limit(tmp_path, monkeypatch):
-    """Above SWEEPS_MAX_TERMS the model has no written-out sweeps (null pointers) and the
-    runtime's loops solve: the same trajectory as with the sweeps."""
-    from modeler.runtime.c import sweeps
+def test_loops_stay_beyond_the_size_limit(tmp_path, monkeypatch):
+    """Above unrolled.MAX_TERMS the model has no written-out loops (null pointers) and the
+    runtime's loops run: the same trajectory as with them."""
+    from modeler.runtime.c import unrolled
 
     model = load_model("chain", {"n": "3"})
-    with_sweeps = build(model, "c")
-    monkeypatch.setattr(sweeps, "SWEEPS_MAX_TERMS", 0)
-    without = build(model, "c")
-    source = (without.directory / "chain_model.c").read_text()
-    assert "_sweeps(" not in source and without.directory != with_sweeps.directory
-    params, options = parameter_vector(without.meta), RuntimeOptions(t_end=0.2)
-    a, b = simulate(with_sweeps, params, options), simulate(without, params, options)
+    written = build(model, "c")
+    monkeypatch.setattr(unrolled, "MAX_TERMS", 0)
+    loops = build(model, "c")
+    source = (loops.directory / "chain_model.c").read_text()
+    assert "_sweeps(" not in source and "_matvec_add(" not in source
+    assert loops.directory != written.directory
+    params, options = parameter_vector(loops.meta), RuntimeOptions(t_end=0.2)
+    a, b = simulate(written, params, options), simulate(loops, params, options)
     np.testing.assert_array_equal(a.x, b.x)
     np.testing.assert_array_equal(a.lam, b.lam)
 
@@ -533,6 +536,6 @@ def test_condensed_coordinates_of_a_small_flexible_body(pinned):
     assert np.max(np.abs(c_res.x - ref.x)) <= 1e-9
     assert np.max(np.abs(c_res.z - ref.z)) <= 1e-9
     assert c_res.position_residual.max() < 1e-13 and c_res.velocity_residual.max() < 1e-13
-    loops = simulate_c(built_beam.kernels, params, opts, loop_sweeps=True)   # condensed back
+    loops = simulate_c(built_beam.kernels, params, opts, generic_loops=True)   # condensed back
     np.testing.assert_array_equal(c_res.x, loops.x)
     np.testing.assert_array_equal(c_res.z, loops.z)

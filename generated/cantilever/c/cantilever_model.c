@@ -487,10 +487,10 @@ static const int cantilever_z_rows_col[] = {
     17
 };
 
-/* A solve's two sweeps with the step factors v written out (404 multiply-adds):
- * y = L^-1 P b, then y = U^-1 y, x = P^T y. */
+/* A solve's two sweeps with the step factors v written out (404 multiply-adds): y = L^-1 P
+ * b, then y = U^-1 y, x = P^T y. */
 static void cantilever_step_sweeps(const double* restrict v, const double* restrict b,
-                                   double* restrict x, double* restrict y) {
+    double* restrict x, double* restrict y) {
     y[0] = b[14];
     y[1] = b[0];
     y[2] = b[1];
@@ -624,10 +624,10 @@ static void cantilever_step_sweeps(const double* restrict v, const double* restr
     x[23] = y[23];
 }
 
-/* A solve's two sweeps with the projection factors v written out (135 multiply-adds):
- * y = L^-1 P b (b zero in the velocity rows), then y = U^-1 y, x = P^T y. */
+/* A solve's two sweeps with the projection factors v written out (135 multiply-adds): y =
+ * L^-1 P b (b zero in the velocity rows), then y = U^-1 y, x = P^T y. */
 static void cantilever_proj_sweeps(const double* restrict v, const double* restrict b,
-                                   double* restrict x, double* restrict y) {
+    double* restrict x, double* restrict y) {
     y[0] = 0.0;
     y[1] = 0.0;
     y[2] = 0.0;
@@ -721,6 +721,17 @@ static void cantilever_proj_sweeps(const double* restrict v, const double* restr
     x[23] = y[23];
 }
 
+/* y += alpha G v with G's 9 nonzeros nz, row by row in four partial sums, written out. */
+static void cantilever_g_matvec_add(const double* restrict nz, double alpha,
+    const double* restrict v, double* restrict y) {
+    y[0] += alpha * (((0.0 + nz[0] * v[0]) + 0.0) + (0.0 + 0.0));
+    y[1] += alpha * (((0.0 + nz[1] * v[1]) + 0.0) + (0.0 + 0.0));
+    y[2] += alpha * (((0.0 + nz[2] * v[2]) + 0.0) + (0.0 + 0.0));
+    y[3] += alpha * (((0.0 + nz[5] * v[4] + nz[7] * v[5]) + 0.0) + (0.0 + 0.0));
+    y[4] += alpha * (((0.0 + nz[3] * v[3] + nz[6] * v[4]) + 0.0) + (0.0 + 0.0));
+    y[5] += alpha * (((0.0 + nz[4] * v[3] + nz[8] * v[5]) + 0.0) + (0.0 + 0.0));
+}
+
 static const modeler_plan cantilever_plan = {
     16, 27, 31,
     cantilever_blk_ptr, cantilever_blk_rows, cantilever_blk_cols_ptr, cantilever_blk_cols,
@@ -739,10 +750,10 @@ static const modeler_plan cantilever_plan = {
     cantilever_m_step, cantilever_d_step, cantilever_g_step_b, cantilever_g_step_t,
     {253, cantilever_ksz_ptr, cantilever_ksz_dest, cantilever_ksz},
     {9, cantilever_csz_ptr, cantilever_csz_dest, cantilever_csz},
-    {6, cantilever_g_rows_ptr, cantilever_g_rows_pos, cantilever_g_rows_col},
-    {18, cantilever_k_rows_ptr, cantilever_k_rows_pos, cantilever_k_rows_col},
-    {6, cantilever_c_rows_ptr, cantilever_c_rows_pos, cantilever_c_rows_col},
-    {19, cantilever_z_rows_ptr, cantilever_z_rows_pos, cantilever_z_rows_col},
+    {6, cantilever_g_rows_ptr, cantilever_g_rows_pos, cantilever_g_rows_col, cantilever_g_matvec_add},
+    {18, cantilever_k_rows_ptr, cantilever_k_rows_pos, cantilever_k_rows_col, 0},
+    {6, cantilever_c_rows_ptr, cantilever_c_rows_pos, cantilever_c_rows_col, 0},
+    {19, cantilever_z_rows_ptr, cantilever_z_rows_pos, cantilever_z_rows_col, 0},
     cantilever_m_proj, cantilever_eye_proj, cantilever_g_proj_b, cantilever_g_proj_t,
 };
 

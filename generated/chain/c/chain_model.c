@@ -756,10 +756,10 @@ static const int chain_z_rows_col[] = {
     29, 27, 28, 29, 27, 28, 29
 };
 
-/* A solve's two sweeps with the step factors v written out (816 multiply-adds):
- * y = L^-1 P b, then y = U^-1 y, x = P^T y. */
+/* A solve's two sweeps with the step factors v written out (816 multiply-adds): y = L^-1 P
+ * b, then y = U^-1 y, x = P^T y. */
 static void chain_step_sweeps(const double* restrict v, const double* restrict b,
-                              double* restrict x, double* restrict y) {
+    double* restrict x, double* restrict y) {
     y[0] = b[24];
     y[1] = b[25];
     y[2] = b[26];
@@ -1050,10 +1050,10 @@ static void chain_step_sweeps(const double* restrict v, const double* restrict b
     x[54] = y[54];
 }
 
-/* A solve's two sweeps with the projection factors v written out (445 multiply-adds):
- * y = L^-1 P b (b zero in the velocity rows), then y = U^-1 y, x = P^T y. */
+/* A solve's two sweeps with the projection factors v written out (445 multiply-adds): y =
+ * L^-1 P b (b zero in the velocity rows), then y = U^-1 y, x = P^T y. */
 static void chain_proj_sweeps(const double* restrict v, const double* restrict b,
-                              double* restrict x, double* restrict y) {
+    double* restrict x, double* restrict y) {
     y[0] = 0.0;
     y[1] = 0.0;
     y[2] = 0.0;
@@ -1278,6 +1278,56 @@ static void chain_proj_sweeps(const double* restrict v, const double* restrict b
     x[54] = y[54];
 }
 
+/* y += alpha G v with G's 117 nonzeros nz, row by row in four partial sums, written out. */
+static void chain_g_matvec_add(const double* restrict nz, double alpha,
+    const double* restrict v, double* restrict y) {
+    y[0] += alpha * (((0.0 + nz[0] * v[0] + nz[9] * v[4] + nz[17] * v[5]) + 0.0) + (0.0 + 0.0));
+    y[1] += alpha * (((0.0 + nz[2] * v[1] + nz[10] * v[4] + nz[18] * v[5]) + 0.0) + (0.0 + 0.0));
+    y[2] += alpha * (((0.0 + nz[4] * v[2] + nz[11] * v[4] + nz[19] * v[5]) + 0.0) + (0.0 + 0.0));
+    y[3] += alpha * (((0.0 + nz[6] * v[3] + nz[12] * v[4]) + 0.0) + (0.0 + 0.0));
+    y[4] += alpha * (((0.0 + nz[13] * v[4] + nz[20] * v[5]) + 0.0) + (0.0 + 0.0));
+    y[5] += alpha * (((0.0 + nz[1] * v[0] + nz[35] * v[10] + nz[43] * v[11]) + (0.0 + nz[14] * v[4])
+        ) + ((0.0 + nz[21] * v[5]) + (0.0 + nz[26] * v[6])));
+    y[6] += alpha * (((0.0 + nz[3] * v[1] + nz[36] * v[10] + nz[44] * v[11]) + (0.0 + nz[15] * v[4])
+        ) + ((0.0 + nz[22] * v[5]) + (0.0 + nz[28] * v[7])));
+    y[7] += alpha * (((0.0 + nz[5] * v[2] + nz[37] * v[10] + nz[45] * v[11]) + (0.0 + nz[16] * v[4])
+        ) + ((0.0 + nz[23] * v[5]) + (0.0 + nz[30] * v[8])));
+    y[8] += alpha * (((0.0 + nz[7] * v[3]) + (0.0 + nz[24] * v[5])) + ((0.0 + nz[32] * v[9]) + (0.0
+         + nz[38] * v[10])));
+    y[9] += alpha * (((0.0 + nz[8] * v[3]) + (0.0 + nz[25] * v[5])) + ((0.0 + nz[39] * v[10]) + (0.0
+         + nz[46] * v[11])));
+    y[10] += alpha * (((0.0 + nz[27] * v[6] + nz[61] * v[16] + nz[69] * v[17]) + (0.0
+         + nz[40] * v[10])) + ((0.0 + nz[47] * v[11]) + (0.0 + nz[52] * v[12])));
+    y[11] += alpha * (((0.0 + nz[29] * v[7] + nz[62] * v[16] + nz[70] * v[17]) + (0.0
+         + nz[41] * v[10])) + ((0.0 + nz[48] * v[11]) + (0.0 + nz[54] * v[13])));
+    y[12] += alpha * (((0.0 + nz[31] * v[8] + nz[63] * v[16] + nz[71] * v[17]) + (0.0
+         + nz[42] * v[10])) + ((0.0 + nz[49] * v[11]) + (0.0 + nz[56] * v[14])));
+    y[13] += alpha * (((0.0 + nz[33] * v[9]) + (0.0 + nz[50] * v[11])) + ((0.0 + nz[58] * v[15]) + 
+        (0.0 + nz[64] * v[16])));
+    y[14] += alpha * (((0.0 + nz[34] * v[9]) + (0.0 + nz[51] * v[11])) + ((0.0 + nz[65] * v[16]) + 
+        (0.0 + nz[72] * v[17])));
+    y[15] += alpha * (((0.0 + nz[53] * v[12] + nz[87] * v[22] + nz[95] * v[23]) + (0.0
+         + nz[66] * v[16])) + ((0.0 + nz[73] * v[17]) + (0.0 + nz[78] * v[18])));
+    y[16] += alpha * (((0.0 + nz[55] * v[13] + nz[88] * v[22] + nz[96] * v[23]) + (0.0
+         + nz[67] * v[16])) + ((0.0 + nz[74] * v[17]) + (0.0 + nz[80] * v[19])));
+    y[17] += alpha * (((0.0 + nz[57] * v[14] + nz[89] * v[22] + nz[97] * v[23]) + (0.0
+         + nz[68] * v[16])) + ((0.0 + nz[75] * v[17]) + (0.0 + nz[82] * v[20])));
+    y[18] += alpha * (((0.0 + nz[59] * v[15]) + (0.0 + nz[76] * v[17])) + ((0.0 + nz[84] * v[21]) + 
+        (0.0 + nz[90] * v[22])));
+    y[19] += alpha * (((0.0 + nz[60] * v[15]) + (0.0 + nz[77] * v[17])) + ((0.0 + nz[91] * v[22]) + 
+        (0.0 + nz[98] * v[23])));
+    y[20] += alpha * (((0.0 + nz[79] * v[18] + nz[108] * v[28] + nz[113] * v[29]) + (0.0
+         + nz[92] * v[22])) + ((0.0 + nz[99] * v[23]) + (0.0 + nz[104] * v[24])));
+    y[21] += alpha * (((0.0 + nz[81] * v[19] + nz[109] * v[28] + nz[114] * v[29]) + (0.0
+         + nz[93] * v[22])) + ((0.0 + nz[100] * v[23]) + (0.0 + nz[105] * v[25])));
+    y[22] += alpha * (((0.0 + nz[83] * v[20] + nz[110] * v[28] + nz[115] * v[29]) + (0.0
+         + nz[94] * v[22])) + ((0.0 + nz[101] * v[23]) + (0.0 + nz[106] * v[26])));
+    y[23] += alpha * (((0.0 + nz[85] * v[21]) + (0.0 + nz[102] * v[23])) + ((0.0 + nz[107] * v[27])
+         + (0.0 + nz[111] * v[28])));
+    y[24] += alpha * (((0.0 + nz[86] * v[21]) + (0.0 + nz[103] * v[23])) + ((0.0 + nz[112] * v[28])
+         + (0.0 + nz[116] * v[29])));
+}
+
 static const modeler_plan chain_plan = {
     20, 75, 95,
     chain_blk_ptr, chain_blk_rows, chain_blk_cols_ptr, chain_blk_cols,
@@ -1296,10 +1346,10 @@ static const modeler_plan chain_plan = {
     chain_m_step, chain_d_step, chain_g_step_b, chain_g_step_t,
     {117, chain_ksz_ptr, chain_ksz_dest, chain_ksz},
     {135, chain_csz_ptr, chain_csz_dest, chain_csz},
-    {25, chain_g_rows_ptr, chain_g_rows_pos, chain_g_rows_col},
-    {30, chain_k_rows_ptr, chain_k_rows_pos, chain_k_rows_col},
-    {25, chain_c_rows_ptr, chain_c_rows_pos, chain_c_rows_col},
-    {35, chain_z_rows_ptr, chain_z_rows_pos, chain_z_rows_col},
+    {25, chain_g_rows_ptr, chain_g_rows_pos, chain_g_rows_col, chain_g_matvec_add},
+    {30, chain_k_rows_ptr, chain_k_rows_pos, chain_k_rows_col, 0},
+    {25, chain_c_rows_ptr, chain_c_rows_pos, chain_c_rows_col, 0},
+    {35, chain_z_rows_ptr, chain_z_rows_pos, chain_z_rows_col, 0},
     chain_m_proj, chain_eye_proj, chain_g_proj_b, chain_g_proj_t,
 };
 

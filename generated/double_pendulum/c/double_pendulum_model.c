@@ -337,10 +337,10 @@ static const int double_pendulum_z_rows_col[] = {
     11, 9, 10, 11
 };
 
-/* A solve's two sweeps with the step factors v written out (210 multiply-adds):
- * y = L^-1 P b, then y = U^-1 y, x = P^T y. */
+/* A solve's two sweeps with the step factors v written out (210 multiply-adds): y = L^-1 P
+ * b, then y = U^-1 y, x = P^T y. */
 static void double_pendulum_step_sweeps(const double* restrict v, const double* restrict b,
-                                        double* restrict x, double* restrict y) {
+    double* restrict x, double* restrict y) {
     y[0] = b[6];
     y[1] = b[7];
     y[2] = b[8];
@@ -434,10 +434,10 @@ static void double_pendulum_step_sweeps(const double* restrict v, const double* 
     x[21] = y[21];
 }
 
-/* A solve's two sweeps with the projection factors v written out (139 multiply-adds):
- * y = L^-1 P b (b zero in the velocity rows), then y = U^-1 y, x = P^T y. */
+/* A solve's two sweeps with the projection factors v written out (139 multiply-adds): y =
+ * L^-1 P b (b zero in the velocity rows), then y = U^-1 y, x = P^T y. */
 static void double_pendulum_proj_sweeps(const double* restrict v, const double* restrict b,
-                                        double* restrict x, double* restrict y) {
+    double* restrict x, double* restrict y) {
     y[0] = 0.0;
     y[1] = 0.0;
     y[2] = 0.0;
@@ -520,6 +520,26 @@ static void double_pendulum_proj_sweeps(const double* restrict v, const double* 
     x[21] = y[21];
 }
 
+/* y += alpha G v with G's 39 nonzeros nz, row by row in four partial sums, written out. */
+static void double_pendulum_g_matvec_add(const double* restrict nz, double alpha,
+    const double* restrict v, double* restrict y) {
+    y[0] += alpha * (((0.0 + nz[0] * v[0] + nz[9] * v[4] + nz[17] * v[5]) + 0.0) + (0.0 + 0.0));
+    y[1] += alpha * (((0.0 + nz[2] * v[1] + nz[10] * v[4] + nz[18] * v[5]) + 0.0) + (0.0 + 0.0));
+    y[2] += alpha * (((0.0 + nz[4] * v[2] + nz[11] * v[4] + nz[19] * v[5]) + 0.0) + (0.0 + 0.0));
+    y[3] += alpha * (((0.0 + nz[6] * v[3] + nz[12] * v[4]) + 0.0) + (0.0 + 0.0));
+    y[4] += alpha * (((0.0 + nz[13] * v[4] + nz[20] * v[5]) + 0.0) + (0.0 + 0.0));
+    y[5] += alpha * (((0.0 + nz[1] * v[0] + nz[30] * v[10] + nz[35] * v[11]) + (0.0 + nz[14] * v[4])
+        ) + ((0.0 + nz[21] * v[5]) + (0.0 + nz[26] * v[6])));
+    y[6] += alpha * (((0.0 + nz[3] * v[1] + nz[31] * v[10] + nz[36] * v[11]) + (0.0 + nz[15] * v[4])
+        ) + ((0.0 + nz[22] * v[5]) + (0.0 + nz[27] * v[7])));
+    y[7] += alpha * (((0.0 + nz[5] * v[2] + nz[32] * v[10] + nz[37] * v[11]) + (0.0 + nz[16] * v[4])
+        ) + ((0.0 + nz[23] * v[5]) + (0.0 + nz[28] * v[8])));
+    y[8] += alpha * (((0.0 + nz[7] * v[3]) + (0.0 + nz[24] * v[5])) + ((0.0 + nz[29] * v[9]) + (0.0
+         + nz[33] * v[10])));
+    y[9] += alpha * (((0.0 + nz[8] * v[3]) + (0.0 + nz[25] * v[5])) + ((0.0 + nz[34] * v[10]) + (0.0
+         + nz[38] * v[11])));
+}
+
 static const modeler_plan double_pendulum_plan = {
     8, 30, 38,
     double_pendulum_blk_ptr, double_pendulum_blk_rows, double_pendulum_blk_cols_ptr, double_pendulum_blk_cols,
@@ -538,10 +558,10 @@ static const modeler_plan double_pendulum_plan = {
     double_pendulum_m_step, double_pendulum_d_step, double_pendulum_g_step_b, double_pendulum_g_step_t,
     {0, 0, 0, 0},
     {45, double_pendulum_csz_ptr, double_pendulum_csz_dest, double_pendulum_csz},
-    {10, double_pendulum_g_rows_ptr, double_pendulum_g_rows_pos, double_pendulum_g_rows_col},
-    {12, double_pendulum_k_rows_ptr, 0, 0},
-    {10, double_pendulum_c_rows_ptr, double_pendulum_c_rows_pos, double_pendulum_c_rows_col},
-    {14, double_pendulum_z_rows_ptr, double_pendulum_z_rows_pos, double_pendulum_z_rows_col},
+    {10, double_pendulum_g_rows_ptr, double_pendulum_g_rows_pos, double_pendulum_g_rows_col, double_pendulum_g_matvec_add},
+    {12, double_pendulum_k_rows_ptr, 0, 0, 0},
+    {10, double_pendulum_c_rows_ptr, double_pendulum_c_rows_pos, double_pendulum_c_rows_col, 0},
+    {14, double_pendulum_z_rows_ptr, double_pendulum_z_rows_pos, double_pendulum_z_rows_col, 0},
     double_pendulum_m_proj, double_pendulum_eye_proj, double_pendulum_g_proj_b, double_pendulum_g_proj_t,
 };
 

@@ -450,10 +450,10 @@ static const int four_bar_z_rows_col[] = {
     11, 9, 10, 11, 12, 13, 14, 15, 16, 17, 15, 16, 17, 15, 16, 17, 15, 16, 17
 };
 
-/* A solve's two sweeps with the step factors v written out (362 multiply-adds):
- * y = L^-1 P b, then y = U^-1 y, x = P^T y. */
+/* A solve's two sweeps with the step factors v written out (362 multiply-adds): y = L^-1 P
+ * b, then y = U^-1 y, x = P^T y. */
 static void four_bar_step_sweeps(const double* restrict v, const double* restrict b,
-                                 double* restrict x, double* restrict y) {
+    double* restrict x, double* restrict y) {
     y[0] = b[0];
     y[1] = b[1];
     y[2] = b[2];
@@ -610,10 +610,10 @@ static void four_bar_step_sweeps(const double* restrict v, const double* restric
     x[27] = y[34];
 }
 
-/* A solve's two sweeps with the projection factors v written out (250 multiply-adds):
- * y = L^-1 P b (b zero in the velocity rows), then y = U^-1 y, x = P^T y. */
+/* A solve's two sweeps with the projection factors v written out (250 multiply-adds): y =
+ * L^-1 P b (b zero in the velocity rows), then y = U^-1 y, x = P^T y. */
 static void four_bar_proj_sweeps(const double* restrict v, const double* restrict b,
-                                 double* restrict x, double* restrict y) {
+    double* restrict x, double* restrict y) {
     y[0] = 0.0;
     y[1] = 0.0;
     y[2] = 0.0;
@@ -749,6 +749,42 @@ static void four_bar_proj_sweeps(const double* restrict v, const double* restric
     x[27] = y[34];
 }
 
+/* y += alpha G v with G's 86 nonzeros nz, row by row in four partial sums, written out. */
+static void four_bar_g_matvec_add(const double* restrict nz, double alpha,
+    const double* restrict v, double* restrict y) {
+    y[0] += alpha * (((0.0 + nz[0] * v[0] + nz[9] * v[4] + nz[17] * v[5]) + 0.0) + (0.0 + 0.0));
+    y[1] += alpha * (((0.0 + nz[2] * v[1] + nz[10] * v[4] + nz[18] * v[5]) + 0.0) + (0.0 + 0.0));
+    y[2] += alpha * (((0.0 + nz[4] * v[2] + nz[11] * v[4] + nz[19] * v[5]) + 0.0) + (0.0 + 0.0));
+    y[3] += alpha * (((0.0 + nz[12] * v[4] + nz[20] * v[5]) + 0.0) + (0.0 + 0.0));
+    y[4] += alpha * (((0.0 + nz[6] * v[3] + nz[13] * v[4]) + 0.0) + (0.0 + 0.0));
+    y[5] += alpha * (((0.0 + nz[1] * v[0] + nz[35] * v[9] + nz[42] * v[10] + nz[49] * v[11]) + (0.0
+         + nz[14] * v[4])) + ((0.0 + nz[21] * v[5]) + (0.0 + nz[26] * v[6])));
+    y[6] += alpha * (((0.0 + nz[3] * v[1] + nz[36] * v[9] + nz[43] * v[10] + nz[50] * v[11]) + (0.0
+         + nz[15] * v[4])) + ((0.0 + nz[22] * v[5]) + (0.0 + nz[29] * v[7])));
+    y[7] += alpha * (((0.0 + nz[5] * v[2] + nz[37] * v[9] + nz[44] * v[10] + nz[51] * v[11]) + (0.0
+         + nz[16] * v[4])) + ((0.0 + nz[23] * v[5]) + (0.0 + nz[32] * v[8])));
+    y[8] += alpha * (((0.0 + nz[7] * v[3] + nz[52] * v[11]) + (0.0 + nz[24] * v[5])) + ((0.0
+         + nz[38] * v[9]) + (0.0 + nz[45] * v[10])));
+    y[9] += alpha * (((0.0 + nz[8] * v[3] + nz[53] * v[11]) + (0.0 + nz[25] * v[5])) + ((0.0
+         + nz[39] * v[9]) + (0.0 + nz[46] * v[10])));
+    y[10] += alpha * (((0.0 + nz[27] * v[6] + nz[47] * v[10] + nz[62] * v[14]) + (0.0
+         + nz[30] * v[7] + nz[54] * v[11] + nz[65] * v[15])) + ((0.0 + nz[33] * v[8]
+         + nz[56] * v[12] + nz[72] * v[16]) + (0.0 + nz[40] * v[9] + nz[59] * v[13] + nz[79] * v[17]
+        )));
+    y[11] += alpha * (((0.0 + nz[28] * v[6] + nz[48] * v[10] + nz[63] * v[14]) + (0.0
+         + nz[31] * v[7] + nz[55] * v[11] + nz[66] * v[15])) + ((0.0 + nz[34] * v[8]
+         + nz[57] * v[12] + nz[73] * v[16]) + (0.0 + nz[41] * v[9] + nz[60] * v[13] + nz[80] * v[17]
+        )));
+    y[12] += alpha * (((0.0 + nz[58] * v[12]) + (0.0 + nz[67] * v[15])) + ((0.0 + nz[74] * v[16]) + 
+        (0.0 + nz[81] * v[17])));
+    y[13] += alpha * (((0.0 + nz[61] * v[13]) + (0.0 + nz[68] * v[15])) + ((0.0 + nz[75] * v[16]) + 
+        (0.0 + nz[82] * v[17])));
+    y[14] += alpha * (((0.0 + nz[64] * v[14]) + (0.0 + nz[69] * v[15])) + ((0.0 + nz[76] * v[16]) + 
+        (0.0 + nz[83] * v[17])));
+    y[15] += alpha * (((0.0 + nz[70] * v[15] + nz[77] * v[16] + nz[84] * v[17]) + 0.0) + (0.0 + 0.0));
+    y[16] += alpha * (((0.0 + nz[71] * v[15] + nz[78] * v[16] + nz[85] * v[17]) + 0.0) + (0.0 + 0.0));
+}
+
 static const modeler_plan four_bar_plan = {
     12, 45, 57,
     four_bar_blk_ptr, four_bar_blk_rows, four_bar_blk_cols_ptr, four_bar_blk_cols,
@@ -767,10 +803,10 @@ static const modeler_plan four_bar_plan = {
     four_bar_m_step, four_bar_d_step, four_bar_g_step_b, four_bar_g_step_t,
     {0, 0, 0, 0},
     {84, four_bar_csz_ptr, four_bar_csz_dest, four_bar_csz},
-    {17, four_bar_g_rows_ptr, four_bar_g_rows_pos, four_bar_g_rows_col},
-    {18, four_bar_k_rows_ptr, 0, 0},
-    {17, four_bar_c_rows_ptr, four_bar_c_rows_pos, four_bar_c_rows_col},
-    {21, four_bar_z_rows_ptr, four_bar_z_rows_pos, four_bar_z_rows_col},
+    {17, four_bar_g_rows_ptr, four_bar_g_rows_pos, four_bar_g_rows_col, four_bar_g_matvec_add},
+    {18, four_bar_k_rows_ptr, 0, 0, 0},
+    {17, four_bar_c_rows_ptr, four_bar_c_rows_pos, four_bar_c_rows_col, 0},
+    {21, four_bar_z_rows_ptr, four_bar_z_rows_pos, four_bar_z_rows_col, 0},
     four_bar_m_proj, four_bar_eye_proj, four_bar_g_proj_b, four_bar_g_proj_t,
 };
 

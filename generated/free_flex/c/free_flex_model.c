@@ -354,10 +354,10 @@ static const int free_flex_z_rows_col[] = {
     17, 18, 19, 20, 21
 };
 
-/* A solve's two sweeps with the step factors v written out (284 multiply-adds):
- * y = L^-1 P b, then y = U^-1 y, x = P^T y. */
+/* A solve's two sweeps with the step factors v written out (284 multiply-adds): y = L^-1 P
+ * b, then y = U^-1 y, x = P^T y. */
 static void free_flex_step_sweeps(const double* restrict v, const double* restrict b,
-                                  double* restrict x, double* restrict y) {
+    double* restrict x, double* restrict y) {
     y[0] = b[0];
     y[1] = b[1];
     y[2] = b[2];
@@ -465,10 +465,10 @@ static void free_flex_step_sweeps(const double* restrict v, const double* restri
     x[21] = y[21];
 }
 
-/* A solve's two sweeps with the projection factors v written out (47 multiply-adds):
- * y = L^-1 P b (b zero in the velocity rows), then y = U^-1 y, x = P^T y. */
+/* A solve's two sweeps with the projection factors v written out (47 multiply-adds): y =
+ * L^-1 P b (b zero in the velocity rows), then y = U^-1 y, x = P^T y. */
 static void free_flex_proj_sweeps(const double* restrict v, const double* restrict b,
-                                  double* restrict x, double* restrict y) {
+    double* restrict x, double* restrict y) {
     (void)b;
     y[0] = 0.0;
     y[1] = 0.0;
@@ -538,6 +538,15 @@ static void free_flex_proj_sweeps(const double* restrict v, const double* restri
     x[19] = y[21];
 }
 
+/* y += alpha G v with G's 0 nonzeros nz, row by row in four partial sums, written out. */
+static void free_flex_g_matvec_add(const double* restrict nz, double alpha,
+    const double* restrict v, double* restrict y) {
+    (void)nz;
+    (void)alpha;
+    (void)v;
+    (void)y;
+}
+
 static const modeler_plan free_flex_plan = {
     20, 31, 35,
     free_flex_blk_ptr, free_flex_blk_rows, free_flex_blk_cols_ptr, free_flex_blk_cols,
@@ -556,10 +565,10 @@ static const modeler_plan free_flex_plan = {
     free_flex_m_step, free_flex_d_step, 0, 0,
     {213, free_flex_ksz_ptr, free_flex_ksz_dest, free_flex_ksz},
     {0, 0, 0, 0},
-    {0, free_flex_g_rows_ptr, 0, 0},
-    {22, free_flex_k_rows_ptr, free_flex_k_rows_pos, free_flex_k_rows_col},
-    {0, free_flex_c_rows_ptr, 0, 0},
-    {23, free_flex_z_rows_ptr, free_flex_z_rows_pos, free_flex_z_rows_col},
+    {0, free_flex_g_rows_ptr, 0, 0, free_flex_g_matvec_add},
+    {22, free_flex_k_rows_ptr, free_flex_k_rows_pos, free_flex_k_rows_col, 0},
+    {0, free_flex_c_rows_ptr, 0, 0, 0},
+    {23, free_flex_z_rows_ptr, free_flex_z_rows_pos, free_flex_z_rows_col, 0},
     free_flex_m_proj, free_flex_eye_proj, 0, 0,
 };
 

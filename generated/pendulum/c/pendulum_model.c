@@ -237,10 +237,10 @@ static const int pendulum_z_rows_col[] = {
     0, 1, 2, 3, 4, 5, 3, 4, 5, 3, 4, 5, 3, 4, 5
 };
 
-/* A solve's two sweeps with the step factors v written out (62 multiply-adds):
- * y = L^-1 P b, then y = U^-1 y, x = P^T y. */
+/* A solve's two sweeps with the step factors v written out (62 multiply-adds): y = L^-1 P
+ * b, then y = U^-1 y, x = P^T y. */
 static void pendulum_step_sweeps(const double* restrict v, const double* restrict b,
-                                 double* restrict x, double* restrict y) {
+    double* restrict x, double* restrict y) {
     y[0] = b[0];
     y[1] = b[1];
     y[2] = b[2];
@@ -281,10 +281,10 @@ static void pendulum_step_sweeps(const double* restrict v, const double* restric
     x[10] = y[10];
 }
 
-/* A solve's two sweeps with the projection factors v written out (37 multiply-adds):
- * y = L^-1 P b (b zero in the velocity rows), then y = U^-1 y, x = P^T y. */
+/* A solve's two sweeps with the projection factors v written out (37 multiply-adds): y =
+ * L^-1 P b (b zero in the velocity rows), then y = U^-1 y, x = P^T y. */
 static void pendulum_proj_sweeps(const double* restrict v, const double* restrict b,
-                                 double* restrict x, double* restrict y) {
+    double* restrict x, double* restrict y) {
     y[0] = 0.0;
     y[1] = 0.0;
     y[2] = 0.0;
@@ -321,6 +321,16 @@ static void pendulum_proj_sweeps(const double* restrict v, const double* restric
     x[10] = y[10];
 }
 
+/* y += alpha G v with G's 13 nonzeros nz, row by row in four partial sums, written out. */
+static void pendulum_g_matvec_add(const double* restrict nz, double alpha,
+    const double* restrict v, double* restrict y) {
+    y[0] += alpha * (((0.0 + nz[0] * v[0] + nz[4] * v[4] + nz[9] * v[5]) + 0.0) + (0.0 + 0.0));
+    y[1] += alpha * (((0.0 + nz[1] * v[1] + nz[5] * v[4] + nz[10] * v[5]) + 0.0) + (0.0 + 0.0));
+    y[2] += alpha * (((0.0 + nz[2] * v[2] + nz[6] * v[4] + nz[11] * v[5]) + 0.0) + (0.0 + 0.0));
+    y[3] += alpha * (((0.0 + nz[3] * v[3] + nz[7] * v[4]) + 0.0) + (0.0 + 0.0));
+    y[4] += alpha * (((0.0 + nz[8] * v[4] + nz[12] * v[5]) + 0.0) + (0.0 + 0.0));
+}
+
 static const modeler_plan pendulum_plan = {
     4, 15, 19,
     pendulum_blk_ptr, pendulum_blk_rows, pendulum_blk_cols_ptr, pendulum_blk_cols,
@@ -339,10 +349,10 @@ static const modeler_plan pendulum_plan = {
     pendulum_m_step, pendulum_d_step, pendulum_g_step_b, pendulum_g_step_t,
     {0, 0, 0, 0},
     {15, pendulum_csz_ptr, pendulum_csz_dest, pendulum_csz},
-    {5, pendulum_g_rows_ptr, pendulum_g_rows_pos, pendulum_g_rows_col},
-    {6, pendulum_k_rows_ptr, 0, 0},
-    {5, pendulum_c_rows_ptr, pendulum_c_rows_pos, pendulum_c_rows_col},
-    {7, pendulum_z_rows_ptr, pendulum_z_rows_pos, pendulum_z_rows_col},
+    {5, pendulum_g_rows_ptr, pendulum_g_rows_pos, pendulum_g_rows_col, pendulum_g_matvec_add},
+    {6, pendulum_k_rows_ptr, 0, 0, 0},
+    {5, pendulum_c_rows_ptr, pendulum_c_rows_pos, pendulum_c_rows_col, 0},
+    {7, pendulum_z_rows_ptr, pendulum_z_rows_pos, pendulum_z_rows_col, 0},
     pendulum_m_proj, pendulum_eye_proj, pendulum_g_proj_b, pendulum_g_proj_t,
 };
 

@@ -475,10 +475,10 @@ static const int quarter_car_z_rows_col[] = {
     11, 9, 10, 11
 };
 
-/* A solve's two sweeps with the step factors v written out (378 multiply-adds):
- * y = L^-1 P b, then y = U^-1 y, x = P^T y. */
+/* A solve's two sweeps with the step factors v written out (378 multiply-adds): y = L^-1 P
+ * b, then y = U^-1 y, x = P^T y. */
 static void quarter_car_step_sweeps(const double* restrict v, const double* restrict b,
-                                    double* restrict x, double* restrict y) {
+    double* restrict x, double* restrict y) {
     y[0] = b[2];
     y[1] = b[6] - v[17] * y[0];
     y[2] = b[7] - v[34] * y[0] - v[35] * y[1];
@@ -601,10 +601,10 @@ static void quarter_car_step_sweeps(const double* restrict v, const double* rest
     x[21] = y[21];
 }
 
-/* A solve's two sweeps with the projection factors v written out (152 multiply-adds):
- * y = L^-1 P b (b zero in the velocity rows), then y = U^-1 y, x = P^T y. */
+/* A solve's two sweeps with the projection factors v written out (152 multiply-adds): y =
+ * L^-1 P b (b zero in the velocity rows), then y = U^-1 y, x = P^T y. */
 static void quarter_car_proj_sweeps(const double* restrict v, const double* restrict b,
-                                    double* restrict x, double* restrict y) {
+    double* restrict x, double* restrict y) {
     y[0] = 0.0;
     y[1] = 0.0;
     y[2] = 0.0;
@@ -687,6 +687,31 @@ static void quarter_car_proj_sweeps(const double* restrict v, const double* rest
     x[21] = y[21];
 }
 
+/* y += alpha G v with G's 68 nonzeros nz, row by row in four partial sums, written out. */
+static void quarter_car_g_matvec_add(const double* restrict nz, double alpha,
+    const double* restrict v, double* restrict y) {
+    y[0] += alpha * (((0.0 + nz[6] * v[1]) + 0.0) + (0.0 + 0.0));
+    y[1] += alpha * (((0.0 + nz[0] * v[0]) + 0.0) + (0.0 + 0.0));
+    y[2] += alpha * (((0.0 + nz[17] * v[3] + nz[31] * v[5]) + 0.0) + (0.0 + 0.0));
+    y[3] += alpha * (((0.0 + nz[24] * v[4] + nz[32] * v[5]) + 0.0) + (0.0 + 0.0));
+    y[4] += alpha * (((0.0 + nz[18] * v[3] + nz[25] * v[4]) + 0.0) + (0.0 + 0.0));
+    y[5] += alpha * (((0.0 + nz[1] * v[0] + nz[26] * v[4] + nz[48] * v[8]) + (0.0 + nz[7] * v[1]
+         + nz[33] * v[5] + nz[53] * v[9])) + ((0.0 + nz[12] * v[2] + nz[38] * v[6] + nz[58] * v[10])
+         + (0.0 + nz[19] * v[3] + nz[43] * v[7] + nz[63] * v[11])));
+    y[6] += alpha * (((0.0 + nz[2] * v[0] + nz[27] * v[4] + nz[49] * v[8]) + (0.0 + nz[8] * v[1]
+         + nz[34] * v[5] + nz[54] * v[9])) + ((0.0 + nz[13] * v[2] + nz[39] * v[6] + nz[59] * v[10])
+         + (0.0 + nz[20] * v[3] + nz[44] * v[7] + nz[64] * v[11])));
+    y[7] += alpha * (((0.0 + nz[3] * v[0] + nz[28] * v[4] + nz[50] * v[8]) + (0.0 + nz[9] * v[1]
+         + nz[35] * v[5] + nz[55] * v[9])) + ((0.0 + nz[14] * v[2] + nz[40] * v[6] + nz[60] * v[10])
+         + (0.0 + nz[21] * v[3] + nz[45] * v[7] + nz[65] * v[11])));
+    y[8] += alpha * (((0.0 + nz[4] * v[0] + nz[29] * v[4] + nz[51] * v[8]) + (0.0 + nz[10] * v[1]
+         + nz[36] * v[5] + nz[56] * v[9])) + ((0.0 + nz[15] * v[2] + nz[41] * v[6] + nz[61] * v[10])
+         + (0.0 + nz[22] * v[3] + nz[46] * v[7] + nz[66] * v[11])));
+    y[9] += alpha * (((0.0 + nz[5] * v[0] + nz[30] * v[4] + nz[52] * v[8]) + (0.0 + nz[11] * v[1]
+         + nz[37] * v[5] + nz[57] * v[9])) + ((0.0 + nz[16] * v[2] + nz[42] * v[6] + nz[62] * v[10])
+         + (0.0 + nz[23] * v[3] + nz[47] * v[7] + nz[67] * v[11])));
+}
+
 static const modeler_plan quarter_car_plan = {
     8, 30, 38,
     quarter_car_blk_ptr, quarter_car_blk_rows, quarter_car_blk_cols_ptr, quarter_car_blk_cols,
@@ -705,10 +730,10 @@ static const modeler_plan quarter_car_plan = {
     quarter_car_m_step, quarter_car_d_step, quarter_car_g_step_b, quarter_car_g_step_t,
     {144, quarter_car_ksz_ptr, quarter_car_ksz_dest, quarter_car_ksz},
     {69, quarter_car_csz_ptr, quarter_car_csz_dest, quarter_car_csz},
-    {10, quarter_car_g_rows_ptr, quarter_car_g_rows_pos, quarter_car_g_rows_col},
-    {12, quarter_car_k_rows_ptr, quarter_car_k_rows_pos, quarter_car_k_rows_col},
-    {10, quarter_car_c_rows_ptr, quarter_car_c_rows_pos, quarter_car_c_rows_col},
-    {14, quarter_car_z_rows_ptr, quarter_car_z_rows_pos, quarter_car_z_rows_col},
+    {10, quarter_car_g_rows_ptr, quarter_car_g_rows_pos, quarter_car_g_rows_col, quarter_car_g_matvec_add},
+    {12, quarter_car_k_rows_ptr, quarter_car_k_rows_pos, quarter_car_k_rows_col, 0},
+    {10, quarter_car_c_rows_ptr, quarter_car_c_rows_pos, quarter_car_c_rows_col, 0},
+    {14, quarter_car_z_rows_ptr, quarter_car_z_rows_pos, quarter_car_z_rows_col, 0},
     quarter_car_m_proj, quarter_car_eye_proj, quarter_car_g_proj_b, quarter_car_g_proj_t,
 };
 

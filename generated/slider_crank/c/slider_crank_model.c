@@ -403,10 +403,10 @@ static const int slider_crank_z_rows_col[] = {
     11, 9, 10, 11, 12, 13, 14, 15, 16, 17, 15, 16, 17, 15, 16, 17, 15, 16, 17
 };
 
-/* A solve's two sweeps with the step factors v written out (264 multiply-adds):
- * y = L^-1 P b, then y = U^-1 y, x = P^T y. */
+/* A solve's two sweeps with the step factors v written out (264 multiply-adds): y = L^-1 P
+ * b, then y = U^-1 y, x = P^T y. */
 static void slider_crank_step_sweeps(const double* restrict v, const double* restrict b,
-                                     double* restrict x, double* restrict y) {
+    double* restrict x, double* restrict y) {
     y[0] = b[0];
     y[1] = b[1];
     y[2] = b[2];
@@ -538,10 +538,10 @@ static void slider_crank_step_sweeps(const double* restrict v, const double* res
     x[25] = y[33];
 }
 
-/* A solve's two sweeps with the projection factors v written out (159 multiply-adds):
- * y = L^-1 P b (b zero in the velocity rows), then y = U^-1 y, x = P^T y. */
+/* A solve's two sweeps with the projection factors v written out (159 multiply-adds): y =
+ * L^-1 P b (b zero in the velocity rows), then y = U^-1 y, x = P^T y. */
 static void slider_crank_proj_sweeps(const double* restrict v, const double* restrict b,
-                                     double* restrict x, double* restrict y) {
+    double* restrict x, double* restrict y) {
     y[0] = 0.0;
     y[1] = 0.0;
     y[2] = 0.0;
@@ -659,6 +659,33 @@ static void slider_crank_proj_sweeps(const double* restrict v, const double* res
     x[25] = y[33];
 }
 
+/* y += alpha G v with G's 57 nonzeros nz, row by row in four partial sums, written out. */
+static void slider_crank_g_matvec_add(const double* restrict nz, double alpha,
+    const double* restrict v, double* restrict y) {
+    y[0] += alpha * (((0.0 + nz[0] * v[0] + nz[7] * v[4] + nz[15] * v[5]) + 0.0) + (0.0 + 0.0));
+    y[1] += alpha * (((0.0 + nz[2] * v[1] + nz[8] * v[4] + nz[16] * v[5]) + 0.0) + (0.0 + 0.0));
+    y[2] += alpha * (((0.0 + nz[4] * v[2] + nz[9] * v[4] + nz[17] * v[5]) + 0.0) + (0.0 + 0.0));
+    y[3] += alpha * (((0.0 + nz[10] * v[4] + nz[18] * v[5]) + 0.0) + (0.0 + 0.0));
+    y[4] += alpha * (((0.0 + nz[6] * v[3] + nz[11] * v[4]) + 0.0) + (0.0 + 0.0));
+    y[5] += alpha * (((0.0 + nz[1] * v[0] + nz[28] * v[9] + nz[34] * v[10] + nz[40] * v[11]) + (0.0
+         + nz[12] * v[4])) + ((0.0 + nz[19] * v[5]) + (0.0 + nz[22] * v[6])));
+    y[6] += alpha * (((0.0 + nz[3] * v[1] + nz[29] * v[9] + nz[35] * v[10] + nz[41] * v[11]) + (0.0
+         + nz[13] * v[4])) + ((0.0 + nz[20] * v[5]) + (0.0 + nz[24] * v[7])));
+    y[7] += alpha * (((0.0 + nz[5] * v[2] + nz[30] * v[9] + nz[36] * v[10] + nz[42] * v[11]) + (0.0
+         + nz[14] * v[4])) + ((0.0 + nz[21] * v[5]) + (0.0 + nz[26] * v[8])));
+    y[8] += alpha * (((0.0 + nz[23] * v[6] + nz[46] * v[12]) + (0.0 + nz[31] * v[9])) + ((0.0
+         + nz[37] * v[10]) + (0.0 + nz[43] * v[11])));
+    y[9] += alpha * (((0.0 + nz[25] * v[7] + nz[47] * v[13]) + (0.0 + nz[32] * v[9])) + ((0.0
+         + nz[38] * v[10]) + (0.0 + nz[44] * v[11])));
+    y[10] += alpha * (((0.0 + nz[27] * v[8] + nz[49] * v[14]) + (0.0 + nz[33] * v[9])) + ((0.0
+         + nz[39] * v[10]) + (0.0 + nz[45] * v[11])));
+    y[11] += alpha * (((0.0 + nz[50] * v[14]) + 0.0) + (0.0 + 0.0));
+    y[12] += alpha * (((0.0 + nz[48] * v[13]) + 0.0) + (0.0 + 0.0));
+    y[13] += alpha * (((0.0 + nz[51] * v[15] + nz[53] * v[16]) + 0.0) + (0.0 + 0.0));
+    y[14] += alpha * (((0.0 + nz[52] * v[15] + nz[55] * v[17]) + 0.0) + (0.0 + 0.0));
+    y[15] += alpha * (((0.0 + nz[54] * v[16] + nz[56] * v[17]) + 0.0) + (0.0 + 0.0));
+}
+
 static const modeler_plan slider_crank_plan = {
     12, 45, 57,
     slider_crank_blk_ptr, slider_crank_blk_rows, slider_crank_blk_cols_ptr, slider_crank_blk_cols,
@@ -677,10 +704,10 @@ static const modeler_plan slider_crank_plan = {
     slider_crank_m_step, slider_crank_d_step, slider_crank_g_step_b, slider_crank_g_step_t,
     {18, slider_crank_ksz_ptr, slider_crank_ksz_dest, slider_crank_ksz},
     {51, slider_crank_csz_ptr, slider_crank_csz_dest, slider_crank_csz},
-    {16, slider_crank_g_rows_ptr, slider_crank_g_rows_pos, slider_crank_g_rows_col},
-    {18, slider_crank_k_rows_ptr, slider_crank_k_rows_pos, slider_crank_k_rows_col},
-    {16, slider_crank_c_rows_ptr, slider_crank_c_rows_pos, slider_crank_c_rows_col},
-    {21, slider_crank_z_rows_ptr, slider_crank_z_rows_pos, slider_crank_z_rows_col},
+    {16, slider_crank_g_rows_ptr, slider_crank_g_rows_pos, slider_crank_g_rows_col, slider_crank_g_matvec_add},
+    {18, slider_crank_k_rows_ptr, slider_crank_k_rows_pos, slider_crank_k_rows_col, 0},
+    {16, slider_crank_c_rows_ptr, slider_crank_c_rows_pos, slider_crank_c_rows_col, 0},
+    {21, slider_crank_z_rows_ptr, slider_crank_z_rows_pos, slider_crank_z_rows_col, 0},
     slider_crank_m_proj, slider_crank_eye_proj, slider_crank_g_proj_b, slider_crank_g_proj_t,
 };
 

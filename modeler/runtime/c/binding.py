@@ -35,7 +35,7 @@ class Options(ctypes.Structure):
                 ("initial_tol", ctypes.c_double), ("log_every", ctypes.c_int),
                 ("velocity_linearised", ctypes.c_int), ("profile", ctypes.c_int),
                 ("projection_newton", ctypes.c_int), ("velocity_iterations", ctypes.c_int),
-                ("loop_sweeps", ctypes.c_int)]
+                ("generic_loops", ctypes.c_int)]
 
 #: Phases of MODELER_T_* (modeler_runtime.h), the keys of ``Result.extra["timing"]``.
 TIMERS = ("controllers", "kernels", "assembly", "factor", "solve", "projection_kernels",
@@ -116,14 +116,15 @@ def timing_of(st: Status) -> dict:
 
 def simulate_c(cmodel: CModel, params: np.ndarray, options: RuntimeOptions,
                x0=None, z0=None, profile: bool | None = None,
-               loop_sweeps: bool = False) -> Result:
+               generic_loops: bool = False) -> Result:
     """Simulate with the C runtime (one call); same contract as ``simulate_reference``.
 
     ``profile`` (default: environment variable ``MODELER_PROFILE`` set to 1) times the phases
     of every step in C (clock_gettime, a few tens of ns per phase) and puts the mean
     seconds per step into ``Result.extra["timing"]`` (see :func:`timing_of`).
-    ``loop_sweeps`` solves with the runtime's loops instead of the model's written-out
-    sweeps (``modeler/runtime/c/sweeps.py``; the same results to the last bit, for tests).
+    ``generic_loops`` runs the runtime's index loops where the model has them written out
+    (the solves' sweeps and the row-wise products, ``modeler/runtime/c/unrolled.py``; the
+    same results to the last bit, for tests).
     """
     options.check()
     if profile is None:
@@ -137,7 +138,7 @@ def simulate_c(cmodel: CModel, params: np.ndarray, options: RuntimeOptions,
                    options.initial_iterations, options.initial_tol, options.log_every,
                    int(options.velocity_constraint == "linearised"), int(bool(profile)),
                    int(options.projection == "newton"), options.velocity_iterations,
-                   int(bool(loop_sweeps)))
+                   int(bool(generic_loops)))
     p = np.ascontiguousarray(with_step_size(meta, params, options.h), dtype=float)
     if p.shape != (meta["n_p"],):
         raise ValueError(f"params: expected {meta['n_p']} values, got shape {p.shape}")

@@ -14,7 +14,13 @@ from modeler.codegen.templating import render_template
 from modeler.codegen.text import pack
 
 from .plan import Factor, Pattern, Plan, Products, Rows, make_plan
-from .sweeps import sweep_body, sweep_terms
+from .unrolled import matvec_body, sweep_body, sweep_terms
+
+#: Row-wise products written out (unrolled.py): G z, 3-4 times per step (every velocity
+#: residual). Measured on the flexible Camry: the projection's solves 6.9 -> 5.5 us; K v
+#: (once per step), Z ds and C v written out as well gained nothing more (the first
+#: phase ~0.5 us slower instead), so they stay loops.
+WRITTEN_PRODUCTS: tuple[str, ...] = ("g",)
 
 #: Kernels the runtime calls, in the order of the modeler_model fields.
 RUNTIME_KERNELS: tuple[str, ...] = ("inputs", "dynamics", "constraints", "constraints_g",
@@ -48,14 +54,26 @@ def render_glue(model_ir) -> dict[str, str]:
         arrays.append((ctype, symbol, pack(text, indent="    ")))
         return symbol
 
-    sweeps: list[dict[str, Any]] = []
+    functions: list[dict[str, Any]] = []     # written-out loops (unrolled.py)
+
+    def function(name: str, params: str, doc: str, body: list[str] | None) -> str:
+        """Emit a written-out loop; its name, or a null pointer when there is none."""
+        if body is None:
+            return "0"
+        functions.append({"name": f"{prefix}_{name}", "params": params, "doc": doc,
+                          "lines": body})
+        return f"{prefix}_{name}"
 
     def factor(name: str, f: Factor, zero_top: bool) -> dict[str, Any]:
         runs = [v for r in zip(f.run_pos, f.run_len) for v in r]
-        body = sweep_body(f, zero_top)
-        if body is not None:
-            sweeps.append({"name": f"{prefix}_{name}_sweeps", "lines": body,
-                           "terms": sweep_terms(f, zero_top), "zero_top": zero_top})
+        what = "projection" if zero_top else "step"
+        sweeps = function(
+            f"{name}_sweeps", "const double* restrict v, const double* restrict b,\n"
+            "double* restrict x, double* restrict y",
+            f"A solve's two sweeps with the {what} factors v written out "
+            f"({sweep_terms(f, zero_top)} multiply-adds): y = L^-1 P b"
+            + (" (b zero in the velocity rows)" if zero_top else "")
+            + ", then y = U^-1 y, x = P^T y.", sweep_body(f, zero_top))
         return {"n": f.n, "size": f.size, "nnz": f.nnz, "flops": f.update_flops,
                 "perm": array(f"{name}_perm", f.perm),
                 "rowptr": array(f"{name}_rowptr", f.rowptr), "col": array(f"{name}_col", f.col),
@@ -74,7 +92,7 @@ def render_glue(model_ir) -> dict[str, str]:
                 "cond_grp": array(f"{name}_cond_grp", f.cond.grp if f.cond else []),
                 "cond_rows": array(f"{name}_cond_rows", f.cond.rows if f.cond else []),
                 "cond_s": array(f"{name}_cond_s", f.cond.s if f.cond else []),
-                "sweeps": sweeps[-1]["name"] if body is not None else "0"}
+                "sweeps": sweeps}
 
     def products(name: str, pr: Products) -> dict[str, Any]:
         return {"n": len(pr.dest), "ptr": array(f"{name}_ptr", pr.ptr if pr.dest else []),
@@ -82,9 +100,15 @@ def render_glue(model_ir) -> dict[str, str]:
                 "pairs": array(name, [v for pair in pr.pairs for v in pair])}
 
     def by_rows(name: str, rows: Rows) -> dict[str, Any]:
+        matvec = function(
+            f"{name}_matvec_add", "const double* restrict nz, double alpha,\n"
+            "const double* restrict v, double* restrict y",
+            f"y += alpha {name.upper()} v with {name.upper()}'s {len(rows.pos)} nonzeros nz, "
+            "row by row in four partial sums, written out.",
+            matvec_body(rows) if name in WRITTEN_PRODUCTS else None)
         return {"n": len(rows.ptr) - 1, "ptr": array(f"{name}_rows_ptr", rows.ptr),
                 "pos": array(f"{name}_rows_pos", rows.pos),
-                "col": array(f"{name}_rows_col", rows.col)}
+                "col": array(f"{name}_rows_col", rows.col), "matvec": matvec}
 
     context = {
         "header": f"{prefix}_model.h",
@@ -120,7 +144,7 @@ def render_glue(model_ir) -> dict[str, str]:
            for name in ("g", "k", "c", "z")},
     }
     context["arrays"] = arrays
-    context["sweeps"] = sweeps
+    context["functions"] = functions
     return {
         f"{prefix}_model.h": render_template("c/model.h.jinja", prefix, **context),
         f"{prefix}_model.c": render_template("c/model.c.jinja", prefix, **context),

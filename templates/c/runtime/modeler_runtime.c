@@ -14,7 +14,7 @@
 
 #define MODELER_RUNTIME_VERSION 5  /* 2: options.profile, status.timing; 3: projection_newton,
                                       velocity_iterations; 4: constraints_g kernel; 5: written-out
-                                      sweeps, options.loop_sweeps */
+                                      loops, options.generic_loops */
 
 int modeler_runtime_version(void) { return MODELER_RUNTIME_VERSION; }
 
@@ -55,12 +55,17 @@ static void scatter(const int* sp, const double* nz, double* dense, int n) {
 
 /* y += alpha A v with A by rows (r: its row view, nz: its nonzeros): four partial sums
  * in registers per row, so a long row (a constraint on a flexible body's node: 46 terms)
- * is not one chain of dependent additions */
-static void rows_matvec_add(const modeler_rows* r, const double* nz, double alpha,
-                            const double* v, double* y) {
+ * is not one chain of dependent additions; the model's written-out product when it has
+ * one (the same operations) */
+static void rows_matvec_add(const modeler_sim* s, const modeler_rows* r, const double* nz,
+                            double alpha, const double* v, double* y) {
     const int* pos = r->pos;
     const int* col = r->col;
     int i, p;
+    if (r->matvec_add && !s->opt.generic_loops) {
+        r->matvec_add(nz, alpha, v, y);
+        return;
+    }
     for (i = 0; i < r->n; ++i) {
         const int end = r->ptr[i + 1];
         double a0 = 0.0, a1 = 0.0, a2 = 0.0, a3 = 0.0;
@@ -297,7 +302,7 @@ int modeler_init(modeler_sim* s, const modeler_model* m, const modeler_options* 
     s->p = p;
     s->step = m->plan->step;
     s->proj = m->plan->proj;
-    if (opt->loop_sweeps) s->step.sweeps = s->proj.sweeps = 0;
+    if (opt->generic_loops) s->step.sweeps = s->proj.sweeps = 0;
     n_d = carve(s, m, (double*)work);
     s->iw = (int*)((double*)work + n_d);
     s->sp_f = m->dynamics->sparsity_out(1);
@@ -401,7 +406,7 @@ static int projection_solve(modeler_sim* s, int* index) {
 
 /* x += Z ds with the constraints kernel's Z (s->Zc, at x), quaternions renormalised */
 static void move_along(modeler_sim* s, double* x, const double* ds) {
-    rows_matvec_add(&s->m->plan->z_rows, s->Zc, 1.0, ds, x);
+    rows_matvec_add(s, &s->m->plan->z_rows, s->Zc, 1.0, ds, x);
     normalize_quaternions(s->m, x);
 }
 
@@ -417,7 +422,7 @@ static void add_gt(modeler_sim* s) {
 static void velocity_residual(modeler_sim* s, const double* z) {
     int k;
     for (k = 0; k < s->m->n_g; ++k) s->gz[k] = 0.0;
-    rows_matvec_add(&s->m->plan->g_rows, s->G, 1.0, z, s->gz);
+    rows_matvec_add(s, &s->m->plan->g_rows, s->G, 1.0, z, s->gz);
     add_gt(s);
 }
 
@@ -449,14 +454,14 @@ static void assemble_step(modeler_sim* s, int gz_current) {
     sz_times(s, s->z, s->vx);
     scatter(s->sp_f, s->f, s->rhs, n_z);
     for (k = 0; k < n_z; ++k) s->rhs[k] *= h;
-    rows_matvec_add(&pl->k_rows, s->K, h2, s->vx, s->rhs);
+    rows_matvec_add(s, &pl->k_rows, s->K, h2, s->vx, s->rhs);
     if (gz_current) {
         add_gt(s);
     } else {
         velocity_residual(s, s->z);
     }
     for (k = 0; k < n_g; ++k) s->rhs[n_z + k] = -s->vg[k];
-    if (s->opt.velocity_linearised) rows_matvec_add(&pl->c_rows, s->C, -h, s->vx, s->rhs + n_z);
+    if (s->opt.velocity_linearised) rows_matvec_add(s, &pl->c_rows, s->C, -h, s->vx, s->rhs + n_z);
 }
 
 int modeler_step(modeler_sim* s, modeler_status* st) {

@@ -107,6 +107,9 @@ typedef struct modeler_rows {
     const int* ptr;
     const int* pos;
     const int* col;
+    /* y += alpha A v written out for this pattern (modeler/runtime/c/unrolled.py; the loop's
+     * order of operations), or NULL for the loop */
+    void (*matvec_add)(const double* nz, double alpha, const double* v, double* y);
 } modeler_rows;
 
 /* Sums of products a[pairs[2t]] b[pairs[2t+1]], one group g per destination dest[g]
@@ -187,8 +190,9 @@ typedef struct modeler_options {
     int profile;                 /* 1: time the phases of each step (modeler_status.timing) */
     int projection_newton;       /* 0: "simplified" (one projection factorisation), 1: "newton" */
     int velocity_iterations;     /* velocity corrections per step (>= 1) */
-    int loop_sweeps;             /* 1: the solves' loops even where the model has written-out
-                                  * sweeps (the same results to the last bit; for tests) */
+    int generic_loops;           /* 1: the runtime's index loops even where the model has them
+                                  * written out (solves' sweeps, row-wise products; the same
+                                  * results to the last bit; for tests) */
 } modeler_options;
 
 /* Phases of a step timed with profile = 1 (wall seconds summed over the steps, from
@@ -265,7 +269,7 @@ typedef struct modeler_sim {
     /* linear algebra */
     double *ablk, *sz, *fs, *fp, *w, *ly, *rhs, *sol, *vx, *vz, *vg, *gz, *dense_g;
     modeler_factor_plan step, proj;  /* the model's factor plans (without the written-out
-                                      * sweeps when opt.loop_sweeps) */
+                                      * sweeps when opt.generic_loops) */
     double *kw;            /* kernel work */
     int *iw;               /* integer work (rank check) */
     double timing[MODELER_N_TIMERS], t_mark;  /* profile: phase sums, last clock reading */

@@ -1,0 +1,109 @@
+"""Index loops of the C runtime written out as straight-line C for one model (generation time).
+
+The runtime's loops (``modeler_runtime.c``, ``modeler_linalg.c``) walk fixed sparsity
+patterns through index arrays: every multiply-add loads its indices, and every row ends its
+loop with a branch whose trip count changes from row to row. The patterns are known when
+the model's code is generated, so two of those loops are printed instead, with constant
+offsets and in exactly the loops' order of operations (``-std=c99`` keeps the compiler
+from fusing multiply-adds in either), so the results are the same to the last bit:
+
+- the two **triangular sweeps** of a solve with a factor (:class:`~.plan.Factor`): a
+  forward sweep y = L^-1 P b and a backward sweep y = U^-1 y, x = P^T y, one statement per
+  row (``y[i] = b[p] - v[q] * y[j] - ...``; ascending columns forward, descending
+  backward, subtracted one by one);
+- the **row-wise sparse products** y += alpha A v of a kernel output by rows
+  (:class:`~.plan.Rows`; glue.WRITTEN_PRODUCTS says which: G z), with the loop's four
+  partial sums per row.
+
+Measured on the flexible Camry (benchmarks/README.md): the step's solve 2.4 -> 1.85 us and
+the projection's four solves with their G z products 8.5 -> 5.5 us per step. The factorisations stay loops:
+written out, the projection's L D L^T ran no faster and the step's LU slower (its 18k
+updates are bound by their loads and stores, not by the loop overhead).
+"""
+from __future__ import annotations
+
+from .plan import Factor, Rows
+
+#: beyond this many multiply-adds per function (both sweeps of a factor, or one product) the
+#: loops stay: the code would grow past ~300 KB for a compile-time cost (a chain of 80
+#: bodies has ~6k)
+MAX_TERMS = 20000
+
+
+def sweep_terms(f: Factor, zero_top: bool) -> int:
+    """Multiply-adds of one solve's two sweeps (the zero-top forward sweep: live rows)."""
+    forward = len(f.live_pos) if zero_top else sum(f.diag[i] - f.rowptr[i] for i in range(f.n))
+    return forward + sum(f.rowptr[i + 1] - f.diag[i] - 1 for i in range(f.n))
+
+
+def _statement(head: str, terms: list[str], tail: str = ";", width: int = 96) -> list[str]:
+    """``head`` followed by the terms and ``tail``, wrapped after whole terms (continuation
+    lines indented by 4 more)."""
+    lines, line = [], head
+    for term in terms:
+        if len(line) + len(term) > width:
+            lines.append(line)
+            line = "    "
+        line += term
+    return lines + [line + tail]
+
+
+def sweep_body(f: Factor, zero_top: bool) -> list[str] | None:
+    """Statements of ``void sweeps(const double* v, const double* b, double* x, double* y)``
+    (v: the factors, b: the right-hand side, x: the solution, original order; y: n doubles
+    of work), or None when the factor is too large (:data:`MAX_TERMS`). zero_top: the
+    right-hand side vanishes in the first n_zero unknowns (``modeler_lu_solve_zero_top``):
+    the forward sweep visits the live rows only."""
+    if sweep_terms(f, zero_top) > MAX_TERMS:
+        return None
+    col, lines = f.col, []
+
+    def terms(positions) -> list[str]:
+        return [f" - v[{p}] * y[{col[p]}]" for p in positions]
+
+    if zero_top:
+        live = set(f.live_rows)
+        lines += [f"y[{i}] = 0.0;" for i in range(f.n) if i not in live]
+        for r, i in enumerate(f.live_rows):
+            lines += _statement(f"y[{i}] = b[{f.perm[i]}]",
+                                terms(f.live_pos[f.live_ptr[r]:f.live_ptr[r + 1]]))
+    else:
+        for i in range(f.n):
+            lines += _statement(f"y[{i}] = b[{f.perm[i]}]", terms(range(f.rowptr[i], f.diag[i])))
+    for i in reversed(range(f.n)):
+        lines += _statement(f"y[{i}] = (y[{i}]", terms(range(f.rowptr[i + 1] - 1, f.diag[i], -1)),
+                            f") * v[{f.diag[i]}];")
+    lines += [f"x[{f.perm[i]}] = y[{i}];" for i in range(f.n)]
+    # a model without constraints never reads the projection's b (nor, without pivots, v)
+    return _unused(lines, ("v", "b"))
+
+
+def matvec_body(rows: Rows) -> list[str] | None:
+    """Statements of ``void matvec_add(const double* nz, double alpha, const double* v,
+    double* y)``: y += alpha A v for the output A by rows (nz: its nonzeros in the kernel's
+    order), each row's terms in four partial sums as ``rows_matvec_add`` takes them (term t
+    into sum t % 4, a remainder after the last full group of four into the first), or None
+    beyond :data:`MAX_TERMS`."""
+    if len(rows.pos) > MAX_TERMS:
+        return None
+    lines = []
+    for i in range(len(rows.ptr) - 1):
+        p0, end = rows.ptr[i], rows.ptr[i + 1]
+        full = p0 + (end - p0) // 4 * 4
+        sums: list[list[str]] = [[], [], [], []]
+        for p in range(p0, end):
+            sums[(p - p0) % 4 if p < full else 0].append(f" + nz[{rows.pos[p]}] * v[{rows.col[p]}]")
+        tokens = []
+        for k, terms in enumerate(sums):
+            tokens += [" + " if k % 2 else ("(" if k == 0 else ") + ("), "(0.0", *terms, ")"] \
+                if terms else [" + " if k % 2 else ("(" if k == 0 else ") + ("), "0.0"]
+        lines += _statement(f"y[{i}] += alpha * (", tokens, "));")
+    return _unused(lines, ("nz", "alpha", "v", "y"))
+
+
+def _unused(lines: list[str], names: tuple[str, ...]) -> list[str]:
+    """``lines`` after a ``(void)name;`` for each parameter they never read (a model
+    without constraints, or an empty product, would otherwise warn)."""
+    unused = [n for n in names if not any(f"{n}[" in line or f" {n} " in line
+                                          or f"{n} *" in line for line in lines)]
+    return [f"(void){name};" for name in unused] + lines
