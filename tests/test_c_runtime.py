@@ -160,18 +160,20 @@ def test_c_runs_are_bitwise_deterministic(built):
 
 @pytest.mark.parametrize("name", MODELS)
 def test_written_out_loops_equal_the_runtime_loops(built, name):
-    """The solves' sweeps and the row-wise products written out per model
+    """The solves' sweeps, G z and the step's K S Z (C S Z) products written out per model
     (modeler/runtime/c/unrolled.py) keep the runtime loops' operations and order: the
     trajectories are the same to the last bit."""
     c_built, _ = built[name]
     source = (c_built.directory / f"{c_built.meta['model']}_model.c").read_text()
-    for function in ("_step_sweeps(", "_proj_sweeps(", "_g_matvec_add("):
+    for function in ("_step_sweeps(", "_proj_sweeps(", "_g_matvec_add(", "_ksz_add("):
         assert function in source, function
-    params, options = parameter_vector(c_built.meta), RuntimeOptions(h=1e-3, t_end=0.2)
-    a = simulate_c(c_built.kernels, params, options)
-    b = simulate_c(c_built.kernels, params, options, generic_loops=True)
-    for field in ("x", "z", "lam"):
-        np.testing.assert_array_equal(getattr(a, field), getattr(b, field))
+    params = parameter_vector(c_built.meta)
+    for constraint in ("tangent", "linearised"):      # the latter adds C S Z (csz)
+        options = RuntimeOptions(h=1e-3, t_end=0.2, velocity_constraint=constraint)
+        a = simulate_c(c_built.kernels, params, options)
+        b = simulate_c(c_built.kernels, params, options, generic_loops=True)
+        for field in ("x", "z", "lam"):
+            np.testing.assert_array_equal(getattr(a, field), getattr(b, field))
 
 
 def test_loops_stay_beyond_the_size_limit(tmp_path, monkeypatch):
@@ -184,7 +186,7 @@ def test_loops_stay_beyond_the_size_limit(tmp_path, monkeypatch):
     monkeypatch.setattr(unrolled, "MAX_TERMS", 0)
     loops = build(model, "c")
     source = (loops.directory / "chain_model.c").read_text()
-    assert "_sweeps(" not in source and "_matvec_add(" not in source
+    assert "_sweeps(" not in source and "_matvec_add(" not in source and "_add(" not in source
     assert loops.directory != written.directory
     params, options = parameter_vector(loops.meta), RuntimeOptions(t_end=0.2)
     a, b = simulate(written, params, options), simulate(loops, params, options)

@@ -14,7 +14,7 @@ from modeler.codegen.templating import render_template
 from modeler.codegen.text import pack
 
 from .plan import Factor, Pattern, Plan, Products, Rows, make_plan
-from .unrolled import matvec_body, sweep_body, sweep_terms
+from .unrolled import matvec_body, products_body, sweep_body, sweep_terms
 
 #: Row-wise products written out (unrolled.py): G z, 3-4 times per step (every velocity
 #: residual). Measured on the flexible Camry: the projection's solves 6.9 -> 5.5 us; K v
@@ -95,7 +95,12 @@ def render_glue(model_ir) -> dict[str, str]:
                 "sweeps": sweeps}
 
     def products(name: str, pr: Products) -> dict[str, Any]:
-        return {"n": len(pr.dest), "ptr": array(f"{name}_ptr", pr.ptr if pr.dest else []),
+        add = function(
+            f"{name}_add", "const double* restrict a, const double* restrict b, double alpha,\n"
+            "double* restrict y", f"The {len(pr.pairs)} products of {name} written out.",
+            products_body(pr))
+        return {"n": len(pr.dest), "add": add,
+                "ptr": array(f"{name}_ptr", pr.ptr if pr.dest else []),
                 "dest": array(f"{name}_dest", pr.dest),
                 "pairs": array(name, [v for pair in pr.pairs for v in pair])}
 

@@ -13,16 +13,19 @@ from fusing multiply-adds in either), so the results are the same to the last bi
   backward, subtracted one by one);
 - the **row-wise sparse products** y += alpha A v of a kernel output by rows
   (:class:`~.plan.Rows`; glue.WRITTEN_PRODUCTS says which: G z), with the loop's four
-  partial sums per row.
+  partial sums per row;
+- the step matrix's **sums of products** K S Z and C S Z (:class:`~.plan.Products`), one
+  sum per destination entry from 0.0 in the pairs' order.
 
 Measured on the flexible Camry (benchmarks/README.md): the step's solve 2.4 -> 1.85 us and
-the projection's four solves with their G z products 8.5 -> 5.5 us per step. The factorisations stay loops:
+the projection's four solves with their G z products 8.5 -> 5.5 us, the step's assembly
+with K S Z 5.7 -> 4.9 us per step. The factorisations stay loops:
 written out, the projection's L D L^T ran no faster and the step's LU slower (its 18k
 updates are bound by their loads and stores, not by the loop overhead).
 """
 from __future__ import annotations
 
-from .plan import Factor, Rows
+from .plan import Factor, Products, Rows
 
 #: beyond this many multiply-adds per function (both sweeps of a factor, or one product) the
 #: loops stay: the code would grow past ~300 KB for a compile-time cost (a chain of 80
@@ -99,6 +102,19 @@ def matvec_body(rows: Rows) -> list[str] | None:
                 if terms else [" + " if k % 2 else ("(" if k == 0 else ") + ("), "0.0"]
         lines += _statement(f"y[{i}] += alpha * (", tokens, "));")
     return _unused(lines, ("nz", "alpha", "v", "y"))
+
+
+def products_body(pr: Products) -> list[str] | None:
+    """Statements of ``void add_products(const double* a, const double* b, double alpha,
+    double* y)``: y[dest[g]] += alpha (sum of a[i] b[j] over group g's pairs, in order from
+    0.0), as ``add_products`` takes them, or None beyond :data:`MAX_TERMS`."""
+    if len(pr.pairs) > MAX_TERMS:
+        return None
+    lines = []
+    for g, d in enumerate(pr.dest):
+        terms = [f" + a[{i}] * b[{j}]" for i, j in pr.pairs[pr.ptr[g]:pr.ptr[g + 1]]]
+        lines += _statement(f"y[{d}] += alpha * (0.0", terms, ");")
+    return _unused(lines, ("a", "b", "alpha", "y"))
 
 
 def _unused(lines: list[str], names: tuple[str, ...]) -> list[str]:

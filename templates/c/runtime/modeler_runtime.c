@@ -81,9 +81,13 @@ static void rows_matvec_add(const modeler_sim* s, const modeler_rows* r, const d
 }
 
 /* y[dest[g]] += alpha sum of a[.] b[.] over group g (see modeler_products) */
-static void add_products(const modeler_products* pr, const double* a, const double* b,
-                         double alpha, double* y) {
+static void add_products(const modeler_sim* s, const modeler_products* pr, const double* a,
+                         const double* b, double alpha, double* y) {
     int g, t;
+    if (pr->add && !s->opt.generic_loops) {
+        pr->add(a, b, alpha, y);
+        return;
+    }
     for (g = 0; g < pr->n; ++g) {
         double acc = 0.0;
         for (t = pr->ptr[g]; t < pr->ptr[g + 1]; ++t) {
@@ -448,8 +452,8 @@ static void assemble_step(modeler_sim* s, int gz_current) {
         fs[pl->g_step_b[k]] = s->G[k];
         fs[pl->g_step_t[k]] = s->G[k];
     }
-    add_products(&pl->ksz, s->K, s->sz, -h2, fs);
-    if (s->opt.velocity_linearised) add_products(&pl->csz, s->C, s->sz, h, fs);
+    add_products(s, &pl->ksz, s->K, s->sz, -h2, fs);
+    if (s->opt.velocity_linearised) add_products(s, &pl->csz, s->C, s->sz, h, fs);
     /* rhs = [h f + h^2 K (S Z z); -(G z + g_t) - h C (S Z z)] */
     sz_times(s, s->z, s->vx);
     scatter(s->sp_f, s->f, s->rhs, n_z);
