@@ -27,10 +27,10 @@ from __future__ import annotations
 
 from .plan import Factor, Products, Rows
 
-#: beyond this many multiply-adds per function (both sweeps of a factor, or one product) the
-#: loops stay: the code would grow past ~300 KB for a compile-time cost (a chain of 80
-#: bodies has ~6k)
-MAX_TERMS = 20000
+#: beyond this many terms per function (both sweeps of a factor, or one product) the loops
+#: stay: the compile time grows faster than the function (chain N=80's glue with 15.5k-term
+#: sweeps took 23 s at -O1). The flexible Camry's largest is 2.5k; chain N=20's 3.8k.
+MAX_TERMS = 5000
 
 
 def sweep_terms(f: Factor, zero_top: bool) -> int:
