@@ -2,8 +2,7 @@
 
 Compiler: ``$CC`` (default ``cc``, else ``gcc``). Flags: ``$MODELER_CFLAGS`` (split like a
 shell word list) replaces the optimisation flags :data:`DEFAULT_CFLAGS` of the generated
-kernels and of the model's glue (:data:`DEFAULT_GLUE_CFLAGS`, -O1 for its long written-out
-loops), ``$MODELER_RUNTIME_CFLAGS`` those of the shared runtime
+kernels, ``$MODELER_RUNTIME_CFLAGS`` those of the shared runtime
 (:data:`DEFAULT_RUNTIME_CFLAGS`: it is small, so it gets -O3, whose vectoriser the sparse LU
 needs); ``-std=c99 -fPIC`` and, for the link, ``-shared ... -lm`` are always added.
 ``-std=c99`` also keeps GCC from contracting a*b+c into FMAs, so results stay close to
@@ -47,12 +46,6 @@ RUNTIME_DIR: Path = TEMPLATE_DIR / "c" / "runtime"
 #: multiply-adds unfused), so the results do not depend on them.
 DEFAULT_CFLAGS: tuple[str, ...] = ("-O2", "-fno-tree-pre", "-fno-gcse", "-fno-code-hoisting",
                                    "-fno-tree-vrp", "-march=native")
-#: The generated glue (``<model>_model.c``: index arrays and the written-out loops of
-#: modeler/runtime/c/unrolled.py) unless MODELER_CFLAGS is set: long chains of dependent
-#: statements, which -O1 runs as fast as -O2 or -O3 (Camry harness: the solves' sweeps 0.71 /
-#: 0.68 us at -O1 / -O3) and compiles far faster (chain N=80's glue with 15k-term sweeps:
-#: 23 s at -O1, 122 s with the kernel flags).
-DEFAULT_GLUE_CFLAGS: tuple[str, ...] = ("-O1", "-march=native")
 #: The runtime (sparse LU, assembly): -O3 vectorises the LU's update loops; measured on chain
 #: N=20 the step factorisation takes ~25 % less time than at -O1 (benchmarks/README.md).
 DEFAULT_RUNTIME_CFLAGS: tuple[str, ...] = ("-O3", "-march=native")
@@ -79,12 +72,6 @@ def compiler() -> str:
 def cflags() -> tuple[str, ...]:
     env = os.environ.get("MODELER_CFLAGS")
     extra = tuple(shlex.split(env)) if env is not None else DEFAULT_CFLAGS
-    return BASE_FLAGS + extra
-
-
-def glue_cflags() -> tuple[str, ...]:
-    env = os.environ.get("MODELER_CFLAGS")
-    extra = tuple(shlex.split(env)) if env is not None else DEFAULT_GLUE_CFLAGS
     return BASE_FLAGS + extra
 
 
@@ -172,8 +159,8 @@ def _run_all(commands: list[list[str]]) -> None:
 
 def build_library(directory: Path, model_name: str, files: dict[str, str]) -> Library:
     """The shared library of ``model_name`` whose generated ``files`` are in ``directory``."""
-    cc, flags, rt_flags, glue_flags = compiler(), cflags(), runtime_cflags(), glue_cflags()
-    key = build_key(files, cc, flags + ("--runtime",) + rt_flags + ("--glue",) + glue_flags)
+    cc, flags, rt_flags = compiler(), cflags(), runtime_cflags()
+    key = build_key(files, cc, flags + ("--runtime",) + rt_flags)
     lib = Path(directory) / f"lib{model_name}_{key[:16]}.so"
     if lib.is_file():
         log.info("C library of %s cached: %s", model_name, lib)
@@ -189,13 +176,8 @@ def build_library(directory: Path, model_name: str, files: dict[str, str]) -> Li
         # largest first, so the long compiles start early on the cores
         sources.sort(key=lambda s: -len(files[s.name]))
         objects = [tmp / (s.stem + ".o") for s in sources + rt_sources]
-        def flags_of(s: Path) -> tuple[str, ...]:
-            if s in rt_sources:
-                return rt_flags
-            return glue_flags if s.name == f"{model_name}_model.c" else flags
-
-        _run_all([[cc, *flags_of(s), *include, "-c", str(s), "-o", str(o)]
-                  for s, o in zip(sources + rt_sources, objects)])
+        _run_all([[cc, *(rt_flags if s in rt_sources else flags), *include, "-c", str(s),
+                   "-o", str(o)] for s, o in zip(sources + rt_sources, objects)])
         out = tmp / lib.name
         _run_all([[cc, *flags, "-shared", *(str(o) for o in objects), "-o", str(out), "-lm"]])
         os.replace(out, lib)

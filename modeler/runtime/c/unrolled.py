@@ -29,7 +29,9 @@ from .plan import Factor, Products, Rows
 
 #: beyond this many terms per function (both sweeps of a factor, or one product) the loops
 #: stay: the compile time grows faster than the function (chain N=80's glue with 15.5k-term
-#: sweeps took 23 s at -O1). The flexible Camry's largest is 2.5k; chain N=20's 3.8k.
+#: sweeps took 122 s with the kernel flags, 23 s at -O1; at -O1, though, the Camry's
+#: projection solves ran 1.5 us slower). The flexible Camry's largest has 2.5k terms,
+#: chain N=20's 3.8k.
 MAX_TERMS = 5000
 
 
