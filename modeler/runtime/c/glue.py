@@ -17,9 +17,9 @@ from .plan import Factor, Pattern, Plan, Products, Rows, make_plan
 from .unrolled import matvec_body, products_body, sweep_body, sweep_terms
 
 #: Row-wise products written out (unrolled.py): G z, 3-4 times per step (every velocity
-#: residual). Measured on the flexible Camry: the projection's solves 6.9 -> 5.5 us; K v
-#: (once per step), Z ds and C v written out as well gained nothing more (the first
-#: phase ~0.5 us slower instead), so they stay loops.
+#: residual). Measured on the flexible Camry: the projection's solves 6.9 -> 5.5 us; with K v
+#: (once per step), Z ds and C v written out as well, one interleaved set showed nothing
+#: more (the first phase ~0.5 us slower instead), so they stay loops.
 WRITTEN_PRODUCTS: tuple[str, ...] = ("g",)
 
 #: Kernels the runtime calls, in the order of the modeler_model fields.

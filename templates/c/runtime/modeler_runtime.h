@@ -270,8 +270,8 @@ typedef struct modeler_sim {
         *sp_du;
     /* linear algebra */
     double *ablk, *sz, *fs, *fp, *w, *ly, *rhs, *sol, *vx, *vz, *vg, *gz, *dense_g;
-    modeler_factor_plan step, proj;  /* the model's factor plans (without the written-out
-                                      * sweeps when opt.generic_loops) */
+    modeler_plan plan;     /* the model's plan, without its written-out loops (null
+                            * pointers) when opt.generic_loops */
     double *kw;            /* kernel work */
     int *iw;               /* integer work (rank check) */
     double timing[MODELER_N_TIMERS], t_mark;  /* profile: phase sums, last clock reading */
