@@ -275,6 +275,21 @@ def test_second_build_hits_the_cache(tmp_path, monkeypatch):
     assert third.compiled and third.library != first.library
 
 
+def test_large_sources_compile_with_their_own_flags(tmp_path, monkeypatch):
+    """A generated source above LARGE_SOURCE_BYTES gets LARGE_CFLAGS (the kernels of the
+    Camry's full Jacobian at -O1); shown by a flag only the large-source set has."""
+    from modeler.runtime.c import build as B
+
+    monkeypatch.setenv("MODELER_CACHE", str(tmp_path / "cache"))
+    monkeypatch.delenv("MODELER_CFLAGS", raising=False)
+    assert B.cflags(B.LARGE_SOURCE_BYTES + 1) != B.cflags(B.LARGE_SOURCE_BYTES)
+    monkeypatch.setattr(B, "LARGE_SOURCE_BYTES", 1000)
+    monkeypatch.setattr(B, "LARGE_CFLAGS", ("-O1", "-fno-such-large-flag"))
+    with pytest.raises(CompileError) as exc:
+        build(load_model("pendulum"), "c")
+    assert "-fno-such-large-flag" in str(exc.value) and "pendulum_kernels.c" in str(exc.value)
+
+
 def test_compiler_error_shows_command_and_output(tmp_path, monkeypatch):
     monkeypatch.setenv("MODELER_CACHE", str(tmp_path / "cache"))
     monkeypatch.setenv("MODELER_CFLAGS", "-O1 -fno-such-flag-for-modeler")

@@ -2,9 +2,10 @@
 
 Compiler: ``$CC`` (default ``cc``, else ``gcc``). Flags: ``$MODELER_CFLAGS`` (split like a
 shell word list) replaces the optimisation flags :data:`DEFAULT_CFLAGS` of the generated
-kernels, ``$MODELER_RUNTIME_CFLAGS`` those of the shared runtime
-(:data:`DEFAULT_RUNTIME_CFLAGS`: it is small, so it gets -O3, whose vectoriser the sparse LU
-needs); ``-std=c99 -fPIC`` and, for the link, ``-shared ... -lm`` are always added.
+sources (:data:`LARGE_CFLAGS` for those above :data:`LARGE_SOURCE_BYTES`),
+``$MODELER_RUNTIME_CFLAGS`` those of the shared runtime (:data:`DEFAULT_RUNTIME_CFLAGS`: it
+is small, so it gets -O3, whose vectoriser the sparse LU needs); ``-std=c99 -fPIC`` and,
+for the link, ``-shared ... -lm`` are always added.
 ``-std=c99`` also keeps GCC from contracting a*b+c into FMAs, so results stay close to
 NumPy's. The sources (the kernels may be split into several files) compile in parallel.
 
@@ -46,6 +47,12 @@ RUNTIME_DIR: Path = TEMPLATE_DIR / "c" / "runtime"
 #: multiply-adds unfused), so the results do not depend on them.
 DEFAULT_CFLAGS: tuple[str, ...] = ("-O2", "-fno-tree-pre", "-fno-gcse", "-fno-code-hoisting",
                                    "-fno-tree-vrp", "-march=native")
+#: Generated sources above this size get :data:`LARGE_CFLAGS` instead (unless MODELER_CFLAGS
+#: is set): the Camry's full and simplified Jacobian kernels (17 MB) compiled in 90-135 s with
+#: the flags above against ~60 s at -O1 and ran no faster (RTF 0.49-0.54 against 0.47-0.51,
+#: bench runs of both). The flexible Camry's default kernels are 2.7 MB, chain N=80's 4.1 MB.
+LARGE_SOURCE_BYTES = 8_000_000
+LARGE_CFLAGS: tuple[str, ...] = ("-O1", "-march=native")
 #: The runtime (sparse LU, assembly): -O3 vectorises the LU's update loops; measured on chain
 #: N=20 the step factorisation takes ~25 % less time than at -O1 (benchmarks/README.md).
 DEFAULT_RUNTIME_CFLAGS: tuple[str, ...] = ("-O3", "-march=native")
@@ -69,10 +76,12 @@ def compiler() -> str:
     return "cc" if shutil.which("cc") else "gcc"
 
 
-def cflags() -> tuple[str, ...]:
+def cflags(size: int = 0) -> tuple[str, ...]:
+    """Flags of a generated source of ``size`` bytes."""
     env = os.environ.get("MODELER_CFLAGS")
-    extra = tuple(shlex.split(env)) if env is not None else DEFAULT_CFLAGS
-    return BASE_FLAGS + extra
+    if env is not None:
+        return BASE_FLAGS + tuple(shlex.split(env))
+    return BASE_FLAGS + (LARGE_CFLAGS if size > LARGE_SOURCE_BYTES else DEFAULT_CFLAGS)
 
 
 def runtime_cflags() -> tuple[str, ...]:
@@ -160,7 +169,8 @@ def _run_all(commands: list[list[str]]) -> None:
 def build_library(directory: Path, model_name: str, files: dict[str, str]) -> Library:
     """The shared library of ``model_name`` whose generated ``files`` are in ``directory``."""
     cc, flags, rt_flags = compiler(), cflags(), runtime_cflags()
-    key = build_key(files, cc, flags + ("--runtime",) + rt_flags)
+    key = build_key(files, cc, flags + ("--large",) + cflags(LARGE_SOURCE_BYTES + 1)
+                    + ("--runtime",) + rt_flags)
     lib = Path(directory) / f"lib{model_name}_{key[:16]}.so"
     if lib.is_file():
         log.info("C library of %s cached: %s", model_name, lib)
@@ -176,8 +186,9 @@ def build_library(directory: Path, model_name: str, files: dict[str, str]) -> Li
         # largest first, so the long compiles start early on the cores
         sources.sort(key=lambda s: -len(files[s.name]))
         objects = [tmp / (s.stem + ".o") for s in sources + rt_sources]
-        _run_all([[cc, *(rt_flags if s in rt_sources else flags), *include, "-c", str(s),
-                   "-o", str(o)] for s, o in zip(sources + rt_sources, objects)])
+        _run_all([[cc, *(rt_flags if s in rt_sources else cflags(len(files[s.name]))),
+                   *include, "-c", str(s), "-o", str(o)]
+                  for s, o in zip(sources + rt_sources, objects)])
         out = tmp / lib.name
         _run_all([[cc, *flags, "-shared", *(str(o) for o in objects), "-o", str(out), "-lm"]])
         os.replace(out, lib)
