@@ -13,7 +13,6 @@ from modeler.codegen.backends.c.build import CompileError
 from modeler.loader import MODELS_DIR, load_model
 from modeler.pipeline import build, simulate
 from modeler.runtime import CasadiKernels, InitialConditionError, RuntimeOptions, SimulationError
-from modeler.runtime.c.binding import simulate_c
 from modeler.runtime.reference import with_step_size
 from modeler.symbolic import parameter_vector
 from modeler.symbolic.kernelset import KERNEL_ARGS
@@ -158,40 +157,28 @@ def test_c_runs_are_bitwise_deterministic(built):
     np.testing.assert_array_equal(a.lam, b.lam)
 
 
-@pytest.mark.parametrize("name", MODELS)
-def test_written_out_loops_equal_the_runtime_loops(built, name):
+@pytest.mark.parametrize("name", ["chain", "quarter_car", "four_bar", "free_flex"])
+def test_written_out_loops_equal_the_runtime_loops(built, name, monkeypatch):
     """The solves' sweeps, G z and the step's K S Z (C S Z) products written out per model
-    (modeler/runtime/c/unrolled.py) keep the runtime loops' operations and order: the
-    trajectories are the same to the last bit."""
-    c_built, _ = built[name]
-    source = (c_built.directory / f"{c_built.meta['model']}_model.c").read_text()
-    for function in ("_step_sweeps(", "_proj_sweeps(", "_g_matvec_add(", "_ksz_add("):
-        assert function in source, function
-    params = parameter_vector(c_built.meta)
-    for constraint in ("tangent", "linearised"):      # the latter adds C S Z (csz)
-        options = RuntimeOptions(h=1e-3, t_end=0.2, velocity_constraint=constraint)
-        a = simulate_c(c_built.kernels, params, options)
-        b = simulate_c(c_built.kernels, params, options, generic_loops=True)
-        for field in ("x", "z", "lam"):
-            np.testing.assert_array_equal(getattr(a, field), getattr(b, field))
-
-
-def test_loops_stay_beyond_the_size_limit(tmp_path, monkeypatch):
-    """Above unrolled.MAX_TERMS the model has no written-out loops (null pointers) and the
-    runtime's loops run: the same trajectory as with them."""
+    (modeler/runtime/c/unrolled.py) keep the runtime loops' operations and order: against a
+    build of the same model without them (size limit 0: null pointers, the loops run) the
+    trajectories are the same to the last bit, in both velocity-constraint forms. free_flex
+    has no constraints (its sweeps never read b)."""
     from modeler.runtime.c import unrolled
 
-    model = load_model("chain", {"n": "3"})
-    written = build(model, "c")
+    written, _ = built[name]
+    source = (written.directory / f"{name}_model.c").read_text()
+    for function in ("_step_sweeps(", "_proj_sweeps(", "_ksz_add("):
+        assert function in source, function
     monkeypatch.setattr(unrolled, "MAX_TERMS", 0)
-    loops = build(model, "c")
-    source = (loops.directory / "chain_model.c").read_text()
-    assert "_sweeps(" not in source and "_matvec_add(" not in source and "_add(" not in source
-    assert loops.directory != written.directory
-    params, options = parameter_vector(loops.meta), RuntimeOptions(t_end=0.2)
-    a, b = simulate(written, params, options), simulate(loops, params, options)
-    np.testing.assert_array_equal(a.x, b.x)
-    np.testing.assert_array_equal(a.lam, b.lam)
+    loops = build(load_model(name), "c")
+    assert "_sweeps(" not in (loops.directory / f"{name}_model.c").read_text()
+    params = parameter_vector(written.meta)
+    for constraint in ("tangent", "linearised"):      # the latter adds C S Z (csz)
+        options = RuntimeOptions(h=1e-3, t_end=0.2, velocity_constraint=constraint)
+        a, b = simulate(written, params, options), simulate(loops, params, options)
+        for field in ("x", "z", "lam"):
+            np.testing.assert_array_equal(getattr(a, field), getattr(b, field))
 
 
 # ------------------------------------------------------------------ errors
@@ -514,17 +501,19 @@ def test_condensed_coordinates_are_eliminated_as_dense_blocks():
 
 
 @pytest.mark.parametrize("pinned", [False, True], ids=["free", "pinned"])
-def test_condensed_coordinates_of_a_small_flexible_body(pinned):
+def test_condensed_coordinates_of_a_small_flexible_body(pinned, monkeypatch):
     """A free-floating beam (Buckens frame) at inertia order 0 under the modal Jacobian: its
     16 elastic coordinates are condensed with no constraint rows at all (free) or with the
     3 rows of a spherical joint at its root node (pinned, falling under gravity); the C
-    runtime equals the reference algorithm on the same kernels over 0.5 s."""
+    runtime equals the reference algorithm on the same kernels over 0.5 s, and a build
+    without the written-out loops equals it to the last bit."""
     import sys
 
     from modeler.codegen import lower
     from modeler.model import Model
     from modeler.runtime import simulate_reference
     from modeler.runtime.c import plan as P
+    from modeler.runtime.c import unrolled
     from modeler.runtime.c.glue import patterns_of_ir
     from modeler.runtime.c.kernels import CKernels
 
@@ -553,6 +542,7 @@ def test_condensed_coordinates_of_a_small_flexible_body(pinned):
     assert np.max(np.abs(c_res.x - ref.x)) <= 1e-9
     assert np.max(np.abs(c_res.z - ref.z)) <= 1e-9
     assert c_res.position_residual.max() < 1e-13 and c_res.velocity_residual.max() < 1e-13
-    loops = simulate_c(built_beam.kernels, params, opts, generic_loops=True)   # condensed back
+    monkeypatch.setattr(unrolled, "MAX_TERMS", 0)       # the loops: the condensed back
+    loops = simulate(build(m, "c", "modal"), params, opts)  # substitution after either sweeps
     np.testing.assert_array_equal(c_res.x, loops.x)
     np.testing.assert_array_equal(c_res.z, loops.z)

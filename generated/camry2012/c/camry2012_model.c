@@ -2781,6 +2781,10 @@ static const int camry2012_z_rows_col[] = {
  * P b, then y = U^-1 y, x = P^T y. */
 static void camry2012_step_sweeps(const double* restrict v, const double* restrict b,
     double* restrict x, double* restrict y) {
+    (void)v;
+    (void)b;
+    (void)x;
+    (void)y;
     y[0] = b[52];
     y[1] = b[53] - v[7] * y[0];
     y[2] = b[54] - v[15] * y[0] - v[16] * y[1];
@@ -3512,6 +3516,10 @@ static void camry2012_step_sweeps(const double* restrict v, const double* restri
  * L^-1 P b (b zero in the velocity rows), then y = U^-1 y, x = P^T y. */
 static void camry2012_proj_sweeps(const double* restrict v, const double* restrict b,
     double* restrict x, double* restrict y) {
+    (void)v;
+    (void)b;
+    (void)x;
+    (void)y;
     y[0] = 0.0;
     y[1] = 0.0;
     y[2] = 0.0;
@@ -3984,6 +3992,10 @@ static void camry2012_proj_sweeps(const double* restrict v, const double* restri
 /* The 1864 products of ksz written out. */
 static void camry2012_ksz_add(const double* restrict a, const double* restrict b, double alpha,
     double* restrict y) {
+    (void)a;
+    (void)b;
+    (void)alpha;
+    (void)y;
     y[2] += alpha * (0.0 + a[376] * b[72]);
     y[3] += alpha * (0.0 + a[385] * b[73] + a[394] * b[74] + a[403] * b[75] + a[412] * b[76]);
     y[4] += alpha * (0.0 + a[385] * b[77] + a[394] * b[78] + a[403] * b[79] + a[412] * b[80]);
@@ -4719,6 +4731,10 @@ static void camry2012_ksz_add(const double* restrict a, const double* restrict b
 /* The 1806 products of csz written out. */
 static void camry2012_csz_add(const double* restrict a, const double* restrict b, double alpha,
     double* restrict y) {
+    (void)a;
+    (void)b;
+    (void)alpha;
+    (void)y;
     y[636] += alpha * (0.0 + a[1007] * b[58] + a[1017] * b[59] + a[1027] * b[60] + a[1037] * b[61]);
     y[637] += alpha * (0.0 + a[1007] * b[62] + a[1017] * b[63] + a[1027] * b[64] + a[1037] * b[65]);
     y[638] += alpha * (0.0 + a[1007] * b[66] + a[1017] * b[67] + a[1027] * b[68] + a[1037] * b[69]);
@@ -5981,6 +5997,10 @@ static void camry2012_csz_add(const double* restrict a, const double* restrict b
 /* y += alpha G v with G's 1172 nonzeros nz, row by row in four partial sums, written out. */
 static void camry2012_g_matvec_add(const double* restrict nz, double alpha,
     const double* restrict v, double* restrict y) {
+    (void)nz;
+    (void)alpha;
+    (void)v;
+    (void)y;
     y[0] += alpha * (((0.0 + nz[0] * v[0] + nz[84] * v[4] + nz[168] * v[8] + nz[252] * v[12]
          + nz[336] * v[16] + nz[420] * v[20] + nz[504] * v[24] + nz[588] * v[28] + nz[672] * v[32]
          + nz[756] * v[36] + nz[840] * v[40] + nz[924] * v[44] + nz[978] * v[48]) + (0.0

@@ -491,6 +491,10 @@ static const int cantilever_z_rows_col[] = {
  * b, then y = U^-1 y, x = P^T y. */
 static void cantilever_step_sweeps(const double* restrict v, const double* restrict b,
     double* restrict x, double* restrict y) {
+    (void)v;
+    (void)b;
+    (void)x;
+    (void)y;
     y[0] = b[14];
     y[1] = b[0];
     y[2] = b[1];
@@ -628,6 +632,10 @@ static void cantilever_step_sweeps(const double* restrict v, const double* restr
  * L^-1 P b (b zero in the velocity rows), then y = U^-1 y, x = P^T y. */
 static void cantilever_proj_sweeps(const double* restrict v, const double* restrict b,
     double* restrict x, double* restrict y) {
+    (void)v;
+    (void)b;
+    (void)x;
+    (void)y;
     y[0] = 0.0;
     y[1] = 0.0;
     y[2] = 0.0;
@@ -724,6 +732,10 @@ static void cantilever_proj_sweeps(const double* restrict v, const double* restr
 /* The 415 products of ksz written out. */
 static void cantilever_ksz_add(const double* restrict a, const double* restrict b, double alpha,
     double* restrict y) {
+    (void)a;
+    (void)b;
+    (void)alpha;
+    (void)y;
     y[0] += alpha * (0.0 + a[217] * b[23]);
     y[1] += alpha * (0.0 + a[120] * b[17]);
     y[3] += alpha * (0.0 + a[189] * b[21]);
@@ -982,6 +994,10 @@ static void cantilever_ksz_add(const double* restrict a, const double* restrict 
 /* The 36 products of csz written out. */
 static void cantilever_csz_add(const double* restrict a, const double* restrict b, double alpha,
     double* restrict y) {
+    (void)a;
+    (void)b;
+    (void)alpha;
+    (void)y;
     y[401] += alpha * (0.0 + a[0] * b[3] + a[3] * b[4] + a[6] * b[5] + a[9] * b[6]);
     y[402] += alpha * (0.0 + a[0] * b[7] + a[3] * b[8] + a[6] * b[9] + a[9] * b[10]);
     y[403] += alpha * (0.0 + a[0] * b[11] + a[3] * b[12] + a[6] * b[13] + a[9] * b[14]);
@@ -996,6 +1012,10 @@ static void cantilever_csz_add(const double* restrict a, const double* restrict 
 /* y += alpha G v with G's 9 nonzeros nz, row by row in four partial sums, written out. */
 static void cantilever_g_matvec_add(const double* restrict nz, double alpha,
     const double* restrict v, double* restrict y) {
+    (void)nz;
+    (void)alpha;
+    (void)v;
+    (void)y;
     y[0] += alpha * (((0.0 + nz[0] * v[0]) + 0.0) + (0.0 + 0.0));
     y[1] += alpha * (((0.0 + nz[1] * v[1]) + 0.0) + (0.0 + 0.0));
     y[2] += alpha * (((0.0 + nz[2] * v[2]) + 0.0) + (0.0 + 0.0));

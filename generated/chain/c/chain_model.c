@@ -760,6 +760,10 @@ static const int chain_z_rows_col[] = {
  * b, then y = U^-1 y, x = P^T y. */
 static void chain_step_sweeps(const double* restrict v, const double* restrict b,
     double* restrict x, double* restrict y) {
+    (void)v;
+    (void)b;
+    (void)x;
+    (void)y;
     y[0] = b[24];
     y[1] = b[25];
     y[2] = b[26];
@@ -1054,6 +1058,10 @@ static void chain_step_sweeps(const double* restrict v, const double* restrict b
  * L^-1 P b (b zero in the velocity rows), then y = U^-1 y, x = P^T y. */
 static void chain_proj_sweeps(const double* restrict v, const double* restrict b,
     double* restrict x, double* restrict y) {
+    (void)v;
+    (void)b;
+    (void)x;
+    (void)y;
     y[0] = 0.0;
     y[1] = 0.0;
     y[2] = 0.0;
@@ -1281,6 +1289,10 @@ static void chain_proj_sweeps(const double* restrict v, const double* restrict b
 /* The 468 products of ksz written out. */
 static void chain_ksz_add(const double* restrict a, const double* restrict b, double alpha,
     double* restrict y) {
+    (void)a;
+    (void)b;
+    (void)alpha;
+    (void)y;
     y[42] += alpha * (0.0 + a[135] * b[63] + a[141] * b[64] + a[147] * b[65] + a[153] * b[66]);
     y[43] += alpha * (0.0 + a[135] * b[67] + a[141] * b[68] + a[147] * b[69] + a[153] * b[70]);
     y[44] += alpha * (0.0 + a[135] * b[71] + a[141] * b[72] + a[147] * b[73] + a[153] * b[74]);
@@ -1403,6 +1415,10 @@ static void chain_ksz_add(const double* restrict a, const double* restrict b, do
 /* The 540 products of csz written out. */
 static void chain_csz_add(const double* restrict a, const double* restrict b, double alpha,
     double* restrict y) {
+    (void)a;
+    (void)b;
+    (void)alpha;
+    (void)y;
     y[124] += alpha * (0.0 + a[0] * b[3] + a[10] * b[4] + a[20] * b[5] + a[30] * b[6]);
     y[125] += alpha * (0.0 + a[0] * b[7] + a[10] * b[8] + a[20] * b[9] + a[30] * b[10]);
     y[126] += alpha * (0.0 + a[0] * b[11] + a[10] * b[12] + a[20] * b[13] + a[30] * b[14]);
@@ -1543,6 +1559,10 @@ static void chain_csz_add(const double* restrict a, const double* restrict b, do
 /* y += alpha G v with G's 117 nonzeros nz, row by row in four partial sums, written out. */
 static void chain_g_matvec_add(const double* restrict nz, double alpha,
     const double* restrict v, double* restrict y) {
+    (void)nz;
+    (void)alpha;
+    (void)v;
+    (void)y;
     y[0] += alpha * (((0.0 + nz[0] * v[0] + nz[9] * v[4] + nz[17] * v[5]) + 0.0) + (0.0 + 0.0));
     y[1] += alpha * (((0.0 + nz[2] * v[1] + nz[10] * v[4] + nz[18] * v[5]) + 0.0) + (0.0 + 0.0));
     y[2] += alpha * (((0.0 + nz[4] * v[2] + nz[11] * v[4] + nz[19] * v[5]) + 0.0) + (0.0 + 0.0));

@@ -341,6 +341,10 @@ static const int double_pendulum_z_rows_col[] = {
  * b, then y = U^-1 y, x = P^T y. */
 static void double_pendulum_step_sweeps(const double* restrict v, const double* restrict b,
     double* restrict x, double* restrict y) {
+    (void)v;
+    (void)b;
+    (void)x;
+    (void)y;
     y[0] = b[6];
     y[1] = b[7];
     y[2] = b[8];
@@ -438,6 +442,10 @@ static void double_pendulum_step_sweeps(const double* restrict v, const double* 
  * L^-1 P b (b zero in the velocity rows), then y = U^-1 y, x = P^T y. */
 static void double_pendulum_proj_sweeps(const double* restrict v, const double* restrict b,
     double* restrict x, double* restrict y) {
+    (void)v;
+    (void)b;
+    (void)x;
+    (void)y;
     y[0] = 0.0;
     y[1] = 0.0;
     y[2] = 0.0;
@@ -532,6 +540,10 @@ static void double_pendulum_ksz_add(const double* restrict a, const double* rest
 /* The 180 products of csz written out. */
 static void double_pendulum_csz_add(const double* restrict a, const double* restrict b, double alpha,
     double* restrict y) {
+    (void)a;
+    (void)b;
+    (void)alpha;
+    (void)y;
     y[79] += alpha * (0.0 + a[0] * b[3] + a[10] * b[4] + a[20] * b[5] + a[30] * b[6]);
     y[80] += alpha * (0.0 + a[0] * b[7] + a[10] * b[8] + a[20] * b[9] + a[30] * b[10]);
     y[81] += alpha * (0.0 + a[0] * b[11] + a[10] * b[12] + a[20] * b[13] + a[30] * b[14]);
@@ -582,6 +594,10 @@ static void double_pendulum_csz_add(const double* restrict a, const double* rest
 /* y += alpha G v with G's 39 nonzeros nz, row by row in four partial sums, written out. */
 static void double_pendulum_g_matvec_add(const double* restrict nz, double alpha,
     const double* restrict v, double* restrict y) {
+    (void)nz;
+    (void)alpha;
+    (void)v;
+    (void)y;
     y[0] += alpha * (((0.0 + nz[0] * v[0] + nz[9] * v[4] + nz[17] * v[5]) + 0.0) + (0.0 + 0.0));
     y[1] += alpha * (((0.0 + nz[2] * v[1] + nz[10] * v[4] + nz[18] * v[5]) + 0.0) + (0.0 + 0.0));
     y[2] += alpha * (((0.0 + nz[4] * v[2] + nz[11] * v[4] + nz[19] * v[5]) + 0.0) + (0.0 + 0.0));

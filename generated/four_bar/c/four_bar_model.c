@@ -454,6 +454,10 @@ static const int four_bar_z_rows_col[] = {
  * b, then y = U^-1 y, x = P^T y. */
 static void four_bar_step_sweeps(const double* restrict v, const double* restrict b,
     double* restrict x, double* restrict y) {
+    (void)v;
+    (void)b;
+    (void)x;
+    (void)y;
     y[0] = b[0];
     y[1] = b[1];
     y[2] = b[2];
@@ -614,6 +618,10 @@ static void four_bar_step_sweeps(const double* restrict v, const double* restric
  * L^-1 P b (b zero in the velocity rows), then y = U^-1 y, x = P^T y. */
 static void four_bar_proj_sweeps(const double* restrict v, const double* restrict b,
     double* restrict x, double* restrict y) {
+    (void)v;
+    (void)b;
+    (void)x;
+    (void)y;
     y[0] = 0.0;
     y[1] = 0.0;
     y[2] = 0.0;
@@ -761,6 +769,10 @@ static void four_bar_ksz_add(const double* restrict a, const double* restrict b,
 /* The 300 products of csz written out. */
 static void four_bar_csz_add(const double* restrict a, const double* restrict b, double alpha,
     double* restrict y) {
+    (void)a;
+    (void)b;
+    (void)alpha;
+    (void)y;
     y[94] += alpha * (0.0 + a[82] * b[33] + a[89] * b[34] + a[96] * b[35] + a[103] * b[36]);
     y[95] += alpha * (0.0 + a[82] * b[37] + a[89] * b[38] + a[96] * b[39] + a[103] * b[40]);
     y[96] += alpha * (0.0 + a[82] * b[41] + a[89] * b[42] + a[96] * b[43] + a[103] * b[44]);
@@ -850,6 +862,10 @@ static void four_bar_csz_add(const double* restrict a, const double* restrict b,
 /* y += alpha G v with G's 86 nonzeros nz, row by row in four partial sums, written out. */
 static void four_bar_g_matvec_add(const double* restrict nz, double alpha,
     const double* restrict v, double* restrict y) {
+    (void)nz;
+    (void)alpha;
+    (void)v;
+    (void)y;
     y[0] += alpha * (((0.0 + nz[0] * v[0] + nz[9] * v[4] + nz[17] * v[5]) + 0.0) + (0.0 + 0.0));
     y[1] += alpha * (((0.0 + nz[2] * v[1] + nz[10] * v[4] + nz[18] * v[5]) + 0.0) + (0.0 + 0.0));
     y[2] += alpha * (((0.0 + nz[4] * v[2] + nz[11] * v[4] + nz[19] * v[5]) + 0.0) + (0.0 + 0.0));

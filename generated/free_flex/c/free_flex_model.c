@@ -358,6 +358,10 @@ static const int free_flex_z_rows_col[] = {
  * b, then y = U^-1 y, x = P^T y. */
 static void free_flex_step_sweeps(const double* restrict v, const double* restrict b,
     double* restrict x, double* restrict y) {
+    (void)v;
+    (void)b;
+    (void)x;
+    (void)y;
     y[0] = b[0];
     y[1] = b[1];
     y[2] = b[2];
@@ -469,7 +473,10 @@ static void free_flex_step_sweeps(const double* restrict v, const double* restri
  * L^-1 P b (b zero in the velocity rows), then y = U^-1 y, x = P^T y. */
 static void free_flex_proj_sweeps(const double* restrict v, const double* restrict b,
     double* restrict x, double* restrict y) {
+    (void)v;
     (void)b;
+    (void)x;
+    (void)y;
     y[0] = 0.0;
     y[1] = 0.0;
     y[2] = 0.0;
@@ -541,6 +548,10 @@ static void free_flex_proj_sweeps(const double* restrict v, const double* restri
 /* The 258 products of ksz written out. */
 static void free_flex_ksz_add(const double* restrict a, const double* restrict b, double alpha,
     double* restrict y) {
+    (void)a;
+    (void)b;
+    (void)alpha;
+    (void)y;
     y[1] += alpha * (0.0 + a[0] * b[3] + a[5] * b[4] + a[10] * b[5] + a[15] * b[6]);
     y[2] += alpha * (0.0 + a[0] * b[7] + a[5] * b[8] + a[10] * b[9] + a[15] * b[10]);
     y[3] += alpha * (0.0 + a[0] * b[11] + a[5] * b[12] + a[10] * b[13] + a[15] * b[14]);

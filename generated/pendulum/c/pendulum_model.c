@@ -241,6 +241,10 @@ static const int pendulum_z_rows_col[] = {
  * b, then y = U^-1 y, x = P^T y. */
 static void pendulum_step_sweeps(const double* restrict v, const double* restrict b,
     double* restrict x, double* restrict y) {
+    (void)v;
+    (void)b;
+    (void)x;
+    (void)y;
     y[0] = b[0];
     y[1] = b[1];
     y[2] = b[2];
@@ -285,6 +289,10 @@ static void pendulum_step_sweeps(const double* restrict v, const double* restric
  * L^-1 P b (b zero in the velocity rows), then y = U^-1 y, x = P^T y. */
 static void pendulum_proj_sweeps(const double* restrict v, const double* restrict b,
     double* restrict x, double* restrict y) {
+    (void)v;
+    (void)b;
+    (void)x;
+    (void)y;
     y[0] = 0.0;
     y[1] = 0.0;
     y[2] = 0.0;
@@ -333,6 +341,10 @@ static void pendulum_ksz_add(const double* restrict a, const double* restrict b,
 /* The 60 products of csz written out. */
 static void pendulum_csz_add(const double* restrict a, const double* restrict b, double alpha,
     double* restrict y) {
+    (void)a;
+    (void)b;
+    (void)alpha;
+    (void)y;
     y[31] += alpha * (0.0 + a[0] * b[3] + a[5] * b[4] + a[10] * b[5] + a[15] * b[6]);
     y[32] += alpha * (0.0 + a[0] * b[7] + a[5] * b[8] + a[10] * b[9] + a[15] * b[10]);
     y[33] += alpha * (0.0 + a[0] * b[11] + a[5] * b[12] + a[10] * b[13] + a[15] * b[14]);
@@ -353,6 +365,10 @@ static void pendulum_csz_add(const double* restrict a, const double* restrict b,
 /* y += alpha G v with G's 13 nonzeros nz, row by row in four partial sums, written out. */
 static void pendulum_g_matvec_add(const double* restrict nz, double alpha,
     const double* restrict v, double* restrict y) {
+    (void)nz;
+    (void)alpha;
+    (void)v;
+    (void)y;
     y[0] += alpha * (((0.0 + nz[0] * v[0] + nz[4] * v[4] + nz[9] * v[5]) + 0.0) + (0.0 + 0.0));
     y[1] += alpha * (((0.0 + nz[1] * v[1] + nz[5] * v[4] + nz[10] * v[5]) + 0.0) + (0.0 + 0.0));
     y[2] += alpha * (((0.0 + nz[2] * v[2] + nz[6] * v[4] + nz[11] * v[5]) + 0.0) + (0.0 + 0.0));

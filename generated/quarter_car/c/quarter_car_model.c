@@ -479,6 +479,10 @@ static const int quarter_car_z_rows_col[] = {
  * b, then y = U^-1 y, x = P^T y. */
 static void quarter_car_step_sweeps(const double* restrict v, const double* restrict b,
     double* restrict x, double* restrict y) {
+    (void)v;
+    (void)b;
+    (void)x;
+    (void)y;
     y[0] = b[2];
     y[1] = b[6] - v[17] * y[0];
     y[2] = b[7] - v[34] * y[0] - v[35] * y[1];
@@ -605,6 +609,10 @@ static void quarter_car_step_sweeps(const double* restrict v, const double* rest
  * L^-1 P b (b zero in the velocity rows), then y = U^-1 y, x = P^T y. */
 static void quarter_car_proj_sweeps(const double* restrict v, const double* restrict b,
     double* restrict x, double* restrict y) {
+    (void)v;
+    (void)b;
+    (void)x;
+    (void)y;
     y[0] = 0.0;
     y[1] = 0.0;
     y[2] = 0.0;
@@ -690,6 +698,10 @@ static void quarter_car_proj_sweeps(const double* restrict v, const double* rest
 /* The 360 products of ksz written out. */
 static void quarter_car_ksz_add(const double* restrict a, const double* restrict b, double alpha,
     double* restrict y) {
+    (void)a;
+    (void)b;
+    (void)alpha;
+    (void)y;
     y[0] += alpha * (0.0 + a[26] * b[2]);
     y[1] += alpha * (0.0 + a[86] * b[15]);
     y[2] += alpha * (0.0 + a[98] * b[16]);
@@ -839,6 +851,10 @@ static void quarter_car_ksz_add(const double* restrict a, const double* restrict
 /* The 186 products of csz written out. */
 static void quarter_car_csz_add(const double* restrict a, const double* restrict b, double alpha,
     double* restrict y) {
+    (void)a;
+    (void)b;
+    (void)alpha;
+    (void)y;
     y[251] += alpha * (0.0 + a[15] * b[3] + a[23] * b[4] + a[31] * b[5] + a[39] * b[6]);
     y[252] += alpha * (0.0 + a[15] * b[7] + a[23] * b[8] + a[31] * b[9] + a[39] * b[10]);
     y[253] += alpha * (0.0 + a[15] * b[11] + a[23] * b[12] + a[31] * b[13] + a[39] * b[14]);
@@ -913,6 +929,10 @@ static void quarter_car_csz_add(const double* restrict a, const double* restrict
 /* y += alpha G v with G's 68 nonzeros nz, row by row in four partial sums, written out. */
 static void quarter_car_g_matvec_add(const double* restrict nz, double alpha,
     const double* restrict v, double* restrict y) {
+    (void)nz;
+    (void)alpha;
+    (void)v;
+    (void)y;
     y[0] += alpha * (((0.0 + nz[6] * v[1]) + 0.0) + (0.0 + 0.0));
     y[1] += alpha * (((0.0 + nz[0] * v[0]) + 0.0) + (0.0 + 0.0));
     y[2] += alpha * (((0.0 + nz[17] * v[3] + nz[31] * v[5]) + 0.0) + (0.0 + 0.0));

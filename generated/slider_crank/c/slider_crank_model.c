@@ -407,6 +407,10 @@ static const int slider_crank_z_rows_col[] = {
  * b, then y = U^-1 y, x = P^T y. */
 static void slider_crank_step_sweeps(const double* restrict v, const double* restrict b,
     double* restrict x, double* restrict y) {
+    (void)v;
+    (void)b;
+    (void)x;
+    (void)y;
     y[0] = b[0];
     y[1] = b[1];
     y[2] = b[2];
@@ -542,6 +546,10 @@ static void slider_crank_step_sweeps(const double* restrict v, const double* res
  * L^-1 P b (b zero in the velocity rows), then y = U^-1 y, x = P^T y. */
 static void slider_crank_proj_sweeps(const double* restrict v, const double* restrict b,
     double* restrict x, double* restrict y) {
+    (void)v;
+    (void)b;
+    (void)x;
+    (void)y;
     y[0] = 0.0;
     y[1] = 0.0;
     y[2] = 0.0;
@@ -662,6 +670,10 @@ static void slider_crank_proj_sweeps(const double* restrict v, const double* res
 /* The 39 products of ksz written out. */
 static void slider_crank_ksz_add(const double* restrict a, const double* restrict b, double alpha,
     double* restrict y) {
+    (void)a;
+    (void)b;
+    (void)alpha;
+    (void)y;
     y[18] += alpha * (0.0 + a[10] * b[30]);
     y[19] += alpha * (0.0 + a[13] * b[31]);
     y[20] += alpha * (0.0 + a[16] * b[32]);
@@ -685,6 +697,10 @@ static void slider_crank_ksz_add(const double* restrict a, const double* restric
 /* The 204 products of csz written out. */
 static void slider_crank_csz_add(const double* restrict a, const double* restrict b, double alpha,
     double* restrict y) {
+    (void)a;
+    (void)b;
+    (void)alpha;
+    (void)y;
     y[64] += alpha * (0.0 + a[56] * b[33] + a[59] * b[34] + a[62] * b[35] + a[65] * b[36]);
     y[65] += alpha * (0.0 + a[56] * b[37] + a[59] * b[38] + a[62] * b[39] + a[65] * b[40]);
     y[66] += alpha * (0.0 + a[56] * b[41] + a[59] * b[42] + a[62] * b[43] + a[65] * b[44]);
@@ -741,6 +757,10 @@ static void slider_crank_csz_add(const double* restrict a, const double* restric
 /* y += alpha G v with G's 57 nonzeros nz, row by row in four partial sums, written out. */
 static void slider_crank_g_matvec_add(const double* restrict nz, double alpha,
     const double* restrict v, double* restrict y) {
+    (void)nz;
+    (void)alpha;
+    (void)v;
+    (void)y;
     y[0] += alpha * (((0.0 + nz[0] * v[0] + nz[7] * v[4] + nz[15] * v[5]) + 0.0) + (0.0 + 0.0));
     y[1] += alpha * (((0.0 + nz[2] * v[1] + nz[8] * v[4] + nz[16] * v[5]) + 0.0) + (0.0 + 0.0));
     y[2] += alpha * (((0.0 + nz[4] * v[2] + nz[9] * v[4] + nz[17] * v[5]) + 0.0) + (0.0 + 0.0));

@@ -34,8 +34,7 @@ class Options(ctypes.Structure):
                 ("projection_fail_tol", ctypes.c_double), ("initial_iterations", ctypes.c_int),
                 ("initial_tol", ctypes.c_double), ("log_every", ctypes.c_int),
                 ("velocity_linearised", ctypes.c_int), ("profile", ctypes.c_int),
-                ("projection_newton", ctypes.c_int), ("velocity_iterations", ctypes.c_int),
-                ("generic_loops", ctypes.c_int)]
+                ("projection_newton", ctypes.c_int), ("velocity_iterations", ctypes.c_int)]
 
 #: Phases of MODELER_T_* (modeler_runtime.h), the keys of ``Result.extra["timing"]``.
 TIMERS = ("controllers", "kernels", "assembly", "factor", "solve", "projection_kernels",
@@ -115,16 +114,12 @@ def timing_of(st: Status) -> dict:
 
 
 def simulate_c(cmodel: CModel, params: np.ndarray, options: RuntimeOptions,
-               x0=None, z0=None, profile: bool | None = None,
-               generic_loops: bool = False) -> Result:
+               x0=None, z0=None, profile: bool | None = None) -> Result:
     """Simulate with the C runtime (one call); same contract as ``simulate_reference``.
 
     ``profile`` (default: environment variable ``MODELER_PROFILE`` set to 1) times the phases
     of every step in C (clock_gettime, a few tens of ns per phase) and puts the mean
     seconds per step into ``Result.extra["timing"]`` (see :func:`timing_of`).
-    ``generic_loops`` runs the runtime's index loops where the model has them written out
-    (the solves' sweeps and the row-wise products, ``modeler/runtime/c/unrolled.py``; the
-    same results to the last bit, for tests).
     """
     options.check()
     if profile is None:
@@ -137,8 +132,7 @@ def simulate_c(cmodel: CModel, params: np.ndarray, options: RuntimeOptions,
                    options.projection_iterations, options.projection_fail_tol,
                    options.initial_iterations, options.initial_tol, options.log_every,
                    int(options.velocity_constraint == "linearised"), int(bool(profile)),
-                   int(options.projection == "newton"), options.velocity_iterations,
-                   int(bool(generic_loops)))
+                   int(options.projection == "newton"), options.velocity_iterations)
     p = np.ascontiguousarray(with_step_size(meta, params, options.h), dtype=float)
     if p.shape != (meta["n_p"],):
         raise ValueError(f"params: expected {meta['n_p']} values, got shape {p.shape}")

@@ -79,8 +79,7 @@ def sweep_body(f: Factor, zero_top: bool) -> list[str] | None:
         lines += _statement(f"y[{i}] = (y[{i}]", terms(range(f.rowptr[i + 1] - 1, f.diag[i], -1)),
                             f") * v[{f.diag[i]}];")
     lines += [f"x[{f.perm[i]}] = y[{i}];" for i in range(f.n)]
-    # a model without constraints never reads the projection's b (nor, without pivots, v)
-    return _unused(lines, ("v", "b"))
+    return _with_voids(lines, ("v", "b", "x", "y"))
 
 
 def matvec_body(rows: Rows) -> list[str] | None:
@@ -103,7 +102,7 @@ def matvec_body(rows: Rows) -> list[str] | None:
             tokens += [" + " if k % 2 else ("(" if k == 0 else ") + ("), "(0.0", *terms, ")"] \
                 if terms else [" + " if k % 2 else ("(" if k == 0 else ") + ("), "0.0"]
         lines += _statement(f"y[{i}] += alpha * (", tokens, "));")
-    return _unused(lines, ("nz", "alpha", "v", "y"))
+    return _with_voids(lines, ("nz", "alpha", "v", "y"))
 
 
 def products_body(pr: Products) -> list[str] | None:
@@ -116,12 +115,11 @@ def products_body(pr: Products) -> list[str] | None:
     for g, d in enumerate(pr.dest):
         terms = [f" + a[{i}] * b[{j}]" for i, j in pr.pairs[pr.ptr[g]:pr.ptr[g + 1]]]
         lines += _statement(f"y[{d}] += alpha * (0.0", terms, ");")
-    return _unused(lines, ("a", "b", "alpha", "y"))
+    return _with_voids(lines, ("a", "b", "alpha", "y"))
 
 
-def _unused(lines: list[str], names: tuple[str, ...]) -> list[str]:
-    """``lines`` after a ``(void)name;`` for each parameter they never read (a model
-    without constraints, or an empty product, would otherwise warn)."""
-    unused = [n for n in names if not any(f"{n}[" in line or f" {n} " in line
-                                          or f"{n} *" in line for line in lines)]
-    return [f"(void){name};" for name in unused] + lines
+def _with_voids(lines: list[str], names: tuple[str, ...]) -> list[str]:
+    """``lines`` after ``(void)name;`` for every parameter: a model without constraints never
+    reads the projection's b, an empty product none of its inputs, and a cast of a parameter
+    that is used costs nothing (no guessing from the text which ones are)."""
+    return [f"(void){name};" for name in names] + lines

@@ -288,15 +288,14 @@ void modeler_lu_solve(const modeler_factor_plan* f, const double* val, const dou
     int i, p;
     if (f->sweeps) {
         f->sweeps(val, bs, x, y);
-        if (f->n_cond) condensed_back(f, val, b, x, y);
-        return;
+    } else {
+        for (i = 0; i < f->n; ++i) {
+            double s = bs[f->perm[i]];
+            for (p = rowptr[i]; p < diag[i]; ++p) s -= val[p] * y[col[p]];
+            y[i] = s;
+        }
+        backward(f, val, x, y);
     }
-    for (i = 0; i < f->n; ++i) {
-        double s = bs[f->perm[i]];
-        for (p = rowptr[i]; p < diag[i]; ++p) s -= val[p] * y[col[p]];
-        y[i] = s;
-    }
-    backward(f, val, x, y);
     if (f->n_cond) condensed_back(f, val, b, x, y);
 }
 
@@ -306,20 +305,19 @@ void modeler_lu_solve_zero_top(const modeler_factor_plan* f, const double* val,
     int r, p;
     if (f->sweeps) {
         f->sweeps(val, b, x, y);
-        if (f->n_cond) condensed_back(f, val, 0, x, y);
-        return;
-    }
-    for (r = 0; r < f->n; ++r) y[r] = 0.0;
-    for (r = 0; r < f->n_live; ++r) {
-        const int i = f->live_rows[r];
-        double s = b[f->perm[i]];
-        for (p = f->live_ptr[r]; p < f->live_ptr[r + 1]; ++p) {
-            const int q = f->live_pos[p];
-            s -= val[q] * y[col[q]];
+    } else {
+        for (r = 0; r < f->n; ++r) y[r] = 0.0;
+        for (r = 0; r < f->n_live; ++r) {
+            const int i = f->live_rows[r];
+            double s = b[f->perm[i]];
+            for (p = f->live_ptr[r]; p < f->live_ptr[r + 1]; ++p) {
+                const int q = f->live_pos[p];
+                s -= val[q] * y[col[q]];
+            }
+            y[i] = s;
         }
-        y[i] = s;
+        backward(f, val, x, y);
     }
-    backward(f, val, x, y);
     if (f->n_cond) condensed_back(f, val, 0, x, y);
 }
 

@@ -14,7 +14,7 @@
 
 #define MODELER_RUNTIME_VERSION 5  /* 2: options.profile, status.timing; 3: projection_newton,
                                       velocity_iterations; 4: constraints_g kernel; 5: written-out
-                                      loops, options.generic_loops */
+                                      loops in the plan */
 
 int modeler_runtime_version(void) { return MODELER_RUNTIME_VERSION; }
 
@@ -304,13 +304,6 @@ int modeler_init(modeler_sim* s, const modeler_model* m, const modeler_options* 
     s->m = m;
     s->opt = *opt;
     s->p = p;
-    s->plan = *m->plan;
-    if (opt->generic_loops) {
-        s->plan.step.sweeps = s->plan.proj.sweeps = 0;
-        s->plan.g_rows.matvec_add = s->plan.k_rows.matvec_add = 0;
-        s->plan.c_rows.matvec_add = s->plan.z_rows.matvec_add = 0;
-        s->plan.ksz.add = s->plan.csz.add = 0;
-    }
     n_d = carve(s, m, (double*)work);
     s->iw = (int*)((double*)work + n_d);
     s->sp_f = m->dynamics->sparsity_out(1);
@@ -329,7 +322,7 @@ int modeler_init(modeler_sim* s, const modeler_model* m, const modeler_options* 
 
 /* S Z = (I - hA)^-1 Z into s->sz; returns nonzero when a block is singular */
 static int make_sz(modeler_sim* s) {
-    const modeler_plan* pl = &s->plan;
+    const modeler_plan* pl = s->m->plan;
     const double h = s->opt.h;
     const int n_a = sp_nnz(s->sp_A), n_zz = sp_nnz(s->sp_Z);
     int b, k;
@@ -360,7 +353,7 @@ static int make_sz(modeler_sim* s) {
 
 /* out (n_x) = S Z v */
 static void sz_times(const modeler_sim* s, const double* v, double* out) {
-    const modeler_plan* pl = &s->plan;
+    const modeler_plan* pl = s->m->plan;
     int k;
     for (k = 0; k < s->m->n_x; ++k) out[k] = 0.0;
     for (k = 0; k < pl->n_sz; ++k) out[pl->sz_row[k]] += s->sz[k] * v[pl->sz_col[k]];
@@ -368,7 +361,7 @@ static void sz_times(const modeler_sim* s, const double* v, double* out) {
 
 /* the projection matrix [W G^T; G 0] in s->fp (W = M or I) */
 static void assemble_projection(modeler_sim* s) {
-    const modeler_plan* pl = &s->plan;
+    const modeler_plan* pl = s->m->plan;
     const int n_g = sp_nnz(s->sp_G);
     int k;
     for (k = 0; k < pl->proj.nnz; ++k) s->fp[k] = 0.0;
@@ -389,7 +382,7 @@ static void assemble_projection(modeler_sim* s) {
 static int projection_factor(modeler_sim* s, int* index) {
     lap(s, MODELER_T_PROJ_SOLVE);
     assemble_projection(s);
-    *index = modeler_ldl_factor(&s->plan.proj, s->fp, s->w);
+    *index = modeler_ldl_factor(&s->m->plan->proj, s->fp, s->w);
     lap(s, MODELER_T_PROJ_FACTOR);
     return *index >= 0 ? MODELER_SINGULAR : MODELER_OK;
 }
@@ -401,7 +394,7 @@ static int projection_backsolve(modeler_sim* s) {
     int k;
     for (k = 0; k < n_z; ++k) s->rhs[k] = 0.0;
     for (k = 0; k < s->m->n_g; ++k) s->rhs[n_z + k] = -s->vg[k];
-    modeler_lu_solve_zero_top(&s->plan.proj, s->fp, s->rhs, s->sol, s->ly);
+    modeler_lu_solve_zero_top(&s->m->plan->proj, s->fp, s->rhs, s->sol, s->ly);
     if (!all_finite(s->sol, n)) return MODELER_NONFINITE_SOLUTION;
     return MODELER_OK;
 }
@@ -414,7 +407,7 @@ static int projection_solve(modeler_sim* s, int* index) {
 
 /* x += Z ds with the constraints kernel's Z (s->Zc, at x), quaternions renormalised */
 static void move_along(modeler_sim* s, double* x, const double* ds) {
-    rows_matvec_add(&s->plan.z_rows, s->Zc, 1.0, ds, x);
+    rows_matvec_add(&s->m->plan->z_rows, s->Zc, 1.0, ds, x);
     normalize_quaternions(s->m, x);
 }
 
@@ -430,7 +423,7 @@ static void add_gt(modeler_sim* s) {
 static void velocity_residual(modeler_sim* s, const double* z) {
     int k;
     for (k = 0; k < s->m->n_g; ++k) s->gz[k] = 0.0;
-    rows_matvec_add(&s->plan.g_rows, s->G, 1.0, z, s->gz);
+    rows_matvec_add(&s->m->plan->g_rows, s->G, 1.0, z, s->gz);
     add_gt(s);
 }
 
@@ -440,7 +433,7 @@ static void velocity_residual(modeler_sim* s, const double* z) {
  * gz_current: s->gz is G z at the start of the step (the constraints were current). */
 static void assemble_step(modeler_sim* s, int gz_current) {
     const modeler_model* m = s->m;
-    const modeler_plan* pl = &s->plan;
+    const modeler_plan* pl = m->plan;
     const double h = s->opt.h, h2 = h * h;
     const int n_z = m->n_z, n_g = m->n_g;
     const int n_m = m->dynamics->nnz_out(0), n_d = m->dynamics->nnz_out(5);
@@ -516,13 +509,13 @@ int modeler_step(modeler_sim* s, modeler_status* st) {
     assemble_step(s, gz_current);
     lap(s, MODELER_T_ASSEMBLY);
     /* B = G + h C S Z: G itself unless the velocity constraint is linearised */
-    index = modeler_lu_factor(&s->plan.step, s->fs, s->w, !s->opt.velocity_linearised);
+    index = modeler_lu_factor(&s->m->plan->step, s->fs, s->w, !s->opt.velocity_linearised);
     lap(s, MODELER_T_FACTOR);
     if (index >= 0) {
         return fail(st, MODELER_SINGULAR, 1, step, t_new, index, 0.0,
                     "singular matrix in the step (Singular matrix)");
     }
-    modeler_lu_solve(&s->plan.step, s->fs, s->rhs, s->sol, s->ly);
+    modeler_lu_solve(&s->m->plan->step, s->fs, s->rhs, s->sol, s->ly);
     if (!all_finite(s->sol, n_z + n_g)) {
         return fail(st, MODELER_NONFINITE_SOLUTION, 1, step, t_new, -1, 0.0,
                     "singular matrix in the step (non-finite solution)");

@@ -192,9 +192,6 @@ typedef struct modeler_options {
     int profile;                 /* 1: time the phases of each step (modeler_status.timing) */
     int projection_newton;       /* 0: "simplified" (one projection factorisation), 1: "newton" */
     int velocity_iterations;     /* velocity corrections per step (>= 1) */
-    int generic_loops;           /* 1: the runtime's index loops even where the model has them
-                                  * written out (solves' sweeps, row-wise products; the same
-                                  * results to the last bit; for tests) */
 } modeler_options;
 
 /* Phases of a step timed with profile = 1 (wall seconds summed over the steps, from
@@ -270,8 +267,6 @@ typedef struct modeler_sim {
         *sp_du;
     /* linear algebra */
     double *ablk, *sz, *fs, *fp, *w, *ly, *rhs, *sol, *vx, *vz, *vg, *gz, *dense_g;
-    modeler_plan plan;     /* the model's plan, without its written-out loops (null
-                            * pointers) when opt.generic_loops */
     double *kw;            /* kernel work */
     int *iw;               /* integer work (rank check) */
     double timing[MODELER_N_TIMERS], t_mark;  /* profile: phase sums, last clock reading */
