@@ -220,15 +220,29 @@ def test_nan_parameter_gives_non_finite_solution(built):
     assert "non-finite solution" in str(ec) and "(step 1)" in str(ec)
 
 
-def test_singular_step_matrix(built):
-    c_built, np_built = built["pendulum"]
-    zero = {p["name"]: 0.0 for p in c_built.meta["parameters"]
-            if p["name"].startswith("link.") and p["name"][5:] in ("mass", "Ixx", "Iyy", "Izz")}
-    params = parameter_vector(c_built.meta, zero)
-    options = RuntimeOptions(h=1e-3, t_end=0.1, projection_weight="identity")
-    ec, en = _both_fail(c_built, np_built, params, options)
+ANTI_SPRING = '''
+import numpy as np
+from modeler.model import Model
+
+def model():
+    m = Model("anti_spring", gravity=(0.0, 0.0, 0.0))
+    b = m.rigid_body("block", 2.0, np.eye(3) * 0.01)
+    m.spring_damper("spring", m.ground.marker("wall", (-1.0, 0, 0)), b.marker("o"), 1.0)
+    return m
+'''
+
+
+def test_singular_step_matrix(tmp_path):
+    """A block on a spring of stiffness -m / h^2 (h = 2^-10 s, every product exact): the
+    step matrix's row along the spring, m + h^2 k, is exactly zero at rest, while M itself
+    (the initial velocity projection) is regular; both runtimes stop at the first step."""
+    model = load_model(str(_model_file(tmp_path, ANTI_SPRING, "anti_spring")))
+    c_built, np_built = build(model, "c"), build(model, "numpy")
+    h = 2.0 ** -10
+    params = parameter_vector(c_built.meta, {"spring.stiffness": -2.0 / h ** 2})
+    ec, en = _both_fail(c_built, np_built, params, RuntimeOptions(h=h, t_end=0.1))
     _same_error(ec, en)
-    assert "singular matrix in the step (Singular matrix)" in str(ec)
+    assert "singular matrix in the step (Singular matrix)" in str(ec) and ec.step == 1
 
 
 def test_singular_initial_velocity_projection(built):

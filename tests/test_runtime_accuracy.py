@@ -171,6 +171,27 @@ def test_simplified_projection_differs_from_newton_at_second_order(name, args):
     assert diffs[0] <= 1e-4 and 3.0 < ratio < 5.5
 
 
+@pytest.mark.parametrize("name,args", [("double_pendulum", {}), ("four_bar", {})])
+def test_identity_weight_differs_from_the_mass_weight_at_first_order(name, args):
+    """projection_weight="identity" changes only the metric of the position corrections
+    (O(h^2) per step, so O(h) in the trajectory); the velocity corrections weigh with M
+    either way. With W = I for the velocities too the step's O(h) velocity residual was
+    removed along the wrong direction every step, a modelling error that did not shrink
+    with h (double pendulum: 0.51 after 0.5 s at every h; docs/method.md §5)."""
+    built = build(load_model(name, args), "numpy")
+    params = parameter_vector(built.meta)
+    diffs = []
+    for h in (1e-3, 5e-4):
+        a = simulate_reference(built.kernels, params, RuntimeOptions(h=h, t_end=0.5))
+        b = simulate_reference(built.kernels, params,
+                               RuntimeOptions(h=h, t_end=0.5, projection_weight="identity"))
+        assert b.position_residual.max() < 1e-13 and b.velocity_residual.max() < 1e-13
+        diffs.append(np.max(np.abs(a.x - b.x)))
+    ratio = diffs[0] / diffs[1]
+    print(f"{name}: W = I vs W = M, max |dx| = {diffs} (h = 1e-3, 5e-4), ratio {ratio:.2f}")
+    assert 1e-9 < diffs[0] <= 5e-3 and 1.7 < ratio < 2.3
+
+
 def test_projection_residuals_on_the_whipping_20_link_chain():
     """The chain's free end whips fast, so the simplified projection's later corrections
     contract less: at the defaults (2 position, 3 velocity corrections) the residuals stay

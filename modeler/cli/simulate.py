@@ -39,7 +39,8 @@ def add_parser(sub) -> None:
     # the runtime flags default to None: then the model's simulation_defaults "runtime",
     # else RuntimeOptions' own default applies
     p.add_argument("--projection-weight", choices=("mass", "identity"), default=None,
-                   help="metric of the projections: W = M (default) or W = I")
+                   help="metric of the position projection: W = M (default) or W = I "
+                        "(the velocity projection always uses M)")
     p.add_argument("--projection", choices=("simplified", "newton"), default=None,
                    help="simplified (default): the projection matrix is factored once per "
                    "step and reused by every correction; newton: refactored at each iterate")

@@ -8,8 +8,11 @@ from dataclasses import dataclass
 class RuntimeOptions:
     """h [s]: fixed step; t_end [s]: end time.
 
-    projection_weight: "mass" (W = M, the change of least kinetic-energy norm) or
-        "identity" (W = I).
+    projection_weight: the metric of the position corrections, "mass" (W = M, the change
+        of least kinetic-energy norm) or "identity" (W = I). The velocity corrections
+        always weigh with M (any other metric removes the step's O(h) velocity residual
+        along a wrong direction, an O(1) error; docs/method.md §5), so "identity" costs a
+        second factorisation per step.
     projection: "simplified" (default, DESIGN.md §3) factors the projection matrix
         [W G^T; G 0] once per step, with G at the predicted pose, and reuses it for every
         position and velocity correction (simplified Newton: one factorisation per step);

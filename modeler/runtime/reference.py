@@ -109,16 +109,20 @@ class ReferenceRuntime:
             res = float(np.max(np.abs(g), initial=0.0))
         return x, res
 
-    def project(self, t, x, z, u, du, W) -> tuple[np.ndarray, np.ndarray, float, float]:
+    def project(self, t, x, z, u, du, W, M=None) -> tuple[np.ndarray, np.ndarray, float, float]:
         """The projection after a step at time t (fixed work): ``projection_iterations``
         position corrections x <- x + Z ds, then ``velocity_iterations`` velocity
         corrections z <- z + dv, with [W G^T; G 0][ds; .] = [0; -g] and
-        [W G^T; G 0][dv; .] = [0; -(G z + g_t)] (g, Z, G z + g_t fresh at each iterate).
+        [M G^T; G 0][dv; .] = [0; -(G z + g_t)] (g, Z, G z + g_t fresh at each iterate).
 
+        The velocity corrections weigh with the mass matrix M whatever W is (M None: W is
+        M): after a step the velocity residual is O(h), and its correction is a share of
+        the constraint impulse that only the mass metric gets right (docs/method.md §5).
         With projection="simplified" the matrix is factored once, with G at the predicted
-        pose x, and reused by every correction (simplified Newton, DESIGN.md §3); with
-        "newton" it is refactored with G at each position iterate and once more at the
-        projected pose for the velocities. Returns x, z, max|g| and max|G z + g_t|.
+        pose x, and reused by every correction (simplified Newton, DESIGN.md §3), unless
+        W is not M (then once more with M at the projected pose); with "newton" it is
+        refactored with G at each position iterate and once more at the projected pose for
+        the velocities. Returns x, z, max|g| and max|G z + g_t|.
         """
         simplified = self.opt.projection == "simplified"
         x = x.copy()
@@ -134,8 +138,8 @@ class ReferenceRuntime:
         pr = float(np.max(np.abs(g), initial=0.0))
         if not pr <= self.opt.projection_fail_tol:
             return x, z, pr, np.inf
-        if not simplified:
-            factor = SaddleFactor(W, G)
+        if not simplified or M is not None and M is not W:
+            factor = SaddleFactor(W if M is None else M, G)
         for _ in range(self.opt.velocity_iterations):
             dv, _ = factor.solve(np.zeros(W.shape[0]), -(G @ z + gt))
             z = z + dv
@@ -172,9 +176,9 @@ class ReferenceRuntime:
         if self.opt.static_start:
             from .statics import static_equilibrium
             x, _, _ = static_equilibrium(self, t0, x)
-        W = self.weight(t0, x, z, u, du)
+        M = self.k("dynamics", t0, x, z, u, du, self.p)[0]   # velocities: always W = M
         try:
-            z, _ = self.project_velocities(t0, x, z, u, du, W)
+            z, _ = self.project_velocities(t0, x, z, u, du, M)
         except np.linalg.LinAlgError as exc:  # e.g. a NaN parameter in M
             raise InitialConditionError(
                 f"singular matrix in the initial velocity projection ({exc})", t0, 0) from None

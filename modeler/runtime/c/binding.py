@@ -20,7 +20,7 @@ from ..options import RuntimeOptions
 from ..reference import describe_rows, with_step_size
 from ..results import LOG_FIELDS, Result, log_arrays, logged_rows
 
-RUNTIME_VERSION = 5
+RUNTIME_VERSION = 6
 _dp = ctypes.POINTER(ctypes.c_double)
 
 # status codes (modeler_runtime.h)

@@ -12,9 +12,10 @@
 
 #include "modeler_linalg.h"
 
-#define MODELER_RUNTIME_VERSION 5  /* 2: options.profile, status.timing; 3: projection_newton,
+#define MODELER_RUNTIME_VERSION 6  /* 2: options.profile, status.timing; 3: projection_newton,
                                       velocity_iterations; 4: constraints_g kernel; 5: written-out
-                                      loops in the plan */
+                                      loops in the plan; 6: velocity corrections with W = M
+                                      always */
 
 int modeler_runtime_version(void) { return MODELER_RUNTIME_VERSION; }
 
@@ -359,13 +360,13 @@ static void sz_times(const modeler_sim* s, const double* v, double* out) {
     for (k = 0; k < pl->n_sz; ++k) out[pl->sz_row[k]] += s->sz[k] * v[pl->sz_col[k]];
 }
 
-/* the projection matrix [W G^T; G 0] in s->fp (W = M or I) */
-static void assemble_projection(modeler_sim* s) {
+/* the projection matrix [W G^T; G 0] in s->fp (W = I if identity, else M) */
+static void assemble_projection(modeler_sim* s, int identity) {
     const modeler_plan* pl = s->m->plan;
     const int n_g = sp_nnz(s->sp_G);
     int k;
     for (k = 0; k < pl->proj.nnz; ++k) s->fp[k] = 0.0;
-    if (s->opt.weight_identity) {
+    if (identity) {
         for (k = 0; k < s->m->n_z; ++k) s->fp[pl->eye_proj[k]] = 1.0;
     } else {
         const int n_m = s->m->dynamics->nnz_out(0);
@@ -377,11 +378,11 @@ static void assemble_projection(modeler_sim* s) {
     }
 }
 
-/* Assemble [W G^T; G 0] with W and s->G and factor it in s->fp. Returns MODELER_OK or
- * MODELER_SINGULAR (*index: the unknown of the zero pivot). */
-static int projection_factor(modeler_sim* s, int* index) {
+/* Assemble [W G^T; G 0] with W (I if identity, else M) and s->G and factor it in s->fp.
+ * Returns MODELER_OK or MODELER_SINGULAR (*index: the unknown of the zero pivot). */
+static int projection_factor(modeler_sim* s, int identity, int* index) {
     lap(s, MODELER_T_PROJ_SOLVE);
-    assemble_projection(s);
+    assemble_projection(s, identity);
     *index = modeler_ldl_factor(&s->m->plan->proj, s->fp, s->w);
     lap(s, MODELER_T_PROJ_FACTOR);
     return *index >= 0 ? MODELER_SINGULAR : MODELER_OK;
@@ -400,8 +401,8 @@ static int projection_backsolve(modeler_sim* s) {
 }
 
 /* Factor and solve (see the two above). */
-static int projection_solve(modeler_sim* s, int* index) {
-    const int code = projection_factor(s, index);
+static int projection_solve(modeler_sim* s, int identity, int* index) {
+    const int code = projection_factor(s, identity, index);
     return code == MODELER_OK ? projection_backsolve(s) : code;
 }
 
@@ -538,7 +539,7 @@ int modeler_step(modeler_sim* s, modeler_status* st) {
     /* projection at t_new, W = M of the start of the step (still in s->M) */
     for (it = 0; it < s->opt.projection_iterations; ++it) {
         if (it == 0 || s->opt.projection_newton) {
-            code = projection_factor(s, &index);
+            code = projection_factor(s, s->opt.weight_identity, &index);
             if (code != MODELER_OK) break;
         }
         scatter(s->sp_g, s->g, s->vg, n_g);
@@ -563,7 +564,12 @@ int modeler_step(modeler_sim* s, modeler_status* st) {
                      "after %d iterations", s->pr, s->opt.projection_iterations);
             return fail(st, MODELER_PROJECTION, 1, step, t_new, -1, s->pr, what);
         }
-        if (s->opt.projection_newton) code = projection_factor(s, &index);
+        /* the velocity corrections always weigh with M: the residual a step leaves is
+         * O(h) and its correction a share of the constraint impulse, which only the mass
+         * metric gives (docs/method.md section 5) */
+        if (s->opt.projection_newton || s->opt.weight_identity) {
+            code = projection_factor(s, 0, &index);
+        }
     }
     for (it = 0; it < s->opt.velocity_iterations && code == MODELER_OK; ++it) {
         velocity_residual(s, s->zs);
@@ -619,7 +625,7 @@ static int initial_state(modeler_sim* s, double t0, const double* x0, const doub
     const modeler_model* m = s->m;
     const int n_x = m->n_x, n_z = m->n_z, n_g = m->n_g;
     double res;
-    int it, k, code = MODELER_OK, index = -1, weight_identity = s->opt.weight_identity;
+    int it, k, code = MODELER_OK, index = -1;
     memcpy(s->x, x0 ? x0 : m->x0, sizeof(double) * (size_t)n_x);
     memcpy(s->z, z0 ? z0 : m->z0, sizeof(double) * (size_t)n_z);
     normalize_quaternions(m, s->x);
@@ -633,17 +639,15 @@ static int initial_state(modeler_sim* s, double t0, const double* x0, const doub
     eval_constraints(s, t0, s->x, s->z);
     scatter(s->sp_g, s->g, s->vg, n_g);
     res = max_abs(s->vg, n_g);
-    s->opt.weight_identity = 1;
     for (it = 0; it < s->opt.initial_iterations; ++it) {
         if (res <= s->opt.initial_tol) break;
-        code = projection_solve(s, &index);
+        code = projection_solve(s, 1, &index);
         if (code != MODELER_OK) break;
         move_along(s, s->x, s->sol);
         eval_constraints(s, t0, s->x, s->z);
         scatter(s->sp_g, s->g, s->vg, n_g);
         res = max_abs(s->vg, n_g);
     }
-    s->opt.weight_identity = weight_identity;
     if (code != MODELER_OK) {  /* a failed solve leaves the declared pose */
         res = INFINITY;
         memcpy(s->x, s->xs, sizeof(double) * (size_t)n_x);
@@ -674,8 +678,8 @@ static int initial_state(modeler_sim* s, double t0, const double* x0, const doub
                  "found (max |g| = %.3g)", res);
         return fail(st, MODELER_INCONSISTENT, 0, 0, t0, -1, res, what);
     }
-    /* velocities: projection with W = M (or I) at the assembled pose */
-    if (!weight_identity) {
+    /* velocities: projection with W = M at the assembled pose (whatever the positions' W) */
+    {
         double* out[6];
         out[0] = s->M;
         out[1] = s->f;
@@ -686,7 +690,7 @@ static int initial_state(modeler_sim* s, double t0, const double* x0, const doub
         eval(s, m->dynamics, t0, s->x, s->z, out);
     }
     velocity_residual(s, s->z);
-    code = projection_solve(s, &index);
+    code = projection_solve(s, 0, &index);
     if (code == MODELER_SINGULAR) {
         return fail(st, code, 0, 0, t0, index, 0.0,
                     "singular matrix in the initial velocity projection (Singular matrix)");

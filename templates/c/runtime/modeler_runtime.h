@@ -182,7 +182,7 @@ typedef struct modeler_model {
 typedef struct modeler_options {
     double h;                    /* step [s] */
     int n_steps;                 /* number of steps */
-    int weight_identity;         /* 0: W = M, 1: W = I */
+    int weight_identity;         /* position corrections: 0 W = M, 1 W = I (velocities: M) */
     int projection_iterations;
     double projection_fail_tol;
     int initial_iterations;
