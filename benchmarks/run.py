@@ -245,6 +245,10 @@ CAMRY_VARIANTS = [("flexible, full Jacobian", {"flexible": "true"}, "full"),
                   ("rigid, full Jacobian", {"flexible": "false"}, "full")]
 
 
+#: rounds over the Camry variants in section (d) (each: REPEATS_PROFILE runs per variant)
+ROUNDS_CAMRY = 3
+
+
 def section_d(t_end: float = 2.0) -> str:
     """Camry (issue 5): RTF at h = 1 ms on the DLC in the C runtime with the breakdown.
     Builds go to the normal kernel cache (``MODELER_CACHE`` of the caller, else
@@ -256,6 +260,7 @@ def section_d(t_end: float = 2.0) -> str:
     else:
         os.environ.pop("MODELER_CACHE", None)
     try:
+        prepared = []
         for name, args, jacobian in CAMRY_VARIANTS:
             model = load_model("camry2012", {"maneuver": "dlc", **args})
             defaults = model.source_module.simulation_defaults(model.source_args)
@@ -266,9 +271,19 @@ def section_d(t_end: float = 2.0) -> str:
             # static equilibrium once (the reference algorithm on the compiled kernels),
             # then every timed run starts from it
             first = simulate(built, params, RuntimeOptions(h=H, t_end=0.01, static_start=True))
-            x0, z0 = first.x[0], first.z[0]
-            timing = profiled(built, params, t_end, x0, z0, runtime=defaults.get("runtime"))
-            meta = built.meta
+            prepared.append((name, built, t_build, params, first.x[0], first.z[0],
+                             defaults.get("runtime")))
+        # the variants' profiles in rounds, each variant once per round, the best kept:
+        # this machine has spells of a minute or so in which everything, kernels
+        # included, runs 1.3-1.6x slower; rounds spread each variant's runs over time
+        best_timing: dict[str, dict] = {}
+        for _ in range(ROUNDS_CAMRY):
+            for name, built, _, params, x0, z0, runtime in prepared:
+                timing = profiled(built, params, t_end, x0, z0, runtime=runtime)
+                if name not in best_timing or timing["step"] < best_timing[name]["step"]:
+                    best_timing[name] = timing
+        for name, built, t_build, *_ in prepared:
+            timing, meta = best_timing[name], built.meta
             dyn_ops = next(k.evaluation_ops for k in codegen.lower(built.derivation.kernel_set).kernels
                            if k.name == "dynamics")
             compile_txt = f"{built.compile_s:.0f}" if built.compiled else f"cached ({t_build:.0f})"
@@ -282,7 +297,8 @@ def section_d(t_end: float = 2.0) -> str:
             os.environ["MODELER_CACHE"] = saved
     note = (f"DLC manoeuvre (`maneuver=dlc`), from static equilibrium, {t_end:g} s at "
             "h = 1 ms; times per step from the C runtime's profile (clock_gettime around "
-            f"each phase, best of {REPEATS_PROFILE} runs); RTF = step time / h. Kernels: "
+            f"each phase, best of {ROUNDS_CAMRY} rounds over the variants of "
+            f"{REPEATS_PROFILE} runs each); RTF = step time / h. Kernels: "
             "dynamics at the start of the step (with the controllers also g_t) plus the "
             "constraints in the projection; step factor + solve: S Z, assembly, sparse LU "
             "and solve; projection: assembly and L D L^T of the projection matrix (once per "
