@@ -144,15 +144,21 @@ def force_stencil(elem: el.Element, Qh: list, Vh: list, dh_of, t, u_ns, p_ns,
         load = ca.vertcat(vec, zero) if isinstance(elem, el.AppliedForce) else ca.vertcat(zero, vec)
         return ForceStencil(ca.SX.zeros(0, 1), [load])
     if isinstance(elem, el.Tire):
-        from ..tires import tmeasy_loads
+        from ..tires import contact_kinematics, tire_core, tire_wrench
 
-        d = ca.vertcat(Qh[0], Vh[0])            # r_W_C, vec(A_WR), v_W_C, omega_W
+        # d: the five contact scalars (loaded radius and its rate, slip velocities, spin),
+        # so the law's Jacobian is 6 x 5 through them; the wrench's directions (contact
+        # frame, lever arm) depend on the wheel pose Q directly
+        kin = contact_kinematics(_r(Qh[0]), _R(Qh[0]), Vh[0][0:3], Vh[0][3:6],
+                                 prm["road_height"])
+        d = ca.vertcat(*[kin[k] for k in ("r_S", "r_S_dot", "vx", "vy", "Omega")])
         dh = dh_of(d)
         tire_prm = {k: v for k, v in prm.items() if k != "road_height"}
-        F, T, q = tmeasy_loads(dh[0:3], _R(dh), dh[12:15], dh[15:18], tire_prm,
-                               prm["road_height"])
-        keys = ("Fx", "Fy", "Fz", "sx", "sy", "penetration", "r_S", "Omega")
-        return ForceStencil(d, [ca.vertcat(F, T)], {k: q[k] for k in keys if k in q})
+        core = tire_core(dh[0], dh[1], dh[2], dh[3], dh[4], tire_prm)
+        F, T = tire_wrench(core, {**kin, "r_CP": -dh[0] * kin["e_n"]})
+        quantities = {k: core[k] for k in ("Fx", "Fy", "Fz", "sx", "sy", "penetration")}
+        quantities.update({"r_S": dh[0], "Omega": dh[4]})
+        return ForceStencil(d, [ca.vertcat(F, T)], quantities)
     if isinstance(elem, el.JointSpringDamper):
         joint = elem.joint_element
         RP = _frame(Qh[0], joint.markers[0], joint.frame_P)

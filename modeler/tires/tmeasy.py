@@ -22,7 +22,8 @@ import numpy as np
 
 __all__ = [
     "TMEASY_215_55_R17", "PARAMETER_UNITS", "PARAMETER_NAMES", "load_characteristics",
-    "combined_slip_forces", "tmeasy_loads", "tmeasy_function",
+    "combined_slip_forces", "tmeasy_loads", "tmeasy_function", "contact_kinematics",
+    "tire_core", "tire_wrench",
 ]
 
 # --------------------------------------------------------------------------------- parameters
@@ -218,6 +219,70 @@ def _trail(sy, Fz, c):
 
 
 # ------------------------------------------------------------------------------ the element
+def contact_kinematics(r_W_C, A_W_R, v_W_C, omega_W, road_height=0.0) -> dict:
+    """The wheel's contact with the flat road z = road_height (arguments as in
+    :func:`tmeasy_loads`, already of one CasADi type and shape).
+
+    Returns the contact frame e_x, e_y, e_z (world), the spin axis e_yR, the direction e_n
+    from the contact point up to the centre, r_CP (centre → contact point, world [m]) and
+    the five scalars the tire law depends on: the loaded radius r_S [m] and its rate
+    r_S_dot [m/s], the contact point's slip velocities vx, vy [m/s] of the carrier motion
+    (spin removed; Rill) and the spin Omega [rad/s]."""
+    r, A, v, w, h0 = r_W_C, A_W_R, v_W_C, omega_W, road_height
+    e_z = type(r)([0.0, 0.0, 1.0])
+    e_yR = A[:, 1]
+    # Contact frame: longitudinal e_x in the road plane and the rim plane, lateral e_y.
+    e_x = _normalise(ca.cross(e_yR, e_z))
+    e_y = ca.cross(e_z, e_x)
+    # Direction from the contact point up to the centre, in the rim plane.
+    a = ca.dot(e_z, e_yR)                      # sin(camber)
+    e_n = _normalise(e_z - a * e_yR)
+    cos_g = ca.dot(e_n, e_z)                   # cos(camber) (> 0 unless the wheel lies flat)
+    height = r[2] - h0
+    r_S = height / cos_g                       # static loaded radius: r_S (e_n·e_z) = z_C − h
+    r_CP = -r_S * e_n
+    # d/dt of r_S (exact for a unit spin axis: ė_yR = ω × e_yR, cos_g = √(1−a²))
+    a_dot = ca.dot(e_z, ca.cross(w, e_yR))
+    cos_g_dot = -a * a_dot / cos_g
+    r_S_dot = v[2] / cos_g - height * cos_g_dot / (cos_g * cos_g)
+    Omega = ca.dot(w, e_yR)
+    w_K = w - Omega * e_yR
+    v_P = v + ca.cross(w_K, r_CP)
+    return {"e_x": e_x, "e_y": e_y, "e_z": e_z, "e_yR": e_yR, "e_n": e_n, "r_CP": r_CP,
+            "r_S": r_S, "r_S_dot": r_S_dot, "vx": ca.dot(e_x, v_P), "vy": ca.dot(e_y, v_P),
+            "Omega": Omega}
+
+
+def tire_core(r_S, r_S_dot, vx, vy, Omega, prm: Mapping) -> dict:
+    """The tire law on the five contact scalars of :func:`contact_kinematics`: the vertical
+    load Fz, the slips, the combined-slip forces Fx, Fy along e_x, e_y [N], the rolling
+    resistance torque Ty about the spin axis and the self-aligning torque Tz about e_z
+    [N m], with the penetration [m], its rate [m/s] and the dynamic radius r_D [m]."""
+    p = prm
+    pen = p["r0"] - r_S
+    pen_dot = -r_S_dot
+    Fz = _smooth_max0(p["cz"] * pen + p["dz"] * pen_dot, p["eps_Fz"])
+    r_D = (2.0 * p["r0"] + r_S) / 3.0          # dynamic rolling radius (Rill's approximation)
+    den = r_D * _smooth_abs(Omega, p["omega_eps"]) + p["vN"]
+    sx = -(vx - r_D * Omega) / den
+    sy = -vy / den
+    cs = combined_slip_forces(sx, sy, Fz, p)
+    Fy = cs["Fy"]
+    return {"Fx": cs["Fx"], "Fy": Fy, "Fz": Fz, "sx": sx, "sy": sy, "sN": cs["sN"],
+            "r_D": r_D, "penetration": pen, "penetration_rate": pen_dot,
+            "Tz": -_trail(sy, Fz, cs["char"]) * Fy,
+            "Ty": -p["rr"] * r_S * Fz * ca.tanh(Omega / p["omega_rr"])}
+
+
+def tire_wrench(core: Mapping, kin: Mapping):
+    """Force F_W on the wheel and torque T_W about its centre (world) from the law's values
+    ``core`` (:func:`tire_core`) and the contact frame ``kin`` (:func:`contact_kinematics`):
+    F_W = Fx e_x + Fy e_y + Fz e_z, T_W = r_CP × F_W + Ty e_yR + Tz e_z."""
+    F_W = core["Fx"] * kin["e_x"] + core["Fy"] * kin["e_y"] + core["Fz"] * kin["e_z"]
+    T_W = ca.cross(kin["r_CP"], F_W) + core["Ty"] * kin["e_yR"] + core["Tz"] * kin["e_z"]
+    return F_W, T_W
+
+
 def tmeasy_loads(r_W_C, A_W_R, v_W_C, omega_W, prm: Mapping, road_height=0.0):
     """Tire loads on a wheel rolling on the flat road z = road_height.
 
@@ -237,7 +302,9 @@ def tmeasy_loads(r_W_C, A_W_R, v_W_C, omega_W, prm: Mapping, road_height=0.0):
         penetration [m], penetration_rate [m/s], Omega [rad/s], vx, vy [m/s], Ty, Tz [N m],
         P_x, P_y, P_z [m] contact point, sN [1] generalized slip).
 
-    All outputs are CasADi expressions of the inputs' type (SX/MX, else DM).
+    All outputs are CasADi expressions of the inputs' type (SX/MX, else DM). The loads are
+    the composition contact_kinematics → tire_core → tire_wrench, which the force element
+    differentiates through the five contact scalars (DESIGN.md §2).
     """
     r, A, v, w, h0 = _common(r_W_C, A_W_R, v_W_C, omega_W, road_height)
     r = _check_shape(r, (3, 1), "r_W_C")
@@ -245,48 +312,14 @@ def tmeasy_loads(r_W_C, A_W_R, v_W_C, omega_W, prm: Mapping, road_height=0.0):
     v = _check_shape(v, (3, 1), "v_W_C")
     w = _check_shape(w, (3, 1), "omega_W")
     p = {k: prm[k] for k in TMEASY_215_55_R17}  # KeyError names a missing parameter
-
-    e_z = type(r)([0.0, 0.0, 1.0])
-    e_yR = A[:, 1]
-    # Contact frame: longitudinal e_x in the road plane and the rim plane, lateral e_y.
-    e_x = _normalise(ca.cross(e_yR, e_z))
-    e_y = ca.cross(e_z, e_x)
-    # Direction from the contact point up to the centre, in the rim plane.
-    a = ca.dot(e_z, e_yR)                      # sin(camber)
-    e_n = _normalise(e_z - a * e_yR)
-    cos_g = ca.dot(e_n, e_z)                   # cos(camber) (> 0 unless the wheel lies flat)
-    height = r[2] - h0
-    r_S = height / cos_g                       # static loaded radius: r_S (e_n·e_z) = z_C − h
-    r_CP = -r_S * e_n
-    P = r + r_CP
-    pen = p["r0"] - r_S
-    # d/dt of the penetration (exact for a unit spin axis: ė_yR = ω × e_yR, cos_g = √(1−a²))
-    a_dot = ca.dot(e_z, ca.cross(w, e_yR))
-    cos_g_dot = -a * a_dot / cos_g
-    pen_dot = -(v[2] / cos_g - height * cos_g_dot / (cos_g * cos_g))
-    Fz = _smooth_max0(p["cz"] * pen + p["dz"] * pen_dot, p["eps_Fz"])
-
-    # Slips from the contact point velocity of the carrier motion (spin removed; Rill).
-    Omega = ca.dot(w, e_yR)
-    w_K = w - Omega * e_yR
-    v_P = v + ca.cross(w_K, r_CP)
-    vx = ca.dot(e_x, v_P)
-    vy = ca.dot(e_y, v_P)
-    r_D = (2.0 * p["r0"] + r_S) / 3.0          # dynamic rolling radius (Rill's approximation)
-    den = r_D * _smooth_abs(Omega, p["omega_eps"]) + p["vN"]
-    sx = -(vx - r_D * Omega) / den
-    sy = -vy / den
-
-    cs = combined_slip_forces(sx, sy, Fz, p)
-    Fx, Fy = cs["Fx"], cs["Fy"]
-    Tz = -_trail(sy, Fz, cs["char"]) * Fy
-    Ty = -p["rr"] * r_S * Fz * ca.tanh(Omega / p["omega_rr"])
-
-    F_W = Fx * e_x + Fy * e_y + Fz * e_z
-    T_W = ca.cross(r_CP, F_W) + Ty * e_yR + Tz * e_z
-    q = {"Fx": Fx, "Fy": Fy, "Fz": Fz, "sx": sx, "sy": sy, "sN": cs["sN"], "r_S": r_S,
-         "r_D": r_D, "penetration": pen, "penetration_rate": pen_dot, "Omega": Omega,
-         "vx": vx, "vy": vy, "Ty": Ty, "Tz": Tz, "P_x": P[0], "P_y": P[1], "P_z": P[2]}
+    kin = contact_kinematics(r, A, v, w, h0)
+    core = tire_core(kin["r_S"], kin["r_S_dot"], kin["vx"], kin["vy"], kin["Omega"], p)
+    F_W, T_W = tire_wrench(core, kin)
+    P = r + kin["r_CP"]
+    q = {k: core[k] for k in ("Fx", "Fy", "Fz", "sx", "sy", "sN", "r_D", "penetration",
+                              "penetration_rate", "Ty", "Tz")}
+    q.update({k: kin[k] for k in ("r_S", "Omega", "vx", "vy")})
+    q.update({"P_x": P[0], "P_y": P[1], "P_z": P[2]})
     return F_W, T_W, q
 
 
