@@ -351,3 +351,43 @@ def test_characteristic_is_finite_at_zero_load_and_zero_slip():
     F = ca.vertcat(out["Fx"], out["Fy"])
     J = np.array(ca.Function("j", [s], [ca.jacobian(F, s)])([0.0, 0.0]))
     assert np.all(np.isfinite(J)) and J[0, 0] > 0 and J[1, 1] > 0
+
+
+# ------------------------------------------------------------------ (9) the force element
+def test_tire_element_differentiates_through_the_contact_scalars():
+    """A free wheel with a Tire element: the generalized force equals tmeasy_loads at the
+    wheel centre, and the element's K and D (the chain rule through the five contact
+    scalars r_S, r_S', vx, vy, Omega) equal CasADi's full AD of the assembled force, at
+    rolling states with camber, slip and spin."""
+    from modeler.model import Model, box_inertia
+    from modeler.model.geometry import rotation_from_quaternion
+    from modeler.symbolic import derive, parameter_vector
+
+    m = Model("wheel")
+    wheel = m.rigid_body("wheel", 20.0, box_inertia(20.0, (0.6, 0.2, 0.6)),
+                         position=(0.0, 0.0, 0.3))
+    m.tire("tire", wheel.marker("centre", (0.0, 0.0, 0.0)), road_height=-0.01)
+    d = derive(m, "full")
+    meta, pv = d.kernel_set.meta, parameter_vector(d.kernel_set.meta)
+    rng = np.random.default_rng(5)
+    for _ in range(4):
+        x = np.zeros(meta["n_x"])
+        x[0:3] = [0.0, 0.0, 0.3 + 0.01 * rng.standard_normal()]
+        quat = np.array([1.0, 0.05 * rng.standard_normal(), 0.0, 0.05 * rng.standard_normal()])
+        x[3:7] = quat / np.linalg.norm(quat)
+        z = np.concatenate([[10.0 + rng.standard_normal(), rng.standard_normal(), 0.1],
+                            [0.3 * rng.standard_normal(), 33.0 + rng.standard_normal(), 0.2]])
+        args = [0.0, x, z, np.zeros(0), np.zeros(0), pv]
+        M, f, Z, A, K, D = [np.array(o) for o in d.function("dynamics")(*args)]
+        ref = {k: np.array(fn(*args)) for k, fn in d.reference.items()}
+        for name, mat in (("K", K), ("D", D)):
+            scale = np.abs(ref[name]).max()
+            assert np.abs(mat - ref[name]).max() <= 1e-12 * scale, name
+        R = rotation_from_quaternion(x[3:7])
+        v_W, w_W = z[0:3], R @ z[3:6]        # body-frame angular velocity to world
+        F, T, _ = tmeasy_loads(x[0:3], R, v_W, w_W, TMEASY_215_55_R17, road_height=-0.01)
+        gravity = np.array([0.0, 0.0, -9.81 * 20.0])
+        np.testing.assert_allclose(f[0:3].ravel(), np.array(F).ravel() + gravity, rtol=1e-12,
+                                   atol=1e-9)
+        np.testing.assert_allclose(R @ f[3:6].ravel() + np.cross(R @ z[3:6], R @ (M[3:6, 3:6] @ z[3:6])),
+                                   np.array(T).ravel(), rtol=1e-10, atol=1e-8)
