@@ -560,3 +560,94 @@ def test_condensed_coordinates_of_a_small_flexible_body(pinned, monkeypatch):
     loops = simulate(build(m, "c", "modal"), params, opts)  # substitution after either sweeps
     np.testing.assert_array_equal(c_res.x, loops.x)
     np.testing.assert_array_equal(c_res.z, loops.z)
+
+
+def test_written_out_products_keep_the_loops_order_of_additions(tmp_path):
+    """The written-out sums of products (K S Z, C S Z) and row products (G z) against the
+    runtime's loops, compiled side by side with the kernel flags, on random index sets and
+    values of mixed magnitudes, where any other order of the additions shows in the last
+    bits (checked: the same sums reversed differ). The models' bitwise test cannot show it
+    where the sums are exact (a planar chain's zeros)."""
+    import subprocess
+
+    from modeler.runtime.c import unrolled
+    from modeler.runtime.c.build import cflags, compiler
+    from modeler.runtime.c.plan import Products, Rows
+
+    rng = np.random.default_rng(8)
+    n_a = n_b = 64
+    triples = [(int(rng.integers(0, 12)), int(rng.integers(0, n_a)), int(rng.integers(0, n_b)))
+               for _ in range(300)]
+    pr = Products.of(triples)
+    by_row = sorted((int(rng.integers(0, 10)), k, int(rng.integers(0, n_b)))
+                    for k in range(200))
+    ptr = [0]
+    for i in range(10):
+        ptr.append(ptr[-1] + sum(1 for r, _, _ in by_row if r == i))
+    rows = Rows(ptr, [k for _, k, _ in by_row], [c for _, _, c in by_row])
+
+    def c_array(name, values):
+        return f"static const int {name}[] = {{{', '.join(map(str, values)) or '0'}}};"
+
+    reversed_pr = Products(pr.dest, pr.ptr, [p for g in range(len(pr.dest))
+                                             for p in reversed(pr.pairs[pr.ptr[g]:pr.ptr[g + 1]])])
+
+    def function(signature: str, lines: list[str]) -> str:
+        return "void " + signature + " {\n    " + "\n    ".join(lines) + "\n}\n"
+
+    products = "(const double* a, const double* b, double alpha, double* y)"
+    matvec = "(const double* nz, double alpha, const double* v, double* y)"
+    source = "\n".join([
+        c_array("dest", pr.dest), c_array("pptr", pr.ptr),
+        c_array("pairs", [v for pair in pr.pairs for v in pair]),
+        c_array("rptr", rows.ptr), c_array("rpos", rows.pos), c_array("rcol", rows.col),
+        function("written" + products, unrolled.products_body(pr)),
+        function("written_reversed" + products, unrolled.products_body(reversed_pr)),
+        # the runtime's loops (modeler_runtime.c: add_products, rows_matvec_add)
+        function("loop" + products, [
+            "int g, t;",
+            f"for (g = 0; g < {len(pr.dest)}; ++g) {{",
+            "    double acc = 0.0;",
+            "    for (t = pptr[g]; t < pptr[g + 1]; ++t) acc += a[pairs[2 * t]] * b[pairs[2 * t + 1]];",
+            "    y[dest[g]] += alpha * acc;",
+            "}"]),
+        function("matvec_written" + matvec, unrolled.matvec_body(rows)),
+        function("matvec_loop" + matvec, [
+            "int i, p;",
+            f"for (i = 0; i < {len(rows.ptr) - 1}; ++i) {{",
+            "    const int end = rptr[i + 1];",
+            "    double a0 = 0.0, a1 = 0.0, a2 = 0.0, a3 = 0.0;",
+            "    for (p = rptr[i]; p + 4 <= end; p += 4) {",
+            "        a0 += nz[rpos[p]] * v[rcol[p]];",
+            "        a1 += nz[rpos[p + 1]] * v[rcol[p + 1]];",
+            "        a2 += nz[rpos[p + 2]] * v[rcol[p + 2]];",
+            "        a3 += nz[rpos[p + 3]] * v[rcol[p + 3]];",
+            "    }",
+            "    for (; p < end; ++p) a0 += nz[rpos[p]] * v[rcol[p]];",
+            "    y[i] += alpha * ((a0 + a1) + (a2 + a3));",
+            "}"]),
+    ])
+    src, lib = tmp_path / "products.c", tmp_path / "libproducts.so"
+    src.write_text(source)
+    subprocess.run([compiler(), *cflags(), "-shared", str(src), "-o", str(lib)], check=True)
+    so = ctypes.CDLL(str(lib))
+    dp, alpha = ctypes.POINTER(ctypes.c_double), ctypes.c_double(-0.37)
+
+    def add_products(name, a, b, n):
+        y = np.ones(n)
+        getattr(so, name)(a.ctypes.data_as(dp), b.ctypes.data_as(dp), alpha, y.ctypes.data_as(dp))
+        return y
+
+    def matvec_add(name, nz, v, n):
+        y = np.ones(n)
+        getattr(so, name)(nz.ctypes.data_as(dp), alpha, v.ctypes.data_as(dp), y.ctypes.data_as(dp))
+        return y
+
+    a = rng.standard_normal(n_a) * 10.0 ** rng.integers(-8, 8, n_a)
+    b = rng.standard_normal(n_b) * 10.0 ** rng.integers(-8, 8, n_b)
+    out = {name: add_products(name, a, b, 12) for name in ("written", "written_reversed", "loop")}
+    np.testing.assert_array_equal(out["written"], out["loop"])
+    assert not np.array_equal(out["written_reversed"], out["loop"])      # the order matters here
+    nz = rng.standard_normal(200) * 10.0 ** rng.integers(-8, 8, 200)
+    np.testing.assert_array_equal(matvec_add("matvec_written", nz, b, 10),
+                                  matvec_add("matvec_loop", nz, b, 10))
