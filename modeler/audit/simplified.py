@@ -117,12 +117,12 @@ def converged_implicit_euler(rt, t, x, z, u, du, max_iter: int = 60):
     return x1, z1, it, last
 
 
-def project(rt, t_new, x, z, W):
+def project(rt, t_new, x, z, M):
     """The runtime's projection after a step (as in simulate_reference)."""
     x = x.copy()
     normalize_quaternions(x, rt.quats)
     u, du = rt.inputs(t_new)
-    x, z, _, _ = rt.project(t_new, x, z, u, du, W)
+    x, z, _, _ = rt.project(t_new, x, z, u, du, M)
     return x, z
 
 
@@ -136,7 +136,7 @@ def one_step_errors(kernels_full, kernels_simpl, p, states, h_values) -> list[di
             rt_f = ReferenceRuntime(kernels_full, p, ropt)
             rt_s = ReferenceRuntime(kernels_simpl, p, ropt)
             try:
-                M = rt_f.weight(st.t, st.x, st.z, st.u, st.du)
+                M = rt_f.mass_matrix(st.t, st.x, st.z, st.u, st.du)
                 xc, zc, iters, last = converged_implicit_euler(rt_f, st.t, st.x, st.z, st.u,
                                                                st.du)
                 xc, zc = project(rt_f, st.t + h, xc, zc, M)

@@ -86,9 +86,7 @@ class ReferenceRuntime:
         g, G, gt, Z = self.k("constraints", t, x, z, u, du, self.p)
         return np.atleast_1d(g), np.reshape(G, (self.n_g, self.meta["n_z"])), np.atleast_1d(gt), Z
 
-    def weight(self, t, x, z, u, du) -> np.ndarray:
-        if self.opt.projection_weight == "identity":
-            return np.eye(self.meta["n_z"])
+    def mass_matrix(self, t, x, z, u, du) -> np.ndarray:
         return self.k("dynamics", t, x, z, u, du, self.p)[0]
 
     # ------------------------------------------------------------------ projection
@@ -109,22 +107,25 @@ class ReferenceRuntime:
             res = float(np.max(np.abs(g), initial=0.0))
         return x, res
 
-    def project(self, t, x, z, u, du, W, M=None) -> tuple[np.ndarray, np.ndarray, float, float]:
+    def project(self, t, x, z, u, du, M) -> tuple[np.ndarray, np.ndarray, float, float]:
         """The projection after a step at time t (fixed work): ``projection_iterations``
         position corrections x <- x + Z ds, then ``velocity_iterations`` velocity
         corrections z <- z + dv, with [W G^T; G 0][ds; .] = [0; -g] and
-        [M G^T; G 0][dv; .] = [0; -(G z + g_t)] (g, Z, G z + g_t fresh at each iterate).
+        [M G^T; G 0][dv; .] = [0; -(G z + g_t)] (g, Z, G z + g_t fresh at each iterate);
+        M: the mass matrix of the start of the step, W = M or I (projection_weight).
 
-        The velocity corrections weigh with the mass matrix M whatever W is (M None: W is
-        M): after a step the velocity residual is O(h), and its correction is a share of
-        the constraint impulse that only the mass metric gets right (docs/method.md §5).
-        With projection="simplified" the matrix is factored once, with G at the predicted
-        pose x, and reused by every correction (simplified Newton, DESIGN.md §3), unless
-        W is not M (then once more with M at the projected pose); with "newton" it is
+        The velocity corrections weigh with M whatever W is: after a step the velocity
+        residual is O(h), and its correction is a share of the constraint impulse that only
+        the mass metric gets right (docs/method.md §5). With projection="simplified" the
+        matrix is factored once, with G at the predicted pose x, and reused by every
+        correction (simplified Newton, DESIGN.md §3), unless W = I (then once more with M
+        at the projected pose); with "newton" it is
         refactored with G at each position iterate and once more at the projected pose for
         the velocities. Returns x, z, max|g| and max|G z + g_t|.
         """
         simplified = self.opt.projection == "simplified"
+        identity = self.opt.projection_weight == "identity"
+        W = np.eye(len(z)) if identity else M
         x = x.copy()
         g, G, _, Zc = self.constraints(t, x, z, u, du)
         factor = None
@@ -138,8 +139,8 @@ class ReferenceRuntime:
         pr = float(np.max(np.abs(g), initial=0.0))
         if not pr <= self.opt.projection_fail_tol:
             return x, z, pr, np.inf
-        if not simplified or M is not None and M is not W:
-            factor = SaddleFactor(W if M is None else M, G)
+        if not simplified or identity:
+            factor = SaddleFactor(M, G)
         for _ in range(self.opt.velocity_iterations):
             dv, _ = factor.solve(np.zeros(W.shape[0]), -(G @ z + gt))
             z = z + dv
@@ -176,7 +177,7 @@ class ReferenceRuntime:
         if self.opt.static_start:
             from .statics import static_equilibrium
             x, _, _ = static_equilibrium(self, t0, x)
-        M = self.k("dynamics", t0, x, z, u, du, self.p)[0]   # velocities: always W = M
+        M = self.mass_matrix(t0, x, z, u, du)      # velocities: always W = M
         try:
             z, _ = self.project_velocities(t0, x, z, u, du, M)
         except np.linalg.LinAlgError as exc:  # e.g. a NaN parameter in M

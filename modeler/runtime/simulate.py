@@ -57,8 +57,7 @@ def simulate_reference(kernels, params: np.ndarray, options: RuntimeOptions,
             x_new, z_new, lam, M = rt.step(t, x, z, u, du)
             rt.commit_controllers()
             u, du = rt.inputs(t_new)
-            W = M if options.projection_weight == "mass" else np.eye(meta["n_z"])
-            x_new, z_new, pr, vr = rt.project(t_new, x_new, z_new, u, du, W, M)
+            x_new, z_new, pr, vr = rt.project(t_new, x_new, z_new, u, du, M)
             if not pr <= options.projection_fail_tol:
                 raise SimulationError(f"position projection did not converge: max |g| = "
                                       f"{pr:.3g} after {options.projection_iterations} "
