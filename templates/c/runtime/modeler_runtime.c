@@ -141,6 +141,18 @@ static void eval(const modeler_sim* s, const modeler_kernel* k, double t, const 
     k->eval(arg, res, s->kw);
 }
 
+/* M, f, Z, A, K, D at (t, x, z) */
+static void eval_dynamics(const modeler_sim* s, double t, const double* x, const double* z) {
+    double* res[6];
+    res[0] = s->M;
+    res[1] = s->f;
+    res[2] = s->Z;
+    res[3] = s->A;
+    res[4] = s->K;
+    res[5] = s->D;
+    eval(s, s->m->dynamics, t, x, z, res);
+}
+
 static void eval_constraints(const modeler_sim* s, double t, const double* x, const double* z) {
     double* res[4];
     res[0] = s->g;
@@ -471,7 +483,7 @@ int modeler_step(modeler_sim* s, modeler_status* st) {
     const double h = s->opt.h;
     const int n_x = m->n_x, n_z = m->n_z, n_g = m->n_g, step = s->n + 1;
     const double t = s->t, t_new = step * h;
-    double* res[6];
+    double* res[1];
     int code = MODELER_OK, index, it, k;
     double t_start = 0.0;
     const int gz_current = s->constraints_current;
@@ -481,13 +493,7 @@ int modeler_step(modeler_sim* s, modeler_status* st) {
         update_controllers(s);
         lap(s, MODELER_T_CONTROLLERS);
     }
-    res[0] = s->M;
-    res[1] = s->f;
-    res[2] = s->Z;
-    res[3] = s->A;
-    res[4] = s->K;
-    res[5] = s->D;
-    eval(s, m->dynamics, t, s->x, s->z, res);
+    eval_dynamics(s, t, s->x, s->z);
     /* g, G, g_t, Z at (t, x) are still those of the last projection (or the initial
      * conditions); the controllers change only the rates du of their outputs here (the
      * values follow at the end of the step), so only g_t is new */
@@ -510,13 +516,13 @@ int modeler_step(modeler_sim* s, modeler_status* st) {
     assemble_step(s, gz_current);
     lap(s, MODELER_T_ASSEMBLY);
     /* B = G + h C S Z: G itself unless the velocity constraint is linearised */
-    index = modeler_lu_factor(&s->m->plan->step, s->fs, s->w, !s->opt.velocity_linearised);
+    index = modeler_lu_factor(&m->plan->step, s->fs, s->w, !s->opt.velocity_linearised);
     lap(s, MODELER_T_FACTOR);
     if (index >= 0) {
         return fail(st, MODELER_SINGULAR, 1, step, t_new, index, 0.0,
                     "singular matrix in the step (Singular matrix)");
     }
-    modeler_lu_solve(&s->m->plan->step, s->fs, s->rhs, s->sol, s->ly);
+    modeler_lu_solve(&m->plan->step, s->fs, s->rhs, s->sol, s->ly);
     if (!all_finite(s->sol, n_z + n_g)) {
         return fail(st, MODELER_NONFINITE_SOLUTION, 1, step, t_new, -1, 0.0,
                     "singular matrix in the step (non-finite solution)");
@@ -679,16 +685,7 @@ static int initial_state(modeler_sim* s, double t0, const double* x0, const doub
         return fail(st, MODELER_INCONSISTENT, 0, 0, t0, -1, res, what);
     }
     /* velocities: projection with W = M at the assembled pose (whatever the positions' W) */
-    {
-        double* out[6];
-        out[0] = s->M;
-        out[1] = s->f;
-        out[2] = s->Z;
-        out[3] = s->A;
-        out[4] = s->K;
-        out[5] = s->D;
-        eval(s, m->dynamics, t0, s->x, s->z, out);
-    }
+    eval_dynamics(s, t0, s->x, s->z);
     velocity_residual(s, s->z);
     code = projection_solve(s, 0, &index);
     if (code == MODELER_SINGULAR) {

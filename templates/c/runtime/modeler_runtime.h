@@ -95,7 +95,7 @@ typedef struct modeler_factor_plan {
     const int* cond_rows;
     const int* cond_s;
     /* the two triangular sweeps of a solve written out for this pattern (modeler/runtime/
-     * c/sweeps.py; step: a full right-hand side, projection: zero in the velocity rows), or
+     * c/unrolled.py; step: a full right-hand side, projection: zero in the velocity rows), or
      * NULL for the loops; (v, b, x, y) as the solve's (val, b, x, y) */
     void (*sweeps)(const double* v, const double* b, double* x, double* y);
 } modeler_factor_plan;
