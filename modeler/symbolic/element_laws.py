@@ -155,7 +155,7 @@ def force_stencil(elem: el.Element, Qh: list, Vh: list, dh_of, t, u_ns, p_ns,
         dh = dh_of(d)
         tire_prm = {k: v for k, v in prm.items() if k != "road_height"}
         core = tire_core(dh[0], dh[1], dh[2], dh[3], dh[4], tire_prm)
-        F, T = tire_wrench(core, {**kin, "r_CP": -dh[0] * kin["e_n"]})
+        F, T = tire_wrench(core, kin)
         quantities = {k: core[k] for k in ("Fx", "Fy", "Fz", "sx", "sy", "penetration")}
         quantities.update({"r_S": dh[0], "Omega": dh[4]})
         return ForceStencil(d, [ca.vertcat(F, T)], quantities)
