@@ -649,5 +649,12 @@ def test_written_out_products_keep_the_loops_order_of_additions(tmp_path):
     np.testing.assert_array_equal(out["written"], out["loop"])
     assert not np.array_equal(out["written_reversed"], out["loop"])      # the order matters here
     nz = rng.standard_normal(200) * 10.0 ** rng.integers(-8, 8, 200)
-    np.testing.assert_array_equal(matvec_add("matvec_written", nz, b, 10),
-                                  matvec_add("matvec_loop", nz, b, 10))
+    loop = matvec_add("matvec_loop", nz, b, 10)
+    np.testing.assert_array_equal(matvec_add("matvec_written", nz, b, 10), loop)
+    chained = np.ones(10)            # one chain per row instead of four partial sums
+    for i in range(10):
+        acc = 0.0
+        for p in range(rows.ptr[i], rows.ptr[i + 1]):
+            acc += nz[rows.pos[p]] * b[rows.col[p]]
+        chained[i] += alpha.value * acc
+    assert not np.array_equal(chained, loop)                           # the order matters here

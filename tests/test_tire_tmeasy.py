@@ -354,11 +354,11 @@ def test_characteristic_is_finite_at_zero_load_and_zero_slip():
 
 
 # ------------------------------------------------------------------ (9) the force element
-def test_tire_element_differentiates_through_the_contact_scalars():
+def test_tire_element_loads_and_jacobians_equal_tmeasy_and_full_ad():
     """A free wheel with a Tire element: the generalized force equals tmeasy_loads at the
-    wheel centre, and the element's K and D (the chain rule through the five contact
-    scalars r_S, r_S', vx, vy, Omega) equal CasADi's full AD of the assembled force, at
-    rolling states with camber, slip and spin."""
+    wheel centre plus gravity and the gyroscopic term, and the element's K and D (the chain
+    rule through the five contact scalars r_S, r_S', vx, vy, Omega) equal CasADi's full AD
+    of the assembled force, at loaded rolling states with camber, slip and spin."""
     from modeler.model import Model, box_inertia
     from modeler.model.geometry import rotation_from_quaternion
     from modeler.symbolic import derive, parameter_vector
@@ -386,6 +386,7 @@ def test_tire_element_differentiates_through_the_contact_scalars():
         R = rotation_from_quaternion(x[3:7])
         v_W, w_W = z[0:3], R @ z[3:6]        # body-frame angular velocity to world
         F, T, _ = tmeasy_loads(x[0:3], R, v_W, w_W, TMEASY_215_55_R17, road_height=-0.01)
+        assert float(F[2]) > 3e3 and abs(float(F[1])) > 10.0    # loaded and slipping
         gravity = np.array([0.0, 0.0, -9.81 * 20.0])
         np.testing.assert_allclose(f[0:3].ravel(), np.array(F).ravel() + gravity, rtol=1e-12,
                                    atol=1e-9)
