@@ -409,6 +409,46 @@ def test_plan_keeps_the_cheaper_of_the_two_orders():
     assert max(plan.step.perm[:n_z]) >= n_z       # the step interleaves constraint rows
 
 
+def test_a_leaf_bodys_joint_rows_are_pivoted_after_its_own_coordinates():
+    """On the rigid Camry each wheel is touched by its hub alone and the engine by the torque
+    rod alone: those rows may be pivoted once the leaf's own coordinates are eliminated,
+    before the carrier's (or the car body's). The plan takes that order where it is
+    cheaper: the hub rows come between their wheel and their carrier, and both
+    factorisations need fewer multiply-adds than with the strict rule (every coordinate of
+    a row eliminated first). The runtime's results with this order are checked against
+    the NumPy reference by the C = NumPy tests of the Camry and the chain."""
+    from modeler.codegen import lower
+    from modeler.runtime.c import plan as P
+    from modeler.runtime.c.glue import patterns_of_ir
+    from modeler.symbolic import derive
+
+    derivation = derive(load_model("camry2012", {"flexible": "false"}), "modal")
+    meta = derivation.kernel_set.meta
+    patterns = patterns_of_ir(lower(derivation.kernel_set))
+    n_z = meta["n_z"]
+    body = {b["name"]: b for b in meta["bodies"]}
+    element = {c["name"]: c for c in meta["constraints"]}
+    leaves = P.leaf_constraints(meta)
+    expected = [(f"hub_{c}", f"wheel_{c}") for c in ("fl", "fr", "rl", "rr")]
+    expected.append(("torque_rod", "engine"))
+    want = sorted(([n_z + r for r in range(*element[e]["rows"])], list(range(*body[b]["z"])))
+                  for e, b in expected)
+    assert sorted(leaves) == want
+
+    plan = P.make_plan(meta, patterns)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(P, "leaf_constraints", lambda meta: [])
+        strict = P.make_plan(meta, patterns)
+    assert plan.step.update_flops < 0.75 * strict.step.update_flops
+    assert plan.proj.update_flops < strict.proj.update_flops
+    rank = {v: k for k, v in enumerate(plan.step.perm)}
+    for corner in ("fl", "fr", "rl", "rr"):
+        hub = [rank[n_z + r] for r in range(*element[f"hub_{corner}"]["rows"])]
+        wheel = [rank[j] for j in range(*body[f"wheel_{corner}"]["z"])]
+        carrier = [rank[j] for j in range(*body[f"carrier_{corner}"]["z"])]
+        assert max(wheel) < min(hub) and max(hub) < max(carrier)
+
+
 def test_symmetric_factor_plan_solves_the_projection_matrix():
     """The plan's L D L^T updates (upper parts only, L from the U rows), replayed in NumPy
     on a random symmetric matrix with the chain's projection pattern, then the plan's

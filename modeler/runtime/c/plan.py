@@ -366,7 +366,8 @@ def factor_cost_ns(f: Factor) -> float:
 
 
 def order_and_fill(n: int, n_z: int, entries: set[tuple[int, int]],
-                   zero_top: bool = False, symmetric: bool = False) -> Factor:
+                   zero_top: bool = False, symmetric: bool = False,
+                   leaves: list[tuple[list[int], list[int]]] | tuple = ()) -> Factor:
     """The elimination order and fill pattern of an n x n saddle matrix.
 
     Unknowns < n_z are velocity coordinates, the rest constraint rows. Two candidate orders:
@@ -381,6 +382,19 @@ def order_and_fill(n: int, n_z: int, entries: set[tuple[int, int]],
     (its values, not only its pattern), factor it as L D L^T. Condensable velocity
     coordinates (:class:`Condensed`) are taken out first; the orders are those of the rest,
     whose constraint rows of a group then form a dense block.
+
+    ``leaves`` (rows, coordinates): constraint rows that may also become eligible once the
+    given velocity coordinates are all eliminated — those of a body that no other
+    constraint touches (a wheel on its hub). Then the rows' pivot block is
+    -G_b S_b^-1 G_b^T (plus the same kind of terms of bodies eliminated before), with G_b
+    the rows' columns of that body alone: nonsingular when S_b is (as the strict rule
+    needs too) and G_b has full row rank, which a joint's equations have on either body
+    when they have it at all (they depend on the relative pose of the joint's two markers,
+    which one body moving alone spans), and no other row is pivoted on that body's
+    account. Eliminating the rows adds
+    G_c^T (G_b S_b^-1 G_b^T)^-1 G_c to the other body's block (the leaf's inertia carried
+    by the joint), so that body's later pivots keep their sign. With leaves, the
+    constrained minimum-degree order with them is a third candidate.
     """
     groups = _condensable(n_z, entries)
     condensed = {j for cols, _ in groups for j in cols}
@@ -392,12 +406,18 @@ def order_and_fill(n: int, n_z: int, entries: set[tuple[int, int]],
     n, n_z = len(keep), n_z - len(condensed)
     order = _min_degree(n, n_z, reduced)
     candidates = [order, [v for v in order if v < n_z] + [v for v in order if v >= n_z]]
+    leaves_reduced = [([index[r] for r in rows], [index[c] for c in coords if c in index])
+                      for rows, coords in leaves]
+    if leaves_reduced:
+        candidates.append(_min_degree(n, n_z, reduced, leaves_reduced))
     factors = [_fill(n, reduced, o, n_z if zero_top else 0, symmetric) for o in candidates]
     return _with_condensed(min(factors, key=factor_cost_ns), keep, groups)
 
 
-def _min_degree(n: int, n_z: int, entries: set[tuple[int, int]]) -> list[int]:
-    """Constrained minimum-degree order (see :func:`order_and_fill`)."""
+def _min_degree(n: int, n_z: int, entries: set[tuple[int, int]],
+                leaves: list[tuple[list[int], list[int]]] | tuple = ()) -> list[int]:
+    """Constrained minimum-degree order (see :func:`order_and_fill`; ``leaves`` in the
+    reduced indices)."""
     adj: list[set[int]] = [set() for _ in range(n)]
     for i, j in entries:
         if i != j:
@@ -405,10 +425,20 @@ def _min_degree(n: int, n_z: int, entries: set[tuple[int, int]]) -> list[int]:
             adj[j].add(i)
     waiting = [sum(1 for j in adj[i] if j < n_z) if i >= n_z else 0 for i in range(n)]
     touches = [[c for c in adj[i] if c >= n_z] for i in range(n_z)]
+    # a leaf's rows wait on its body's coordinates alone, too
+    leaf_waiting = [len(coords) for _, coords in leaves]
+    leaf_of_coord: dict[int, list[int]] = {}
+    for k, (_, coords) in enumerate(leaves):
+        for c in coords:
+            leaf_of_coord.setdefault(c, []).append(k)
+    for k, (rows, _) in enumerate(leaves):
+        if leaf_waiting[k] == 0:
+            for r in rows:
+                waiting[r] = 0
     alive = [True] * n
     order: list[int] = []
     for _ in range(n):
-        best = min((len(adj[i]), i) for i in range(n) if alive[i] and waiting[i] == 0)[1]
+        best = min((len(adj[i]), i) for i in range(n) if alive[i] and waiting[i] <= 0)[1]
         nbrs = sorted(adj[best])
         order.append(best)
         alive[best] = False
@@ -418,6 +448,11 @@ def _min_degree(n: int, n_z: int, entries: set[tuple[int, int]]) -> list[int]:
         if best < n_z:
             for c in touches[best]:
                 waiting[c] -= 1
+            for k in leaf_of_coord.get(best, ()):
+                leaf_waiting[k] -= 1
+                if leaf_waiting[k] == 0:
+                    for r in leaves[k][0]:
+                        waiting[r] = 0
     return order
 
 
@@ -456,6 +491,26 @@ def _fill(n: int, entries: set[tuple[int, int]], order: list[int], n_zero: int,
             position[(order[k], order[col[p]])] = p
     return Factor(n, order, rowptr, col, diag, flops, position, n_zero=n_zero,
                   symmetric=symmetric)
+
+
+def leaf_constraints(meta: dict) -> list[tuple[list[int], list[int]]]:
+    """(rows, coordinates) for :func:`order_and_fill`'s leaves: each body that exactly one
+    constraint element touches, with that element's rows (unknown indices n_z + row) and
+    the body's velocity coordinates; a body with more coordinates than rows only."""
+    n_z = meta["n_z"]
+    bodies = {b["name"]: b for b in meta.get("bodies", ())}
+    touching: dict[str, list[dict]] = {}
+    for c in meta.get("constraints", ()):
+        for name in dict.fromkeys(c.get("bodies", ())):
+            if name in bodies:
+                touching.setdefault(name, []).append(c)
+    leaves = []
+    for name, (c,) in ((n, cs) for n, cs in touching.items() if len(cs) == 1):
+        z0, z1 = bodies[name]["z"]
+        r0, r1 = c["rows"]
+        if 0 < r1 - r0 <= z1 - z0:
+            leaves.append(([n_z + r for r in range(r0, r1)], list(range(z0, z1))))
+    return leaves
 
 
 def make_plan(meta: dict, sparsity: dict[str, dict[str, Pattern]]) -> Plan:
@@ -509,11 +564,13 @@ def make_plan(meta: dict, sparsity: dict[str, dict[str, Pattern]]) -> Plan:
     step_entries |= set(M.entries()) | set(D.entries())
     step_entries |= {(i, sz_col[s]) for i, _, s in ksz} | {(i, sz_col[s]) for i, _, s in csz}
     step_entries |= {(n_z + i, j) for i, j in g_entries} | {(j, n_z + i) for i, j in g_entries}
-    step = order_and_fill(n_z + n_g, n_z, step_entries)
+    leaves = leaf_constraints(meta)
+    step = order_and_fill(n_z + n_g, n_z, step_entries, leaves=leaves)
 
     proj_entries = {(i, i) for i in range(n_z)} | set(M.entries())
     proj_entries |= {(n_z + i, j) for i, j in g_entries} | {(j, n_z + i) for i, j in g_entries}
-    proj = order_and_fill(n_z + n_g, n_z, proj_entries, zero_top=True, symmetric=True)
+    proj = order_and_fill(n_z + n_g, n_z, proj_entries, zero_top=True, symmetric=True,
+                          leaves=leaves)
 
     def products(prod: list[tuple[int, int, int]], f: Factor) -> Products:
         return Products.of([(f.pos(i, sz_col[s]), k, s) for i, k, s in prod])
