@@ -339,6 +339,27 @@ def test_kernels_split_into_parts_give_the_same_trajectory(built, monkeypatch):
     assert np.array_equal(a.x, b.x) and np.array_equal(a.z, b.z)
 
 
+def test_kernels_in_files_of_their_own_give_the_same_trajectory(monkeypatch):
+    """OWN_FILE_INSTRUCTIONS: a long kernel's evaluation code compiles in a translation
+    unit of its own; the trajectory is the same to the last bit as with one kernels.c. The
+    shipped Camry has its nodal dynamics core and constraints_jac_x so (its golden files),
+    which the Camry's C = NumPy tests run."""
+    import modeler.codegen.backends.c.printer as printer
+    name = "double_pendulum"
+    plain = build(load_model(name), "c")
+    assert not any(p.name.startswith(f"{name}_kernels_") for p in plain.directory.iterdir())
+    monkeypatch.setattr(printer, "OWN_FILE_INSTRUCTIONS", 50)
+    own = build(load_model(name), "c")
+    files = sorted(p.name for p in own.directory.iterdir() if p.name.startswith(f"{name}_kernels_"))
+    assert f"{name}_kernels_dynamics.c" in files and f"{name}_kernels_constraints.c" in files
+    params, options = parameter_vector(own.meta), RuntimeOptions(h=1e-3, t_end=0.3)
+    a, b = simulate(own, params, options), simulate(plain, params, options)
+    assert np.array_equal(a.x, b.x) and np.array_equal(a.z, b.z)
+    camry = Path(__file__).parents[1] / "generated" / "camry2012" / "c"
+    assert "int camry2012_dynamics_core(" in (camry / "camry2012_kernels_dynamics.c").read_text()
+    assert (camry / "camry2012_kernels_constraints_jac_x.c").is_file()
+
+
 def test_profile_reports_the_phases_of_a_step(built):
     from modeler.runtime.c.binding import TIMERS, simulate_c
     c_built = built["chain"][0]

@@ -27,6 +27,7 @@ from modeler.codegen.text import pack
 HEADER_TEMPLATE = "c/kernels.h.jinja"
 SOURCE_TEMPLATE = "c/kernels.c.jinja"
 PART_TEMPLATE = "c/kernels_part.c.jinja"
+FILE_TEMPLATE = "c/kernel_file.c.jinja"
 
 #: A kernel with more instructions than this is split into parts of about this size, each
 #: a function in a translation unit of its own (``<model>_kernels_<kernel>_<k>.c``), so the
@@ -35,6 +36,15 @@ PART_TEMPLATE = "c/kernels_part.c.jinja"
 #: CPU time unsplit and 153 s in 77 parts of 8000 instructions (chain N=20: 13 s vs 20 s in
 #: parts of 12000), so on 2 cores the wall time is about the same. Kept for many-core hosts.
 PART_INSTRUCTIONS: int | None = None
+
+#: A kernel whose evaluation code (a nodal kernel's core) has more instructions than this
+#: gets a translation unit of its own (``<model>_kernels_<kernel>.c``), compiled in
+#: parallel with the rest: the compile of one such function grows faster than its length
+#: (register allocation), so the flexible Camry's kernels.c took 24.9 s, of which the
+#: dynamics core 16.5 s and constraints_jac_x 8.5 s; in three files on 2 cores the build
+#: waits for the largest (benchmarks/README.md, eighth round). The function keeps its
+#: code; only its linkage changes (a nodal core is no longer static).
+OWN_FILE_INSTRUCTIONS = 20000
 
 #: Functions of at most this many instructions read their input and output pointers into
 #: locals once (``a1 = arg[1]``, ``r0 = res[0]``). Without strict aliasing (gcc -O1) a
@@ -112,6 +122,11 @@ def render(model: ModelIR) -> dict[str, str]:
         for part in k["parts"]:
             files[part["file"]] = render_template(PART_TEMPLATE, prefix, prefix=prefix, kernel=k["name"],
                                                   symbol=k["symbol"], part=part)
+        if k["file"]:
+            files[k["file"]] = render_template(
+                FILE_TEMPLATE, prefix, prefix=prefix, kernel=k["name"],
+                function=k["symbol"] + ("_core" if k["core_body"] else ""),
+                body=k["core_body"] or k["body"], nodal=bool(k["core_body"]))
     from modeler.runtime.c.glue import RUNTIME_KERNELS, render_glue
 
     if set(RUNTIME_KERNELS) <= {k.name for k in model.kernels}:
@@ -145,7 +160,7 @@ def _kernel(prefix: str, kernel: KernelIR) -> dict[str, Any]:
     """Template context of one kernel."""
     symbol = f"{prefix}_{kernel.name}"
     parts = _parts(prefix, kernel)
-    return {
+    context = {
         "name": kernel.name,
         "symbol": symbol,
         "n_ops": kernel.evaluation_ops,
@@ -165,6 +180,10 @@ def _kernel(prefix: str, kernel: KernelIR) -> dict[str, Any]:
         "arrays": [],
         **(_nodal(prefix, symbol, kernel) if kernel.nodal is not None else {}),
     }
+    evaluated = kernel.core() if kernel.nodal is not None else kernel
+    own = not parts and len(evaluated.instructions) > OWN_FILE_INSTRUCTIONS
+    context["file"] = f"{prefix}_kernels_{kernel.name}.c" if own else None
+    return context
 
 
 #: Vector width (doubles) of the nodal form's axpys: rows padded to a multiple of it.
