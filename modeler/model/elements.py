@@ -27,6 +27,11 @@ class Element:
     name: str
     markers: tuple[MarkerRef, ...]
     params: dict[str, Parameter] = field(default_factory=dict)
+    #: force elements: leave the element's loads out of the step Jacobian (K, D) of the
+    #: approximate variants "simplified" and "modal" (treated explicitly in the step; the
+    #: "full" Jacobian keeps them). For elements soft at the step size: h sqrt(k/m) and
+    #: h c/m well below 2 for the bodies they connect (docs/method.md section 3).
+    explicit: bool = False
 
     kind: ClassVar[str] = "element"
     is_constraint: ClassVar[bool] = False

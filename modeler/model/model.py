@@ -256,12 +256,14 @@ class Model:
 
     # ------------------------------------------------------------ force elements
     def spring_damper(self, name: str, P, Q, stiffness: Value, damping: Value = 0.0,
-                      free_length: Value | None = None, preload: Value = 0.0) -> el.SpringDamper:
+                      free_length: Value | None = None, preload: Value = 0.0,
+                      explicit: bool = False) -> el.SpringDamper:
         """Linear spring-damper between P and Q; ``free_length`` defaults to the design
-        distance [m]; tension = k (L - L0) + c L' + preload [N]."""
+        distance [m]; tension = k (L - L0) + c L' + preload [N]. ``explicit``: left out of
+        the approximate step Jacobians (:attr:`Element.explicit`)."""
         if free_length is None:
             free_length = _design_distance(P, Q)
-        elem = el.SpringDamper(name, (P, Q))
+        elem = el.SpringDamper(name, (P, Q), explicit=explicit)
         for fname, value, unit in (("stiffness", stiffness, "N/m"), ("damping", damping, "N s/m"),
                                    ("free_length", free_length, "m"), ("preload", preload, "N")):
             elem.params[fname] = self._param(name, fname, value, unit)
@@ -276,11 +278,14 @@ class Model:
         return self._add(elem)
 
     def bushing(self, name: str, P, Q, stiffness, damping=(0.0, 0.0, 0.0), axes=None,
-                rotational_stiffness=None, rotational_damping=None) -> el.Bushing:
+                rotational_stiffness=None, rotational_damping=None,
+                explicit: bool = False) -> el.Bushing:
         """3-D linear bushing; ``axes`` is the bushing frame in world axes (design pose),
         default the world axes. Stiffness [N/m] and damping [N s/m] per bushing axis;
-        optional rotational stiffness [N m/rad] and damping [N m s/rad]."""
-        elem = el.Bushing(name, (P, Q), rotational=rotational_stiffness is not None)
+        optional rotational stiffness [N m/rad] and damping [N m s/rad]. ``explicit``: left
+        out of the approximate step Jacobians (:attr:`Element.explicit`)."""
+        elem = el.Bushing(name, (P, Q), rotational=rotational_stiffness is not None,
+                          explicit=explicit)
         elem.axes_W = np.eye(3) if axes is None else np.asarray(axes, dtype=float)
         groups = [("k", stiffness, "N/m"), ("c", damping, "N s/m")]
         if elem.rotational:

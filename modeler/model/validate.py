@@ -74,6 +74,11 @@ def _element_problems(model, elem: el.Element) -> list[Problem]:
     out = []
     if not _NAME.match(elem.name):
         out.append(Problem(elem.name, "name", "expected an identifier (letters, digits, _)"))
+    if not isinstance(elem.explicit, bool):
+        out.append(Problem(elem.name, "explicit", f"expected True or False, got {elem.explicit!r}"))
+    elif elem.explicit and elem.is_constraint:
+        out.append(Problem(elem.name, "explicit", "only force elements can be left out of the "
+                           "step Jacobian; a constraint is always in it"))
     resolved = []
     for i, ref in enumerate(elem.markers):
         field = ["P", "Q"][i] if len(elem.markers) <= 2 else f"markers[{i}]"

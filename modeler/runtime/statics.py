@@ -2,7 +2,10 @@
 
 Newton-type iteration on the positions (x <- x + Z ds) and multipliers with the structured
 stiffness K Z; the constraint-curvature term d(G^T lambda)/dx is not in the kernels, so the
-iteration converges linearly where constraint forces turn with the geometry. A small
+iteration converges linearly where constraint forces turn with the geometry. Where the step
+Jacobian leaves explicit force elements out (``meta["forces"][k]["explicit"]``), K lacks
+their stiffness, and the iteration takes -d f/d s by central differences of f along the
+columns of Z instead (2 n_z evaluations of the dynamics kernel per iteration). A small
 Levenberg-Marquardt term (mu W) makes directions without stiffness (a free rolling wheel,
 a free-floating body) take minimal steps instead of making the matrix singular.
 """
@@ -24,6 +27,7 @@ def static_equilibrium(rt, t0: float, x: np.ndarray, max_iterations: int = 200,
     """
     meta = rt.meta
     n_z = meta["n_z"]
+    explicit = any(f.get("explicit") for f in meta.get("forces", ()))
     z = np.zeros(n_z)
     u, du = rt.inputs(t0)
     lam = np.zeros(meta["n_g"])
@@ -38,7 +42,7 @@ def static_equilibrium(rt, t0: float, x: np.ndarray, max_iterations: int = 200,
                   float(np.max(np.abs(g), initial=0.0)))
         if res <= tol:
             return x, lam, res
-        stiffness = -K @ Z
+        stiffness = -(K @ Z if not explicit else _stiffness_by_differences(rt, t0, x, z, u, du, Z))
         mu = regularisation * max(1.0, float(np.max(np.abs(np.diag(stiffness)))))
         ds, dlam = saddle_solve(stiffness + mu * np.diag(np.diag(M)), G, r_force, -g, Gt=G)
         # linearised: -K Z ds + G^T dlam = f - G^T lam,  G ds = -g
@@ -47,3 +51,17 @@ def static_equilibrium(rt, t0: float, x: np.ndarray, max_iterations: int = 200,
         lam = lam + dlam
     raise InitialConditionError(f"static equilibrium not found after {max_iterations} "
                                 f"iterations (residual {res:.3g})", t0, 0)
+
+
+def _stiffness_by_differences(rt, t0, x, z, u, du, Z, step: float = 1e-6):
+    """d f / d s along x = x + Z s (s: the velocity coordinates' displacements) by central
+    differences, the quaternions renormalised after each displacement."""
+    cols = []
+    for j in range(Z.shape[1]):
+        fs = []
+        for sign in (1.0, -1.0):
+            xj = x + sign * step * Z[:, j]
+            normalize_quaternions(xj, rt.quats)
+            fs.append(rt.k("dynamics", t0, xj, z, u, du, rt.p)[1])
+        cols.append((fs[0] - fs[1]) / (2.0 * step))
+    return np.column_stack(cols)

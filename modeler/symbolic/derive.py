@@ -194,7 +194,9 @@ def model_meta(model, layout: Layout, eq: Equations, jacobian: str) -> dict:
                              for v in c.states.values()],
         "outputs": [{"name": o.name, "unit": o.unit} for o in model.outputs.values()],
         "constraints": eq.constraint_rows,
-        "forces": [{"name": e.name, "kind": e.kind} for e in model.forces],
+        "forces": [{"name": e.name, "kind": e.kind,
+                    **({"explicit": True} if e.explicit and jacobian != "full" else {})}
+                   for e in model.forces],
     }
 
 

@@ -177,7 +177,11 @@ def model(flexible: bool = True, maneuver: str = "dlc", calibrate: bool = False,
                           velocity=start)
     for name, (point, k) in vd.ENGINE_MOUNTS.items():
         c = tuple(vd.MOUNT_LOSS_FACTOR * ki / (2 * np.pi * vd.MOUNT_FREQUENCY) for ki in k)
-        m.bushing(name, engine.marker_at(name, point), body_point(name), stiffness=k, damping=c)
+        # explicit in the step: the engine's modes on its mounts stay below ~100 rad/s
+        # (h omega < 0.1 at h = 1 ms), and they barely touch the handling (docs/camry.md,
+        # "Step Jacobian")
+        m.bushing(name, engine.marker_at(name, point), body_point(name), stiffness=k, damping=c,
+                  explicit=True)
     m.connection_rod("torque_rod", engine.marker_at("torque_rod", vd.TORQUE_ROD["engine"]),
                      body_point("torque_rod"))
 

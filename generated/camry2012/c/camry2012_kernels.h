@@ -62,7 +62,7 @@ int camry2012_inputs_nnz_out(int i);
 int camry2012_inputs_n_w(void);
 int camry2012_inputs_n_ops(void);
 
-/* Kernel dynamics: 36917 operations; outputs M (100x100, 178 nnz), f (100x1, 100 nnz), Z (110x100, 190 nnz), A (110x110, 120 nnz), K (100x110, 856 nnz), D (100x100, 752 nnz). */
+/* Kernel dynamics: 26346 operations; outputs M (100x100, 178 nnz), f (100x1, 100 nnz), Z (110x100, 190 nnz), A (110x110, 120 nnz), K (100x110, 730 nnz), D (100x100, 644 nnz). */
 int camry2012_dynamics(const double** arg, double** res, double* w);
 int camry2012_dynamics_n_in(void);
 int camry2012_dynamics_n_out(void);
