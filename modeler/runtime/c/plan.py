@@ -496,7 +496,7 @@ def _fill(n: int, entries: set[tuple[int, int]], order: list[int], n_zero: int,
 def leaf_constraints(meta: dict) -> list[tuple[list[int], list[int]]]:
     """(rows, coordinates) for :func:`order_and_fill`'s leaves: each body that exactly one
     constraint element touches, with that element's rows (unknown indices n_z + row) and
-    the body's velocity coordinates; a body with more coordinates than rows only."""
+    the body's velocity coordinates, where the rows are no more than the coordinates."""
     n_z = meta["n_z"]
     bodies = {b["name"]: b for b in meta.get("bodies", ())}
     touching: dict[str, list[dict]] = {}
