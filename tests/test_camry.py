@@ -43,6 +43,9 @@ def test_structure_and_given_data(flexible):
     kinds = [c["kind"] for c in info["constraints"]]
     assert kinds.count("connection_rod") == 13 and kinds.count("point_on_axis") == 4
     assert kinds.count("revolute") == 4
+    # the engine mounts, soft at h = 1 ms, are explicit in the step (docs/camry.md)
+    assert [f["name"] for f in info["forces"] if f["explicit"]] == [
+        "engine_mount_right", "engine_mount_left", "engine_mount_rear"]
 
 
 @pytest.mark.parametrize("flexible", ["false", "true"])

@@ -30,7 +30,7 @@ def describe(model) -> dict:
         "n_x": n_x, "n_z": n_z, "constraints": cons, "n_constraints": len(cons),
         "n_constraint_equations": n_g, "dof": n_z - n_g,
         "n_elastic": sum(b["n_elastic"] for b in bodies),
-        "forces": [{"name": f.name, "kind": f.kind} for f in model.forces],
+        "forces": [{"name": f.name, "kind": f.kind, "explicit": f.explicit} for f in model.forces],
         "parameters": len(model.parameters), "inputs": list(model.inputs),
         "outputs": list(model.outputs),
     }
@@ -56,7 +56,8 @@ def run(args) -> int:
     if d["forces"]:
         print("\nforce elements")
         for f in d["forces"]:
-            print(f"  {f['name']:<20} {f['kind']}")
+            note = "   explicit in the step (simplified, modal Jacobians)" if f["explicit"] else ""
+            print(f"  {f['name']:<20} {f['kind']:<16}{note}".rstrip())
     print(f"\ndegrees of freedom: n_z - equations = {d['n_z']} - "
           f"{d['n_constraint_equations']} = {d['dof']} (if the constraints are independent)")
     return 0
