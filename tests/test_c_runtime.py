@@ -360,6 +360,32 @@ def test_kernels_in_files_of_their_own_give_the_same_trajectory(monkeypatch):
     assert (camry / "camry2012_kernels_constraints_jac_x.c").is_file()
 
 
+def test_small_dense_solve_fast_path_is_the_general_elimination(built):
+    """modeler_dense_solve (the blocks of S Z) inlines its elimination for r = 4, c = 3 (a
+    quaternion's block): the same operations, so its result equals, to the last bit, the
+    general loops solving the three columns one at a time (c = 1), pivoting included (a
+    random matrix, not diagonally dominant), and numpy.linalg.solve to round-off."""
+    lib = ctypes.CDLL(str(built["double_pendulum"][0].library))
+    solve = lib.modeler_dense_solve
+    solve.argtypes = [ctypes.c_int, ctypes.c_int, ctypes.POINTER(ctypes.c_double),
+                      ctypes.POINTER(ctypes.c_double)]
+    solve.restype = ctypes.c_int
+    ptr = lambda v: v.ctypes.data_as(ctypes.POINTER(ctypes.c_double))   # noqa: E731
+    rng = np.random.default_rng(11)
+    for _ in range(20):
+        A = rng.standard_normal((4, 4))
+        B = rng.standard_normal((4, 3))
+        a, b = A.T.copy(), B.T.copy()                       # column-major, as the runtime
+        assert solve(4, 3, ptr(a), ptr(b)) == 0
+        cols = []
+        for j in range(3):
+            aj, bj = A.T.copy(), B[:, j].copy()
+            assert solve(4, 1, ptr(aj), ptr(bj)) == 0
+            cols.append(bj)
+        assert np.array_equal(b, np.array(cols))
+        np.testing.assert_allclose(b.T, np.linalg.solve(A, B), rtol=1e-10, atol=1e-12)
+
+
 def test_profile_reports_the_phases_of_a_step(built):
     from modeler.runtime.c.binding import TIMERS, simulate_c
     c_built = built["chain"][0]
