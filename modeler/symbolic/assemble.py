@@ -91,8 +91,13 @@ class NodalForm:
 #: element→elastic couplings are treated explicitly). Any of them keeps linearly implicit
 #: Euler first order (a W-method); they differ in stability and cost.
 JACOBIANS = ("full", "simplified", "modal")
-#: In "simplified" and "modal" the loads of force elements declared ``explicit`` (soft at
-#: the step size) enter f only, not K and D.
+
+
+def leaves_out(elem: el.Element, jacobian: str) -> bool:
+    """Whether the step Jacobian ``jacobian`` leaves ``elem``'s loads out of K and D: an
+    element declared ``explicit`` (soft at the step size) in the approximate variants
+    "simplified" and "modal"; "full" has every element."""
+    return elem.explicit and jacobian != "full"
 
 
 def frame_part(S: ca.SX, n: int, columns: bool = True) -> ca.SX:
@@ -250,7 +255,7 @@ class Assembler:
                 self._f_nodal.append((bi.body.name, mi.nodal, at_node))
             else:
                 self.f[bi.z_slice] += mi.contract_W(loads[i])
-            if self.leaves_out(elem):
+            if leaves_out(elem, self.jacobian):
                 continue      # explicit in the step: its loads, not their derivatives
             self._marker_loads[id(mi.marker)] = self._marker_loads.get(id(mi.marker), 0) + loads[i]
             Wi = sens[i][0]
@@ -273,11 +278,6 @@ class Assembler:
                     D_ij = WiT(JLd[i] @ dd_dz[j])
                 self.K[bi.z_slice, bj.x_slice] += K_ij
                 self.D[bi.z_slice, bj.z_slice] += D_ij
-
-    def leaves_out(self, elem: el.Element) -> bool:
-        """Whether the step Jacobian leaves ``elem``'s loads out (an explicit element in an
-        approximate variant; the "full" Jacobian has every element)."""
-        return elem.explicit and self.jacobian != "full"
 
     def _frame_only(self, mk: MarkerKinematics) -> bool:
         """Whether the step Jacobian sees this marker through its body's reference frame

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from .assemble import Assembler, Equations, Symbols, full_ad
+from .assemble import Assembler, Equations, Symbols, full_ad, leaves_out
 from .kernelset import KERNEL_ARGS, NODAL_ARGS, KernelSet, NodalKernel
 from .layout import Layout
 from .namespaces import Namespace
@@ -195,7 +195,7 @@ def model_meta(model, layout: Layout, eq: Equations, jacobian: str) -> dict:
         "outputs": [{"name": o.name, "unit": o.unit} for o in model.outputs.values()],
         "constraints": eq.constraint_rows,
         "forces": [{"name": e.name, "kind": e.kind,
-                    **({"explicit": True} if e.explicit and jacobian != "full" else {})}
+                    **({"explicit": True} if leaves_out(e, jacobian) else {})}
                    for e in model.forces],
     }
 

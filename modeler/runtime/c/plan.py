@@ -423,22 +423,25 @@ def _min_degree(n: int, n_z: int, entries: set[tuple[int, int]],
         if i != j:
             adj[i].add(j)
             adj[j].add(i)
+    # a row is eligible once no velocity coordinate it touches is left (waiting = 0), or,
+    # for a leaf's rows, once none of the leaf's own coordinates is left
     waiting = [sum(1 for j in adj[i] if j < n_z) if i >= n_z else 0 for i in range(n)]
     touches = [[c for c in adj[i] if c >= n_z] for i in range(n_z)]
-    # a leaf's rows wait on its body's coordinates alone, too
     leaf_waiting = [len(coords) for _, coords in leaves]
     leaf_of_coord: dict[int, list[int]] = {}
     for k, (_, coords) in enumerate(leaves):
         for c in coords:
             leaf_of_coord.setdefault(c, []).append(k)
+    freed = [False] * n
     for k, (rows, _) in enumerate(leaves):
         if leaf_waiting[k] == 0:
             for r in rows:
-                waiting[r] = 0
+                freed[r] = True
     alive = [True] * n
     order: list[int] = []
     for _ in range(n):
-        best = min((len(adj[i]), i) for i in range(n) if alive[i] and waiting[i] <= 0)[1]
+        best = min((len(adj[i]), i) for i in range(n)
+                   if alive[i] and (waiting[i] == 0 or freed[i]))[1]
         nbrs = sorted(adj[best])
         order.append(best)
         alive[best] = False
@@ -452,7 +455,7 @@ def _min_degree(n: int, n_z: int, entries: set[tuple[int, int]],
                 leaf_waiting[k] -= 1
                 if leaf_waiting[k] == 0:
                     for r in leaves[k][0]:
-                        waiting[r] = 0
+                        freed[r] = True
     return order
 
 
