@@ -44,38 +44,57 @@ def built(variant: str, backend: str = "c"):
     return _BUILT[variant, backend]
 
 
-def run(variant: str, maneuver: str, t_end: float | None = None):
+def run(variant: str, maneuver: str, t_end: float | None = None, **options):
+    """A manoeuvre with the model's runtime defaults (as `modeler simulate` runs it), some
+    of them overridden by ``options``."""
     b = built(variant)
     params = parameter_vector(b.meta, {"maneuver_id": camry.MANEUVER_IDS[maneuver]})
     t_end = t_end or mv.MANEUVERS[maneuver].duration
-    runtime = camry.simulation_defaults({})["runtime"]     # as `modeler simulate` runs it
+    runtime = {**camry.simulation_defaults({})["runtime"], **options}
     res = simulate(b, params, RuntimeOptions(h=1e-3, t_end=t_end, static_start=True, **runtime))
     return res, report.summarize(res, maneuver)
 
 
 @pytest.mark.parametrize("variant", ["rigid", "flexible", "modal"])
 def test_maneuvers(variant):
-    """The manoeuvre figures, and the model's runtime defaults (two velocity corrections)
-    leave the constraint residuals at round-off in every step: as the runtime logs them,
-    and recomputed by CasADi from every 100th logged state (the rows of the driven tie
-    rods left out: the controllers' rack values are not logged)."""
+    """The manoeuvre figures, and what the model's runtime defaults (one position and two
+    velocity corrections) leave of the constraints in every step: velocities at round-off,
+    positions below 1e-11 m (a Newton step leaves a residual quadratic in the step's drift;
+    5.2e-12 m at worst, on the DLC), as the runtime logs them and recomputed by CasADi from
+    every 100th logged state (the rows of the driven tie rods left out: the controllers'
+    rack values are not logged)."""
     res_straight, straight = run(variant, "straight")
     assert straight["speed_error_kmh"] < 0.5
     res_dlc, dlc = run(variant, "dlc")
     assert dlc["cones_hit"] == 0 and dlc["passed"], dlc
     res_step, step = run(variant, "step_steer")
     for res, maneuver in ((res_straight, "straight"), (res_dlc, "dlc"), (res_step, "step_steer")):
-        assert res.position_residual.max() < 1e-13 and res.velocity_residual.max() < 1e-13
+        assert res.position_residual.max() < 1e-11 and res.velocity_residual.max() < 1e-13
         params = parameter_vector(built(variant).meta,
                                   {"maneuver_id": camry.MANEUVER_IDS[maneuver]})
         worst_g, worst_v = worst_residuals(built(variant), params, res, every=100)
-        assert worst_g < 1e-13 and worst_v < 1e-12, (maneuver, worst_g, worst_v)
+        assert worst_g < 1e-11 and worst_v < 1e-12, (maneuver, worst_g, worst_v)
     # a passenger car at 80 km/h: yaw-rate gain 0.1-0.4 1/s per rad of steering-wheel
     # angle, ISO 7401 response time 0.08-0.4 s, steady lateral acceleration ~4 m/s^2
     assert 0.1 < step["yaw_rate_gain"] < 0.4, step
     assert 0.08 < step["yaw_rate_response_time_s"] < 0.4, step
     assert 3.5 < step["steady_lateral_acceleration"] < 4.5, step
     print(variant, straight, dlc, step)
+
+
+def test_one_position_correction_gives_the_path_of_two():
+    """The model's one position correction per step against the runtime's default two,
+    which leave max |g| at round-off (7e-14 m): over the whole DLC the path and the strut
+    forces are the same to far below anything the method resolves (its own change from
+    h = 1 to 0.5 ms: 5.6 mm, 25-60 N)."""
+    assert camry.simulation_defaults({})["runtime"]["projection_iterations"] == 1
+    one, _ = run("modal", "dlc")
+    two, _ = run("modal", "dlc", projection_iterations=2)
+    assert two.position_residual.max() < 1e-13 < one.position_residual.max()
+    for column in ("car_body.rx", "car_body.ry", "car_body.rz"):
+        assert np.max(np.abs(one.column(column) - two.column(column))) < 1e-9, column
+    for c in camry.CORNERS:
+        assert np.max(np.abs(one.column(f"strut_force_{c}") - two.column(f"strut_force_{c}"))) < 1e-6
 
 
 def test_flexible_rigid_simplified_and_modal_on_the_dlc():

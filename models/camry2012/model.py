@@ -49,14 +49,17 @@ def simulation_defaults(args: dict) -> dict:
     trajectory within 0.03 mm of the full Jacobian's at about a fifth of the cost per step
     (docs/camry.md, benchmarks/results/bench.md). The rigid variant keeps the full
     Jacobian (for rigid bodies "modal" would only drop the wheels' gyroscopic terms).
-    Two velocity corrections per step instead of the runtime's three: they leave
-    max |G z + g_t| below 5e-14 m/s on every manoeuvre and variant (measured;
-    tests/test_camry_maneuvers.py asserts < 1e-13)."""
+    One position and two velocity corrections per step instead of the runtime's two and
+    three (2.1 us less per step): the position correction is a Newton step from the
+    predicted pose, so what it leaves is quadratic in the step's drift, max |g| <= 5.2e-12 m
+    on every manoeuvre and variant (the runtime's default leaves 7e-14), and a second one
+    changes the DLC's path by 5e-12 m; the two velocity corrections leave max |G z + g_t|
+    below 5e-14 m/s (measured; tests/test_camry_maneuvers.py asserts both)."""
     name = args.get("maneuver", "dlc")
     jacobian = "modal" if args.get("flexible", True) else "full"
     return {"static_start": True, "t_end": mv.MANEUVERS[name].duration, "jacobian": jacobian,
             "parameters": {"maneuver_id": float(MANEUVER_IDS[name])},
-            "runtime": {"velocity_iterations": 2}}
+            "runtime": {"velocity_iterations": 2, "projection_iterations": 1}}
 
 
 def summarize(result, args: dict) -> dict:
