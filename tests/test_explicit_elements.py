@@ -89,3 +89,25 @@ def test_explicit_is_checked():
     found = {(p.element, p.field): p.message for p in info.value.problems}
     assert "expected True or False" in found[("strut", "explicit")]
     assert "a constraint is always in it" in found[("tie_rod", "explicit")]
+
+
+def test_every_force_constructor_takes_explicit():
+    """``explicit=`` on force_law, joint_spring_damper and tire, as on spring_damper and
+    bushing, lands in the element and in the derivation's meta."""
+    from modeler.model import Model
+
+    m = Model("explicit_keywords")
+    body = m.rigid_body("body", 10.0, np.eye(3), position=(0.0, 0.0, 1.0))
+    wheel = m.rigid_body("wheel", 5.0, np.diag([0.4, 0.6, 0.4]), position=(0.0, 0.5, 1.0))
+    m.revolute("hub", wheel.marker("hub"), body.marker_at("hub", (0.0, 0.5, 1.0)), axis=(0, 1, 0))
+    m.force_law("law", (body.marker("top"), m.ground.marker_at("top", (0.0, 0.0, 2.0))),
+                law=lambda L, Ld, p: 100.0 * L, explicit=True)
+    m.joint_spring_damper("hub_spring", "hub", stiffness=10.0, explicit=True)
+    m.tire("tire", wheel.marker("centre"), explicit=True)
+    m.spring_damper("spring", body.marker("bottom"), m.ground.marker_at("bottom", (0, 0, 0)),
+                    stiffness=1e3)
+    m.validate()
+    assert [e.explicit for e in m.elements if not e.is_constraint] == [True, True, True, False]
+    for jacobian, left_out in (("simplified", {"law", "hub_spring", "tire"}), ("full", set())):
+        meta = derive(m, jacobian=jacobian).kernel_set.meta
+        assert {f["name"] for f in meta["forces"] if f.get("explicit")} == left_out

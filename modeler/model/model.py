@@ -270,9 +270,11 @@ class Model:
         return self._add(elem)
 
     def force_law(self, name: str, between, law: Callable[..., Any],
-                  parameters: dict[str, Value] | None = None) -> el.ForceLaw:
-        """Point-to-point element with a user law ``law(L, Ld, p) -> tension`` [N]."""
-        elem = el.ForceLaw(name, tuple(between), law=law)
+                  parameters: dict[str, Value] | None = None,
+                  explicit: bool = False) -> el.ForceLaw:
+        """Point-to-point element with a user law ``law(L, Ld, p) -> tension`` [N];
+        ``explicit`` as for :meth:`spring_damper`."""
+        elem = el.ForceLaw(name, tuple(between), law=law, explicit=explicit)
         for fname, value in (parameters or {}).items():
             elem.params[fname] = self._param(name, fname, value)
         return self._add(elem)
@@ -315,11 +317,12 @@ class Model:
 
     def joint_spring_damper(self, name: str, joint: str, stiffness: Value = 0.0,
                             damping: Value = 0.0, angle0: Value = 0.0,
-                            preload: Value = 0.0) -> el.JointSpringDamper:
+                            preload: Value = 0.0, explicit: bool = False) -> el.JointSpringDamper:
         """Torsional spring-damper about revolute ``joint``'s axis: torque
         -(k (phi - angle0) + c phi' + preload) [N m] on the body of the joint's first
-        marker, phi [rad] its rotation relative to the second (0 at the design pose)."""
-        elem = el.JointSpringDamper(name, (), joint=joint)
+        marker, phi [rad] its rotation relative to the second (0 at the design pose);
+        ``explicit`` as for :meth:`spring_damper`."""
+        elem = el.JointSpringDamper(name, (), joint=joint, explicit=explicit)
         for fname, value, unit in (("stiffness", stiffness, "N m/rad"),
                                    ("damping", damping, "N m s/rad"), ("angle0", angle0, "rad"),
                                    ("preload", preload, "N m")):
@@ -327,13 +330,15 @@ class Model:
         return self._add(elem)
 
     def tire(self, name: str, wheel_centre, parameters: dict[str, Value] | None = None,
-             road_height: Value = 0.0) -> el.Tire:
+             road_height: Value = 0.0, explicit: bool = False) -> el.Tire:
         """A TMeasy tire on the wheel-centre marker (its y axis is the spin axis) running on
         the road plane z = road_height [m]. ``parameters`` override the 215/55 R17 defaults
-        of :data:`modeler.tires.TMEASY_215_55_R17` by key."""
+        of :data:`modeler.tires.TMEASY_215_55_R17` by key. ``explicit`` as for
+        :meth:`spring_damper` (rarely right for a tire: its slip damping is stiff at low
+        speed)."""
         from ..tires import PARAMETER_UNITS, TMEASY_215_55_R17
 
-        elem = el.Tire(name, (wheel_centre,))
+        elem = el.Tire(name, (wheel_centre,), explicit=explicit)
         values = dict(TMEASY_215_55_R17)
         for key, value in (parameters or {}).items():
             if key not in values:
