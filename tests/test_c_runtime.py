@@ -360,6 +360,32 @@ def test_kernels_in_files_of_their_own_give_the_same_trajectory(monkeypatch):
     assert (camry / "camry2012_kernels_constraints_jac_x.c").is_file()
 
 
+def test_cold_kernels_compile_at_their_own_flags_with_the_same_arithmetic(tmp_path, monkeypatch):
+    """COLD_KERNELS (constraints_jac_x, only velocity_constraint="linearised" calls it) in a
+    file of their own compile with COLD_CFLAGS (-O0: a quicker first build) and nothing
+    else does (a flag only that set has breaks that file alone); the linearised trajectory
+    is the same to the last bit as with the kernel optimised in kernels.c."""
+    import modeler.codegen.backends.c.printer as printer
+    from modeler.runtime.c import build as B
+
+    monkeypatch.setenv("MODELER_CACHE", str(tmp_path / "cache"))
+    monkeypatch.delenv("MODELER_CFLAGS", raising=False)
+    name = "double_pendulum"
+    plain = build(load_model(name), "c")
+    monkeypatch.setattr(printer, "OWN_FILE_INSTRUCTIONS", 50)
+    monkeypatch.setattr(B, "COLD_CFLAGS", ("-O0", "-fno-such-cold-flag"))
+    with pytest.raises(CompileError) as exc:
+        build(load_model(name), "c")
+    failed = [line for line in str(exc.value).splitlines() if line.startswith("compilation failed")]
+    assert len(failed) == 1 and f"{name}_kernels_constraints_jac_x.c" in failed[0]
+    monkeypatch.setattr(B, "COLD_CFLAGS", ("-O0",))
+    own = build(load_model(name), "c")
+    params = parameter_vector(own.meta)
+    options = RuntimeOptions(h=1e-3, t_end=0.3, velocity_constraint="linearised")
+    a, b = simulate(own, params, options), simulate(plain, params, options)
+    assert np.array_equal(a.x, b.x) and np.array_equal(a.z, b.z)
+
+
 def test_small_dense_solve_fast_path_is_the_general_elimination(built):
     """modeler_dense_solve (the blocks of S Z) inlines its elimination for r = 4, c = 3 (a
     quaternion's block): the same operations, so its result equals, to the last bit, the

@@ -4,7 +4,8 @@ Compiler: ``$CC`` (default ``cc``, else ``gcc``). Flags: ``$MODELER_CFLAGS`` (sp
 shell word list) replaces the optimisation flags :data:`DEFAULT_CFLAGS` of the generated
 sources (:data:`LARGE_CFLAGS` for those above :data:`LARGE_SOURCE_BYTES`),
 ``$MODELER_RUNTIME_CFLAGS`` those of the shared runtime (:data:`DEFAULT_RUNTIME_CFLAGS`: it
-is small, so it gets -O3, whose vectoriser the sparse LU needs); ``-std=c99 -fPIC`` and,
+is small, so it gets -O3, whose vectoriser the sparse LU needs), :data:`COLD_CFLAGS` the
+files of kernels only non-default options call; ``-std=c99 -fPIC`` and,
 for the link, ``-shared ... -lm`` are always added.
 ``-std=c99`` also keeps GCC from contracting a*b+c into FMAs, so results stay close to
 NumPy's. The sources (the kernels may be split into several files) compile in parallel.
@@ -57,6 +58,13 @@ LARGE_CFLAGS: tuple[str, ...] = ("-O1", "-march=native")
 #: N=20 the step factorisation takes ~25 % less time than at -O1 (benchmarks/README.md).
 DEFAULT_RUNTIME_CFLAGS: tuple[str, ...] = ("-O3", "-march=native")
 BASE_FLAGS: tuple[str, ...] = ("-std=c99", "-fPIC")
+#: Kernels only a non-default runtime option calls (constraints_jac_x: the C term of
+#: velocity_constraint="linearised"). In a file of their own (large kernels) they get
+#: :data:`COLD_CFLAGS` unless MODELER_CFLAGS is set: the flexible Camry's constraints_jac_x
+#: compiles in 0.95 s instead of 4.8 s, the largest share of its first build after the
+#: dynamics kernel (the same arithmetic: -O0 reorders nothing either).
+COLD_KERNELS: tuple[str, ...] = ("constraints_jac_x",)
+COLD_CFLAGS: tuple[str, ...] = ("-O0",)
 
 
 @dataclass(frozen=True)
@@ -76,12 +84,21 @@ def compiler() -> str:
     return "cc" if shutil.which("cc") else "gcc"
 
 
-def cflags(size: int = 0) -> tuple[str, ...]:
-    """Flags of a generated source of ``size`` bytes."""
+def cflags(size: int = 0, cold: bool = False) -> tuple[str, ...]:
+    """Flags of a generated source of ``size`` bytes (``cold``: a file of
+    :data:`COLD_KERNELS`)."""
     env = os.environ.get("MODELER_CFLAGS")
     if env is not None:
         return BASE_FLAGS + tuple(shlex.split(env))
+    if cold:
+        return BASE_FLAGS + COLD_CFLAGS
     return BASE_FLAGS + (LARGE_CFLAGS if size > LARGE_SOURCE_BYTES else DEFAULT_CFLAGS)
+
+
+def is_cold(file_name: str, model_name: str) -> bool:
+    """Is ``file_name`` the own file of one of :data:`COLD_KERNELS` (printer naming:
+    ``<model>_kernels_<kernel>.c``)?"""
+    return file_name in {f"{model_name}_kernels_{k}.c" for k in COLD_KERNELS}
 
 
 def runtime_cflags() -> tuple[str, ...]:
@@ -170,7 +187,7 @@ def build_library(directory: Path, model_name: str, files: dict[str, str]) -> Li
     """The shared library of ``model_name`` whose generated ``files`` are in ``directory``."""
     cc, flags, rt_flags = compiler(), cflags(), runtime_cflags()
     key = build_key(files, cc, flags + ("--large",) + cflags(LARGE_SOURCE_BYTES + 1)
-                    + ("--runtime",) + rt_flags)
+                    + ("--cold",) + cflags(cold=True) + ("--runtime",) + rt_flags)
     lib = Path(directory) / f"lib{model_name}_{key[:16]}.so"
     if lib.is_file():
         log.info("C library of %s cached: %s", model_name, lib)
@@ -186,7 +203,8 @@ def build_library(directory: Path, model_name: str, files: dict[str, str]) -> Li
         # largest first, so the long compiles start early on the cores
         sources.sort(key=lambda s: -len(files[s.name]))
         objects = [tmp / (s.stem + ".o") for s in sources + rt_sources]
-        _run_all([[cc, *(rt_flags if s in rt_sources else cflags(len(files[s.name]))),
+        _run_all([[cc, *(rt_flags if s in rt_sources
+                         else cflags(len(files[s.name]), is_cold(s.name, model_name))),
                    *include, "-c", str(s), "-o", str(o)]
                   for s, o in zip(sources + rt_sources, objects)])
         out = tmp / lib.name
