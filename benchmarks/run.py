@@ -295,6 +295,7 @@ def section_d(t_end: float = 2.0) -> str:
             os.environ.pop("MODELER_CACHE", None)
         else:
             os.environ["MODELER_CACHE"] = saved
+    runtime_opts = RuntimeOptions(**(prepared[-1][-1] or {}))
     note = (f"DLC manoeuvre (`maneuver=dlc`), from static equilibrium, {t_end:g} s at "
             "h = 1 ms; times per step from the C runtime's profile (clock_gettime around "
             f"each phase, best of {ROUNDS_CAMRY} rounds over the variants of "
@@ -302,8 +303,9 @@ def section_d(t_end: float = 2.0) -> str:
             "dynamics at the start of the step (with the controllers also g_t) plus the "
             "constraints in the projection; step factor + solve: S Z, assembly, sparse LU "
             "and solve; projection: assembly and L D L^T of the projection matrix (once per "
-            "step) and its "
-            "2 position and 2 velocity solves (the model's runtime defaults). Compile [s]: "
+            f"step) and its {runtime_opts.projection_iterations} position and "
+            f"{runtime_opts.velocity_iterations} velocity solves (the model's runtime "
+            "defaults). Compile [s]: "
             "this run's compile, or 'cached' with the build time of the cached library.")
     return table(["variant", "n_z", "n_g", "dynamics ops", "compile [s]", "RTF", *BREAKDOWN],
                  rows) + "\n\n" + note
