@@ -50,7 +50,7 @@ def simulation_defaults(args: dict) -> dict:
     (docs/camry.md, benchmarks/results/bench.md). The rigid variant keeps the full
     Jacobian (for rigid bodies "modal" would only drop the wheels' gyroscopic terms).
     One position and two velocity corrections per step instead of the runtime's two and
-    three (2.1 us less per step): the position correction is a Newton step from the
+    three (1.5-2 us less per step): the position correction is a Newton step from the
     predicted pose, so what it leaves is quadratic in the step's drift, max |g| <= 5.2e-12 m
     on every manoeuvre and variant (the runtime's default leaves 7e-14), and a second one
     changes the DLC's path by 5e-12 m; the two velocity corrections leave max |G z + g_t|
