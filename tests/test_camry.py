@@ -70,3 +70,56 @@ def test_static_equilibrium(flexible):
     for corner in ("fl", "fr", "rl", "rr"):
         force = y[names.index(f"strut_force_{corner}")]
         assert force == pytest.approx(-camry.STRUT_PRELOAD[corner], rel=0.02)
+
+
+def test_wheel_alignment_in_the_design_pose():
+    """The published alignment (CAMRY.md) on the declared pose's wheel frames: camber, the
+    wheel plane's inclination to the vertical (the spin axis's elevation; < 0: the top
+    inboard), front 0 deg 40', rear 1 deg 10'; toe, the angle of the wheel plane's trace on
+    the road to the x axis (> 0: the front inboard), half the rear's 0 deg 13' total, the
+    fronts straight. The hub joints turn about the spin axes."""
+    m = load_model("camry2012", {})
+    expected = {"f": (40 / 60, 0.0), "r": (70 / 60, 13 / 60 / 2)}
+    for corner in ("fl", "fr", "rl", "rr"):
+        A = m.bodies[f"wheel_{corner}"].rotation
+        inboard = -1.0 if corner[1] == "l" else 1.0          # world y towards the car
+        outboard_axis, front = -inboard * A[:, 1], A @ [1.0, 0.0, 0.0]
+        camber = -np.degrees(np.arcsin(outboard_axis[2]))    # axis up outboard: top inboard
+        toe = np.degrees(np.arctan2(inboard * front[1], front[0]))
+        assert abs(front[2]) < 1e-15, corner                 # the trace on the road
+        assert camber == pytest.approx(-expected[corner[0]][0], abs=1e-9), corner
+        assert toe == pytest.approx(expected[corner[0]][1], abs=1e-9), corner
+        hub = next(e for e in m.elements if e.name == f"hub_{corner}")
+        assert np.allclose(hub.axis_W, A[:, 1], atol=1e-12)
+    off = load_model("camry2012", {"alignment": "false"})
+    assert all(np.array_equal(off.bodies[f"wheel_{c}"].rotation, np.eye(3))
+               for c in ("fl", "fr", "rl", "rr"))
+
+
+def test_rear_toe_in_gives_the_tires_cornering_force():
+    """Straight at 80 km/h: the rear toe-in δ adds ±C_α(F_z) tan δ to the rear tires' lateral
+    forces, C_α the tire data's cornering stiffness at the rear static load (TMeasy's
+    quadratic load law through CAMRY.md's 50.8 / 81.8 kN/rad at 3181 / 6362 N): against
+    the same run with the axes straight, over the last second, within 2 %."""
+    from modeler.pipeline import simulate
+
+    import maneuvers as mv
+
+    fy = {}
+    for alignment in ("true", "false"):
+        b = build(load_model("camry2012", {"maneuver": "straight", "alignment": alignment}), "c",
+                  "modal")
+        params = parameter_vector(b.meta, {"maneuver_id": camry.MANEUVER_IDS["straight"]})
+        runtime = camry.simulation_defaults({})["runtime"]
+        res = simulate(b, params, RuntimeOptions(h=1e-3, t_end=mv.MANEUVERS["straight"].duration,
+                                                 static_start=True, **runtime))
+        last = res.t >= res.t[-1] - 1.0
+        fy[alignment] = {c: np.mean(res.column(f"tire_Fy_{c}")[last]) for c in ("rl", "rr")}
+        fz = np.mean(res.column("tire_Fz_rl")[last])
+    x1, x2, f1, f2 = 50.8e3, 81.8e3, 3181.0, 6362.0
+    a = (x1 * f2 * f2 - x2 * f1 * f1) / (f1 * f2 * (f2 - f1))
+    c_alpha = fz * (a + (x2 * f1 - x1 * f2) / (f1 * f2 * (f2 - f1)) * fz)
+    expected = c_alpha * np.tan(np.radians(vd.REAR_TOE_DEG))
+    for corner, inboard in (("rl", -1.0), ("rr", 1.0)):
+        added = fy["true"][corner] - fy["false"][corner]
+        assert inboard * added == pytest.approx(expected, rel=0.02), (corner, added, expected)

@@ -14,7 +14,9 @@ mass matrix in its mean-axis frame; 1: the SID's first-order couplings too, whic
 the DLC by far less than the body's flexibility does, tests/test_camry_maneuvers.py),
 ``maneuver`` (straight | dlc | step_steer, see maneuvers.py), ``calibrate`` (struts
 replaced by rods of fixed length: their multipliers give the strut preloads, see
-calibrate.py). The manoeuvre is not structural: all three are in the same kernels and the
+calibrate.py), ``alignment`` (the published static camber and rear toe-in on the wheels'
+spin axes, the default; false: axes straight lateral, see wheel_axes). The manoeuvre is
+not structural: all three are in the same kernels and the
 parameter ``maneuver_id`` (0 straight, 1 dlc, 2 step_steer) selects one, so one compiled
 library serves every manoeuvre; ``--maneuver`` sets it (simulation_defaults).
 """
@@ -72,12 +74,33 @@ def plot(result, args: dict, out_dir) -> list:
     return report.plot(result, args.get("maneuver", "dlc"), out_dir)
 # strut preloads [N] (compression < 0) for static equilibrium in the design pose; from
 # `python models/camry2012/calibrate.py` (multipliers of rigid struts at equilibrium,
-# flexible body; the rigid variant gives the same within 1.6 N)
-STRUT_PRELOAD = {"fl": -3882.8, "fr": -3884.4, "rl": -2558.2, "rr": -2556.7}
+# flexible body, with the wheel alignment; the rigid variant gives the same within 1.6 N)
+STRUT_PRELOAD = {"fl": -3886.5, "fr": -3888.1, "rl": -2565.7, "rr": -2564.2}
 
 
 def _side(corner: str, point):
     return point if corner[1] == "l" else vd.mirror(point)
+
+
+def wheel_axes(corner: str, alignment: bool = True) -> np.ndarray:
+    """A_WB of a wheel in the design pose: its y axis is the spin axis (pointing left, the
+    revolute joint's axis), turned by the static toe about z and tilted by the static
+    camber about the wheel's forward axis (vehicle_data's alignment); the identity without
+    ``alignment``. Left wheels: A = Rz(-toe) Rx(-camber); right wheels mirrored:
+    Rz(toe) Rx(camber) (camber < 0 tilts the top inboard, toe > 0 points the front
+    inboard)."""
+    if not alignment:
+        return np.eye(3)
+    front = corner[0] == "f"
+    camber = np.radians(vd.FRONT_CAMBER_DEG if front else vd.REAR_CAMBER_DEG)
+    toe = np.radians(vd.FRONT_TOE_DEG if front else vd.REAR_TOE_DEG)
+    sign = 1.0 if corner[1] == "l" else -1.0
+    psi, phi = -sign * toe, -sign * camber
+    rz = np.array([[np.cos(psi), -np.sin(psi), 0.0], [np.sin(psi), np.cos(psi), 0.0],
+                   [0.0, 0.0, 1.0]])
+    rx = np.array([[1.0, 0.0, 0.0], [0.0, np.cos(phi), -np.sin(phi)],
+                   [0.0, np.sin(phi), np.cos(phi)]])
+    return rz @ rx
 
 
 def road_height() -> float:
@@ -97,7 +120,7 @@ def rolling_radius(corner: str) -> float:
 
 
 def model(flexible: bool = True, maneuver: str = "dlc", calibrate: bool = False,
-          inertia_order: int = 0) -> Model:
+          inertia_order: int = 0, alignment: bool = True) -> Model:
     if maneuver not in mv.MANEUVERS:
         raise ValueError(f"maneuver: expected one of {', '.join(mv.MANEUVERS)}, got {maneuver!r}")
     speed = 80.0 * mv.KMH            # [m/s] initial and target speed of every manoeuvre
@@ -140,10 +163,11 @@ def model(flexible: bool = True, maneuver: str = "dlc", calibrate: bool = False,
         carrier = m.rigid_body(f"carrier_{corner}", c_mass,
                                vd.FRONT_CARRIER_INERTIA if front else vd.REAR_CARRIER_INERTIA,
                                position=_side(corner, c_cog), velocity=start)
-        spin = np.array([0.0, speed / rolling_radius(corner), 0.0])
+        spin = np.array([0.0, speed / rolling_radius(corner), 0.0])   # body components
+        axes = wheel_axes(corner, alignment)
         wheel = m.rigid_body(f"wheel_{corner}", w_mass,
                              vd.FRONT_WHEEL_INERTIA if front else vd.REAR_WHEEL_INERTIA,
-                             position=_side(corner, w_cog), velocity=start,
+                             position=_side(corner, w_cog), orientation=axes, velocity=start,
                              angular_velocity=spin)
         if front:
             ball = carrier.marker_at("ball_joint", P("ball_joint"))
@@ -170,7 +194,7 @@ def model(flexible: bool = True, maneuver: str = "dlc", calibrate: bool = False,
                             stiffness=vd.STRUT_STIFFNESS[axle], damping=vd.STRUT_DAMPING[axle],
                             preload=STRUT_PRELOAD[corner])
         hub = m.revolute(f"hub_{corner}", wheel.marker_at("centre", P("wheel_centre")),
-                         carrier.marker_at("hub", P("wheel_centre")), axis=(0.0, 1.0, 0.0))
+                         carrier.marker_at("hub", P("wheel_centre")), axis=axes[:, 1])
         m.tire(f"tire_{corner}", wheel.markers["centre"], road_height=road_height())
         if front:
             m.drive_torque(f"drive_{corner}", hub.name, lambda t, u, p: 0.5 * u.drive_torque)

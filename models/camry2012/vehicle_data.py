@@ -50,6 +50,16 @@ REAR = {
     "strut_rod_carrier": (-1.357, 0.710, 0.251),
 }
 
+# ---- wheel alignment in the design pose (given: CAMRY.md, published for this car).
+# Camber < 0: the top of the wheel leans inboard; toe > 0: toe-in (the front of the wheel
+# points inboard), per wheel (the rear's 0 deg 13' is the total of both). The front toe is
+# not given: 0. Caster and kingpin inclination follow from the hard points (strut axis and
+# ball joint), not from these.
+FRONT_CAMBER_DEG = -(40.0 / 60.0)            # -0 deg 40'
+REAR_CAMBER_DEG = -(1.0 + 10.0 / 60.0)       # -1 deg 10'
+FRONT_TOE_DEG = 0.0                          # not given
+REAR_TOE_DEG = 0.5 * 13.0 / 60.0             # 0 deg 13' total toe-in
+
 # ---- force elements (CAMRY.md)
 STRUT_STIFFNESS = {"front": 25.0e3, "rear": 21.7e3}     # [N/m], ride ~1.15 / 1.35 Hz
 STRUT_DAMPING = {"front": 2.2e3, "rear": 1.65e3}        # [N s/m], linear
