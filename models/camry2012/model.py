@@ -72,6 +72,8 @@ def summarize(result, args: dict) -> dict:
 def plot(result, args: dict, out_dir) -> list:
     import report
     return report.plot(result, args.get("maneuver", "dlc"), out_dir)
+
+
 # strut preloads [N] (compression < 0) for static equilibrium in the design pose; from
 # `python models/camry2012/calibrate.py` (multipliers of rigid struts at equilibrium,
 # flexible body, with the wheel alignment; the rigid variant gives the same within 1.6 N)
