@@ -282,3 +282,35 @@ def test_cli_usage_errors_exit_2(argv, tmp_path):
     with pytest.raises(SystemExit) as exc:
         main(argv + ["--out", str(tmp_path / "x")])
     assert exc.value.code == 2
+
+
+def _law_model(law, parameters):
+    """A mass on a user force law to the ground, swinging (every block exercised)."""
+    m = Model("law_pendulum", gravity=(0.0, 0.0, -9.81))
+    bob = m.rigid_body("bob", 2.0, np.diag([0.01, 0.01, 0.01]), position=(0.3, 0.1, -0.9),
+                       velocity=(0.2, -0.4, 0.1), angular_velocity=(0.5, 0.0, 0.3))
+    m.force_law("cord", (bob.marker_at("hook", (0.3, 0.12, -0.85)),
+                         m.ground.marker("anchor", (0.0, 0.0, 0.0))),
+                law=law, parameters=parameters)
+    return m
+
+
+def test_force_law_has_a_sympy_reference_when_its_law_is_sympy_expressible():
+    """A progressive law in plain arithmetic (and one with a SymPy function) is checked
+    against SymPy to round-off; one written with CasADi functions has no SymPy reference
+    and is still checked against AD and FD."""
+    import casadi as ca
+    import sympy as sp
+
+    laws = {"arithmetic": lambda L, Ld, p: p.k * (L - p.l0) + p.k3 * (L - p.l0) ** 3 + p.c * Ld,
+            "sympy": lambda L, Ld, p: p.k * (L - p.l0) + p.c * sp.tanh(Ld)}
+    prm = {"k": 800.0, "k3": 5e4, "l0": 0.8, "c": 12.0}
+    for label, law in laws.items():
+        result = audit(_law_model(law, prm), FAST)
+        assert result.passed, (label, result.summary())
+        cord = next(e for e in result.elements if e.name == "cord")
+        assert cord.sympy == "checked", label
+        assert cord.worst("sympy").error <= 1e-12, label
+    result = audit(_law_model(lambda L, Ld, p: p.k * (L - p.l0) + p.c * ca.tanh(Ld), prm), FAST)
+    cord = next(e for e in result.elements if e.name == "cord")
+    assert result.passed and cord.sympy == "no SymPy reference"

@@ -121,6 +121,34 @@ def _spring_damper(elem):
                           {"dL/dd": (loads, d)}, prm)
 
 
+@register(el.ForceLaw)
+def _force_law(elem):
+    """tension = law(L, L', p) of the user, evaluated on SymPy symbols (the element's own
+    parameters; p.k as in the model), with the point-to-point geometry of the spring-damper
+    above written again here. None when the law cannot be evaluated on SymPy symbols (it
+    uses CasADi functions, or model parameters outside the element): "no SymPy reference"."""
+    from ..symbolic.namespaces import Namespace
+
+    d = _vec("d", 6)
+    Q = [_vec("Q0_", 12), _vec("Q1_", 12)]
+    V = [_vec("V0_", 6), _vec("V1_", 6)]
+    prm = _params(elem, tuple(elem.params))
+    pos, vel = d[0:3, 0], d[3:6, 0]
+    L = sp.sqrt(pos.dot(pos))
+    e = pos / L
+    Ld = e.dot(vel)
+    try:
+        tension = sp.sympify(elem.law(L, Ld, Namespace(prm, "parameter", elem.name)))
+    except Exception:  # noqa: BLE001 - any failure: no reference, reported as such
+        return None
+    if not isinstance(tension, sp.Expr) or not tension.free_symbols <= set(d) | set(prm.values()):
+        return None
+    zero = sp.zeros(3, 1)
+    loads = sp.Matrix.vstack(-tension * e, zero, tension * e, zero)
+    return SympyReference([d, Q[0].col_join(Q[1]), V[0].col_join(V[1])],
+                          {"dL/dd": (loads, d)}, prm)
+
+
 @register(el.Bushing)
 def _bushing(elem):
     """F_K = -(k d_K + c d_K'), F = A_WK F_K on P; on Q: -F and the moment of F about Q
