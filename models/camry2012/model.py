@@ -248,8 +248,9 @@ def _controllers(m: Model, speed: float) -> None:
     m.controller("speed", states={"speed_integral": 0.0}, outputs={"drive_torque": 0.0},
                  law=speed_law, description="PI speed control with saturation and anti-windup")
     # lane keeping: single-point preview, pure pursuit to the path point ahead
-    # preview time and gain tuned on the DLC (rigid variant): 0 cones in a region
-    # preview 0.4-0.5 s x gain 3-4 (scan with --set, no regeneration)
+    # preview time and gain tuned on the DLC: 0 cones in the region preview 0.4-0.5 s x
+    # gain 3-4, on the default flexible and on the rigid variant alike (3 x 3 scan with the
+    # wheel alignment: min cone clearance 0.077-0.142 m; scan with --set, no regeneration)
     m.parameter("preview_time", 0.45, "s", description="look-ahead distance = v * time")
     m.parameter("preview_min", 5.0, "m")
     m.parameter("wheelbase", vd.FRONT["wheel_centre"][0] - vd.REAR["wheel_centre"][0], "m")
