@@ -176,3 +176,20 @@ def test_condensed_elastic_coordinates_in_the_other_runtime_modes(options):
     assert len(c_res.t) == len(ref.t) == 201
     assert np.max(np.abs(c_res.x - ref.x)) <= 1e-9
     assert np.max(np.abs(c_res.z - ref.z)) <= 1e-8
+
+
+def test_driver_tuning_region_passes_the_dlc():
+    """The lane controller's tuning is not a knife edge: the corners of the documented
+    region (preview 0.4-0.5 s, gain 3-4) pass the DLC without a cone on the default
+    variant (docs/camry.md)."""
+    b = built("modal")
+    runtime = camry.simulation_defaults({})["runtime"]
+    for preview in (0.40, 0.50):
+        for gain in (3.0, 4.0):
+            params = parameter_vector(b.meta, {"maneuver_id": camry.MANEUVER_IDS["dlc"],
+                                               "preview_time": preview, "driver_gain": gain})
+            res = simulate(b, params, RuntimeOptions(h=1e-3, t_end=mv.MANEUVERS["dlc"].duration,
+                                                     static_start=True, **runtime))
+            fig = report.summarize(res, "dlc")
+            assert fig["cones_hit"] == 0 and fig["passed"], (preview, gain, fig)
+            assert fig["min_cone_clearance_m"] > 0.05, (preview, gain, fig)
