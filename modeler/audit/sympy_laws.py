@@ -101,52 +101,53 @@ def _p(elem, key, table):
 
 
 # ---------------------------------------------------------------------- force elements
-@register(el.SpringDamper)
-def _spring_damper(elem):
-    """tension = k (L - l0) + c L' + F0, pulling P towards Q; load on P: -tension e,
-    on Q: +tension e, e = (r_P - r_Q) / L (DESIGN.md §2: F = c (|d| - l0) d/|d|)."""
+def _point_to_point(prm, tension_of):
+    """The loads of a point-to-point element, pulling P towards Q with ``tension_of(L, L')``
+    (a SymPy expression): on P -tension e, on Q +tension e, e = (r_P - r_Q) / L, with
+    d = (r_P - r_Q, v_P - v_Q); None when ``tension_of`` gives no expression in d and the
+    parameters ``prm``."""
     d = _vec("d", 6)
     Q = [_vec("Q0_", 12), _vec("Q1_", 12)]
     V = [_vec("V0_", 6), _vec("V1_", 6)]
-    prm = _params(elem, ("stiffness", "damping", "free_length", "preload"))
-    k, c, l0, F0 = (_p(elem, key, prm) for key in ("stiffness", "damping", "free_length",
-                                                    "preload"))
     pos, vel = d[0:3, 0], d[3:6, 0]
     L = sp.sqrt(pos.dot(pos))
     e = pos / L
-    tension = k * (L - l0) + c * e.dot(vel) + F0
+    tension = tension_of(L, e.dot(vel))
+    if tension is None or not isinstance(tension, sp.Expr) \
+            or not tension.free_symbols <= set(d) | set(prm.values()):
+        return None
     zero = sp.zeros(3, 1)
     loads = sp.Matrix.vstack(-tension * e, zero, tension * e, zero)
     return SympyReference([d, Q[0].col_join(Q[1]), V[0].col_join(V[1])],
                           {"dL/dd": (loads, d)}, prm)
+
+
+@register(el.SpringDamper)
+def _spring_damper(elem):
+    """tension = k (L - l0) + c L' + F0 (DESIGN.md §2: F = c (|d| - l0) d/|d|)."""
+    prm = _params(elem, ("stiffness", "damping", "free_length", "preload"))
+    k, c, l0, F0 = (_p(elem, key, prm) for key in ("stiffness", "damping", "free_length",
+                                                    "preload"))
+    return _point_to_point(prm, lambda L, Ld: k * (L - l0) + c * Ld + F0)
 
 
 @register(el.ForceLaw)
 def _force_law(elem):
     """tension = law(L, L', p) of the user, evaluated on SymPy symbols (the element's own
-    parameters; p.k as in the model), with the point-to-point geometry of the spring-damper
-    above written again here. None when the law cannot be evaluated on SymPy symbols (it
-    uses CasADi functions, or model parameters outside the element): "no SymPy reference"."""
+    parameters; p.k as in the model). None when the law cannot be evaluated on SymPy
+    symbols (it uses CasADi functions, or model parameters outside the element): "no SymPy
+    reference"."""
     from ..symbolic.namespaces import Namespace
 
-    d = _vec("d", 6)
-    Q = [_vec("Q0_", 12), _vec("Q1_", 12)]
-    V = [_vec("V0_", 6), _vec("V1_", 6)]
     prm = _params(elem, tuple(elem.params))
-    pos, vel = d[0:3, 0], d[3:6, 0]
-    L = sp.sqrt(pos.dot(pos))
-    e = pos / L
-    Ld = e.dot(vel)
-    try:
-        tension = sp.sympify(elem.law(L, Ld, Namespace(prm, "parameter", elem.name)))
-    except Exception:  # noqa: BLE001 - any failure: no reference, reported as such
-        return None
-    if not isinstance(tension, sp.Expr) or not tension.free_symbols <= set(d) | set(prm.values()):
-        return None
-    zero = sp.zeros(3, 1)
-    loads = sp.Matrix.vstack(-tension * e, zero, tension * e, zero)
-    return SympyReference([d, Q[0].col_join(Q[1]), V[0].col_join(V[1])],
-                          {"dL/dd": (loads, d)}, prm)
+
+    def tension(L, Ld):
+        try:
+            return sp.sympify(elem.law(L, Ld, Namespace(prm, "parameter", elem.name)))
+        except Exception:  # noqa: BLE001 - any failure: no reference, reported as such
+            return None
+
+    return _point_to_point(prm, tension)
 
 
 @register(el.Bushing)

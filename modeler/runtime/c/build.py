@@ -96,9 +96,10 @@ def cflags(size: int = 0, cold: bool = False) -> tuple[str, ...]:
 
 
 def is_cold(file_name: str, model_name: str) -> bool:
-    """Is ``file_name`` the own file of one of :data:`COLD_KERNELS` (printer naming:
-    ``<model>_kernels_<kernel>.c``)?"""
-    return file_name in {f"{model_name}_kernels_{k}.c" for k in COLD_KERNELS}
+    """Is ``file_name`` the own file of one of :data:`COLD_KERNELS`?"""
+    from modeler.codegen.backends.c.printer import own_file
+
+    return file_name in {own_file(model_name, k) for k in COLD_KERNELS}
 
 
 def runtime_cflags() -> tuple[str, ...]:

@@ -182,8 +182,13 @@ def _kernel(prefix: str, kernel: KernelIR) -> dict[str, Any]:
     }
     evaluated = kernel.core() if kernel.nodal is not None else kernel
     own = not parts and len(evaluated.instructions) > OWN_FILE_INSTRUCTIONS
-    context["file"] = f"{prefix}_kernels_{kernel.name}.c" if own else None
+    context["file"] = own_file(prefix, kernel.name) if own else None
     return context
+
+
+def own_file(prefix: str, kernel: str) -> str:
+    """The translation unit of a kernel in a file of its own (OWN_FILE_INSTRUCTIONS)."""
+    return f"{prefix}_kernels_{kernel}.c"
 
 
 #: Vector width (doubles) of the nodal form's axpys: rows padded to a multiple of it.
