@@ -105,7 +105,7 @@ def test_rear_toe_in_gives_the_tires_cornering_force():
 
     import maneuvers as mv
 
-    fy = {}
+    fy, fz = {}, {}
     for alignment in ("true", "false"):
         b = build(load_model("camry2012", {"maneuver": "straight", "alignment": alignment}), "c",
                   "modal")
@@ -115,11 +115,13 @@ def test_rear_toe_in_gives_the_tires_cornering_force():
                                                  static_start=True, **runtime))
         last = res.t >= res.t[-1] - 1.0
         fy[alignment] = {c: np.mean(res.column(f"tire_Fy_{c}")[last]) for c in ("rl", "rr")}
-        fz = np.mean(res.column("tire_Fz_rl")[last])
+        fz[alignment] = {c: np.mean(res.column(f"tire_Fz_{c}")[last]) for c in ("rl", "rr")}
+    # C_alpha(Fz) = a Fz + b Fz^2 through (f1, x1), (f2, x2) (CAMRY.md's tire data)
     x1, x2, f1, f2 = 50.8e3, 81.8e3, 3181.0, 6362.0
     a = (x1 * f2 * f2 - x2 * f1 * f1) / (f1 * f2 * (f2 - f1))
-    c_alpha = fz * (a + (x2 * f1 - x1 * f2) / (f1 * f2 * (f2 - f1)) * fz)
-    expected = c_alpha * np.tan(np.radians(vd.REAR_TOE_DEG))
+    b = (x2 * f1 - x1 * f2) / (f1 * f2 * (f2 - f1))
     for corner, inboard in (("rl", -1.0), ("rr", 1.0)):
+        load = fz["true"][corner]
+        expected = (a * load + b * load * load) * np.tan(np.radians(vd.REAR_TOE_DEG))
         added = fy["true"][corner] - fy["false"][corner]
         assert inboard * added == pytest.approx(expected, rel=0.02), (corner, added, expected)

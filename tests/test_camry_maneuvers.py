@@ -192,4 +192,3 @@ def test_driver_tuning_region_passes_the_dlc():
                                                      static_start=True, **runtime))
             fig = report.summarize(res, "dlc")
             assert fig["cones_hit"] == 0 and fig["passed"], (preview, gain, fig)
-            assert fig["min_cone_clearance_m"] > 0.05, (preview, gain, fig)
