@@ -295,7 +295,9 @@ def section_d(t_end: float = 2.0) -> str:
             os.environ.pop("MODELER_CACHE", None)
         else:
             os.environ["MODELER_CACHE"] = saved
-    runtime_opts = RuntimeOptions(**(prepared[-1][-1] or {}))
+    # the solve counts of the note: every variant runs the model's runtime defaults (one
+    # simulation_defaults for all; the last element of each prepared entry)
+    runtime_opts = RuntimeOptions(**(prepared[0][-1] or {}))
     note = (f"DLC manoeuvre (`maneuver=dlc`), from static equilibrium, {t_end:g} s at "
             "h = 1 ms; times per step from the C runtime's profile (clock_gettime around "
             f"each phase, best of {ROUNDS_CAMRY} rounds over the variants of "
