@@ -44,11 +44,12 @@ def built(variant: str, backend: str = "c"):
     return _BUILT[variant, backend]
 
 
-def run(variant: str, maneuver: str, t_end: float | None = None, **options):
+def run(variant: str, maneuver: str, t_end: float | None = None, parameters=None, **options):
     """A manoeuvre with the model's runtime defaults (as `modeler simulate` runs it), some
-    of them overridden by ``options``."""
+    of them overridden by ``options``; ``parameters``: other parameter values by name."""
     b = built(variant)
-    params = parameter_vector(b.meta, {"maneuver_id": camry.MANEUVER_IDS[maneuver]})
+    params = parameter_vector(b.meta, {"maneuver_id": camry.MANEUVER_IDS[maneuver],
+                                       **(parameters or {})})
     t_end = t_end or mv.MANEUVERS[maneuver].duration
     runtime = {**camry.simulation_defaults({})["runtime"], **options}
     res = simulate(b, params, RuntimeOptions(h=1e-3, t_end=t_end, static_start=True, **runtime))
@@ -182,13 +183,7 @@ def test_driver_tuning_region_passes_the_dlc():
     """The lane controller's tuning is not a knife edge: the corners of the documented
     region (preview 0.4-0.5 s, gain 3-4) pass the DLC without a cone on the default
     variant (docs/camry.md)."""
-    b = built("modal")
-    runtime = camry.simulation_defaults({})["runtime"]
     for preview in (0.40, 0.50):
         for gain in (3.0, 4.0):
-            params = parameter_vector(b.meta, {"maneuver_id": camry.MANEUVER_IDS["dlc"],
-                                               "preview_time": preview, "driver_gain": gain})
-            res = simulate(b, params, RuntimeOptions(h=1e-3, t_end=mv.MANEUVERS["dlc"].duration,
-                                                     static_start=True, **runtime))
-            fig = report.summarize(res, "dlc")
+            _, fig = run("modal", "dlc", parameters={"preview_time": preview, "driver_gain": gain})
             assert fig["cones_hit"] == 0 and fig["passed"], (preview, gain, fig)
