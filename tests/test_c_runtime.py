@@ -386,12 +386,22 @@ def test_cold_kernels_compile_at_their_own_flags_with_the_same_arithmetic(tmp_pa
     assert np.array_equal(a.x, b.x) and np.array_equal(a.z, b.z)
 
 
-def test_small_dense_solve_fast_path_is_the_general_elimination(built):
+@pytest.mark.parametrize("fused", [True, False])
+def test_small_dense_solve_fast_path_is_the_general_elimination(built, fused, tmp_path,
+                                                                 monkeypatch):
     """modeler_dense_solve (the blocks of S Z) inlines its elimination for r = 4, c = 3 (a
-    quaternion's block): the same operations, so its result equals, to the last bit, the
-    general loops solving the three columns one at a time (c = 1), pivoting included (a
-    random matrix, not diagonally dominant), and numpy.linalg.solve to round-off."""
-    lib = ctypes.CDLL(str(built["double_pendulum"][0].library))
+    quaternion's block): the same operations, so compiled without multiply-add contraction
+    its result equals, to the last bit, the general loops solving the three columns one at
+    a time (c = 1), pivoting included (a random matrix, not diagonally dominant); with the
+    default flags (-ffp-contract=fast) the two loops may fuse differently: equal to
+    round-off. Both equal numpy.linalg.solve to round-off."""
+    if fused:
+        library = built["double_pendulum"][0].library
+    else:
+        monkeypatch.setenv("MODELER_CACHE", str(tmp_path / "cache"))
+        monkeypatch.setenv("MODELER_RUNTIME_CFLAGS", "-O3 -march=native -ffp-contract=off")
+        library = build(load_model("double_pendulum"), "c").library
+    lib = ctypes.CDLL(str(library))
     solve = lib.modeler_dense_solve
     solve.argtypes = [ctypes.c_int, ctypes.c_int, ctypes.POINTER(ctypes.c_double),
                       ctypes.POINTER(ctypes.c_double)]
@@ -408,7 +418,10 @@ def test_small_dense_solve_fast_path_is_the_general_elimination(built):
             aj, bj = A.T.copy(), B[:, j].copy()
             assert solve(4, 1, ptr(aj), ptr(bj)) == 0
             cols.append(bj)
-        assert np.array_equal(b, np.array(cols))
+        if fused:
+            np.testing.assert_allclose(b, np.array(cols), rtol=1e-13, atol=1e-14)
+        else:
+            assert np.array_equal(b, np.array(cols))
         np.testing.assert_allclose(b.T, np.linalg.solve(A, B), rtol=1e-10, atol=1e-12)
 
 

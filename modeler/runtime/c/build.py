@@ -7,8 +7,12 @@ sources (:data:`LARGE_CFLAGS` for those above :data:`LARGE_SOURCE_BYTES`),
 is small, so it gets -O3, whose vectoriser the sparse LU needs), :data:`COLD_CFLAGS` the
 files of kernels only non-default options call; ``-std=c99 -fPIC`` and,
 for the link, ``-shared ... -lm`` are always added.
-``-std=c99`` also keeps GCC from contracting a*b+c into FMAs, so results stay close to
-NumPy's. The sources (the kernels may be split into several files) compile in parallel.
+The default flags contract a*b+c into fused multiply-adds (``-ffp-contract=fast``; in
+``-std=c99`` mode GCC would not): the flexible Camry's step is ~11 % faster, and the results
+differ from unfused ones by round-off only (the C runtime equals the NumPy reference to
+1e-6 m on the DLC either way; benchmarks/README.md, tenth round). Set the flag variables
+without it for results that do not depend on the CPU's FMA unit. The sources (the kernels
+may be split into several files) compile in parallel.
 
 The library is cached next to the generated sources under a key hashing the generated
 files, the runtime sources, the compiler identity (``$CC --version``), the flags and, for
@@ -44,19 +48,19 @@ RUNTIME_DIR: Path = TEMPLATE_DIR / "c" / "runtime"
 #: -O1, the same as full -O2 (which takes 31-35 s to compile them against 10-14 s for -O1 and
 #: 12-16 s for these flags). Large chains compile slower than at -O1 (chain N=80's kernels
 #: 44 vs 25 s). -march=native makes the dynamics kernel ~20 % faster (the key then includes
-#: the CPU). No flag here changes the arithmetic (no -ffast-math; -std=c99 keeps
-#: multiply-adds unfused), so the results do not depend on them.
+#: the CPU). -ffp-contract=fast fuses multiply-adds (round-off changes only; module
+#: docstring); nothing reassociates or drops IEEE semantics (no -ffast-math).
 DEFAULT_CFLAGS: tuple[str, ...] = ("-O2", "-fno-tree-pre", "-fno-gcse", "-fno-code-hoisting",
-                                   "-fno-tree-vrp", "-march=native")
+                                   "-fno-tree-vrp", "-march=native", "-ffp-contract=fast")
 #: Generated sources above this size get :data:`LARGE_CFLAGS` instead (unless MODELER_CFLAGS
 #: is set): the Camry's full and simplified Jacobian kernels (17 MB) compiled in 90-135 s with
 #: the flags above against ~60 s at -O1 and ran no faster (RTF 0.49-0.54 against 0.47-0.51,
 #: bench runs of both). The flexible Camry's default kernels are 2.7 MB, chain N=80's 4.1 MB.
 LARGE_SOURCE_BYTES = 8_000_000
-LARGE_CFLAGS: tuple[str, ...] = ("-O1", "-march=native")
+LARGE_CFLAGS: tuple[str, ...] = ("-O1", "-march=native", "-ffp-contract=fast")
 #: The runtime (sparse LU, assembly): -O3 vectorises the LU's update loops; measured on chain
 #: N=20 the step factorisation takes ~25 % less time than at -O1 (benchmarks/README.md).
-DEFAULT_RUNTIME_CFLAGS: tuple[str, ...] = ("-O3", "-march=native")
+DEFAULT_RUNTIME_CFLAGS: tuple[str, ...] = ("-O3", "-march=native", "-ffp-contract=fast")
 BASE_FLAGS: tuple[str, ...] = ("-std=c99", "-fPIC")
 #: Kernels only a non-default runtime option calls (constraints_jac_x: the C term of
 #: velocity_constraint="linearised"). In a file of their own (large kernels) they get

@@ -4,8 +4,9 @@ The runtime's loops (``modeler_runtime.c``, ``modeler_linalg.c``) walk fixed spa
 patterns through index arrays: every multiply-add loads its indices, and every row ends its
 loop with a branch whose trip count changes from row to row. The patterns are known when
 the model's code is generated, so two of those loops are printed instead, with constant
-offsets and in exactly the loops' order of operations (``-std=c99`` keeps the compiler
-from fusing multiply-adds in either), so the results are the same to the last bit:
+offsets and in exactly the loops' order of operations, so the results are the same to the
+last bit (with the default ``-ffp-contract=fast`` both forms fuse the same multiply-add
+chains; tests/test_c_runtime.py compares the trajectories bit for bit):
 
 - the two **triangular sweeps** of a solve with a factor (:class:`~.plan.Factor`): a
   forward sweep y = L^-1 P b and a backward sweep y = U^-1 y, x = P^T y, one statement per
