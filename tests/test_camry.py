@@ -48,6 +48,35 @@ def test_structure_and_given_data(flexible):
         "engine_mount_right", "engine_mount_left", "engine_mount_rear"]
 
 
+@pytest.mark.parametrize("flexible", ["true", "false"])
+def test_anti_roll_bars_have_the_given_roll_stiffness_at_the_wheels(flexible):
+    """anti_roll_bars=true adds two explicit bars (the structure's counts stay); each acts
+    on its own axle's left and right wheel centres against the domes above them, along the
+    vertical, with k t^2 in CAMRY.md's range (front 10-16, rear 4.5-6.7 kN m/rad); the
+    default model has none."""
+    plain = load_model("camry2012", {"flexible": flexible})
+    assert not [e for e in plain.elements if e.kind == "anti_roll_bar"]
+    m = load_model("camry2012", {"flexible": flexible, "anti_roll_bars": "true"})
+    info = describe(m)
+    assert (info["n_bodies"], info["n_constraints"], info["n_constraint_equations"]) == (10, 21, 41)
+    bars = {e.name: e for e in m.validate().elements if e.kind == "anti_roll_bar"}
+    assert set(bars) == {"anti_roll_bar_front", "anti_roll_bar_rear"}
+    ranges = {"front": (10e3, 16e3), "rear": (4.5e3, 6.7e3)}
+    for axle, (left, right) in (("front", ("fl", "fr")), ("rear", ("rl", "rr"))):
+        bar = bars[f"anti_roll_bar_{axle}"]
+        assert bar.explicit
+        assert [(mk.body.name, mk.name) for mk in bar.markers] == [
+            (f"carrier_{left}", "hub"), ("car_body", f"dome_{left}"),
+            (f"carrier_{right}", "hub"), ("car_body", f"dome_{right}")]
+        hubs = [bar.markers[0].world_position(), bar.markers[2].world_position()]
+        t = hubs[0][1] - hubs[1][1]
+        assert t == pytest.approx(vd.track(axle), abs=1e-12)
+        roll_stiffness = bar.params["stiffness"].default * t ** 2
+        assert ranges[axle][0] <= roll_stiffness <= ranges[axle][1]
+        np.testing.assert_allclose(bar.axis_W, (0.0, 0.0, 1.0))
+        assert bar.offset0 == pytest.approx(0.0, abs=1e-12)      # left-right symmetric
+
+
 @pytest.mark.parametrize("flexible", ["false", "true"])
 def test_static_equilibrium(flexible):
     """Vertical tire forces carry the weight; the car-body CoG sits near z = 0.602 m."""

@@ -33,7 +33,8 @@ VARIANTS = {"flexible": ({"flexible": "true", "inertia_order": "1"}, "full"),
             "rigid": ({"flexible": "false"}, "full"),
             "simplified": ({"flexible": "true", "inertia_order": "1"}, "simplified"),
             "modal_order1": ({"flexible": "true", "inertia_order": "1"}, "modal"),
-            "modal": ({"flexible": "true"}, "modal")}
+            "modal": ({"flexible": "true"}, "modal"),
+            "modal_bars": ({"flexible": "true", "anti_roll_bars": "true"}, "modal")}
 _BUILT: dict = {}
 
 
@@ -187,3 +188,29 @@ def test_driver_tuning_region_passes_the_dlc():
         for gain in (3.0, 4.0):
             _, fig = run("modal", "dlc", parameters={"preview_time": preview, "driver_gain": gain})
             assert fig["cones_hit"] == 0 and fig["passed"], (preview, gain, fig)
+
+
+def test_anti_roll_bars_follow_the_roll_and_reduce_it_on_the_dlc():
+    """--model-arg anti_roll_bars=true (CAMRY.md's optional bars, off by default): the DLC
+    still passes. At the instant of the largest roll phi (right side down positive) each
+    axle's travel difference delta is about -t phi: the body rolls on the suspension
+    (delta / t) and on the tires' vertical compliance, whose share of the roll, with tire
+    rates ~7x the suspension's in roll, is a few tens of per cent at most; so
+    -delta / (t phi) lies between 0.6 and 1. The bars then take a roll moment k delta t,
+    and the largest roll is smaller than without them (measured: 4.8 against 6.1 deg)."""
+    res_b, s_b = run("modal_bars", "dlc")
+    res, _ = run("modal", "dlc")
+    assert s_b["cones_hit"] == 0, s_b
+    names = [o["name"] for o in built("modal_bars").meta["outputs"]]
+    y = {n: res_b.y[:, i] for i, n in enumerate(names)}
+    k = np.argmax(np.abs(y["roll"]))
+    phi = y["roll"][k]
+    for axle in ("front", "rear"):
+        ratio = -y[f"anti_roll_bar_{axle}_difference"][k] / (camry.vd.track(axle) * phi)
+        print(f"{axle}: -delta / (t phi) = {ratio:.3f} at t = {res_b.t[k]:.2f} s")
+        assert 0.6 < ratio < 1.0
+        np.testing.assert_allclose(y[f"anti_roll_bar_{axle}_force"],
+                                   camry.vd.anti_roll_bar_stiffness(axle)
+                                   * y[f"anti_roll_bar_{axle}_difference"], rtol=1e-12)
+    plain = [o["name"] for o in built("modal").meta["outputs"]].index("roll")
+    assert np.max(np.abs(y["roll"])) < 0.9 * np.max(np.abs(res.y[:, plain]))

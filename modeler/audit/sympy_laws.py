@@ -178,6 +178,29 @@ def _bushing(elem):
     return SympyReference([d, Qall, V], {"dL/dd": (loads, d), "dL/dQ": (loads, Qall)}, prm)
 
 
+@register(el.AntiRollBar)
+def _anti_roll_bar(elem):
+    """delta = s_L - s_R - (s_L0 - s_R0), s = n . (r_P - r_Q), n = A_WQ A_BQ^T n_B; force
+    k delta on P_L along -n_L and on P_R along +n_R; on each Q the opposite force and its
+    moment -(r_P - r_Q) x F (the reaction at the point of P)."""
+    d = _vec("d", 2)
+    Qs = [_vec(f"Q{j}_", 12) for j in range(4)]
+    V = _vec("V", 24)
+    prm = _params(elem, ("stiffness",))
+    k = _p(elem, "stiffness", prm)
+    force = k * (d[0] - d[1] - elem.offset0)
+    zero = sp.zeros(3, 1)
+    loads = []
+    for side, sign in ((0, -1), (1, 1)):
+        P, Q = Qs[2 * side], Qs[2 * side + 1]
+        n = _R(Q) * _const(elem.markers[2 * side + 1].rotation.T @ elem.axis_B[side])
+        F = sign * force * n
+        loads += [F, zero, -F, -(_r(P) - _r(Q)).cross(F)]
+    loads = sp.Matrix.vstack(*loads)
+    Qall = sp.Matrix.vstack(*Qs)
+    return SympyReference([d, Qall, V], {"dL/dd": (loads, d), "dL/dQ": (loads, Qall)}, prm)
+
+
 # ---------------------------------------------------------------------- constraints
 def _locks(RP, RQ):
     return sp.Matrix([RP[:, 0].dot(RQ[:, 1]), RP[:, 1].dot(RQ[:, 2]), RP[:, 2].dot(RQ[:, 0])])

@@ -162,6 +162,29 @@ class Bushing(Element):
 
 
 @dataclass(eq=False, repr=False)
+class AntiRollBar(Element):
+    """An anti-roll (stabiliser) bar: a spring on the difference of two travels.
+
+    markers (P_L, Q_L, P_R, Q_R): per side a point P on the suspension (wheel carrier) and
+    a point Q on the body carrying the bar. The travel of a side is s = n . (r_P - r_Q) [m]
+    with n the travel axis fixed in Q's body (``axis_W`` in the design pose, world
+    components; vertical by default). The bar is untwisted in the design pose:
+    delta = (s_L - s_L0) - (s_R - s_R0) [m], and the force k delta [N] pushes P_L against
+    n and P_R along it (energy k delta^2 / 2). Each reaction acts on Q's body at the point
+    of its P, so the element conserves momentum and angular momentum. The stiffness is
+    per metre of travel difference: a roll stiffness K_phi [N m/rad] at the wheels, with
+    the P points at the wheel centres a track t apart, is k = K_phi / t^2.
+    params: stiffness [N/m].
+    """
+
+    axis_W: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, 1.0]))
+    #: set by validation: n in Q_L's and Q_R's body axes, and s_L0 - s_R0 [m]
+    axis_B: tuple = ()
+    offset0: float = 0.0
+    kind: ClassVar[str] = "anti_roll_bar"
+
+
+@dataclass(eq=False, repr=False)
 class AppliedForce(Element):
     """A force on marker P: ``force(t, u, p)`` -> 3-vector [N], in world or body axes."""
 

@@ -303,6 +303,27 @@ class Model:
                 elem.params[prefix + axis] = self._param(name, prefix + axis, v, unit)
         return self._add(elem)
 
+    def anti_roll_bar(self, name: str, left, right, stiffness: Value,
+                      axis=(0.0, 0.0, 1.0), explicit: bool = False) -> el.AntiRollBar:
+        """Anti-roll bar on the travel difference of two sides (:class:`~.elements.AntiRollBar`):
+        ``left`` and ``right`` are (P, Q) pairs, P on the suspension, Q on the body holding
+        the bar; ``axis`` the travel direction (world components, design pose); stiffness
+        [N/m] of travel difference (roll stiffness at the wheels / track^2). ``explicit`` as
+        for :meth:`spring_damper`."""
+        pairs = []
+        for side, pair in (("left", left), ("right", right)):
+            try:
+                P, Q = pair
+            except (TypeError, ValueError):
+                self._early.append(Problem(name, side, f"expected a pair (P, Q) of markers, "
+                                           f"got {pair!r}"))
+                P = Q = None
+            pairs += [P, Q]
+        elem = el.AntiRollBar(name, tuple(pairs), explicit=explicit,
+                              axis_W=np.asarray(axis, dtype=float))
+        elem.params["stiffness"] = self._param(name, "stiffness", stiffness, "N/m")
+        return self._add(elem)
+
     def applied_force(self, name: str, P, force, frame: str = "world") -> el.AppliedForce:
         """Force ``force(t, u, p)`` [N] (or a constant 3-vector) on marker P."""
         return self._add(el.AppliedForce(name, (P,), force=_as_signal(force), frame=frame))

@@ -81,7 +81,8 @@ def _element_problems(model, elem: el.Element) -> list[Problem]:
                            "step Jacobian; a constraint is always in it"))
     resolved = []
     for i, ref in enumerate(elem.markers):
-        field = ["P", "Q"][i] if len(elem.markers) <= 2 else f"markers[{i}]"
+        field = (_BAR_FIELDS[i] if isinstance(elem, el.AntiRollBar) else
+                 ["P", "Q"][i] if len(elem.markers) <= 2 else f"markers[{i}]")
         try:
             mk = model.resolve(ref)
         except KeyError:
@@ -134,6 +135,8 @@ def _geometry_problems(model, elem) -> list[Problem]:
         else:
             elem.frame_P = elem.markers[0].body.rotation.T @ elem.axes_W
             elem.frame_Q = elem.markers[1].body.rotation.T @ elem.axes_W
+    if isinstance(elem, el.AntiRollBar):
+        out += _bar_problems(elem)
     if isinstance(elem, el.ForceLaw) and not callable(elem.law):
         out.append(Problem(elem.name, "law", "expected a callable law(L, Ld, p)"))
     if isinstance(elem, el.AppliedForce | el.AppliedTorque) and elem.frame not in ("world", "body"):
@@ -146,4 +149,24 @@ def _geometry_problems(model, elem) -> list[Problem]:
         else:
             elem.joint_element = joint
             elem.markers = joint.markers
+    return out
+
+
+_BAR_FIELDS = ("left.P", "left.Q", "right.P", "right.Q")
+
+
+def _bar_problems(elem: el.AntiRollBar) -> list[Problem]:
+    """An anti-roll bar's travel axis in its Q bodies and its design offset s_L0 - s_R0."""
+    axis = np.asarray(elem.axis_W, dtype=float)
+    if axis.shape != (3,) or not np.all(np.isfinite(axis)) or not np.linalg.norm(axis) > _MIN_LENGTH:
+        return [Problem(elem.name, "axis", f"expected a non-zero 3-vector, got {elem.axis_W!r}")]
+    out = []
+    for side, (P, Q) in (("left", elem.markers[0:2]), ("right", elem.markers[2:4])):
+        if P.body is Q.body:
+            out.append(Problem(elem.name, f"{side}.Q", f"connects body {P.body.name!r} to itself"))
+    n = axis / np.linalg.norm(axis)
+    P_L, Q_L, P_R, Q_R = elem.markers
+    elem.axis_B = tuple(Q.body.rotation.T @ n for Q in (Q_L, Q_R))
+    travel = [float(n @ (P.world_position() - Q.world_position())) for P, Q in ((P_L, Q_L), (P_R, Q_R))]
+    elem.offset0 = travel[0] - travel[1]
     return out

@@ -135,6 +135,24 @@ def force_stencil(elem: el.Element, Qh: list, Vh: list, dh_of, t, u_ns, p_ns,
         quantities = {f"d{a}": dh[i] for i, a in enumerate("xyz")}
         quantities.update({f"F{a}": F_K[i] for i, a in enumerate("xyz")})
         return ForceStencil(d, loads, quantities, potential)
+    if isinstance(elem, el.AntiRollBar):
+        # d: the two travels s = n . (r_P - r_Q), n fixed in Q's body; the loads' directions
+        # (n, the lever arm r_P - r_Q) depend on the poses directly
+        arms = [_r(Qh[0]) - _r(Qh[1]), _r(Qh[2]) - _r(Qh[3])]
+        axes = [_body_rotation(Qh[1], elem.markers[1]) @ _dm(elem.axis_B[0]),
+                _body_rotation(Qh[3], elem.markers[3]) @ _dm(elem.axis_B[1])]
+        d = ca.vertcat(ca.dot(axes[0], arms[0]), ca.dot(axes[1], arms[1]))
+        dh = dh_of(d)
+        delta = dh[0] - dh[1] - elem.offset0
+        force = prm["stiffness"] * delta
+        zero = ca.SX.zeros(3, 1)
+        loads = []
+        for sign, n, arm in ((-1.0, axes[0], arms[0]), (1.0, axes[1], arms[1])):
+            F = sign * force * n                          # on P; the reaction on Q at P
+            loads += [ca.vertcat(F, zero), ca.vertcat(-F, -ca.cross(arm, F))]
+        return ForceStencil(d, loads, {"travel_left": dh[0], "travel_right": dh[1],
+                                       "difference": delta, "force": force},
+                            0.5 * prm["stiffness"] * delta ** 2)
     if isinstance(elem, (el.AppliedForce, el.AppliedTorque)):
         fn = elem.force if isinstance(elem, el.AppliedForce) else elem.torque
         vec = as_sx_vector(fn(t, u_ns, p_ns), f"{elem.name}.{'force' if isinstance(elem, el.AppliedForce) else 'torque'}")

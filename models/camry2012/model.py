@@ -15,7 +15,10 @@ the DLC by far less than the body's flexibility does, tests/test_camry_maneuvers
 ``maneuver`` (straight | dlc | step_steer, see maneuvers.py), ``calibrate`` (struts
 replaced by rods of fixed length: their multipliers give the strut preloads, see
 calibrate.py), ``alignment`` (the published static camber and rear toe-in on the wheels'
-spin axes, the default; false: axes straight lateral, see wheel_axes). The manoeuvre is
+spin axes, the default; false: axes straight lateral, see wheel_axes), ``anti_roll_bars``
+(CAMRY.md's optional front and rear bars, the middle of their roll-stiffness ranges, on
+the wheel centres' travel relative to the domes; off by default: the figures of
+docs/camry.md are without them). The manoeuvre is
 not structural: all three are in the same kernels and the
 parameter ``maneuver_id`` (0 straight, 1 dlc, 2 step_steer) selects one, so one compiled
 library serves every manoeuvre; ``--maneuver`` sets it (simulation_defaults).
@@ -119,7 +122,7 @@ def rolling_radius(corner: str) -> float:
 
 
 def model(flexible: bool = True, maneuver: str = "dlc", calibrate: bool = False,
-          inertia_order: int = 0, alignment: bool = True) -> Model:
+          inertia_order: int = 0, alignment: bool = True, anti_roll_bars: bool = False) -> Model:
     if maneuver not in mv.MANEUVERS:
         raise ValueError(f"maneuver: expected one of {', '.join(mv.MANEUVERS)}, got {maneuver!r}")
     speed = 80.0 * mv.KMH            # [m/s] initial and target speed of every manoeuvre
@@ -197,6 +200,16 @@ def model(flexible: bool = True, maneuver: str = "dlc", calibrate: bool = False,
         m.tire(f"tire_{corner}", wheel.markers["centre"], road_height=road_height())
         if front:
             m.drive_torque(f"drive_{corner}", hub.name, lambda t, u, p: 0.5 * u.drive_torque)
+
+    # ---------------------------------------------------------------- anti-roll bars
+    # on the wheel centres' vertical travel relative to the domes; explicit in the step: the
+    # axle's roll mode on a bar is slow (h omega ~ 0.01 at h = 1 ms)
+    if anti_roll_bars:
+        for axle, (left, right) in (("front", ("fl", "fr")), ("rear", ("rl", "rr"))):
+            ends = [(m.bodies[f"carrier_{c}"].markers["hub"], f"car_body.dome_{c}")
+                    for c in (left, right)]
+            m.anti_roll_bar(f"anti_roll_bar_{axle}", ends[0], ends[1],
+                            stiffness=vd.anti_roll_bar_stiffness(axle), explicit=True)
 
     # ---------------------------------------------------------------- engine
     engine = m.rigid_body("engine", vd.ENGINE_MASS, vd.ENGINE_INERTIA, position=vd.ENGINE_COG,
@@ -290,6 +303,15 @@ def _outputs(m: Model) -> None:
              unit="rad", description="-rack / steering arm x steering ratio (estimate), "
              "positive to the left")
     m.output("drive_torque", lambda s: s.u.drive_torque, unit="N m")
+    for axle in ("front", "rear"):
+        if any(e.name == f"anti_roll_bar_{axle}" for e in m.elements):
+            m.output(f"anti_roll_bar_{axle}_difference",
+                     lambda s, a=axle: s.quantity(f"anti_roll_bar_{a}", "difference"), unit="m",
+                     description="left minus right wheel-centre travel relative to the domes "
+                     "(design pose 0; a roll phi right side down gives about -track phi)")
+            m.output(f"anti_roll_bar_{axle}_force",
+                     lambda s, a=axle: s.quantity(f"anti_roll_bar_{a}", "force"), unit="N",
+                     description="bar force k delta: down on the left carrier, up on the right")
     for corner in CORNERS:
         m.output(f"strut_force_{corner}", lambda s, c=corner: -s.quantity(f"strut_{c}", "tension")
                  if s.has_quantity(f"strut_{c}", "tension") else 0.0 * s.t, unit="N",

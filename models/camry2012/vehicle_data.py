@@ -63,6 +63,11 @@ REAR_TOE_DEG = 0.5 * 13.0 / 60.0             # 0 deg 13' total toe-in
 # ---- force elements (CAMRY.md)
 STRUT_STIFFNESS = {"front": 25.0e3, "rear": 21.7e3}     # [N/m], ride ~1.15 / 1.35 Hz
 STRUT_DAMPING = {"front": 2.2e3, "rear": 1.65e3}        # [N s/m], linear
+# anti-roll bars (CAMRY.md: optional; front 10-16, rear 4.5-6.7 kN m/rad at the wheels):
+# the middle of each range [N m/rad]. The bar acts on the difference of the wheel centres'
+# vertical travels relative to the domes above them, so its stiffness per metre of travel
+# difference is the roll stiffness over the track squared (anti_roll_bar_stiffness).
+ANTI_ROLL_BAR_ROLL_STIFFNESS = {"front": 13.0e3, "rear": 5.6e3}
 # engine mounts: position [m], stiffness x/y/z [N/m]; damping from loss factor 0.15 at 10 Hz
 MOUNT_LOSS_FACTOR, MOUNT_FREQUENCY = 0.15, 10.0
 ENGINE_MOUNTS = {
@@ -103,3 +108,14 @@ def corner_loads() -> dict[str, float]:
     front_axle = total * G * (x_cg - xr) / (xf - xr)
     rear_axle = total * G - front_axle
     return {"fl": front_axle / 2, "fr": front_axle / 2, "rl": rear_axle / 2, "rr": rear_axle / 2}
+
+
+def track(axle: str) -> float:
+    """Track width [m] of an axle: twice the wheel centres' y in the design pose."""
+    return 2.0 * (FRONT if axle == "front" else REAR)["wheel_centre"][1]
+
+
+def anti_roll_bar_stiffness(axle: str) -> float:
+    """Anti-roll bar stiffness [N/m] per metre of left-right travel difference: a roll
+    angle phi between body and axle is a travel difference t phi and a moment k t^2 phi."""
+    return ANTI_ROLL_BAR_ROLL_STIFFNESS[axle] / track(axle) ** 2
