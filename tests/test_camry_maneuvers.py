@@ -214,3 +214,55 @@ def test_anti_roll_bars_follow_the_roll_and_reduce_it_on_the_dlc():
                                    * y[f"anti_roll_bar_{axle}_difference"], rtol=1e-12)
     plain = [o["name"] for o in built("modal").meta["outputs"]].index("roll")
     assert np.max(np.abs(y["roll"])) < 0.9 * np.max(np.abs(res.y[:, plain]))
+
+
+def _cornering_stiffness(fz):
+    """C_alpha(F_z) [N/rad] of the tire data: TMeasy's quadratic load law through CAMRY.md's
+    50.8 / 81.8 kN/rad at 3181 / 6362 N."""
+    x1, x2, f1, f2 = 50.8e3, 81.8e3, 3181.0, 6362.0
+    a = (x1 * f2 * f2 - x2 * f1 * f1) / (f1 * f2 * (f2 - f1))
+    b = (x2 * f1 - x1 * f2) / (f1 * f2 * (f2 - f1))
+    return a * fz + b * fz * fz
+
+
+def test_steady_state_circle_against_the_bicycle_model():
+    """ISO 4138 with the steering held, the speed falling slowly (the default flexible car).
+    Truth, quasi-steady over the fitted range (1-3 m/s²): the tires' lateral forces carry
+    the mass at a_y, and the path obeys the steady bicycle model L kappa = (delta_f - delta_r) - (alpha_f - alpha_r)
+    with the road-wheel angles delta as they are (held steer plus roll steer) and the slip
+    angles alpha = F_y / C_alpha(F_z) of the tire data. So the understeer gradient equals
+    the slip-angle term plus the roll-steer term (-d(delta_f - delta_r)/da_y), within the
+    tire curve's bend over the range (measured: 6 %; bound 10 %)."""
+    import report
+
+    res, s = run("modal", "circle")
+    assert res.t[-1] == pytest.approx(mv.MANEUVERS["circle"].duration)
+    assert res.position_residual.max() < 1e-11 and res.velocity_residual.max() < 1e-13
+    lo, hi = mv.CIRCLE_FIT_AY
+    assert s["circle_lateral_acceleration_range"][0] < lo + 0.1
+    assert s["circle_lateral_acceleration_range"][1] > hi - 0.1
+    a_y = report.lateral_acceleration(res)
+    fit = (res.t >= mv.CIRCLE_SLOWDOWN + 1.0) & (a_y >= lo) & (a_y <= hi)
+    slope = lambda v: np.polyfit(a_y[fit], v[fit], 1)[0]                  # noqa: E731
+    col = res.column
+    static = {c: col(f"tire_Fz_{c}")[0] for c in ("fl", "fr", "rl", "rr")}
+    delta = {c: col(f"road_wheel_angle_{c}") for c in static}
+    # Newton: the tires' forces across the car body (F_y cos delta + F_x sin delta) carry
+    # the whole mass (the static loads over g) at a_y; sample by sample within 3 %
+    mass = sum(static.values()) / camry.vd.G
+    lateral = sum(col(f"tire_Fy_{c}") * np.cos(delta[c]) + col(f"tire_Fx_{c}") * np.sin(delta[c])
+                  for c in static)
+    assert np.median(lateral[fit] / (mass * a_y[fit])) == pytest.approx(1.0, abs=0.03)
+    alpha = {c: col(f"tire_Fy_{c}") / _cornering_stiffness(col(f"tire_Fz_{c}"))
+             for c in static}
+    mean = lambda q, axle: 0.5 * (q[axle + "l"] + q[axle + "r"])            # noqa: E731
+    slip_term = slope(mean(alpha, "f") - mean(alpha, "r"))
+    roll_steer = -slope(mean(delta, "f") - mean(delta, "r"))
+    g_deg = camry.vd.G * 180.0 / np.pi
+    predicted = (slip_term + roll_steer) * g_deg
+    print(f"understeer gradient {s['understeer_gradient_deg_per_g']:.3f} deg/g, bicycle "
+          f"model {predicted:.3f} (slip angles {slip_term * g_deg:.3f}, roll steer "
+          f"{roll_steer * g_deg:.3f}); roll gradient {s['roll_gradient_deg_per_g']:.2f} deg/g")
+    assert roll_steer > 0.0 and slip_term > 0.0                # both understeer here
+    assert s["understeer_gradient_deg_per_g"] == pytest.approx(predicted, rel=0.10)
+    assert s["roll_gradient_deg_per_g"] > 0.0                  # right side down in a left turn

@@ -24,7 +24,7 @@ def add_parser(sub) -> None:
     add_set_argument(p)
     p.add_argument("--maneuver", default=None, metavar="NAME",
                    help="manoeuvre of models that have them (sets --model-arg maneuver=NAME), "
-                   "e.g. camry2012: straight, dlc, step_steer")
+                   "e.g. camry2012: straight, dlc, step_steer, circle")
     p.add_argument("--t-end", type=float, default=None,
                    help="end time [s] (default: the model's, else 2)")
     p.add_argument("--h", type=float, default=1e-3, help="step size [s] (default 1e-3)")

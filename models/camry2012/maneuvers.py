@@ -33,7 +33,15 @@ MANEUVERS = {
     "dlc": Maneuver("dlc", 80.0, 8.0, "ISO 3888-1 double lane change at 80 km/h"),
     "step_steer": Maneuver("step_steer", 80.0, 6.0,
                            "step steer at 80 km/h to about 4 m/s^2 lateral acceleration"),
+    "circle": Maneuver("circle", 80.0, 48.0,
+                       "steady-state circular driving (ISO 4138, constant steering-wheel "
+                       "angle): the speed falls slowly from 80 to 20 km/h"),
 }
+
+# steady-state circle (ISO 4138 constant steering-wheel angle method), times [s]
+CIRCLE_STEER = (1.0, 2.0)      # the rack ramps to its held value in this interval
+CIRCLE_SLOWDOWN = 4.0          # the target speed starts to fall here
+CIRCLE_FIT_AY = (1.0, 3.0)     # [m/s^2] the linear range the gradients are fitted over
 
 
 def dlc_gates(width: float) -> list[tuple[float, float, float, float]]:

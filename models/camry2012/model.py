@@ -12,7 +12,7 @@ Model arguments: ``flexible`` (car body from the 40-coordinate SID, else rigid),
 ``inertia_order`` (0, the default: the car body's inertia terms at q = q' = 0, a constant
 mass matrix in its mean-axis frame; 1: the SID's first-order couplings too, which change
 the DLC by far less than the body's flexibility does, tests/test_camry_maneuvers.py),
-``maneuver`` (straight | dlc | step_steer, see maneuvers.py), ``calibrate`` (struts
+``maneuver`` (straight | dlc | step_steer | circle, see maneuvers.py), ``calibrate`` (struts
 replaced by rods of fixed length: their multipliers give the strut preloads, see
 calibrate.py), ``alignment`` (the published static camber and rear toe-in on the wheels'
 spin axes, the default; false: axes straight lateral, see wheel_axes), ``anti_roll_bars``
@@ -20,7 +20,7 @@ spin axes, the default; false: axes straight lateral, see wheel_axes), ``anti_ro
 the wheel centres' travel relative to the domes; off by default: the figures of
 docs/camry.md are without them). The manoeuvre is
 not structural: all three are in the same kernels and the
-parameter ``maneuver_id`` (0 straight, 1 dlc, 2 step_steer) selects one, so one compiled
+parameter ``maneuver_id`` (0 straight, 1 dlc, 2 step_steer, 3 circle) selects one, so one compiled
 library serves every manoeuvre; ``--maneuver`` sets it (simulation_defaults).
 """
 from __future__ import annotations
@@ -44,7 +44,7 @@ from modeler.model.geometry import rotation_about  # noqa: E402
 from modeler.signals import clip, smooth_step  # noqa: E402
 
 CORNERS = ("fl", "fr", "rl", "rr")
-MANEUVER_IDS = {"straight": 0, "dlc": 1, "step_steer": 2}
+MANEUVER_IDS = {"straight": 0, "dlc": 1, "step_steer": 2, "circle": 3}
 
 
 # ---------------------------------------------------------------- CLI hooks (modeler simulate)
@@ -146,9 +146,16 @@ def model(flexible: bool = True, maneuver: str = "dlc", calibrate: bool = False,
 
     # ---------------------------------------------------------------- steering input
     m.parameter("rack_limit", 0.080, "m", description="rack travel limit (estimate)")
-    m.parameter("maneuver_id", 1.0, "-", description="0 straight, 1 dlc, 2 step_steer")
+    m.parameter("maneuver_id", 1.0, "-", description="0 straight, 1 dlc, 2 step_steer, 3 circle")
     m.parameter("rack_step", -0.0115, "m",
                 description="step-steer rack step (to the right: a left turn), ~4 m/s^2")
+    m.parameter("rack_circle", -0.016, "m",
+                description="steady-state circle: held rack (a left turn; radius ~39 m at "
+                "low speed, 5.2 m/s^2 at 80 km/h)")
+    m.parameter("circle_decel", 0.4, "m/s^2",
+                description="steady-state circle: rate of the falling target speed")
+    m.parameter("circle_v_end", 20.0 * mv.KMH, "m/s",
+                description="steady-state circle: lowest target speed")
     # both inner tie-rod ends move by the rack travel in +y (left); the steering arms are
     # behind the axle, so a positive rack steers the wheels to the right
     rack = lambda u, p: [0.0, u.rack, 0.0]  # noqa: E731
@@ -247,7 +254,11 @@ def _controllers(m: Model, speed: float) -> None:
     m.parameter("drive_torque_max", 2500.0, "N m", description="at the wheels, both fronts")
 
     def speed_law(s, c, p, h):
-        err = p.v_ref - _forward_speed(s)
+        # the steady-state circle lowers the target slowly (quasi-steady, ISO 4138)
+        slowdown = p.circle_decel * ca.fmax(0.0, s.t - mv.CIRCLE_SLOWDOWN)
+        v_target = ca.if_else(p.maneuver_id == 3, ca.fmax(p.circle_v_end, p.v_ref - slowdown),
+                              p.v_ref)
+        err = v_target - _forward_speed(s)
         integral = c.speed_integral + err * h
         raw = p.speed_kp * err + p.speed_ki * integral
         torque = clip(raw, -p.drive_torque_max, p.drive_torque_max)
@@ -285,11 +296,21 @@ def _controllers(m: Model, speed: float) -> None:
         # step steer: the driver holds the wheel, the rack follows an open-loop step
         target = ca.if_else(p.maneuver_id == 2,
                             smooth_step(s.t, 1.0, 1.15, 1.0) * p.rack_step, target)
+        # steady-state circle: the rack ramps to a held value (constant steering-wheel angle)
+        target = ca.if_else(p.maneuver_id == 3,
+                            smooth_step(s.t, *mv.CIRCLE_STEER, 1.0) * p.rack_circle, target)
         step = clip(target - c.rack, -p.rack_rate * h, p.rack_rate * h)
         return {}, {"rack": c.rack + step}
 
     m.controller("lane", states={}, outputs={"rack": 0.0}, law=lane_law,
                  description="single-point preview (pure pursuit) lane controller")
+
+
+def _road_wheel_angle(s, corner: str):
+    """Steer angle [rad] of a wheel relative to the car body: the spin axis (the wheel's
+    body y axis) in car-body axes is (-sin delta, cos delta, .) (positive to the left)."""
+    axis = s.rotation("car_body").T @ s.rotation(f"wheel_{corner}")[:, 1]
+    return ca.atan2(-axis[0], axis[1])
 
 
 def _outputs(m: Model) -> None:
@@ -316,6 +337,10 @@ def _outputs(m: Model) -> None:
         m.output(f"strut_force_{corner}", lambda s, c=corner: -s.quantity(f"strut_{c}", "tension")
                  if s.has_quantity(f"strut_{c}", "tension") else 0.0 * s.t, unit="N",
                  description="strut compression force (0 when calibrating with rigid struts)")
+        m.output(f"road_wheel_angle_{corner}",
+                 lambda s, c=corner: _road_wheel_angle(s, c), unit="rad",
+                 description="wheel steer angle in the car body's axes (spin axis turned "
+                 "about z; positive to the left; includes the static toe)")
         for key in ("Fx", "Fy", "Fz"):
             m.output(f"tire_{key}_{corner}",
                      lambda s, c=corner, k=key: s.quantity(f"tire_{c}", k), unit="N")

@@ -4,7 +4,10 @@ The CLI calls :func:`summarize` and :func:`plot` of a model folder's ``report.py
 has one. Figures (summary JSON): ``speed_error_kmh`` (straight), ``cones_hit`` and
 ``min_cone_clearance_m`` (dlc), ``yaw_rate_gain`` [1/s per rad of steering-wheel angle] and
 ``yaw_rate_response_time_s`` (step_steer, ISO 7401: from 50 % of the steering input to 90 %
-of the steady yaw rate), plus ``max_lateral_acceleration`` for every manoeuvre.
+of the steady yaw rate), ``understeer_gradient_deg_per_g`` and ``roll_gradient_deg_per_g``
+(circle, ISO 4138 constant steering-wheel angle: the slopes of -L kappa, in road-wheel
+degrees, and of the roll angle against the lateral acceleration in g, fitted over the
+quasi-steady phase's linear range), plus ``max_lateral_acceleration`` for every manoeuvre.
 """
 from __future__ import annotations
 
@@ -47,6 +50,32 @@ def footprint_clearance(x, y, psi, cone) -> float:
     return np.hypot(ex, ey)
 
 
+def circle_gradients(result) -> dict:
+    """The steady-state circle's gradients: with the steering held, L kappa = delta - K a_y
+    (kappa = yaw rate / speed the path curvature, L the wheelbase, K the understeer
+    gradient), so K = -d(L kappa)/d(a_y); the roll gradient is d(roll)/d(a_y). Least-squares
+    lines over the quasi-steady samples (target speed falling) with a_y in CIRCLE_FIT_AY;
+    in degrees per g (road-wheel degrees for K)."""
+    t = result.t
+    a_y = lateral_acceleration(result)
+    kappa = _col(result, "yaw_rate") / _col(result, "speed")
+    roll = _col(result, "roll")
+    lo, hi = mv.CIRCLE_FIT_AY
+    fit = (t >= mv.CIRCLE_SLOWDOWN + 1.0) & (a_y >= lo) & (a_y <= hi)
+    if np.count_nonzero(fit) < 100:
+        return {}
+    wheelbase = vd.FRONT["wheel_centre"][0] - vd.REAR["wheel_centre"][0]
+    g_deg = vd.G * 180.0 / np.pi
+    k_slope = np.polyfit(a_y[fit], wheelbase * kappa[fit], 1)
+    r_slope = np.polyfit(a_y[fit], roll[fit], 1)
+    return {"understeer_gradient_deg_per_g": float(-k_slope[0] * g_deg),
+            "roll_gradient_deg_per_g": float(r_slope[0] * g_deg),
+            "circle_lateral_acceleration_range": [float(np.min(a_y[fit])),
+                                                  float(np.max(a_y[fit]))],
+            "circle_fit_samples": int(np.count_nonzero(fit)),
+            "circle_fit_lines": {"l_kappa": k_slope.tolist(), "roll": r_slope.tolist()}}
+
+
 def summarize(result, maneuver: str) -> dict:
     out = {"maneuver": maneuver}
     if len(result.t) < 3:
@@ -87,6 +116,8 @@ def summarize(result, maneuver: str) -> dict:
         t50 = t[np.argmax(np.abs(delta) >= 0.5 * abs(d_ss))]
         t90 = t[np.argmax(np.abs(r) >= 0.9 * abs(r_ss))]
         out["yaw_rate_response_time_s"] = float(t90 - t50)
+    if maneuver == "circle":
+        out.update(circle_gradients(result))
     return out
 
 
@@ -147,6 +178,9 @@ def plot(result, maneuver: str, out_dir: Path) -> list[Path]:
     fig.savefig(paths[-1], dpi=100)
     plt.close(fig)
 
+    if maneuver == "circle":
+        paths.append(_plot_circle(result, out_dir, plt))
+
     names = result.meta["x_names"]
     q_idx = [i for i, n in enumerate(names) if n.startswith("car_body.q")]
     if q_idx:
@@ -163,3 +197,39 @@ def plot(result, maneuver: str, out_dir: Path) -> list[Path]:
         fig.savefig(paths[-1], dpi=110)
         plt.close(fig)
     return paths
+
+
+def _plot_circle(result, out_dir: Path, plt) -> Path:
+    """The steady-state circle: L kappa and roll against a_y, with the fitted lines."""
+    t = result.t
+    a_y = lateral_acceleration(result)
+    steady = t >= mv.CIRCLE_SLOWDOWN + 1.0
+    wheelbase = vd.FRONT["wheel_centre"][0] - vd.REAR["wheel_centre"][0]
+    kappa = _col(result, "yaw_rate") / _col(result, "speed")
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
+    grads = circle_gradients(result)
+    lines = grads.get("circle_fit_lines", {})
+    for ax, (label, values, key) in zip(axes, [
+            ("L κ (Ackermann angle) [deg]", np.degrees(wheelbase * kappa), "l_kappa"),
+            ("roll angle [deg]", np.degrees(_col(result, "roll")), "roll")]):
+        ax.plot(a_y[steady], values[steady], lw=0.8, label="quasi-steady run")
+        if key in lines:
+            lo, hi = mv.CIRCLE_FIT_AY
+            xs = np.array([lo, hi])
+            ax.plot(xs, np.degrees(np.polyval(lines[key], xs)), "k--", lw=1.2,
+                    label=f"fit over {lo}-{hi} m/s²")
+        ax.set_xlabel("lateral acceleration a_y [m/s²]")
+        ax.set_ylabel(label)
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize="small")
+    if grads:
+        axes[0].set_title(f"understeer gradient {grads['understeer_gradient_deg_per_g']:.2f} deg/g",
+                          fontsize="medium")
+        axes[1].set_title(f"roll gradient {grads['roll_gradient_deg_per_g']:.2f} deg/g",
+                          fontsize="medium")
+    fig.suptitle("camry2012 circle: steady-state circular driving (constant steering-wheel angle)")
+    fig.tight_layout()
+    path = out_dir / "circle.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

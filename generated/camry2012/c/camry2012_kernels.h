@@ -24,8 +24,8 @@ extern "C" {
 #define CAMRY2012_N_Z 100
 #define CAMRY2012_N_G 41
 #define CAMRY2012_N_U 3
-#define CAMRY2012_N_P 271
-#define CAMRY2012_N_Y 23
+#define CAMRY2012_N_P 274
+#define CAMRY2012_N_Y 27
 
 /* Number of kernels in camry2012_kernels[]. */
 #define CAMRY2012_N_KERNELS 9
@@ -110,7 +110,7 @@ int camry2012_constraints_jac_x_nnz_out(int i);
 int camry2012_constraints_jac_x_n_w(void);
 int camry2012_constraints_jac_x_n_ops(void);
 
-/* Kernel outputs: 3800 operations; outputs y (23x1, 23 nnz). */
+/* Kernel outputs: 3848 operations; outputs y (27x1, 27 nnz). */
 int camry2012_outputs(const double** arg, double** res, double* w);
 int camry2012_outputs_n_in(void);
 int camry2012_outputs_n_out(void);
@@ -134,7 +134,7 @@ int camry2012_energy_nnz_out(int i);
 int camry2012_energy_n_w(void);
 int camry2012_energy_n_ops(void);
 
-/* Kernel controllers: 98 operations; outputs outputs (2x1, 2 nnz), states (1x1, 1 nnz). */
+/* Kernel controllers: 118 operations; outputs outputs (2x1, 2 nnz), states (1x1, 1 nnz). */
 int camry2012_controllers(const double** arg, double** res, double* w);
 int camry2012_controllers_n_in(void);
 int camry2012_controllers_n_out(void);

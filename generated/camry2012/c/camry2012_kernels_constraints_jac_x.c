@@ -242,7 +242,7 @@ int camry2012_constraints_jac_x(const double** arg, double** res, double* w) {
     w8 = w8 + w21;
     w21 = arg[2] ? arg[2][46] : 0.0;
     w8 = w8 - w21;
-    w24 = arg[5] ? arg[5][20] : 0.0;
+    w24 = arg[5] ? arg[5][23] : 0.0;
     w24 = w1 * w24;
     w25 = w8 / w24;
     w26 = arg[1] ? arg[1][4] : 0.0;
@@ -972,7 +972,7 @@ int camry2012_constraints_jac_x(const double** arg, double** res, double* w) {
     w25 = w25 + w113;
     w25 = w25 + w25;
     if (res[0]) res[0][0] = w25;
-    w113 = arg[5] ? arg[5][21] : 0.0;
+    w113 = arg[5] ? arg[5][24] : 0.0;
     w113 = w1 * w113;
     w8 = w8 / w113;
     w250 = -0.00016175409697332432;
@@ -1844,7 +1844,7 @@ int camry2012_constraints_jac_x(const double** arg, double** res, double* w) {
     w419 = w419 + w461;
     w461 = arg[4] ? arg[4][1] : 0.0;
     w419 = w419 * w461;
-    w462 = arg[5] ? arg[5][22] : 0.0;
+    w462 = arg[5] ? arg[5][25] : 0.0;
     w462 = w1 * w462;
     w419 = w419 / w462;
     w463 = -0.135;
@@ -2724,7 +2724,7 @@ int camry2012_constraints_jac_x(const double** arg, double** res, double* w) {
     w615 = w615 + w621;
     w621 = arg[2] ? arg[2][58] : 0.0;
     w615 = w615 - w621;
-    w626 = arg[5] ? arg[5][77] : 0.0;
+    w626 = arg[5] ? arg[5][80] : 0.0;
     w626 = w1 * w626;
     w627 = w615 / w626;
     w628 = -0.0010111738355503717;
@@ -3350,7 +3350,7 @@ int camry2012_constraints_jac_x(const double** arg, double** res, double* w) {
     w627 = w627 + w669;
     w627 = w627 + w627;
     if (res[0]) res[0][5] = w627;
-    w669 = arg[5] ? arg[5][78] : 0.0;
+    w669 = arg[5] ? arg[5][81] : 0.0;
     w669 = w1 * w669;
     w615 = w615 / w669;
     w752 = -9.840958849055955e-05;
@@ -4219,7 +4219,7 @@ int camry2012_constraints_jac_x(const double** arg, double** res, double* w) {
     w960 = w28 * w920;
     w918 = w918 + w960;
     w918 = w918 * w461;
-    w960 = arg[5] ? arg[5][79] : 0.0;
+    w960 = arg[5] ? arg[5][82] : 0.0;
     w960 = w1 * w960;
     w918 = w918 / w960;
     w961 = w471 * w614;
@@ -5093,7 +5093,7 @@ int camry2012_constraints_jac_x(const double** arg, double** res, double* w) {
     w1106 = w1106 + w1114;
     w1114 = arg[2] ? arg[2][70] : 0.0;
     w1106 = w1106 - w1114;
-    w1118 = arg[5] ? arg[5][134] : 0.0;
+    w1118 = arg[5] ? arg[5][137] : 0.0;
     w1118 = w1 * w1118;
     w1106 = w1106 / w1118;
     w1119 = 0.035484251411278714;
@@ -5738,7 +5738,7 @@ int camry2012_constraints_jac_x(const double** arg, double** res, double* w) {
     w1251 = w1251 * w1117;
     w1100 = w1100 + w1251;
     w1100 = w1100 - w1114;
-    w1251 = arg[5] ? arg[5][135] : 0.0;
+    w1251 = arg[5] ? arg[5][138] : 0.0;
     w1251 = w1 * w1251;
     w1100 = w1100 / w1251;
     w1116 = 0.034700498153336964;
@@ -6387,7 +6387,7 @@ int camry2012_constraints_jac_x(const double** arg, double** res, double* w) {
     w1385 = w1385 * w1117;
     w1380 = w1380 + w1385;
     w1380 = w1380 - w1114;
-    w1385 = arg[5] ? arg[5][136] : 0.0;
+    w1385 = arg[5] ? arg[5][139] : 0.0;
     w1385 = w1 * w1385;
     w1380 = w1380 / w1385;
     w1387 = 0.005865125289912675;
@@ -7076,7 +7076,7 @@ int camry2012_constraints_jac_x(const double** arg, double** res, double* w) {
     w1535 = w1535 + w1537;
     w1537 = arg[2] ? arg[2][82] : 0.0;
     w1535 = w1535 - w1537;
-    w1543 = arg[5] ? arg[5][191] : 0.0;
+    w1543 = arg[5] ? arg[5][194] : 0.0;
     w1543 = w1 * w1543;
     w1535 = w1535 / w1543;
     w1544 = 0.03552664125782889;
@@ -7715,7 +7715,7 @@ int camry2012_constraints_jac_x(const double** arg, double** res, double* w) {
     w1585 = w1585 * w1542;
     w1530 = w1530 + w1585;
     w1530 = w1530 - w1537;
-    w1585 = arg[5] ? arg[5][192] : 0.0;
+    w1585 = arg[5] ? arg[5][195] : 0.0;
     w1585 = w1 * w1585;
     w1530 = w1530 / w1585;
     w1541 = 0.03476404131728926;
@@ -8356,7 +8356,7 @@ int camry2012_constraints_jac_x(const double** arg, double** res, double* w) {
     w1792 = w1792 * w1542;
     w1709 = w1709 + w1792;
     w1709 = w1709 - w1537;
-    w1792 = arg[5] ? arg[5][193] : 0.0;
+    w1792 = arg[5] ? arg[5][196] : 0.0;
     w1792 = w1 * w1792;
     w1709 = w1709 / w1792;
     w1794 = 0.005814155450940806;
@@ -9046,7 +9046,7 @@ int camry2012_constraints_jac_x(const double** arg, double** res, double* w) {
     w1945 = w1945 * w1947;
     w1932 = w1932 + w1945;
     w1925 = w1925 - w1932;
-    w1932 = arg[5] ? arg[5][259] : 0.0;
+    w1932 = arg[5] ? arg[5][262] : 0.0;
     w1932 = w1 * w1932;
     w1925 = w1925 / w1932;
     w1945 = 0.0008625242233742038;

@@ -5838,7 +5838,7 @@ static const modeler_plan camry2012_plan = {
 
 static const modeler_model camry2012_model_data = {
     "camry2012",
-    110, 100, 41, 3, 271, 23,
+    110, 100, 41, 3, 274, 27,
     0, 2, 1, camry2012_u0_ctrl,
     10, camry2012_quat, camry2012_x0, camry2012_z0,
     &camry2012_kernels[0],  /* inputs */
