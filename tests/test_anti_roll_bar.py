@@ -73,9 +73,9 @@ def test_the_bar_is_the_exact_two_mass_oscillator_in_the_difference_only():
 def test_the_loads_have_no_net_force_or_moment():
     """The bar is internal to the vehicle: at arbitrary marker poses its four loads sum to
     zero force and zero moment about the world origin (each reaction sits at its P)."""
-    built_model = bar_rig(50.0, 0.0, 0.0, free_frame=True)
-    built_model.validate()
-    elem = built_model.element("bar")
+    model = bar_rig(50.0, 0.0, 0.0, free_frame=True)
+    model.validate()
+    elem = model.element("bar")
     rng = np.random.default_rng(3)
     Qs = []
     for _ in range(4):
