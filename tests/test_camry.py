@@ -154,3 +154,87 @@ def test_rear_toe_in_gives_the_tires_cornering_force():
         expected = (a * load + b * load * load) * np.tan(np.radians(vd.REAR_TOE_DEG))
         added = fy["true"][corner] - fy["false"][corner]
         assert inboard * added == pytest.approx(expected, rel=0.02), (corner, added, expected)
+
+
+def _kinematic_toe(dz: float) -> float:
+    """Independent truth: the front-left carrier's pose from CAMRY.md's hard points alone
+    (body fixed): the two lower rods and the tie rod keep their lengths, the dome stays on
+    the carrier-fixed strut axis (McPherson), and the carrier's CoG is raised by dz [m];
+    six equations for the carrier's six pose coordinates, solved by SciPy. Returns the toe
+    [rad] of the carrier-fixed spin axis (positive to the left)."""
+    from scipy.optimize import least_squares
+
+    d = {k: np.array(v, dtype=float) for k, v in vd.FRONT.items()}
+    cog = np.array(vd.FRONT_CARRIER_COG, dtype=float)
+    rods = [(d["lower_rod1_inner"], d["ball_joint"]), (d["lower_rod2_inner"], d["ball_joint"]),
+            (d["tie_rod_inner"], d["tie_rod_outer"])]
+    axis0 = (d["dome"] - d["strut_lower"]) / np.linalg.norm(d["dome"] - d["strut_lower"])
+    spin0 = camry.wheel_axes("fl")[:, 1]
+
+    def rotation(v):
+        theta = np.linalg.norm(v)
+        if theta == 0.0:
+            return np.eye(3)
+        k = v / theta
+        K = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+        return np.eye(3) + np.sin(theta) * K + (1.0 - np.cos(theta)) * K @ K
+
+    def residual(u):
+        R = rotation(u[3:])
+        moved = lambda p: cog + u[:3] + R @ (p - cog)        # noqa: E731
+        out = [np.linalg.norm(moved(outer) - inner) - np.linalg.norm(outer - inner)
+               for inner, outer in rods]
+        a = R @ axis0
+        e = d["dome"] - moved(d["strut_lower"])
+        off = e - (e @ a) * a
+        b1 = np.cross(a, (1.0, 0.0, 0.0))
+        b1 /= np.linalg.norm(b1)
+        return np.array(out + [off @ b1, off @ np.cross(a, b1), u[2] - dz])
+
+    sol = least_squares(residual, np.zeros(6), xtol=1e-15, ftol=1e-15, gtol=1e-15)
+    assert np.max(np.abs(sol.fun)) < 1e-12
+    spin = rotation(sol.x[3:]) @ spin0
+    return float(np.arctan2(-spin[0], spin[1]))
+
+
+def test_bump_steer_of_the_front_suspension_equals_an_independent_kinematic_solve():
+    """The model's constraints (rods on the car body's interface points, the McPherson
+    point-on-axis, the hub) give the front wheel the bump steer of CAMRY.md's hard points:
+    the assembly found by the runtime's position Newton with the car body and the carrier's
+    height pinned (a weight of 1e12 on their velocity coordinates) against _kinematic_toe,
+    the carrier raised and lowered by 5 mm: the toe gradient (2.1 deg per 100 mm of travel,
+    the wheels steering out of a turn as the body rolls: docs/camry.md, circle) to 0.1 %."""
+    from modeler.runtime import CasadiKernels
+    from modeler.symbolic import derive
+
+    d = derive(load_model("camry2012", {"flexible": "false"}), "full")
+    meta = d.kernel_set.meta
+    rt = ReferenceRuntime(CasadiKernels(d.kernel_set), parameter_vector(meta), RuntimeOptions())
+    x_names, z_names = meta["x_names"], meta["z_names"]
+    pinned = [i for i, n in enumerate(z_names) if n.startswith("car_body.")]
+    pinned.append(z_names.index("carrier_fl.vz"))
+    W = np.eye(meta["n_z"])
+    W[pinned, pinned] = 1e12
+    u, du = rt.inputs(0.0)
+    z0 = np.zeros(meta["n_z"])
+    x_design, _ = rt.project_positions(0.0, np.array(meta["x0"]), z0, u, du, np.eye(meta["n_z"]),
+                                       20, 1e-14)
+    toe = {}
+    for dz in (-0.005, 0.005):
+        x = x_design.copy()
+        for body in ("carrier_fl", "wheel_fl"):
+            x[x_names.index(f"{body}.rz")] += dz
+        x, res = rt.project_positions(0.0, x, z0, u, du, W, 30, 1e-13)
+        assert res <= 1e-13
+        lift = x[x_names.index("carrier_fl.rz")] - x_design[x_names.index("carrier_fl.rz")]
+        assert lift == pytest.approx(dz, abs=1e-9)            # pinned
+        e0, e1, e2, e3 = x[[x_names.index(f"wheel_fl.p{k}") for k in range(4)]]
+        spin = np.array([2 * (e1 * e2 - e0 * e3), e0 ** 2 - e1 ** 2 + e2 ** 2 - e3 ** 2,
+                         2 * (e2 * e3 + e0 * e1)])              # the wheel's y axis
+        toe[dz] = np.arctan2(-spin[0], spin[1])
+    model = (toe[0.005] - toe[-0.005]) / 0.01
+    truth = (_kinematic_toe(0.005) - _kinematic_toe(-0.005)) / 0.01
+    print(f"bump steer: model {np.degrees(model) / 10:.4f}, kinematics "
+          f"{np.degrees(truth) / 10:.4f} deg per 100 mm")
+    assert model > 0.0                                         # bump: the left wheel steers left
+    assert model == pytest.approx(truth, rel=1e-3)
