@@ -73,7 +73,7 @@ def repo_copy(tmp_path_factory) -> Path:
     for name in ("modeler", "models", "templates", "generated"):
         shutil.copytree(REPO_ROOT / name, root / name,
                         ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
-    for name in ("Makefile", "pyproject.toml"):  # copy2 keeps mtimes: make sees the venv current
+    for name in ("Makefile", "pyproject.toml"):
         shutil.copy2(REPO_ROOT / name, root / name)
     return root
 
@@ -96,9 +96,11 @@ def test_check_fails_on_one_byte_template_change_and_passes_after_update(repo_co
     assert failed.returncode == 1
     assert "factor storagE" in failed.stdout and "+++" in failed.stdout  # unified diff
     assert "make update-golden" in failed.stderr
-    bin_dir = Path(sys.executable).parent
-    update = _in_copy(repo_copy, "make", "-s", "update-golden", "MODELS=pendulum",
-                      f"VENV={bin_dir.parent}")
+    # the running venv, its install stamp taken as current (-o): make must never reinstall
+    # the copy into it (a pyproject.toml newer than the stamp, e.g. after a checkout, would)
+    venv = Path(sys.executable).parent.parent
+    update = _in_copy(repo_copy, "make", "-s", "-o", str(venv / ".installed"), "update-golden",
+                      "MODELS=pendulum", f"VENV={venv}")
     assert update.returncode == 0, update.stdout + update.stderr
     assert "factor storagE" in (repo_copy / "generated" / "pendulum" / "c"
                                / "pendulum_model.c").read_text()
