@@ -8,6 +8,7 @@ import pytest
 
 from modeler.audit import AuditOptions, audit
 from modeler.model import Model, ModelError
+from modeler.model.geometry import rotation_about
 from modeler.pipeline import build
 from modeler.runtime import RuntimeOptions, simulate_reference
 from modeler.symbolic import parameter_vector
@@ -25,8 +26,7 @@ def bar_rig(k: float, v_left: float, v_right: float, free_frame: bool = False,
     axis). Outputs: the bar's quantities and the sliders' heights above their joints."""
     m = Model("bar_rig", gravity=(0.0, 0.0, 0.0))
     if free_frame:
-        tilt = np.array([[1.0, 0.0, 0.0], [0.0, np.cos(0.3), -np.sin(0.3)],
-                         [0.0, np.sin(0.3), np.cos(0.3)]])
+        tilt = rotation_about((1.0, 0.0, 0.0), 0.3)
         frame = m.rigid_body("frame", 30.0, (3.0, 1.0, 3.5), orientation=tilt,
                              angular_velocity=(0.4, -0.2, 0.7))
         axis = tilt @ np.asarray(axis)

@@ -9,11 +9,13 @@ import pytest
 
 from modeler.cli.info import describe
 from modeler.loader import load_model
+from modeler.model.geometry import rotation_about, rotation_from_quaternion
 from modeler.pipeline import build
 from modeler.runtime import RuntimeOptions
 from modeler.runtime.reference import ReferenceRuntime
 from modeler.runtime.statics import static_equilibrium
 from modeler.symbolic import parameter_vector
+from tire_data import cornering_stiffness
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "models" / "camry2012"))
 import model as camry  # noqa: E402
@@ -145,13 +147,8 @@ def test_rear_toe_in_gives_the_tires_cornering_force():
         last = res.t >= res.t[-1] - 1.0
         fy[alignment] = {c: np.mean(res.column(f"tire_Fy_{c}")[last]) for c in ("rl", "rr")}
         fz[alignment] = {c: np.mean(res.column(f"tire_Fz_{c}")[last]) for c in ("rl", "rr")}
-    # C_alpha(Fz) = a Fz + b Fz^2 through (f1, x1), (f2, x2) (CAMRY.md's tire data)
-    x1, x2, f1, f2 = 50.8e3, 81.8e3, 3181.0, 6362.0
-    a = (x1 * f2 * f2 - x2 * f1 * f1) / (f1 * f2 * (f2 - f1))
-    b = (x2 * f1 - x1 * f2) / (f1 * f2 * (f2 - f1))
     for corner, inboard in (("rl", -1.0), ("rr", 1.0)):
-        load = fz["true"][corner]
-        expected = (a * load + b * load * load) * np.tan(np.radians(vd.REAR_TOE_DEG))
+        expected = cornering_stiffness(fz["true"][corner]) * np.tan(np.radians(vd.REAR_TOE_DEG))
         added = fy["true"][corner] - fy["false"][corner]
         assert inboard * added == pytest.approx(expected, rel=0.02), (corner, added, expected)
 
@@ -171,13 +168,9 @@ def _kinematic_toe(dz: float) -> float:
     axis0 = (d["dome"] - d["strut_lower"]) / np.linalg.norm(d["dome"] - d["strut_lower"])
     spin0 = camry.wheel_axes("fl")[:, 1]
 
-    def rotation(v):
+    def rotation(v):                                          # rotation vector -> matrix
         theta = np.linalg.norm(v)
-        if theta == 0.0:
-            return np.eye(3)
-        k = v / theta
-        K = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
-        return np.eye(3) + np.sin(theta) * K + (1.0 - np.cos(theta)) * K @ K
+        return rotation_about(v, theta) if theta > 0.0 else np.eye(3)
 
     def residual(u):
         R = rotation(u[3:])
@@ -228,9 +221,8 @@ def test_bump_steer_of_the_front_suspension_equals_an_independent_kinematic_solv
         assert res <= 1e-13
         lift = x[x_names.index("carrier_fl.rz")] - x_design[x_names.index("carrier_fl.rz")]
         assert lift == pytest.approx(dz, abs=1e-9)            # pinned
-        e0, e1, e2, e3 = x[[x_names.index(f"wheel_fl.p{k}") for k in range(4)]]
-        spin = np.array([2 * (e1 * e2 - e0 * e3), e0 ** 2 - e1 ** 2 + e2 ** 2 - e3 ** 2,
-                         2 * (e2 * e3 + e0 * e1)])              # the wheel's y axis
+        quaternion = x[[x_names.index(f"wheel_fl.p{k}") for k in range(4)]]
+        spin = rotation_from_quaternion(quaternion)[:, 1]      # the wheel's y axis
         toe[dz] = np.arctan2(-spin[0], spin[1])
     model = (toe[0.005] - toe[-0.005]) / 0.01
     truth = (_kinematic_toe(0.005) - _kinematic_toe(-0.005)) / 0.01

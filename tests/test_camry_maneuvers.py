@@ -19,6 +19,7 @@ from modeler.runtime import RuntimeOptions, simulate_reference
 from modeler.runtime.c.kernels import CKernels
 from modeler.symbolic import parameter_vector
 from residuals import worst_residuals
+from tire_data import cornering_stiffness
 
 CAMRY = Path(__file__).resolve().parent.parent / "models" / "camry2012"
 sys.path.insert(0, str(CAMRY))
@@ -216,15 +217,6 @@ def test_anti_roll_bars_follow_the_roll_and_reduce_it_on_the_dlc():
     assert np.max(np.abs(y["roll"])) < 0.9 * np.max(np.abs(res.y[:, plain]))
 
 
-def _cornering_stiffness(fz):
-    """C_alpha(F_z) [N/rad] of the tire data: TMeasy's quadratic load law through CAMRY.md's
-    50.8 / 81.8 kN/rad at 3181 / 6362 N."""
-    x1, x2, f1, f2 = 50.8e3, 81.8e3, 3181.0, 6362.0
-    a = (x1 * f2 * f2 - x2 * f1 * f1) / (f1 * f2 * (f2 - f1))
-    b = (x2 * f1 - x1 * f2) / (f1 * f2 * (f2 - f1))
-    return a * fz + b * fz * fz
-
-
 def test_steady_state_circle_against_the_bicycle_model():
     """ISO 4138 with the steering held, the speed falling slowly (the default flexible car).
     Truth, quasi-steady over the fitted range (1-3 m/s²): the tires' lateral forces carry
@@ -253,7 +245,7 @@ def test_steady_state_circle_against_the_bicycle_model():
     lateral = sum(col(f"tire_Fy_{c}") * np.cos(delta[c]) + col(f"tire_Fx_{c}") * np.sin(delta[c])
                   for c in static)
     assert np.median(lateral[fit] / (mass * a_y[fit])) == pytest.approx(1.0, abs=0.03)
-    alpha = {c: col(f"tire_Fy_{c}") / _cornering_stiffness(col(f"tire_Fz_{c}"))
+    alpha = {c: col(f"tire_Fy_{c}") / cornering_stiffness(col(f"tire_Fz_{c}"))
              for c in static}
     mean = lambda q, axle: 0.5 * (q[axle + "l"] + q[axle + "r"])            # noqa: E731
     slip_term = slope(mean(alpha, "f") - mean(alpha, "r"))
