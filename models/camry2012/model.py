@@ -19,7 +19,7 @@ spin axes, the default; false: axes straight lateral, see wheel_axes), ``anti_ro
 (CAMRY.md's optional front and rear bars, the middle of their roll-stiffness ranges, on
 the wheel centres' travel relative to the domes; off by default: the figures of
 docs/camry.md are without them). The manoeuvre is
-not structural: all three are in the same kernels and the
+not structural: all four are in the same kernels and the
 parameter ``maneuver_id`` (0 straight, 1 dlc, 2 step_steer, 3 circle) selects one, so one compiled
 library serves every manoeuvre; ``--maneuver`` sets it (simulation_defaults).
 """
@@ -274,7 +274,7 @@ def _controllers(m: Model, speed: float) -> None:
     # wheel alignment: min cone clearance 0.077-0.142 m; scan with --set, no regeneration)
     m.parameter("preview_time", 0.45, "s", description="look-ahead distance = v * time")
     m.parameter("preview_min", 5.0, "m")
-    m.parameter("wheelbase", vd.FRONT["wheel_centre"][0] - vd.REAR["wheel_centre"][0], "m")
+    m.parameter("wheelbase", vd.wheelbase(), "m")
     m.parameter("steering_arm", vd.STEERING_ARM, "m", description="rack travel per rad")
     m.parameter("rack_rate", 0.25, "m/s", description="rack speed limit (estimate)")
     m.parameter("driver_gain", 3.5, "-", description="steering gain over pure pursuit "

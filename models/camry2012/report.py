@@ -50,23 +50,27 @@ def footprint_clearance(x, y, psi, cone) -> float:
     return np.hypot(ex, ey)
 
 
+def _circle_signals(result):
+    """(quasi-steady mask, a_y [m/s^2], L kappa [rad], roll [rad]) of a circle run: kappa =
+    yaw rate / speed the path curvature, L the wheelbase; quasi-steady from a second after
+    the target speed starts to fall."""
+    steady = result.t >= mv.CIRCLE_SLOWDOWN + 1.0
+    l_kappa = vd.wheelbase() * _col(result, "yaw_rate") / _col(result, "speed")
+    return steady, lateral_acceleration(result), l_kappa, _col(result, "roll")
+
+
 def circle_gradients(result) -> dict:
     """The steady-state circle's gradients: with the steering held, L kappa = delta - K a_y
-    (kappa = yaw rate / speed the path curvature, L the wheelbase, K the understeer
-    gradient), so K = -d(L kappa)/d(a_y); the roll gradient is d(roll)/d(a_y). Least-squares
-    lines over the quasi-steady samples (target speed falling) with a_y in CIRCLE_FIT_AY;
-    in degrees per g (road-wheel degrees for K)."""
-    t = result.t
-    a_y = lateral_acceleration(result)
-    kappa = _col(result, "yaw_rate") / _col(result, "speed")
-    roll = _col(result, "roll")
+    (K the understeer gradient), so K = -d(L kappa)/d(a_y); the roll gradient is
+    d(roll)/d(a_y). Least-squares lines over the quasi-steady samples with a_y in
+    CIRCLE_FIT_AY; in degrees per g (road-wheel degrees for K)."""
+    steady, a_y, l_kappa, roll = _circle_signals(result)
     lo, hi = mv.CIRCLE_FIT_AY
-    fit = (t >= mv.CIRCLE_SLOWDOWN + 1.0) & (a_y >= lo) & (a_y <= hi)
+    fit = steady & (a_y >= lo) & (a_y <= hi)
     if np.count_nonzero(fit) < 100:
         return {}
-    wheelbase = vd.FRONT["wheel_centre"][0] - vd.REAR["wheel_centre"][0]
     g_deg = vd.G * 180.0 / np.pi
-    k_slope = np.polyfit(a_y[fit], wheelbase * kappa[fit], 1)
+    k_slope = np.polyfit(a_y[fit], l_kappa[fit], 1)
     r_slope = np.polyfit(a_y[fit], roll[fit], 1)
     return {"understeer_gradient_deg_per_g": float(-k_slope[0] * g_deg),
             "roll_gradient_deg_per_g": float(r_slope[0] * g_deg),
@@ -201,17 +205,13 @@ def plot(result, maneuver: str, out_dir: Path) -> list[Path]:
 
 def _plot_circle(result, out_dir: Path, plt) -> Path:
     """The steady-state circle: L kappa and roll against a_y, with the fitted lines."""
-    t = result.t
-    a_y = lateral_acceleration(result)
-    steady = t >= mv.CIRCLE_SLOWDOWN + 1.0
-    wheelbase = vd.FRONT["wheel_centre"][0] - vd.REAR["wheel_centre"][0]
-    kappa = _col(result, "yaw_rate") / _col(result, "speed")
+    steady, a_y, l_kappa, roll = _circle_signals(result)
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
     grads = circle_gradients(result)
     lines = grads.get("circle_fit_lines", {})
     for ax, (label, values, key) in zip(axes, [
-            ("L κ (Ackermann angle) [deg]", np.degrees(wheelbase * kappa), "l_kappa"),
-            ("roll angle [deg]", np.degrees(_col(result, "roll")), "roll")]):
+            ("L κ (Ackermann angle) [deg]", np.degrees(l_kappa), "l_kappa"),
+            ("roll angle [deg]", np.degrees(roll), "roll")]):
         ax.plot(a_y[steady], values[steady], lw=0.8, label="quasi-steady run")
         if key in lines:
             lo, hi = mv.CIRCLE_FIT_AY

@@ -110,6 +110,11 @@ def corner_loads() -> dict[str, float]:
     return {"fl": front_axle / 2, "fr": front_axle / 2, "rl": rear_axle / 2, "rr": rear_axle / 2}
 
 
+def wheelbase() -> float:
+    """Wheelbase [m]: front minus rear wheel-centre x in the design pose."""
+    return FRONT["wheel_centre"][0] - REAR["wheel_centre"][0]
+
+
 def track(axle: str) -> float:
     """Track width [m] of an axle: twice the wheel centres' y in the design pose."""
     return 2.0 * (FRONT if axle == "front" else REAR)["wheel_centre"][1]
