@@ -17,7 +17,7 @@ from modeler.runtime import CasadiKernels, RuntimeOptions, simulate_reference
 from modeler.runtime.c.kernels import CKernels
 from modeler.symbolic import derive, parameter_vector
 
-NODAL = ("dynamics", "constraints", "constraints_g")
+NODAL = ("dynamics", "dynamics_f", "constraints", "constraints_g")
 
 
 def beam_model(inner_modes: int = 4) -> Model:

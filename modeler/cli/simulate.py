@@ -52,6 +52,13 @@ def add_parser(sub) -> None:
                    default=None,
                    help="tangent (default): G(x_n) z_n+1 + g_t = 0, constraint forces do no "
                    "work in a step; linearised: with DESIGN's C dx term (energy grows at O(h))")
+    p.add_argument("--refactor-every", type=int, default=None, metavar="N",
+                   help="factor the step and projection matrices every N-th step and reuse "
+                   "them, realigned to the bodies' axes, in between (a W-method; "
+                   "docs/method.md section 4; default: the model's, else 1)")
+    p.add_argument("--projection-fail-tol", type=float, default=None, metavar="TOL",
+                   help="stop when max |g| stays above TOL [m] after the position "
+                   "corrections (default: the model's, else 1e-8)")
     p.add_argument("--log-every", type=int, default=None,
                    help="keep every n-th step (default 1)")
     p.add_argument("--out", type=Path, default=None,
@@ -67,7 +74,8 @@ def add_parser(sub) -> None:
 
 #: RuntimeOptions fields that have a flag of the same name (--projection-weight ...)
 RUNTIME_FLAGS = ("projection_weight", "projection", "projection_iterations",
-                 "velocity_iterations", "velocity_constraint", "log_every")
+                 "velocity_iterations", "velocity_constraint", "refactor_every",
+                 "projection_fail_tol", "log_every")
 
 
 def runtime_options(model, model_runtime: dict, args) -> dict:

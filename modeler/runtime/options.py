@@ -34,6 +34,14 @@ class RuntimeOptions:
         of DESIGN.md §3 (G(x_{n+1}) z_{n+1} + g_t linearised at x_n): the velocity constraint
         then holds at the new position, but forces along G(x_n)^T do work of O(h^2) per step
         and the energy of conservative models grows at O(h). Projection follows either way.
+    refactor_every: factor the step and projection matrices every n-th step only and reuse
+        them in the steps between (1: every step). A reused factorisation is realigned to
+        the bodies' present axes (their angular components turned by each body's rotation
+        since it was made) and the reusing steps skip K and D (the ``dynamics_f`` kernel;
+        the step's h^2 K S Z z takes K and S Z of the factorising step): a W-method, still
+        first order, and for the projection a simplified Newton step with an older matrix,
+        whose residuals are then larger (docs/method.md §4-5). Needs projection
+        "simplified", projection_weight "mass" and velocity_constraint "tangent".
     """
 
     h: float = 1e-3
@@ -48,6 +56,7 @@ class RuntimeOptions:
     log_every: int = 1
     velocity_constraint: str = "tangent"
     static_start: bool = False
+    refactor_every: int = 1
 
     def check(self) -> None:
         problems = []
@@ -68,6 +77,14 @@ class RuntimeOptions:
         if self.velocity_constraint not in ("tangent", "linearised"):
             problems.append("velocity_constraint: expected 'tangent' or 'linearised', got "
                             f"{self.velocity_constraint!r}")
+        if not (isinstance(self.refactor_every, int) and self.refactor_every >= 1):
+            problems.append("refactor_every: expected an integer >= 1 (factor the step and "
+                            f"projection matrices every n-th step), got {self.refactor_every!r}")
+        elif self.refactor_every > 1 and (self.projection != "simplified"
+                                          or self.projection_weight != "mass"
+                                          or self.velocity_constraint != "tangent"):
+            problems.append("refactor_every > 1 needs projection='simplified', "
+                            "projection_weight='mass' and velocity_constraint='tangent'")
         if self.log_every < 1:
             problems.append("log_every: expected >= 1")
         if problems:

@@ -22,7 +22,7 @@ import numpy as np
 
 from .errors import InitialConditionError
 from .options import RuntimeOptions
-from .state import SaddleFactor, normalize_quaternions, saddle_solve
+from .state import SaddleFactor, normalize_quaternions, realign, saddle_solve
 
 log = logging.getLogger(__name__)
 
@@ -50,6 +50,11 @@ class ReferenceRuntime:
         self.u_ctrl = np.array(self.meta.get("u0_controllers", []), dtype=float)
         self.du_ctrl = np.zeros_like(self.u_ctrl)
         self._pending = None
+        # factorisations reused for refactor_every steps (see RuntimeOptions): steps since
+        # the last one, and what the reusing steps need of it
+        self.omegas = [b["z"][0] + 3 for b in self.meta["bodies"]]
+        self.age = 0
+        self.kept: dict = {}
 
     # ------------------------------------------------------------------ helpers
     def inputs(self, t: float) -> tuple[np.ndarray, np.ndarray]:
@@ -128,23 +133,33 @@ class ReferenceRuntime:
         W = np.eye(len(z)) if identity else M
         x = x.copy()
         g, G, _, Zc = self.constraints(t, x, z, u, du)
-        factor = None
+        reuse = self.age > 0      # the factors of an earlier step, in its bodies' axes
+        factor = self.kept["projection"] if reuse else None
+        back = ((lambda v: realign(v, self.kept["p_projection"], x, self.quats, self.omegas,
+                                   False)) if reuse else (lambda v: v))
         for _ in range(self.opt.projection_iterations):
             if factor is None or not simplified:
                 factor = SaddleFactor(W, G)
+                self.kept["projection"] = factor
+                self.kept["p_projection"] = self.quaternions_of(x)
             ds, _ = factor.solve(np.zeros(W.shape[0]), -g)
-            x += Zc @ ds
+            x += Zc @ back(ds)
             normalize_quaternions(x, self.quats)
             g, G, gt, Zc = self.constraints(t, x, z, u, du)
         pr = float(np.max(np.abs(g), initial=0.0))
+        self.age = (self.age + 1) % self.opt.refactor_every
         if not pr <= self.opt.projection_fail_tol:
             return x, z, pr, np.inf
         if not simplified or identity:
             factor = SaddleFactor(M, G)
         for _ in range(self.opt.velocity_iterations):
             dv, _ = factor.solve(np.zeros(W.shape[0]), -(G @ z + gt))
-            z = z + dv
+            z = z + back(dv)
         return x, z, pr, float(np.max(np.abs(G @ z + gt), initial=0.0))
+
+    def quaternions_of(self, x: np.ndarray) -> np.ndarray:
+        """The bodies' unit quaternions in x, one row per body."""
+        return np.array([x[q:q + 4] for q in self.quats]).reshape(-1, 4)
 
     def project_velocities(self, t, x, z, u, du, W) -> tuple[np.ndarray, float]:
         _, G, gt, _ = self.constraints(t, x, z, u, du)
@@ -159,6 +174,7 @@ class ReferenceRuntime:
         x = np.array(self.meta["x0"] if x0 is None else x0, dtype=float)
         z = np.array(self.meta["z0"] if z0 is None else z0, dtype=float)
         normalize_quaternions(x, self.quats)
+        self.age, self.kept = 0, {}
         u, du = self.inputs(t0)
         eye = np.eye(self.meta["n_z"])
         try:
@@ -202,6 +218,8 @@ class ReferenceRuntime:
 
     # ------------------------------------------------------------------ one step
     def step(self, t, x, z, u, du):
+        if self.age > 0:
+            return self.reusing_step(t, x, z, u, du)
         h = self.opt.h
         M, f, Z, A, K, D = self.k("dynamics", t, x, z, u, du, self.p)
         _, G, gt, _ = self.constraints(t, x, z, u, du)
@@ -216,7 +234,27 @@ class ReferenceRuntime:
             rhs_bottom = -(G @ z + gt) - h * C @ (SZ @ z)
         else:  # "tangent": no C dx term, see RuntimeOptions
             bottom, rhs_bottom = G, -(G @ z + gt)
-        dz, mu = saddle_solve(top, G, rhs_top, rhs_bottom, Gt=bottom)
+        factor = SaddleFactor(top, G, Gt=bottom)
+        if self.opt.refactor_every > 1:
+            self.kept.update(step=factor, K=K, SZ=SZ, p_step=self.quaternions_of(x))
+        dz, mu = factor.solve(rhs_top, rhs_bottom)
+        x_new = x + h * SZ @ (z + dz)
+        normalize_quaternions(x_new, self.quats)
+        return x_new, z + dz, mu / h, M
+
+    def reusing_step(self, t, x, z, u, du):
+        """A step with the step matrix factored ``age`` steps ago (RuntimeOptions.
+        refactor_every): M, f, Z, A from the dynamics_f kernel; the right-hand side's top
+        h f + h^2 K S Z z in the bodies' axes of then, with K and S Z of then; the solution
+        turned back (docs/method.md §3)."""
+        h, kept = self.opt.h, self.kept
+        M, f, Z, A = self.k("dynamics_f", t, x, z, u, du, self.p)
+        _, G, gt, _ = self.constraints(t, x, z, u, du)
+        SZ = np.linalg.solve(np.eye(A.shape[0]) - h * A, Z)
+        turn = (lambda v, to_ref: realign(v, kept["p_step"], x, self.quats, self.omegas, to_ref))
+        rhs_top = turn(h * f, True) + h * h * kept["K"] @ (kept["SZ"] @ turn(z, True))
+        sol, mu = kept["step"].solve(rhs_top, -(G @ z + gt))
+        dz = turn(sol, False)
         x_new = x + h * SZ @ (z + dz)
         normalize_quaternions(x_new, self.quats)
         return x_new, z + dz, mu / h, M

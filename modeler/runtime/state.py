@@ -13,6 +13,21 @@ def normalize_quaternions(x: np.ndarray, offsets) -> None:
         x[k:k + 4] /= np.linalg.norm(x[k:k + 4])
 
 
+def realign(v: np.ndarray, p_ref: np.ndarray, x: np.ndarray, quats, omegas,
+            to_ref: bool) -> np.ndarray:
+    """v (n_z) with each body's angular rows turned between the body axes of the current
+    pose x and those of the pose a factorisation was made at (``p_ref``: the quaternions
+    then, one row per body): to_ref gives R v with R = A(p_ref)^T A(p), else R^T v.
+    (The C runtime's realign; docs/method.md §3, reused factorisations.)"""
+    from ..model.geometry import rotation_from_quaternion
+
+    out = np.array(v, dtype=float)
+    for pr, q, w in zip(p_ref, quats, omegas):
+        R = rotation_from_quaternion(pr).T @ rotation_from_quaternion(x[q:q + 4])
+        out[w:w + 3] = (R if to_ref else R.T) @ out[w:w + 3]
+    return out
+
+
 class SaddleFactor:
     """LU factors (partial pivoting) of the saddle matrix [[W, G^T], [Gt, 0]] (Gt defaults
     to G), for one or several right-hand sides.

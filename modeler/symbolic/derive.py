@@ -19,6 +19,7 @@ log = logging.getLogger(__name__)
 KERNEL_OUTPUTS: dict[str, tuple[str, ...]] = {
     "inputs": ("values", "rates"),
     "dynamics": ("M", "f", "Z", "A", "K", "D"),
+    "dynamics_f": ("M", "f", "Z", "A"),   # without K, D (steps that reuse a factorisation)
     "constraints": ("g", "G", "gt", "Z"),
     "constraints_g": ("g", "Z"),          # the position level only (projection iterates)
     "constraints_jac_x": ("C",),
@@ -83,6 +84,7 @@ def derive(model, jacobian: str = "full") -> Derivation:
     functions = (
         _function("inputs", sym, [u_expr, du_expr]),
         _function("dynamics", sym, [eq.M, eq.f, eq.Z, eq.A, eq.K, eq.D]),
+        _function("dynamics_f", sym, [eq.M, eq.f, eq.Z, eq.A]),
         _function("constraints", sym, [eq.g, eq.G, eq.gt, eq.Z]),
         _function("constraints_g", sym, [eq.g, eq.Z]),
         _function("constraints_jac_x", sym, [eq.C]),
@@ -105,6 +107,7 @@ def derive(model, jacobian: str = "full") -> Derivation:
 #: Camry, but measured it made the next step's first phase ~2 us slower: left plain.)
 NODAL_KERNELS: dict[str, dict[str, str]] = {
     "dynamics": {"f": "f_eta"},
+    "dynamics_f": {"f": "f_eta"},
     "constraints": {"G": "G_eta"},
     "constraints_g": {},
     "constraints_gt": {},

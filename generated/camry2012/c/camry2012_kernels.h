@@ -28,7 +28,7 @@ extern "C" {
 #define CAMRY2012_N_Y 27
 
 /* Number of kernels in camry2012_kernels[]. */
-#define CAMRY2012_N_KERNELS 9
+#define CAMRY2012_N_KERNELS 10
 
 #ifndef MODELER_KERNEL_ABI
 /* Version of the kernel ABI below; shared by all modeler-generated models. */
@@ -73,6 +73,18 @@ const int* camry2012_dynamics_sparsity_out(int i);
 int camry2012_dynamics_nnz_out(int i);
 int camry2012_dynamics_n_w(void);
 int camry2012_dynamics_n_ops(void);
+
+/* Kernel dynamics_f: 11375 operations; outputs M (100x100, 178 nnz), f (100x1, 100 nnz), Z (110x100, 190 nnz), A (110x110, 120 nnz). */
+int camry2012_dynamics_f(const double** arg, double** res, double* w);
+int camry2012_dynamics_f_n_in(void);
+int camry2012_dynamics_f_n_out(void);
+const char* camry2012_dynamics_f_name_in(int i);
+const char* camry2012_dynamics_f_name_out(int i);
+const int* camry2012_dynamics_f_sparsity_in(int i);
+const int* camry2012_dynamics_f_sparsity_out(int i);
+int camry2012_dynamics_f_nnz_out(int i);
+int camry2012_dynamics_f_n_w(void);
+int camry2012_dynamics_f_n_ops(void);
 
 /* Kernel constraints: 14012 operations; outputs g (41x1, 41 nnz), G (41x100, 1186 nnz), gt (41x1, 2 nnz), Z (110x100, 190 nnz). */
 int camry2012_constraints(const double** arg, double** res, double* w);

@@ -14,6 +14,10 @@ static const int camry2012_quat[] = {
     3, 50, 57, 64, 71, 78, 85, 92, 99, 106
 };
 
+static const int camry2012_omega[] = {
+    3, 49, 55, 61, 67, 73, 79, 85, 91, 97
+};
+
 static const double camry2012_x0[] = {
     0.0, 0.0, 0.602, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
     0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
@@ -5840,15 +5844,16 @@ static const modeler_model camry2012_model_data = {
     "camry2012",
     110, 100, 41, 3, 274, 27,
     0, 2, 1, camry2012_u0_ctrl,
-    10, camry2012_quat, camry2012_x0, camry2012_z0,
+    10, camry2012_quat, camry2012_omega, camry2012_x0, camry2012_z0,
     &camry2012_kernels[0],  /* inputs */
     &camry2012_kernels[1],  /* dynamics */
-    &camry2012_kernels[2],  /* constraints */
-    &camry2012_kernels[3],  /* constraints_g */
-    &camry2012_kernels[4],  /* constraints_jac_x */
-    &camry2012_kernels[5],  /* outputs */
-    &camry2012_kernels[7],  /* controllers */
-    &camry2012_kernels[8],  /* constraints_gt */
+    &camry2012_kernels[2],  /* dynamics_f */
+    &camry2012_kernels[3],  /* constraints */
+    &camry2012_kernels[4],  /* constraints_g */
+    &camry2012_kernels[5],  /* constraints_jac_x */
+    &camry2012_kernels[6],  /* outputs */
+    &camry2012_kernels[8],  /* controllers */
+    &camry2012_kernels[9],  /* constraints_gt */
     &camry2012_plan,
 };
 

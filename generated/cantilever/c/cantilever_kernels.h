@@ -28,7 +28,7 @@ extern "C" {
 #define CANTILEVER_N_Y 1
 
 /* Number of kernels in cantilever_kernels[]. */
-#define CANTILEVER_N_KERNELS 7
+#define CANTILEVER_N_KERNELS 8
 
 #ifndef MODELER_KERNEL_ABI
 /* Version of the kernel ABI below; shared by all modeler-generated models. */
@@ -73,6 +73,18 @@ const int* cantilever_dynamics_sparsity_out(int i);
 int cantilever_dynamics_nnz_out(int i);
 int cantilever_dynamics_n_w(void);
 int cantilever_dynamics_n_ops(void);
+
+/* Kernel dynamics_f: 2345 operations; outputs M (18x18, 174 nnz), f (18x1, 18 nnz), Z (19x18, 27 nnz), A (19x19, 12 nnz). */
+int cantilever_dynamics_f(const double** arg, double** res, double* w);
+int cantilever_dynamics_f_n_in(void);
+int cantilever_dynamics_f_n_out(void);
+const char* cantilever_dynamics_f_name_in(int i);
+const char* cantilever_dynamics_f_name_out(int i);
+const int* cantilever_dynamics_f_sparsity_in(int i);
+const int* cantilever_dynamics_f_sparsity_out(int i);
+int cantilever_dynamics_f_nnz_out(int i);
+int cantilever_dynamics_f_n_w(void);
+int cantilever_dynamics_f_n_ops(void);
 
 /* Kernel constraints: 48 operations; outputs g (6x1, 6 nnz), G (6x18, 9 nnz), gt (6x1, 0 nnz), Z (19x18, 27 nnz). */
 int cantilever_constraints(const double** arg, double** res, double* w);

@@ -14,6 +14,10 @@ static const int cantilever_quat[] = {
     3
 };
 
+static const int cantilever_omega[] = {
+    3
+};
+
 static const double cantilever_x0[] = {
     0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
     0.0, 0.0
@@ -1053,13 +1057,14 @@ static const modeler_model cantilever_model_data = {
     "cantilever",
     19, 18, 6, 0, 4, 1,
     0, 0, 0, 0,
-    1, cantilever_quat, cantilever_x0, cantilever_z0,
+    1, cantilever_quat, cantilever_omega, cantilever_x0, cantilever_z0,
     &cantilever_kernels[0],  /* inputs */
     &cantilever_kernels[1],  /* dynamics */
-    &cantilever_kernels[2],  /* constraints */
-    &cantilever_kernels[3],  /* constraints_g */
-    &cantilever_kernels[4],  /* constraints_jac_x */
-    &cantilever_kernels[5],  /* outputs */
+    &cantilever_kernels[2],  /* dynamics_f */
+    &cantilever_kernels[3],  /* constraints */
+    &cantilever_kernels[4],  /* constraints_g */
+    &cantilever_kernels[5],  /* constraints_jac_x */
+    &cantilever_kernels[6],  /* outputs */
     0,  /* no controllers */
     0,
     &cantilever_plan,

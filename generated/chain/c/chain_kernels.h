@@ -28,7 +28,7 @@ extern "C" {
 #define CHAIN_N_Y 1
 
 /* Number of kernels in chain_kernels[]. */
-#define CHAIN_N_KERNELS 7
+#define CHAIN_N_KERNELS 8
 
 #ifndef MODELER_KERNEL_ABI
 /* Version of the kernel ABI below; shared by all modeler-generated models. */
@@ -73,6 +73,18 @@ const int* chain_dynamics_sparsity_out(int i);
 int chain_dynamics_nnz_out(int i);
 int chain_dynamics_n_w(void);
 int chain_dynamics_n_ops(void);
+
+/* Kernel dynamics_f: 704 operations; outputs M (30x30, 60 nnz), f (30x1, 30 nnz), Z (35x30, 75 nnz), A (35x35, 60 nnz). */
+int chain_dynamics_f(const double** arg, double** res, double* w);
+int chain_dynamics_f_n_in(void);
+int chain_dynamics_f_n_out(void);
+const char* chain_dynamics_f_name_in(int i);
+const char* chain_dynamics_f_name_out(int i);
+const int* chain_dynamics_f_sparsity_in(int i);
+const int* chain_dynamics_f_sparsity_out(int i);
+int chain_dynamics_f_nnz_out(int i);
+int chain_dynamics_f_n_w(void);
+int chain_dynamics_f_n_ops(void);
 
 /* Kernel constraints: 505 operations; outputs g (25x1, 25 nnz), G (25x30, 117 nnz), gt (25x1, 0 nnz), Z (35x30, 75 nnz). */
 int chain_constraints(const double** arg, double** res, double* w);

@@ -14,6 +14,10 @@ static const int chain_quat[] = {
     3, 10, 17, 24, 31
 };
 
+static const int chain_omega[] = {
+    3, 9, 15, 21, 27
+};
+
 static const double chain_x0[] = {
     0.05, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.15000000000000002, 0.0, 0.0, 1.0, 0.0, 0.0,
     0.0, 0.25, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.35000000000000003, 0.0, 0.0, 1.0, 0.0,
@@ -1619,13 +1623,14 @@ static const modeler_model chain_model_data = {
     "chain",
     35, 30, 25, 0, 58, 1,
     0, 0, 0, 0,
-    5, chain_quat, chain_x0, chain_z0,
+    5, chain_quat, chain_omega, chain_x0, chain_z0,
     &chain_kernels[0],  /* inputs */
     &chain_kernels[1],  /* dynamics */
-    &chain_kernels[2],  /* constraints */
-    &chain_kernels[3],  /* constraints_g */
-    &chain_kernels[4],  /* constraints_jac_x */
-    &chain_kernels[5],  /* outputs */
+    &chain_kernels[2],  /* dynamics_f */
+    &chain_kernels[3],  /* constraints */
+    &chain_kernels[4],  /* constraints_g */
+    &chain_kernels[5],  /* constraints_jac_x */
+    &chain_kernels[6],  /* outputs */
     0,  /* no controllers */
     0,
     &chain_plan,

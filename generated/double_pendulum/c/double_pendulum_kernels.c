@@ -484,6 +484,303 @@ int double_pendulum_dynamics_n_w(void) { return 0; }
 
 int double_pendulum_dynamics_n_ops(void) { return 164; }
 
+/* ---- kernel dynamics_f ---- */
+
+static const int double_pendulum_dynamics_f_sp_in0[] = {1, 1, 0, 1, 0};
+static const int double_pendulum_dynamics_f_sp_in1[] = {14, 1, 0, 14, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13};
+static const int double_pendulum_dynamics_f_sp_in2[] = {12, 1, 0, 12, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11};
+static const int double_pendulum_dynamics_f_sp_in3[] = {0, 1, 0, 0};
+static const int double_pendulum_dynamics_f_sp_in4[] = {0, 1, 0, 0};
+static const int double_pendulum_dynamics_f_sp_in5[] = {17, 1, 0, 17, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16};
+static const int* const double_pendulum_dynamics_f_sp_in[6] = {
+    double_pendulum_dynamics_f_sp_in0,
+    double_pendulum_dynamics_f_sp_in1,
+    double_pendulum_dynamics_f_sp_in2,
+    double_pendulum_dynamics_f_sp_in3,
+    double_pendulum_dynamics_f_sp_in4,
+    double_pendulum_dynamics_f_sp_in5,
+};
+
+static const int double_pendulum_dynamics_f_sp_out0[] = {
+    12, 12, 0, 1, 2, 3, 6, 9, 12, 13, 14, 15, 18, 21, 24, 0, 1, 2, 3, 4, 5, 3, 4, 5, 3,
+    4, 5, 6, 7, 8, 9, 10, 11, 9, 10, 11, 9, 10, 11
+};
+static const int double_pendulum_dynamics_f_sp_out1[] = {12, 1, 0, 12, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11};
+static const int double_pendulum_dynamics_f_sp_out2[] = {
+    14, 12, 0, 1, 2, 3, 7, 11, 15, 16, 17, 18, 22, 26, 30, 0, 1, 2, 3, 4, 5, 6, 3, 4, 5,
+    6, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 10, 11, 12, 13, 10, 11, 12, 13
+};
+static const int double_pendulum_dynamics_f_sp_out3[] = {
+    14, 14, 0, 0, 0, 0, 3, 6, 9, 12, 12, 12, 12, 15, 18, 21, 24, 4, 5, 6, 3, 5, 6, 3, 4,
+    6, 3, 4, 5, 11, 12, 13, 10, 12, 13, 10, 11, 13, 10, 11, 12
+};
+static const int* const double_pendulum_dynamics_f_sp_out[4] = {
+    double_pendulum_dynamics_f_sp_out0,
+    double_pendulum_dynamics_f_sp_out1,
+    double_pendulum_dynamics_f_sp_out2,
+    double_pendulum_dynamics_f_sp_out3,
+};
+
+static const int double_pendulum_dynamics_f_nnz[4] = {24, 12, 30, 24};
+
+static const char* const double_pendulum_dynamics_f_names_out[4] = {
+    "M",
+    "f",
+    "Z",
+    "A",
+};
+
+int double_pendulum_dynamics_f(const double** arg, double** res, double* w) {
+    double w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11, w12, w13, w14, w15;
+    double w16, w17, w18, w19, w20;
+    (void)w;
+    const double* a1 = arg[1];
+    const double* a2 = arg[2];
+    const double* a5 = arg[5];
+    double* r0 = res[0];
+    double* r1 = res[1];
+    double* r2 = res[2];
+    double* r3 = res[3];
+    w0 = a5 ? a5[3] : 0.0;
+    if (r0) r0[0] = w0;
+    if (r0) r0[1] = w0;
+    if (r0) r0[2] = w0;
+    w1 = a5 ? a5[4] : 0.0;
+    if (r0) r0[3] = w1;
+    w2 = a5 ? a5[7] : 0.0;
+    if (r0) r0[4] = w2;
+    w3 = a5 ? a5[9] : 0.0;
+    if (r0) r0[5] = w3;
+    if (r0) r0[6] = w2;
+    w4 = a5 ? a5[5] : 0.0;
+    if (r0) r0[7] = w4;
+    w5 = a5 ? a5[8] : 0.0;
+    if (r0) r0[8] = w5;
+    if (r0) r0[9] = w3;
+    if (r0) r0[10] = w5;
+    w6 = a5 ? a5[6] : 0.0;
+    if (r0) r0[11] = w6;
+    w7 = a5 ? a5[10] : 0.0;
+    if (r0) r0[12] = w7;
+    if (r0) r0[13] = w7;
+    if (r0) r0[14] = w7;
+    w8 = a5 ? a5[11] : 0.0;
+    if (r0) r0[15] = w8;
+    w9 = a5 ? a5[14] : 0.0;
+    if (r0) r0[16] = w9;
+    w10 = a5 ? a5[16] : 0.0;
+    if (r0) r0[17] = w10;
+    if (r0) r0[18] = w9;
+    w11 = a5 ? a5[12] : 0.0;
+    if (r0) r0[19] = w11;
+    w12 = a5 ? a5[15] : 0.0;
+    if (r0) r0[20] = w12;
+    if (r0) r0[21] = w10;
+    if (r0) r0[22] = w12;
+    w13 = a5 ? a5[13] : 0.0;
+    if (r0) r0[23] = w13;
+    w14 = a5 ? a5[0] : 0.0;
+    w15 = w0 * w14;
+    if (r1) r1[0] = w15;
+    w15 = a5 ? a5[1] : 0.0;
+    w16 = w0 * w15;
+    if (r1) r1[1] = w16;
+    w16 = a5 ? a5[2] : 0.0;
+    w0 = w0 * w16;
+    if (r1) r1[2] = w0;
+    w0 = a2 ? a2[4] : 0.0;
+    w17 = a2 ? a2[3] : 0.0;
+    w18 = w3 * w17;
+    w19 = w5 * w0;
+    w18 = w18 + w19;
+    w19 = a2 ? a2[5] : 0.0;
+    w6 = w6 * w19;
+    w18 = w18 + w6;
+    w6 = w0 * w18;
+    w20 = w2 * w17;
+    w4 = w4 * w0;
+    w20 = w20 + w4;
+    w5 = w5 * w19;
+    w20 = w20 + w5;
+    w5 = w19 * w20;
+    w6 = w6 - w5;
+    w6 = -w6;
+    if (r1) r1[3] = w6;
+    w1 = w1 * w17;
+    w2 = w2 * w0;
+    w1 = w1 + w2;
+    w3 = w3 * w19;
+    w1 = w1 + w3;
+    w3 = w19 * w1;
+    w18 = w17 * w18;
+    w3 = w3 - w18;
+    w3 = -w3;
+    if (r1) r1[4] = w3;
+    w20 = w17 * w20;
+    w1 = w0 * w1;
+    w20 = w20 - w1;
+    w20 = -w20;
+    if (r1) r1[5] = w20;
+    w14 = w7 * w14;
+    if (r1) r1[6] = w14;
+    w15 = w7 * w15;
+    if (r1) r1[7] = w15;
+    w7 = w7 * w16;
+    if (r1) r1[8] = w7;
+    w7 = a2 ? a2[10] : 0.0;
+    w16 = a2 ? a2[9] : 0.0;
+    w15 = w10 * w16;
+    w14 = w12 * w7;
+    w15 = w15 + w14;
+    w14 = a2 ? a2[11] : 0.0;
+    w13 = w13 * w14;
+    w15 = w15 + w13;
+    w13 = w7 * w15;
+    w20 = w9 * w16;
+    w11 = w11 * w7;
+    w20 = w20 + w11;
+    w12 = w12 * w14;
+    w20 = w20 + w12;
+    w12 = w14 * w20;
+    w13 = w13 - w12;
+    w13 = -w13;
+    if (r1) r1[9] = w13;
+    w8 = w8 * w16;
+    w9 = w9 * w7;
+    w8 = w8 + w9;
+    w10 = w10 * w14;
+    w8 = w8 + w10;
+    w10 = w14 * w8;
+    w15 = w16 * w15;
+    w10 = w10 - w15;
+    w10 = -w10;
+    if (r1) r1[10] = w10;
+    w20 = w16 * w20;
+    w8 = w7 * w8;
+    w20 = w20 - w8;
+    w20 = -w20;
+    if (r1) r1[11] = w20;
+    w20 = 1.0;
+    if (r2) r2[0] = w20;
+    if (r2) r2[1] = w20;
+    if (r2) r2[2] = w20;
+    w8 = 0.5;
+    w10 = a1 ? a1[4] : 0.0;
+    w10 = w8 * w10;
+    w15 = -w10;
+    if (r2) r2[3] = w15;
+    w9 = a1 ? a1[3] : 0.0;
+    w9 = w8 * w9;
+    if (r2) r2[4] = w9;
+    w13 = a1 ? a1[6] : 0.0;
+    w13 = w8 * w13;
+    if (r2) r2[5] = w13;
+    w12 = a1 ? a1[5] : 0.0;
+    w12 = w8 * w12;
+    w11 = -w12;
+    if (r2) r2[6] = w11;
+    if (r2) r2[7] = w11;
+    w13 = -w13;
+    if (r2) r2[8] = w13;
+    if (r2) r2[9] = w9;
+    if (r2) r2[10] = w10;
+    if (r2) r2[11] = w13;
+    if (r2) r2[12] = w12;
+    if (r2) r2[13] = w15;
+    if (r2) r2[14] = w9;
+    if (r2) r2[15] = w20;
+    if (r2) r2[16] = w20;
+    if (r2) r2[17] = w20;
+    w20 = a1 ? a1[11] : 0.0;
+    w20 = w8 * w20;
+    w9 = -w20;
+    if (r2) r2[18] = w9;
+    w15 = a1 ? a1[10] : 0.0;
+    w15 = w8 * w15;
+    if (r2) r2[19] = w15;
+    w12 = a1 ? a1[13] : 0.0;
+    w12 = w8 * w12;
+    if (r2) r2[20] = w12;
+    w13 = a1 ? a1[12] : 0.0;
+    w13 = w8 * w13;
+    w10 = -w13;
+    if (r2) r2[21] = w10;
+    if (r2) r2[22] = w10;
+    w12 = -w12;
+    if (r2) r2[23] = w12;
+    if (r2) r2[24] = w15;
+    if (r2) r2[25] = w20;
+    if (r2) r2[26] = w12;
+    if (r2) r2[27] = w13;
+    if (r2) r2[28] = w9;
+    if (r2) r2[29] = w15;
+    w17 = w8 * w17;
+    if (r3) r3[0] = w17;
+    w0 = w8 * w0;
+    if (r3) r3[1] = w0;
+    w19 = w8 * w19;
+    if (r3) r3[2] = w19;
+    w15 = -w17;
+    if (r3) r3[3] = w15;
+    w9 = -w19;
+    if (r3) r3[4] = w9;
+    if (r3) r3[5] = w0;
+    w0 = -w0;
+    if (r3) r3[6] = w0;
+    if (r3) r3[7] = w19;
+    if (r3) r3[8] = w15;
+    if (r3) r3[9] = w9;
+    if (r3) r3[10] = w0;
+    if (r3) r3[11] = w17;
+    w16 = w8 * w16;
+    if (r3) r3[12] = w16;
+    w7 = w8 * w7;
+    if (r3) r3[13] = w7;
+    w8 = w8 * w14;
+    if (r3) r3[14] = w8;
+    w14 = -w16;
+    if (r3) r3[15] = w14;
+    w17 = -w8;
+    if (r3) r3[16] = w17;
+    if (r3) r3[17] = w7;
+    w7 = -w7;
+    if (r3) r3[18] = w7;
+    if (r3) r3[19] = w8;
+    if (r3) r3[20] = w14;
+    if (r3) r3[21] = w17;
+    if (r3) r3[22] = w7;
+    if (r3) r3[23] = w16;
+    return 0;
+}
+
+int double_pendulum_dynamics_f_n_in(void) { return 6; }
+
+int double_pendulum_dynamics_f_n_out(void) { return 4; }
+
+const char* double_pendulum_dynamics_f_name_in(int i) {
+    return i >= 0 && i < 6 ? double_pendulum_names_in[i] : 0;
+}
+
+const char* double_pendulum_dynamics_f_name_out(int i) {
+    return i >= 0 && i < 4 ? double_pendulum_dynamics_f_names_out[i] : 0;
+}
+
+const int* double_pendulum_dynamics_f_sparsity_in(int i) {
+    return i >= 0 && i < 6 ? double_pendulum_dynamics_f_sp_in[i] : 0;
+}
+
+const int* double_pendulum_dynamics_f_sparsity_out(int i) {
+    return i >= 0 && i < 4 ? double_pendulum_dynamics_f_sp_out[i] : 0;
+}
+
+int double_pendulum_dynamics_f_nnz_out(int i) {
+    return i >= 0 && i < 4 ? double_pendulum_dynamics_f_nnz[i] : -1;
+}
+
+int double_pendulum_dynamics_f_n_w(void) { return 0; }
+
+int double_pendulum_dynamics_f_n_ops(void) { return 86; }
+
 /* ---- kernel constraints ---- */
 
 static const int double_pendulum_constraints_sp_in0[] = {1, 1, 0, 1, 0};
@@ -1932,6 +2229,11 @@ const modeler_kernel double_pendulum_kernels[DOUBLE_PENDULUM_N_KERNELS] = {
         "dynamics", double_pendulum_dynamics, double_pendulum_dynamics_n_in, double_pendulum_dynamics_n_out,
         double_pendulum_dynamics_name_in, double_pendulum_dynamics_name_out, double_pendulum_dynamics_sparsity_in,
         double_pendulum_dynamics_sparsity_out, double_pendulum_dynamics_nnz_out, double_pendulum_dynamics_n_w, double_pendulum_dynamics_n_ops,
+    },
+    {
+        "dynamics_f", double_pendulum_dynamics_f, double_pendulum_dynamics_f_n_in, double_pendulum_dynamics_f_n_out,
+        double_pendulum_dynamics_f_name_in, double_pendulum_dynamics_f_name_out, double_pendulum_dynamics_f_sparsity_in,
+        double_pendulum_dynamics_f_sparsity_out, double_pendulum_dynamics_f_nnz_out, double_pendulum_dynamics_f_n_w, double_pendulum_dynamics_f_n_ops,
     },
     {
         "constraints", double_pendulum_constraints, double_pendulum_constraints_n_in, double_pendulum_constraints_n_out,

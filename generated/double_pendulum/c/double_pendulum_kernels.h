@@ -28,7 +28,7 @@ extern "C" {
 #define DOUBLE_PENDULUM_N_Y 2
 
 /* Number of kernels in double_pendulum_kernels[]. */
-#define DOUBLE_PENDULUM_N_KERNELS 7
+#define DOUBLE_PENDULUM_N_KERNELS 8
 
 #ifndef MODELER_KERNEL_ABI
 /* Version of the kernel ABI below; shared by all modeler-generated models. */
@@ -73,6 +73,18 @@ const int* double_pendulum_dynamics_sparsity_out(int i);
 int double_pendulum_dynamics_nnz_out(int i);
 int double_pendulum_dynamics_n_w(void);
 int double_pendulum_dynamics_n_ops(void);
+
+/* Kernel dynamics_f: 86 operations; outputs M (12x12, 24 nnz), f (12x1, 12 nnz), Z (14x12, 30 nnz), A (14x14, 24 nnz). */
+int double_pendulum_dynamics_f(const double** arg, double** res, double* w);
+int double_pendulum_dynamics_f_n_in(void);
+int double_pendulum_dynamics_f_n_out(void);
+const char* double_pendulum_dynamics_f_name_in(int i);
+const char* double_pendulum_dynamics_f_name_out(int i);
+const int* double_pendulum_dynamics_f_sparsity_in(int i);
+const int* double_pendulum_dynamics_f_sparsity_out(int i);
+int double_pendulum_dynamics_f_nnz_out(int i);
+int double_pendulum_dynamics_f_n_w(void);
+int double_pendulum_dynamics_f_n_ops(void);
 
 /* Kernel constraints: 169 operations; outputs g (10x1, 10 nnz), G (10x12, 39 nnz), gt (10x1, 0 nnz), Z (14x12, 30 nnz). */
 int double_pendulum_constraints(const double** arg, double** res, double* w);

@@ -14,6 +14,10 @@ static const int double_pendulum_quat[] = {
     3, 10
 };
 
+static const int double_pendulum_omega[] = {
+    3, 9
+};
+
 static const double double_pendulum_x0[] = {
     0.25, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.75, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0
 };
@@ -630,13 +634,14 @@ static const modeler_model double_pendulum_model_data = {
     "double_pendulum",
     14, 12, 10, 0, 17, 2,
     0, 0, 0, 0,
-    2, double_pendulum_quat, double_pendulum_x0, double_pendulum_z0,
+    2, double_pendulum_quat, double_pendulum_omega, double_pendulum_x0, double_pendulum_z0,
     &double_pendulum_kernels[0],  /* inputs */
     &double_pendulum_kernels[1],  /* dynamics */
-    &double_pendulum_kernels[2],  /* constraints */
-    &double_pendulum_kernels[3],  /* constraints_g */
-    &double_pendulum_kernels[4],  /* constraints_jac_x */
-    &double_pendulum_kernels[5],  /* outputs */
+    &double_pendulum_kernels[2],  /* dynamics_f */
+    &double_pendulum_kernels[3],  /* constraints */
+    &double_pendulum_kernels[4],  /* constraints_g */
+    &double_pendulum_kernels[5],  /* constraints_jac_x */
+    &double_pendulum_kernels[6],  /* outputs */
     0,  /* no controllers */
     0,
     &double_pendulum_plan,

@@ -205,14 +205,15 @@ INPUT_NAMES = ("t", "x", "z", "u", "du", "p")
 
 #: Kernel names, in generation order.
 KERNELS = (
-    "inputs", "dynamics", "constraints", "constraints_g", "constraints_jac_x",
-    "outputs", "energy",
+    "inputs", "dynamics", "dynamics_f", "constraints", "constraints_g",
+    "constraints_jac_x", "outputs", "energy",
 )
 
 #: Per kernel: the length of each argument, in ``INPUT_NAMES`` order.
 INPUT_SIZES = {
     "inputs": (1, 14, 12, 0, 0, 17),
     "dynamics": (1, 14, 12, 0, 0, 17),
+    "dynamics_f": (1, 14, 12, 0, 0, 17),
     "constraints": (1, 14, 12, 0, 0, 17),
     "constraints_g": (1, 14, 12, 0, 0, 17),
     "constraints_jac_x": (1, 14, 12, 0, 0, 17),
@@ -224,6 +225,7 @@ INPUT_SIZES = {
 OUTPUT_NAMES = {
     "inputs": ("values", "rates"),
     "dynamics": ("M", "f", "Z", "A", "K", "D"),
+    "dynamics_f": ("M", "f", "Z", "A"),
     "constraints": ("g", "G", "gt", "Z"),
     "constraints_g": ("g", "Z"),
     "constraints_jac_x": ("C",),
@@ -269,6 +271,36 @@ SPARSITY = {
             12,
             (0, 0, 0, 0, 3, 6, 9, 9, 9, 9, 12, 15, 18),
             (3, 4, 5, 3, 4, 5, 3, 4, 5, 9, 10, 11, 9, 10, 11, 9, 10, 11),
+        ),
+    },
+    "dynamics_f": {
+        "M": (
+            12,
+            12,
+            (0, 1, 2, 3, 6, 9, 12, 13, 14, 15, 18, 21, 24),
+            (
+                0, 1, 2, 3, 4, 5, 3, 4, 5, 3, 4, 5, 6, 7, 8, 9, 10, 11, 9, 10, 11, 9,
+                10, 11,
+            ),
+        ),
+        "f": (12, 1, (0, 12), (0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11)),
+        "Z": (
+            14,
+            12,
+            (0, 1, 2, 3, 7, 11, 15, 16, 17, 18, 22, 26, 30),
+            (
+                0, 1, 2, 3, 4, 5, 6, 3, 4, 5, 6, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13,
+                10, 11, 12, 13, 10, 11, 12, 13,
+            ),
+        ),
+        "A": (
+            14,
+            14,
+            (0, 0, 0, 0, 3, 6, 9, 12, 12, 12, 12, 15, 18, 21, 24),
+            (
+                4, 5, 6, 3, 5, 6, 3, 4, 6, 3, 4, 5, 11, 12, 13, 10, 12, 13, 10, 11, 13,
+                10, 11, 12,
+            ),
         ),
     },
     "constraints": {
@@ -325,6 +357,7 @@ SPARSITY = {
 N_OPS = {
     "inputs": 0,
     "dynamics": 164,
+    "dynamics_f": 86,
     "constraints": 169,
     "constraints_g": 99,
     "constraints_jac_x": 437,
@@ -677,6 +710,233 @@ def dynamics(t, x, z, u, du, p):
     w15 = -w15
     r5[17] = w15
     return (r0, r1, r2, r3, r4, r5)
+
+
+def dynamics_f(t, x, z, u, du, p):
+    """Kernel ``dynamics_f`` (86 operations); returns the nonzeros of
+
+    M (12x12, 24 nnz)
+    f (12x1, 12 nnz)
+    Z (14x12, 30 nnz)
+    A (14x14, 24 nnz)
+    """
+    x = _vec(x, 14, "x")
+    z = _vec(z, 12, "z")
+    p = _vec(p, 17, "p")
+    r0 = _np.zeros(24)
+    r1 = _np.zeros(12)
+    r2 = _np.zeros(30)
+    r3 = _np.zeros(24)
+    w0 = p[3]
+    r0[0] = w0
+    r0[1] = w0
+    r0[2] = w0
+    w1 = p[4]
+    r0[3] = w1
+    w2 = p[7]
+    r0[4] = w2
+    w3 = p[9]
+    r0[5] = w3
+    r0[6] = w2
+    w4 = p[5]
+    r0[7] = w4
+    w5 = p[8]
+    r0[8] = w5
+    r0[9] = w3
+    r0[10] = w5
+    w6 = p[6]
+    r0[11] = w6
+    w7 = p[10]
+    r0[12] = w7
+    r0[13] = w7
+    r0[14] = w7
+    w8 = p[11]
+    r0[15] = w8
+    w9 = p[14]
+    r0[16] = w9
+    w10 = p[16]
+    r0[17] = w10
+    r0[18] = w9
+    w11 = p[12]
+    r0[19] = w11
+    w12 = p[15]
+    r0[20] = w12
+    r0[21] = w10
+    r0[22] = w12
+    w13 = p[13]
+    r0[23] = w13
+    w14 = p[0]
+    w15 = w0 * w14
+    r1[0] = w15
+    w15 = p[1]
+    w16 = w0 * w15
+    r1[1] = w16
+    w16 = p[2]
+    w0 = w0 * w16
+    r1[2] = w0
+    w0 = z[4]
+    w17 = z[3]
+    w18 = w3 * w17
+    w19 = w5 * w0
+    w18 = w18 + w19
+    w19 = z[5]
+    w6 = w6 * w19
+    w18 = w18 + w6
+    w6 = w0 * w18
+    w20 = w2 * w17
+    w4 = w4 * w0
+    w20 = w20 + w4
+    w5 = w5 * w19
+    w20 = w20 + w5
+    w5 = w19 * w20
+    w6 = w6 - w5
+    w6 = -w6
+    r1[3] = w6
+    w1 = w1 * w17
+    w2 = w2 * w0
+    w1 = w1 + w2
+    w3 = w3 * w19
+    w1 = w1 + w3
+    w3 = w19 * w1
+    w18 = w17 * w18
+    w3 = w3 - w18
+    w3 = -w3
+    r1[4] = w3
+    w20 = w17 * w20
+    w1 = w0 * w1
+    w20 = w20 - w1
+    w20 = -w20
+    r1[5] = w20
+    w14 = w7 * w14
+    r1[6] = w14
+    w15 = w7 * w15
+    r1[7] = w15
+    w7 = w7 * w16
+    r1[8] = w7
+    w7 = z[10]
+    w16 = z[9]
+    w15 = w10 * w16
+    w14 = w12 * w7
+    w15 = w15 + w14
+    w14 = z[11]
+    w13 = w13 * w14
+    w15 = w15 + w13
+    w13 = w7 * w15
+    w20 = w9 * w16
+    w11 = w11 * w7
+    w20 = w20 + w11
+    w12 = w12 * w14
+    w20 = w20 + w12
+    w12 = w14 * w20
+    w13 = w13 - w12
+    w13 = -w13
+    r1[9] = w13
+    w8 = w8 * w16
+    w9 = w9 * w7
+    w8 = w8 + w9
+    w10 = w10 * w14
+    w8 = w8 + w10
+    w10 = w14 * w8
+    w15 = w16 * w15
+    w10 = w10 - w15
+    w10 = -w10
+    r1[10] = w10
+    w20 = w16 * w20
+    w8 = w7 * w8
+    w20 = w20 - w8
+    w20 = -w20
+    r1[11] = w20
+    w20 = 1.0
+    r2[0] = w20
+    r2[1] = w20
+    r2[2] = w20
+    w8 = 0.5
+    w10 = x[4]
+    w10 = w8 * w10
+    w15 = -w10
+    r2[3] = w15
+    w9 = x[3]
+    w9 = w8 * w9
+    r2[4] = w9
+    w13 = x[6]
+    w13 = w8 * w13
+    r2[5] = w13
+    w12 = x[5]
+    w12 = w8 * w12
+    w11 = -w12
+    r2[6] = w11
+    r2[7] = w11
+    w13 = -w13
+    r2[8] = w13
+    r2[9] = w9
+    r2[10] = w10
+    r2[11] = w13
+    r2[12] = w12
+    r2[13] = w15
+    r2[14] = w9
+    r2[15] = w20
+    r2[16] = w20
+    r2[17] = w20
+    w20 = x[11]
+    w20 = w8 * w20
+    w9 = -w20
+    r2[18] = w9
+    w15 = x[10]
+    w15 = w8 * w15
+    r2[19] = w15
+    w12 = x[13]
+    w12 = w8 * w12
+    r2[20] = w12
+    w13 = x[12]
+    w13 = w8 * w13
+    w10 = -w13
+    r2[21] = w10
+    r2[22] = w10
+    w12 = -w12
+    r2[23] = w12
+    r2[24] = w15
+    r2[25] = w20
+    r2[26] = w12
+    r2[27] = w13
+    r2[28] = w9
+    r2[29] = w15
+    w17 = w8 * w17
+    r3[0] = w17
+    w0 = w8 * w0
+    r3[1] = w0
+    w19 = w8 * w19
+    r3[2] = w19
+    w15 = -w17
+    r3[3] = w15
+    w9 = -w19
+    r3[4] = w9
+    r3[5] = w0
+    w0 = -w0
+    r3[6] = w0
+    r3[7] = w19
+    r3[8] = w15
+    r3[9] = w9
+    r3[10] = w0
+    r3[11] = w17
+    w16 = w8 * w16
+    r3[12] = w16
+    w7 = w8 * w7
+    r3[13] = w7
+    w8 = w8 * w14
+    r3[14] = w8
+    w14 = -w16
+    r3[15] = w14
+    w17 = -w8
+    r3[16] = w17
+    r3[17] = w7
+    w7 = -w7
+    r3[18] = w7
+    r3[19] = w8
+    r3[20] = w14
+    r3[21] = w17
+    r3[22] = w7
+    r3[23] = w16
+    return (r0, r1, r2, r3)
 
 
 def constraints(t, x, z, u, du, p):

@@ -28,7 +28,7 @@ extern "C" {
 #define FOUR_BAR_N_Y 1
 
 /* Number of kernels in four_bar_kernels[]. */
-#define FOUR_BAR_N_KERNELS 7
+#define FOUR_BAR_N_KERNELS 8
 
 #ifndef MODELER_KERNEL_ABI
 /* Version of the kernel ABI below; shared by all modeler-generated models. */
@@ -73,6 +73,18 @@ const int* four_bar_dynamics_sparsity_out(int i);
 int four_bar_dynamics_nnz_out(int i);
 int four_bar_dynamics_n_w(void);
 int four_bar_dynamics_n_ops(void);
+
+/* Kernel dynamics_f: 129 operations; outputs M (18x18, 36 nnz), f (18x1, 18 nnz), Z (21x18, 45 nnz), A (21x21, 36 nnz). */
+int four_bar_dynamics_f(const double** arg, double** res, double* w);
+int four_bar_dynamics_f_n_in(void);
+int four_bar_dynamics_f_n_out(void);
+const char* four_bar_dynamics_f_name_in(int i);
+const char* four_bar_dynamics_f_name_out(int i);
+const int* four_bar_dynamics_f_sparsity_in(int i);
+const int* four_bar_dynamics_f_sparsity_out(int i);
+int four_bar_dynamics_f_nnz_out(int i);
+int four_bar_dynamics_f_n_w(void);
+int four_bar_dynamics_f_n_ops(void);
 
 /* Kernel constraints: 488 operations; outputs g (17x1, 17 nnz), G (17x18, 86 nnz), gt (17x1, 0 nnz), Z (21x18, 45 nnz). */
 int four_bar_constraints(const double** arg, double** res, double* w);

@@ -14,6 +14,10 @@ static const int four_bar_quat[] = {
     3, 10, 17
 };
 
+static const int four_bar_omega[] = {
+    3, 9, 15
+};
+
 static const double four_bar_x0[] = {
     0.0, 0.0, 0.1, 0.7071067811865476, 0.0, -0.7071067811865475, 0.0,
     0.22914755107798776, 0.0, 0.2999569899254725, 0.9789254834541675, 0.0,
@@ -928,13 +932,14 @@ static const modeler_model four_bar_model_data = {
     "four_bar",
     21, 18, 17, 0, 24, 1,
     0, 0, 0, 0,
-    3, four_bar_quat, four_bar_x0, four_bar_z0,
+    3, four_bar_quat, four_bar_omega, four_bar_x0, four_bar_z0,
     &four_bar_kernels[0],  /* inputs */
     &four_bar_kernels[1],  /* dynamics */
-    &four_bar_kernels[2],  /* constraints */
-    &four_bar_kernels[3],  /* constraints_g */
-    &four_bar_kernels[4],  /* constraints_jac_x */
-    &four_bar_kernels[5],  /* outputs */
+    &four_bar_kernels[2],  /* dynamics_f */
+    &four_bar_kernels[3],  /* constraints */
+    &four_bar_kernels[4],  /* constraints_g */
+    &four_bar_kernels[5],  /* constraints_jac_x */
+    &four_bar_kernels[6],  /* outputs */
     0,  /* no controllers */
     0,
     &four_bar_plan,

@@ -28,7 +28,7 @@ extern "C" {
 #define FREE_FLEX_N_Y 2
 
 /* Number of kernels in free_flex_kernels[]. */
-#define FREE_FLEX_N_KERNELS 7
+#define FREE_FLEX_N_KERNELS 8
 
 #ifndef MODELER_KERNEL_ABI
 /* Version of the kernel ABI below; shared by all modeler-generated models. */
@@ -73,6 +73,18 @@ const int* free_flex_dynamics_sparsity_out(int i);
 int free_flex_dynamics_nnz_out(int i);
 int free_flex_dynamics_n_w(void);
 int free_flex_dynamics_n_ops(void);
+
+/* Kernel dynamics_f: 1434 operations; outputs M (22x22, 114 nnz), f (22x1, 22 nnz), Z (23x22, 31 nnz), A (23x23, 12 nnz). */
+int free_flex_dynamics_f(const double** arg, double** res, double* w);
+int free_flex_dynamics_f_n_in(void);
+int free_flex_dynamics_f_n_out(void);
+const char* free_flex_dynamics_f_name_in(int i);
+const char* free_flex_dynamics_f_name_out(int i);
+const int* free_flex_dynamics_f_sparsity_in(int i);
+const int* free_flex_dynamics_f_sparsity_out(int i);
+int free_flex_dynamics_f_nnz_out(int i);
+int free_flex_dynamics_f_n_w(void);
+int free_flex_dynamics_f_n_ops(void);
 
 /* Kernel constraints: 7 operations; outputs g (0x1, 0 nnz), G (0x22, 0 nnz), gt (0x1, 0 nnz), Z (23x22, 31 nnz). */
 int free_flex_constraints(const double** arg, double** res, double* w);

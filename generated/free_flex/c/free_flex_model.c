@@ -14,6 +14,10 @@ static const int free_flex_quat[] = {
     3
 };
 
+static const int free_flex_omega[] = {
+    3
+};
+
 static const double free_flex_x0[] = {
     0.0, 0.0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.001, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
     0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
@@ -814,13 +818,14 @@ static const modeler_model free_flex_model_data = {
     "free_flex",
     23, 22, 0, 0, 3, 2,
     0, 0, 0, 0,
-    1, free_flex_quat, free_flex_x0, free_flex_z0,
+    1, free_flex_quat, free_flex_omega, free_flex_x0, free_flex_z0,
     &free_flex_kernels[0],  /* inputs */
     &free_flex_kernels[1],  /* dynamics */
-    &free_flex_kernels[2],  /* constraints */
-    &free_flex_kernels[3],  /* constraints_g */
-    &free_flex_kernels[4],  /* constraints_jac_x */
-    &free_flex_kernels[5],  /* outputs */
+    &free_flex_kernels[2],  /* dynamics_f */
+    &free_flex_kernels[3],  /* constraints */
+    &free_flex_kernels[4],  /* constraints_g */
+    &free_flex_kernels[5],  /* constraints_jac_x */
+    &free_flex_kernels[6],  /* outputs */
     0,  /* no controllers */
     0,
     &free_flex_plan,

@@ -322,6 +322,191 @@ int pendulum_dynamics_n_w(void) { return 0; }
 
 int pendulum_dynamics_n_ops(void) { return 82; }
 
+/* ---- kernel dynamics_f ---- */
+
+static const int pendulum_dynamics_f_sp_in0[] = {1, 1, 0, 1, 0};
+static const int pendulum_dynamics_f_sp_in1[] = {7, 1, 0, 7, 0, 1, 2, 3, 4, 5, 6};
+static const int pendulum_dynamics_f_sp_in2[] = {6, 1, 0, 6, 0, 1, 2, 3, 4, 5};
+static const int pendulum_dynamics_f_sp_in3[] = {0, 1, 0, 0};
+static const int pendulum_dynamics_f_sp_in4[] = {0, 1, 0, 0};
+static const int pendulum_dynamics_f_sp_in5[] = {10, 1, 0, 10, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9};
+static const int* const pendulum_dynamics_f_sp_in[6] = {
+    pendulum_dynamics_f_sp_in0,
+    pendulum_dynamics_f_sp_in1,
+    pendulum_dynamics_f_sp_in2,
+    pendulum_dynamics_f_sp_in3,
+    pendulum_dynamics_f_sp_in4,
+    pendulum_dynamics_f_sp_in5,
+};
+
+static const int pendulum_dynamics_f_sp_out0[] = {6, 6, 0, 1, 2, 3, 6, 9, 12, 0, 1, 2, 3, 4, 5, 3, 4, 5, 3, 4, 5};
+static const int pendulum_dynamics_f_sp_out1[] = {6, 1, 0, 6, 0, 1, 2, 3, 4, 5};
+static const int pendulum_dynamics_f_sp_out2[] = {7, 6, 0, 1, 2, 3, 7, 11, 15, 0, 1, 2, 3, 4, 5, 6, 3, 4, 5, 6, 3, 4, 5, 6};
+static const int pendulum_dynamics_f_sp_out3[] = {7, 7, 0, 0, 0, 0, 3, 6, 9, 12, 4, 5, 6, 3, 5, 6, 3, 4, 6, 3, 4, 5};
+static const int* const pendulum_dynamics_f_sp_out[4] = {
+    pendulum_dynamics_f_sp_out0,
+    pendulum_dynamics_f_sp_out1,
+    pendulum_dynamics_f_sp_out2,
+    pendulum_dynamics_f_sp_out3,
+};
+
+static const int pendulum_dynamics_f_nnz[4] = {12, 6, 15, 12};
+
+static const char* const pendulum_dynamics_f_names_out[4] = {
+    "M",
+    "f",
+    "Z",
+    "A",
+};
+
+int pendulum_dynamics_f(const double** arg, double** res, double* w) {
+    double w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10;
+    (void)w;
+    const double* a1 = arg[1];
+    const double* a2 = arg[2];
+    const double* a5 = arg[5];
+    double* r0 = res[0];
+    double* r1 = res[1];
+    double* r2 = res[2];
+    double* r3 = res[3];
+    w0 = a5 ? a5[3] : 0.0;
+    if (r0) r0[0] = w0;
+    if (r0) r0[1] = w0;
+    if (r0) r0[2] = w0;
+    w1 = a5 ? a5[4] : 0.0;
+    if (r0) r0[3] = w1;
+    w2 = a5 ? a5[7] : 0.0;
+    if (r0) r0[4] = w2;
+    w3 = a5 ? a5[9] : 0.0;
+    if (r0) r0[5] = w3;
+    if (r0) r0[6] = w2;
+    w4 = a5 ? a5[5] : 0.0;
+    if (r0) r0[7] = w4;
+    w5 = a5 ? a5[8] : 0.0;
+    if (r0) r0[8] = w5;
+    if (r0) r0[9] = w3;
+    if (r0) r0[10] = w5;
+    w6 = a5 ? a5[6] : 0.0;
+    if (r0) r0[11] = w6;
+    w7 = a5 ? a5[0] : 0.0;
+    w7 = w0 * w7;
+    if (r1) r1[0] = w7;
+    w7 = a5 ? a5[1] : 0.0;
+    w7 = w0 * w7;
+    if (r1) r1[1] = w7;
+    w7 = a5 ? a5[2] : 0.0;
+    w0 = w0 * w7;
+    if (r1) r1[2] = w0;
+    w0 = a2 ? a2[4] : 0.0;
+    w7 = a2 ? a2[3] : 0.0;
+    w8 = w3 * w7;
+    w9 = w5 * w0;
+    w8 = w8 + w9;
+    w9 = a2 ? a2[5] : 0.0;
+    w6 = w6 * w9;
+    w8 = w8 + w6;
+    w6 = w0 * w8;
+    w10 = w2 * w7;
+    w4 = w4 * w0;
+    w10 = w10 + w4;
+    w5 = w5 * w9;
+    w10 = w10 + w5;
+    w5 = w9 * w10;
+    w6 = w6 - w5;
+    w6 = -w6;
+    if (r1) r1[3] = w6;
+    w1 = w1 * w7;
+    w2 = w2 * w0;
+    w1 = w1 + w2;
+    w3 = w3 * w9;
+    w1 = w1 + w3;
+    w3 = w9 * w1;
+    w8 = w7 * w8;
+    w3 = w3 - w8;
+    w3 = -w3;
+    if (r1) r1[4] = w3;
+    w10 = w7 * w10;
+    w1 = w0 * w1;
+    w10 = w10 - w1;
+    w10 = -w10;
+    if (r1) r1[5] = w10;
+    w10 = 1.0;
+    if (r2) r2[0] = w10;
+    if (r2) r2[1] = w10;
+    if (r2) r2[2] = w10;
+    w10 = 0.5;
+    w1 = a1 ? a1[4] : 0.0;
+    w1 = w10 * w1;
+    w3 = -w1;
+    if (r2) r2[3] = w3;
+    w8 = a1 ? a1[3] : 0.0;
+    w8 = w10 * w8;
+    if (r2) r2[4] = w8;
+    w2 = a1 ? a1[6] : 0.0;
+    w2 = w10 * w2;
+    if (r2) r2[5] = w2;
+    w6 = a1 ? a1[5] : 0.0;
+    w6 = w10 * w6;
+    w5 = -w6;
+    if (r2) r2[6] = w5;
+    if (r2) r2[7] = w5;
+    w2 = -w2;
+    if (r2) r2[8] = w2;
+    if (r2) r2[9] = w8;
+    if (r2) r2[10] = w1;
+    if (r2) r2[11] = w2;
+    if (r2) r2[12] = w6;
+    if (r2) r2[13] = w3;
+    if (r2) r2[14] = w8;
+    w7 = w10 * w7;
+    if (r3) r3[0] = w7;
+    w0 = w10 * w0;
+    if (r3) r3[1] = w0;
+    w10 = w10 * w9;
+    if (r3) r3[2] = w10;
+    w9 = -w7;
+    if (r3) r3[3] = w9;
+    w8 = -w10;
+    if (r3) r3[4] = w8;
+    if (r3) r3[5] = w0;
+    w0 = -w0;
+    if (r3) r3[6] = w0;
+    if (r3) r3[7] = w10;
+    if (r3) r3[8] = w9;
+    if (r3) r3[9] = w8;
+    if (r3) r3[10] = w0;
+    if (r3) r3[11] = w7;
+    return 0;
+}
+
+int pendulum_dynamics_f_n_in(void) { return 6; }
+
+int pendulum_dynamics_f_n_out(void) { return 4; }
+
+const char* pendulum_dynamics_f_name_in(int i) {
+    return i >= 0 && i < 6 ? pendulum_names_in[i] : 0;
+}
+
+const char* pendulum_dynamics_f_name_out(int i) {
+    return i >= 0 && i < 4 ? pendulum_dynamics_f_names_out[i] : 0;
+}
+
+const int* pendulum_dynamics_f_sparsity_in(int i) {
+    return i >= 0 && i < 6 ? pendulum_dynamics_f_sp_in[i] : 0;
+}
+
+const int* pendulum_dynamics_f_sparsity_out(int i) {
+    return i >= 0 && i < 4 ? pendulum_dynamics_f_sp_out[i] : 0;
+}
+
+int pendulum_dynamics_f_nnz_out(int i) {
+    return i >= 0 && i < 4 ? pendulum_dynamics_f_nnz[i] : -1;
+}
+
+int pendulum_dynamics_f_n_w(void) { return 0; }
+
+int pendulum_dynamics_f_n_ops(void) { return 43; }
+
 /* ---- kernel constraints ---- */
 
 static const int pendulum_constraints_sp_in0[] = {1, 1, 0, 1, 0};
@@ -990,6 +1175,11 @@ const modeler_kernel pendulum_kernels[PENDULUM_N_KERNELS] = {
         "dynamics", pendulum_dynamics, pendulum_dynamics_n_in, pendulum_dynamics_n_out,
         pendulum_dynamics_name_in, pendulum_dynamics_name_out, pendulum_dynamics_sparsity_in,
         pendulum_dynamics_sparsity_out, pendulum_dynamics_nnz_out, pendulum_dynamics_n_w, pendulum_dynamics_n_ops,
+    },
+    {
+        "dynamics_f", pendulum_dynamics_f, pendulum_dynamics_f_n_in, pendulum_dynamics_f_n_out,
+        pendulum_dynamics_f_name_in, pendulum_dynamics_f_name_out, pendulum_dynamics_f_sparsity_in,
+        pendulum_dynamics_f_sparsity_out, pendulum_dynamics_f_nnz_out, pendulum_dynamics_f_n_w, pendulum_dynamics_f_n_ops,
     },
     {
         "constraints", pendulum_constraints, pendulum_constraints_n_in, pendulum_constraints_n_out,

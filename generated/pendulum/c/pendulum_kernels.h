@@ -28,7 +28,7 @@ extern "C" {
 #define PENDULUM_N_Y 1
 
 /* Number of kernels in pendulum_kernels[]. */
-#define PENDULUM_N_KERNELS 7
+#define PENDULUM_N_KERNELS 8
 
 #ifndef MODELER_KERNEL_ABI
 /* Version of the kernel ABI below; shared by all modeler-generated models. */
@@ -73,6 +73,18 @@ const int* pendulum_dynamics_sparsity_out(int i);
 int pendulum_dynamics_nnz_out(int i);
 int pendulum_dynamics_n_w(void);
 int pendulum_dynamics_n_ops(void);
+
+/* Kernel dynamics_f: 43 operations; outputs M (6x6, 12 nnz), f (6x1, 6 nnz), Z (7x6, 15 nnz), A (7x7, 12 nnz). */
+int pendulum_dynamics_f(const double** arg, double** res, double* w);
+int pendulum_dynamics_f_n_in(void);
+int pendulum_dynamics_f_n_out(void);
+const char* pendulum_dynamics_f_name_in(int i);
+const char* pendulum_dynamics_f_name_out(int i);
+const int* pendulum_dynamics_f_sparsity_in(int i);
+const int* pendulum_dynamics_f_sparsity_out(int i);
+int pendulum_dynamics_f_nnz_out(int i);
+int pendulum_dynamics_f_n_w(void);
+int pendulum_dynamics_f_n_ops(void);
 
 /* Kernel constraints: 53 operations; outputs g (5x1, 5 nnz), G (5x6, 13 nnz), gt (5x1, 0 nnz), Z (7x6, 15 nnz). */
 int pendulum_constraints(const double** arg, double** res, double* w);

@@ -14,6 +14,10 @@ static const int pendulum_quat[] = {
     3
 };
 
+static const int pendulum_omega[] = {
+    3
+};
+
 static const double pendulum_x0[] = {
     0.5, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0
 };
@@ -405,13 +409,14 @@ static const modeler_model pendulum_model_data = {
     "pendulum",
     7, 6, 5, 0, 10, 1,
     0, 0, 0, 0,
-    1, pendulum_quat, pendulum_x0, pendulum_z0,
+    1, pendulum_quat, pendulum_omega, pendulum_x0, pendulum_z0,
     &pendulum_kernels[0],  /* inputs */
     &pendulum_kernels[1],  /* dynamics */
-    &pendulum_kernels[2],  /* constraints */
-    &pendulum_kernels[3],  /* constraints_g */
-    &pendulum_kernels[4],  /* constraints_jac_x */
-    &pendulum_kernels[5],  /* outputs */
+    &pendulum_kernels[2],  /* dynamics_f */
+    &pendulum_kernels[3],  /* constraints */
+    &pendulum_kernels[4],  /* constraints_g */
+    &pendulum_kernels[5],  /* constraints_jac_x */
+    &pendulum_kernels[6],  /* outputs */
     0,  /* no controllers */
     0,
     &pendulum_plan,

@@ -134,14 +134,15 @@ INPUT_NAMES = ("t", "x", "z", "u", "du", "p")
 
 #: Kernel names, in generation order.
 KERNELS = (
-    "inputs", "dynamics", "constraints", "constraints_g", "constraints_jac_x",
-    "outputs", "energy",
+    "inputs", "dynamics", "dynamics_f", "constraints", "constraints_g",
+    "constraints_jac_x", "outputs", "energy",
 )
 
 #: Per kernel: the length of each argument, in ``INPUT_NAMES`` order.
 INPUT_SIZES = {
     "inputs": (1, 7, 6, 0, 0, 10),
     "dynamics": (1, 7, 6, 0, 0, 10),
+    "dynamics_f": (1, 7, 6, 0, 0, 10),
     "constraints": (1, 7, 6, 0, 0, 10),
     "constraints_g": (1, 7, 6, 0, 0, 10),
     "constraints_jac_x": (1, 7, 6, 0, 0, 10),
@@ -153,6 +154,7 @@ INPUT_SIZES = {
 OUTPUT_NAMES = {
     "inputs": ("values", "rates"),
     "dynamics": ("M", "f", "Z", "A", "K", "D"),
+    "dynamics_f": ("M", "f", "Z", "A"),
     "constraints": ("g", "G", "gt", "Z"),
     "constraints_g": ("g", "Z"),
     "constraints_jac_x": ("C",),
@@ -170,6 +172,12 @@ SPARSITY = {
         "A": (7, 7, (0, 0, 0, 0, 3, 6, 9, 12), (4, 5, 6, 3, 5, 6, 3, 4, 6, 3, 4, 5)),
         "K": (6, 7, (0, 0, 0, 0, 0, 0, 0, 0), ()),
         "D": (6, 6, (0, 0, 0, 0, 3, 6, 9), (3, 4, 5, 3, 4, 5, 3, 4, 5)),
+    },
+    "dynamics_f": {
+        "M": (6, 6, (0, 1, 2, 3, 6, 9, 12), (0, 1, 2, 3, 4, 5, 3, 4, 5, 3, 4, 5)),
+        "f": (6, 1, (0, 6), (0, 1, 2, 3, 4, 5)),
+        "Z": (7, 6, (0, 1, 2, 3, 7, 11, 15), (0, 1, 2, 3, 4, 5, 6, 3, 4, 5, 6, 3, 4, 5, 6)),
+        "A": (7, 7, (0, 0, 0, 0, 3, 6, 9, 12), (4, 5, 6, 3, 5, 6, 3, 4, 6, 3, 4, 5)),
     },
     "constraints": {
         "g": (5, 1, (0, 5), (0, 1, 2, 3, 4)),
@@ -197,6 +205,7 @@ SPARSITY = {
 N_OPS = {
     "inputs": 0,
     "dynamics": 82,
+    "dynamics_f": 43,
     "constraints": 53,
     "constraints_g": 34,
     "constraints_jac_x": 53,
@@ -399,6 +408,131 @@ def dynamics(t, x, z, u, du, p):
     w8 = -w8
     r5[8] = w8
     return (r0, r1, r2, r3, r4, r5)
+
+
+def dynamics_f(t, x, z, u, du, p):
+    """Kernel ``dynamics_f`` (43 operations); returns the nonzeros of
+
+    M (6x6, 12 nnz)
+    f (6x1, 6 nnz)
+    Z (7x6, 15 nnz)
+    A (7x7, 12 nnz)
+    """
+    x = _vec(x, 7, "x")
+    z = _vec(z, 6, "z")
+    p = _vec(p, 10, "p")
+    r0 = _np.zeros(12)
+    r1 = _np.zeros(6)
+    r2 = _np.zeros(15)
+    r3 = _np.zeros(12)
+    w0 = p[3]
+    r0[0] = w0
+    r0[1] = w0
+    r0[2] = w0
+    w1 = p[4]
+    r0[3] = w1
+    w2 = p[7]
+    r0[4] = w2
+    w3 = p[9]
+    r0[5] = w3
+    r0[6] = w2
+    w4 = p[5]
+    r0[7] = w4
+    w5 = p[8]
+    r0[8] = w5
+    r0[9] = w3
+    r0[10] = w5
+    w6 = p[6]
+    r0[11] = w6
+    w7 = p[0]
+    w7 = w0 * w7
+    r1[0] = w7
+    w7 = p[1]
+    w7 = w0 * w7
+    r1[1] = w7
+    w7 = p[2]
+    w0 = w0 * w7
+    r1[2] = w0
+    w0 = z[4]
+    w7 = z[3]
+    w8 = w3 * w7
+    w9 = w5 * w0
+    w8 = w8 + w9
+    w9 = z[5]
+    w6 = w6 * w9
+    w8 = w8 + w6
+    w6 = w0 * w8
+    w10 = w2 * w7
+    w4 = w4 * w0
+    w10 = w10 + w4
+    w5 = w5 * w9
+    w10 = w10 + w5
+    w5 = w9 * w10
+    w6 = w6 - w5
+    w6 = -w6
+    r1[3] = w6
+    w1 = w1 * w7
+    w2 = w2 * w0
+    w1 = w1 + w2
+    w3 = w3 * w9
+    w1 = w1 + w3
+    w3 = w9 * w1
+    w8 = w7 * w8
+    w3 = w3 - w8
+    w3 = -w3
+    r1[4] = w3
+    w10 = w7 * w10
+    w1 = w0 * w1
+    w10 = w10 - w1
+    w10 = -w10
+    r1[5] = w10
+    w10 = 1.0
+    r2[0] = w10
+    r2[1] = w10
+    r2[2] = w10
+    w10 = 0.5
+    w1 = x[4]
+    w1 = w10 * w1
+    w3 = -w1
+    r2[3] = w3
+    w8 = x[3]
+    w8 = w10 * w8
+    r2[4] = w8
+    w2 = x[6]
+    w2 = w10 * w2
+    r2[5] = w2
+    w6 = x[5]
+    w6 = w10 * w6
+    w5 = -w6
+    r2[6] = w5
+    r2[7] = w5
+    w2 = -w2
+    r2[8] = w2
+    r2[9] = w8
+    r2[10] = w1
+    r2[11] = w2
+    r2[12] = w6
+    r2[13] = w3
+    r2[14] = w8
+    w7 = w10 * w7
+    r3[0] = w7
+    w0 = w10 * w0
+    r3[1] = w0
+    w10 = w10 * w9
+    r3[2] = w10
+    w9 = -w7
+    r3[3] = w9
+    w8 = -w10
+    r3[4] = w8
+    r3[5] = w0
+    w0 = -w0
+    r3[6] = w0
+    r3[7] = w10
+    r3[8] = w9
+    r3[9] = w8
+    r3[10] = w0
+    r3[11] = w7
+    return (r0, r1, r2, r3)
 
 
 def constraints(t, x, z, u, du, p):

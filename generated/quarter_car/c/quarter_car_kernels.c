@@ -2809,6 +2809,645 @@ int quarter_car_dynamics_n_w(void) { return 0; }
 
 int quarter_car_dynamics_n_ops(void) { return 2082; }
 
+/* ---- kernel dynamics_f ---- */
+
+static const int quarter_car_dynamics_f_sp_in0[] = {1, 1, 0, 1, 0};
+static const int quarter_car_dynamics_f_sp_in1[] = {14, 1, 0, 14, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13};
+static const int quarter_car_dynamics_f_sp_in2[] = {12, 1, 0, 12, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11};
+static const int quarter_car_dynamics_f_sp_in3[] = {1, 1, 0, 1, 0};
+static const int quarter_car_dynamics_f_sp_in4[] = {1, 1, 0, 1, 0};
+static const int quarter_car_dynamics_f_sp_in5[] = {
+    30, 1, 0, 30, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19,
+    20, 21, 22, 23, 24, 25, 26, 27, 28, 29
+};
+static const int* const quarter_car_dynamics_f_sp_in[6] = {
+    quarter_car_dynamics_f_sp_in0,
+    quarter_car_dynamics_f_sp_in1,
+    quarter_car_dynamics_f_sp_in2,
+    quarter_car_dynamics_f_sp_in3,
+    quarter_car_dynamics_f_sp_in4,
+    quarter_car_dynamics_f_sp_in5,
+};
+
+static const int quarter_car_dynamics_f_sp_out0[] = {
+    12, 12, 0, 1, 2, 3, 6, 9, 12, 13, 14, 15, 18, 21, 24, 0, 1, 2, 3, 4, 5, 3, 4, 5, 3,
+    4, 5, 6, 7, 8, 9, 10, 11, 9, 10, 11, 9, 10, 11
+};
+static const int quarter_car_dynamics_f_sp_out1[] = {12, 1, 0, 12, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11};
+static const int quarter_car_dynamics_f_sp_out2[] = {
+    14, 12, 0, 1, 2, 3, 7, 11, 15, 16, 17, 18, 22, 26, 30, 0, 1, 2, 3, 4, 5, 6, 3, 4, 5,
+    6, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 10, 11, 12, 13, 10, 11, 12, 13
+};
+static const int quarter_car_dynamics_f_sp_out3[] = {
+    14, 14, 0, 0, 0, 0, 3, 6, 9, 12, 12, 12, 12, 15, 18, 21, 24, 4, 5, 6, 3, 5, 6, 3, 4,
+    6, 3, 4, 5, 11, 12, 13, 10, 12, 13, 10, 11, 13, 10, 11, 12
+};
+static const int* const quarter_car_dynamics_f_sp_out[4] = {
+    quarter_car_dynamics_f_sp_out0,
+    quarter_car_dynamics_f_sp_out1,
+    quarter_car_dynamics_f_sp_out2,
+    quarter_car_dynamics_f_sp_out3,
+};
+
+static const int quarter_car_dynamics_f_nnz[4] = {24, 12, 30, 24};
+
+static const char* const quarter_car_dynamics_f_names_out[4] = {
+    "M",
+    "f",
+    "Z",
+    "A",
+};
+
+int quarter_car_dynamics_f(const double** arg, double** res, double* w) {
+    double w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11, w12, w13, w14, w15;
+    double w16, w17, w18, w19, w20, w21, w22, w23, w24, w25, w26, w27, w28, w29, w30, w31;
+    double w32, w33, w34, w35, w36, w37, w38, w39, w40, w41, w42, w43, w44, w45, w46, w47;
+    double w48, w49, w50, w51, w52, w53, w54, w55, w56, w57, w58, w59, w60, w61, w62, w63;
+    double w64, w65, w66, w67, w68, w69, w70, w71, w72, w73, w74, w75;
+    (void)w;
+    const double* a1 = arg[1];
+    const double* a2 = arg[2];
+    const double* a3 = arg[3];
+    const double* a4 = arg[4];
+    const double* a5 = arg[5];
+    double* r0 = res[0];
+    double* r1 = res[1];
+    double* r2 = res[2];
+    double* r3 = res[3];
+    w0 = a5 ? a5[3] : 0.0;
+    if (r0) r0[0] = w0;
+    if (r0) r0[1] = w0;
+    if (r0) r0[2] = w0;
+    w1 = a5 ? a5[4] : 0.0;
+    if (r0) r0[3] = w1;
+    w2 = a5 ? a5[7] : 0.0;
+    if (r0) r0[4] = w2;
+    w3 = a5 ? a5[9] : 0.0;
+    if (r0) r0[5] = w3;
+    if (r0) r0[6] = w2;
+    w4 = a5 ? a5[5] : 0.0;
+    if (r0) r0[7] = w4;
+    w5 = a5 ? a5[8] : 0.0;
+    if (r0) r0[8] = w5;
+    if (r0) r0[9] = w3;
+    if (r0) r0[10] = w5;
+    w6 = a5 ? a5[6] : 0.0;
+    if (r0) r0[11] = w6;
+    w7 = a5 ? a5[10] : 0.0;
+    if (r0) r0[12] = w7;
+    if (r0) r0[13] = w7;
+    if (r0) r0[14] = w7;
+    w8 = a5 ? a5[11] : 0.0;
+    if (r0) r0[15] = w8;
+    w9 = a5 ? a5[14] : 0.0;
+    if (r0) r0[16] = w9;
+    w10 = a5 ? a5[16] : 0.0;
+    if (r0) r0[17] = w10;
+    if (r0) r0[18] = w9;
+    w11 = a5 ? a5[12] : 0.0;
+    if (r0) r0[19] = w11;
+    w12 = a5 ? a5[15] : 0.0;
+    if (r0) r0[20] = w12;
+    if (r0) r0[21] = w10;
+    if (r0) r0[22] = w12;
+    w13 = a5 ? a5[13] : 0.0;
+    if (r0) r0[23] = w13;
+    w14 = a5 ? a5[0] : 0.0;
+    w15 = w0 * w14;
+    w16 = a5 ? a5[20] : 0.0;
+    w17 = a1 ? a1[0] : 0.0;
+    w18 = -0.001000000000000112;
+    w19 = 2.0;
+    w20 = a1 ? a1[3] : 0.0;
+    w21 = w19 * w20;
+    w21 = w21 * w20;
+    w22 = 1.0;
+    w21 = w21 - w22;
+    w23 = a1 ? a1[4] : 0.0;
+    w24 = w23 * w23;
+    w24 = w19 * w24;
+    w24 = w21 + w24;
+    w25 = w18 * w24;
+    w26 = 0.09399999999999997;
+    w27 = a1 ? a1[5] : 0.0;
+    w28 = w23 * w27;
+    w29 = a1 ? a1[6] : 0.0;
+    w30 = w20 * w29;
+    w28 = w28 - w30;
+    w28 = w19 * w28;
+    w31 = w26 * w28;
+    w25 = w25 + w31;
+    w31 = 0.16600000000000004;
+    w32 = w23 * w29;
+    w33 = w20 * w27;
+    w32 = w32 + w33;
+    w32 = w19 * w32;
+    w34 = w31 * w32;
+    w25 = w25 + w34;
+    w17 = w17 + w25;
+    w25 = a1 ? a1[7] : 0.0;
+    w34 = 0.010000000000000009;
+    w35 = a1 ? a1[10] : 0.0;
+    w36 = w19 * w35;
+    w36 = w36 * w35;
+    w36 = w36 - w22;
+    w37 = a1 ? a1[11] : 0.0;
+    w38 = w37 * w37;
+    w38 = w19 * w38;
+    w38 = w36 + w38;
+    w39 = w34 * w38;
+    w40 = -0.13;
+    w41 = a1 ? a1[12] : 0.0;
+    w42 = w37 * w41;
+    w43 = a1 ? a1[13] : 0.0;
+    w44 = w35 * w43;
+    w42 = w42 - w44;
+    w42 = w19 * w42;
+    w45 = w40 * w42;
+    w39 = w39 + w45;
+    w45 = -0.0010000000000000009;
+    w46 = w37 * w43;
+    w47 = w35 * w41;
+    w46 = w46 + w47;
+    w46 = w19 * w46;
+    w48 = w45 * w46;
+    w39 = w39 + w48;
+    w39 = w25 + w39;
+    w17 = w17 - w39;
+    w39 = w17 * w17;
+    w48 = a1 ? a1[1] : 0.0;
+    w49 = w27 * w23;
+    w49 = w49 + w30;
+    w49 = w19 * w49;
+    w30 = w18 * w49;
+    w50 = w27 * w27;
+    w50 = w19 * w50;
+    w50 = w21 + w50;
+    w51 = w26 * w50;
+    w30 = w30 + w51;
+    w51 = w27 * w29;
+    w52 = w20 * w23;
+    w51 = w51 - w52;
+    w51 = w19 * w51;
+    w53 = w31 * w51;
+    w30 = w30 + w53;
+    w48 = w48 + w30;
+    w30 = a1 ? a1[8] : 0.0;
+    w53 = w41 * w37;
+    w53 = w53 + w44;
+    w53 = w19 * w53;
+    w44 = w34 * w53;
+    w54 = w41 * w41;
+    w54 = w19 * w54;
+    w54 = w36 + w54;
+    w55 = w40 * w54;
+    w44 = w44 + w55;
+    w55 = w41 * w43;
+    w56 = w35 * w37;
+    w55 = w55 - w56;
+    w55 = w19 * w55;
+    w57 = w45 * w55;
+    w44 = w44 + w57;
+    w44 = w30 + w44;
+    w48 = w48 - w44;
+    w44 = w48 * w48;
+    w39 = w39 + w44;
+    w44 = a1 ? a1[2] : 0.0;
+    w57 = w29 * w23;
+    w57 = w57 - w33;
+    w57 = w19 * w57;
+    w33 = w18 * w57;
+    w58 = w29 * w27;
+    w58 = w58 + w52;
+    w58 = w19 * w58;
+    w52 = w26 * w58;
+    w33 = w33 + w52;
+    w52 = w29 * w29;
+    w52 = w19 * w52;
+    w21 = w21 + w52;
+    w52 = w31 * w21;
+    w33 = w33 + w52;
+    w44 = w44 + w33;
+    w33 = a1 ? a1[9] : 0.0;
+    w52 = w43 * w37;
+    w52 = w52 - w47;
+    w52 = w19 * w52;
+    w47 = w34 * w52;
+    w59 = w43 * w41;
+    w59 = w59 + w56;
+    w59 = w19 * w59;
+    w56 = w40 * w59;
+    w47 = w47 + w56;
+    w56 = w43 * w43;
+    w19 = w19 * w56;
+    w36 = w36 + w19;
+    w19 = w45 * w36;
+    w47 = w47 + w19;
+    w47 = w33 + w47;
+    w44 = w44 - w47;
+    w47 = w44 * w44;
+    w39 = w39 + w47;
+    w39 = sqrt(w39);
+    w47 = a5 ? a5[22] : 0.0;
+    w47 = w39 - w47;
+    w16 = w16 * w47;
+    w47 = a5 ? a5[21] : 0.0;
+    w17 = w17 / w39;
+    w19 = a2 ? a2[0] : 0.0;
+    w56 = a2 ? a2[4] : 0.0;
+    w60 = w31 * w56;
+    w61 = a2 ? a2[5] : 0.0;
+    w62 = w26 * w61;
+    w60 = w60 - w62;
+    w62 = w24 * w60;
+    w63 = w18 * w61;
+    w64 = a2 ? a2[3] : 0.0;
+    w65 = w31 * w64;
+    w63 = w63 - w65;
+    w65 = w28 * w63;
+    w62 = w62 + w65;
+    w65 = w26 * w64;
+    w66 = w18 * w56;
+    w65 = w65 - w66;
+    w66 = w32 * w65;
+    w62 = w62 + w66;
+    w19 = w19 + w62;
+    w62 = a2 ? a2[6] : 0.0;
+    w66 = a2 ? a2[10] : 0.0;
+    w67 = w45 * w66;
+    w68 = a2 ? a2[11] : 0.0;
+    w69 = w40 * w68;
+    w67 = w67 - w69;
+    w69 = w38 * w67;
+    w70 = w34 * w68;
+    w71 = a2 ? a2[9] : 0.0;
+    w72 = w45 * w71;
+    w70 = w70 - w72;
+    w72 = w42 * w70;
+    w69 = w69 + w72;
+    w72 = w40 * w71;
+    w73 = w34 * w66;
+    w72 = w72 - w73;
+    w73 = w46 * w72;
+    w69 = w69 + w73;
+    w69 = w62 + w69;
+    w19 = w19 - w69;
+    w19 = w17 * w19;
+    w48 = w48 / w39;
+    w69 = a2 ? a2[1] : 0.0;
+    w73 = w49 * w60;
+    w74 = w50 * w63;
+    w73 = w73 + w74;
+    w74 = w51 * w65;
+    w73 = w73 + w74;
+    w69 = w69 + w73;
+    w73 = a2 ? a2[7] : 0.0;
+    w74 = w53 * w67;
+    w75 = w54 * w70;
+    w74 = w74 + w75;
+    w75 = w55 * w72;
+    w74 = w74 + w75;
+    w74 = w73 + w74;
+    w69 = w69 - w74;
+    w69 = w48 * w69;
+    w19 = w19 + w69;
+    w44 = w44 / w39;
+    w39 = a2 ? a2[2] : 0.0;
+    w60 = w57 * w60;
+    w63 = w58 * w63;
+    w60 = w60 + w63;
+    w65 = w21 * w65;
+    w60 = w60 + w65;
+    w39 = w39 + w60;
+    w60 = a2 ? a2[8] : 0.0;
+    w67 = w52 * w67;
+    w70 = w59 * w70;
+    w67 = w67 + w70;
+    w72 = w36 * w72;
+    w67 = w67 + w72;
+    w67 = w60 + w67;
+    w39 = w39 - w67;
+    w39 = w44 * w39;
+    w19 = w19 + w39;
+    w47 = w47 * w19;
+    w16 = w16 + w47;
+    w47 = a5 ? a5[23] : 0.0;
+    w16 = w16 + w47;
+    w17 = w16 * w17;
+    w15 = w15 - w17;
+    if (r1) r1[0] = w15;
+    w15 = a5 ? a5[1] : 0.0;
+    w47 = w0 * w15;
+    w48 = w16 * w48;
+    w47 = w47 - w48;
+    if (r1) r1[1] = w47;
+    w47 = a5 ? a5[2] : 0.0;
+    w0 = w0 * w47;
+    w16 = w16 * w44;
+    w0 = w0 - w16;
+    if (r1) r1[2] = w0;
+    w0 = w3 * w64;
+    w44 = w5 * w56;
+    w0 = w0 + w44;
+    w6 = w6 * w61;
+    w0 = w0 + w6;
+    w6 = w56 * w0;
+    w44 = w2 * w64;
+    w4 = w4 * w56;
+    w44 = w44 + w4;
+    w5 = w5 * w61;
+    w44 = w44 + w5;
+    w5 = w61 * w44;
+    w6 = w6 - w5;
+    w5 = -0.16600000000000004;
+    w4 = w5 * w28;
+    w19 = w26 * w32;
+    w4 = w4 + w19;
+    w4 = w4 * w17;
+    w19 = w5 * w50;
+    w39 = w26 * w51;
+    w19 = w19 + w39;
+    w19 = w19 * w48;
+    w4 = w4 + w19;
+    w5 = w5 * w58;
+    w26 = w26 * w21;
+    w5 = w5 + w26;
+    w5 = w5 * w16;
+    w4 = w4 + w5;
+    w6 = w6 + w4;
+    w6 = -w6;
+    if (r1) r1[3] = w6;
+    w1 = w1 * w64;
+    w2 = w2 * w56;
+    w1 = w1 + w2;
+    w3 = w3 * w61;
+    w1 = w1 + w3;
+    w3 = w61 * w1;
+    w0 = w64 * w0;
+    w3 = w3 - w0;
+    w0 = w31 * w24;
+    w2 = 0.001000000000000112;
+    w32 = w2 * w32;
+    w0 = w0 + w32;
+    w0 = w0 * w17;
+    w32 = w31 * w49;
+    w51 = w2 * w51;
+    w32 = w32 + w51;
+    w32 = w32 * w48;
+    w0 = w0 + w32;
+    w31 = w31 * w57;
+    w2 = w2 * w21;
+    w31 = w31 + w2;
+    w31 = w31 * w16;
+    w0 = w0 + w31;
+    w3 = w3 + w0;
+    w3 = -w3;
+    if (r1) r1[4] = w3;
+    w44 = w64 * w44;
+    w1 = w56 * w1;
+    w44 = w44 - w1;
+    w1 = -0.09399999999999997;
+    w24 = w1 * w24;
+    w28 = w18 * w28;
+    w24 = w24 + w28;
+    w24 = w24 * w17;
+    w49 = w1 * w49;
+    w50 = w18 * w50;
+    w49 = w49 + w50;
+    w49 = w49 * w48;
+    w24 = w24 + w49;
+    w1 = w1 * w57;
+    w18 = w18 * w58;
+    w1 = w1 + w18;
+    w1 = w1 * w16;
+    w24 = w24 + w1;
+    w44 = w44 + w24;
+    w44 = -w44;
+    if (r1) r1[5] = w44;
+    w14 = w7 * w14;
+    w14 = w14 + w17;
+    w44 = a5 ? a5[24] : 0.0;
+    w24 = 1.413;
+    w25 = w25 - w24;
+    w44 = w44 * w25;
+    w25 = a5 ? a5[27] : 0.0;
+    w25 = w25 * w62;
+    w44 = w44 + w25;
+    w14 = w14 - w44;
+    if (r1) r1[6] = w14;
+    w15 = w7 * w15;
+    w15 = w15 + w48;
+    w14 = a5 ? a5[25] : 0.0;
+    w44 = 0.805;
+    w30 = w30 - w44;
+    w14 = w14 * w30;
+    w30 = a5 ? a5[28] : 0.0;
+    w30 = w30 * w73;
+    w14 = w14 + w30;
+    w15 = w15 - w14;
+    if (r1) r1[7] = w15;
+    w7 = w7 * w47;
+    w7 = w7 + w16;
+    w47 = a5 ? a5[26] : 0.0;
+    w15 = 0.31433213739130433;
+    w14 = a3 ? a3[0] : 0.0;
+    w15 = w15 + w14;
+    w33 = w33 - w15;
+    w47 = w47 * w33;
+    w33 = a5 ? a5[29] : 0.0;
+    w15 = a4 ? a4[0] : 0.0;
+    w60 = w60 - w15;
+    w33 = w33 * w60;
+    w47 = w47 + w33;
+    w7 = w7 - w47;
+    if (r1) r1[8] = w7;
+    w7 = 0.0010000000000000009;
+    w47 = w7 * w42;
+    w33 = w40 * w46;
+    w47 = w47 + w33;
+    w47 = w47 * w17;
+    w33 = w7 * w54;
+    w60 = w40 * w55;
+    w33 = w33 + w60;
+    w33 = w33 * w48;
+    w47 = w47 + w33;
+    w7 = w7 * w59;
+    w40 = w40 * w36;
+    w7 = w7 + w40;
+    w7 = w7 * w16;
+    w47 = w47 + w7;
+    w7 = w10 * w71;
+    w40 = w12 * w66;
+    w7 = w7 + w40;
+    w13 = w13 * w68;
+    w7 = w7 + w13;
+    w13 = w66 * w7;
+    w40 = w9 * w71;
+    w11 = w11 * w66;
+    w40 = w40 + w11;
+    w12 = w12 * w68;
+    w40 = w40 + w12;
+    w12 = w68 * w40;
+    w13 = w13 - w12;
+    w47 = w47 - w13;
+    if (r1) r1[9] = w47;
+    w47 = w45 * w38;
+    w13 = -0.010000000000000009;
+    w46 = w13 * w46;
+    w47 = w47 + w46;
+    w47 = w47 * w17;
+    w46 = w45 * w53;
+    w55 = w13 * w55;
+    w46 = w46 + w55;
+    w46 = w46 * w48;
+    w47 = w47 + w46;
+    w45 = w45 * w52;
+    w13 = w13 * w36;
+    w45 = w45 + w13;
+    w45 = w45 * w16;
+    w47 = w47 + w45;
+    w8 = w8 * w71;
+    w9 = w9 * w66;
+    w8 = w8 + w9;
+    w10 = w10 * w68;
+    w8 = w8 + w10;
+    w10 = w68 * w8;
+    w7 = w71 * w7;
+    w10 = w10 - w7;
+    w47 = w47 - w10;
+    if (r1) r1[10] = w47;
+    w47 = 0.13;
+    w38 = w47 * w38;
+    w42 = w34 * w42;
+    w38 = w38 + w42;
+    w38 = w38 * w17;
+    w53 = w47 * w53;
+    w54 = w34 * w54;
+    w53 = w53 + w54;
+    w53 = w53 * w48;
+    w38 = w38 + w53;
+    w47 = w47 * w52;
+    w34 = w34 * w59;
+    w47 = w47 + w34;
+    w47 = w47 * w16;
+    w38 = w38 + w47;
+    w40 = w71 * w40;
+    w8 = w66 * w8;
+    w40 = w40 - w8;
+    w38 = w38 - w40;
+    if (r1) r1[11] = w38;
+    if (r2) r2[0] = w22;
+    if (r2) r2[1] = w22;
+    if (r2) r2[2] = w22;
+    w38 = 0.5;
+    w23 = w38 * w23;
+    w40 = -w23;
+    if (r2) r2[3] = w40;
+    w20 = w38 * w20;
+    if (r2) r2[4] = w20;
+    w29 = w38 * w29;
+    if (r2) r2[5] = w29;
+    w27 = w38 * w27;
+    w8 = -w27;
+    if (r2) r2[6] = w8;
+    if (r2) r2[7] = w8;
+    w29 = -w29;
+    if (r2) r2[8] = w29;
+    if (r2) r2[9] = w20;
+    if (r2) r2[10] = w23;
+    if (r2) r2[11] = w29;
+    if (r2) r2[12] = w27;
+    if (r2) r2[13] = w40;
+    if (r2) r2[14] = w20;
+    if (r2) r2[15] = w22;
+    if (r2) r2[16] = w22;
+    if (r2) r2[17] = w22;
+    w37 = w38 * w37;
+    w22 = -w37;
+    if (r2) r2[18] = w22;
+    w35 = w38 * w35;
+    if (r2) r2[19] = w35;
+    w43 = w38 * w43;
+    if (r2) r2[20] = w43;
+    w41 = w38 * w41;
+    w20 = -w41;
+    if (r2) r2[21] = w20;
+    if (r2) r2[22] = w20;
+    w43 = -w43;
+    if (r2) r2[23] = w43;
+    if (r2) r2[24] = w35;
+    if (r2) r2[25] = w37;
+    if (r2) r2[26] = w43;
+    if (r2) r2[27] = w41;
+    if (r2) r2[28] = w22;
+    if (r2) r2[29] = w35;
+    w64 = w38 * w64;
+    if (r3) r3[0] = w64;
+    w56 = w38 * w56;
+    if (r3) r3[1] = w56;
+    w61 = w38 * w61;
+    if (r3) r3[2] = w61;
+    w35 = -w64;
+    if (r3) r3[3] = w35;
+    w22 = -w61;
+    if (r3) r3[4] = w22;
+    if (r3) r3[5] = w56;
+    w56 = -w56;
+    if (r3) r3[6] = w56;
+    if (r3) r3[7] = w61;
+    if (r3) r3[8] = w35;
+    if (r3) r3[9] = w22;
+    if (r3) r3[10] = w56;
+    if (r3) r3[11] = w64;
+    w71 = w38 * w71;
+    if (r3) r3[12] = w71;
+    w66 = w38 * w66;
+    if (r3) r3[13] = w66;
+    w38 = w38 * w68;
+    if (r3) r3[14] = w38;
+    w68 = -w71;
+    if (r3) r3[15] = w68;
+    w64 = -w38;
+    if (r3) r3[16] = w64;
+    if (r3) r3[17] = w66;
+    w66 = -w66;
+    if (r3) r3[18] = w66;
+    if (r3) r3[19] = w38;
+    if (r3) r3[20] = w68;
+    if (r3) r3[21] = w64;
+    if (r3) r3[22] = w66;
+    if (r3) r3[23] = w71;
+    return 0;
+}
+
+int quarter_car_dynamics_f_n_in(void) { return 6; }
+
+int quarter_car_dynamics_f_n_out(void) { return 4; }
+
+const char* quarter_car_dynamics_f_name_in(int i) {
+    return i >= 0 && i < 6 ? quarter_car_names_in[i] : 0;
+}
+
+const char* quarter_car_dynamics_f_name_out(int i) {
+    return i >= 0 && i < 4 ? quarter_car_dynamics_f_names_out[i] : 0;
+}
+
+const int* quarter_car_dynamics_f_sparsity_in(int i) {
+    return i >= 0 && i < 6 ? quarter_car_dynamics_f_sp_in[i] : 0;
+}
+
+const int* quarter_car_dynamics_f_sparsity_out(int i) {
+    return i >= 0 && i < 4 ? quarter_car_dynamics_f_sp_out[i] : 0;
+}
+
+int quarter_car_dynamics_f_nnz_out(int i) {
+    return i >= 0 && i < 4 ? quarter_car_dynamics_f_nnz[i] : -1;
+}
+
+int quarter_car_dynamics_f_n_w(void) { return 0; }
+
+int quarter_car_dynamics_f_n_ops(void) { return 380; }
+
 /* ---- kernel constraints ---- */
 
 static const int quarter_car_constraints_sp_in0[] = {1, 1, 0, 1, 0};
@@ -7710,6 +8349,11 @@ const modeler_kernel quarter_car_kernels[QUARTER_CAR_N_KERNELS] = {
         "dynamics", quarter_car_dynamics, quarter_car_dynamics_n_in, quarter_car_dynamics_n_out,
         quarter_car_dynamics_name_in, quarter_car_dynamics_name_out, quarter_car_dynamics_sparsity_in,
         quarter_car_dynamics_sparsity_out, quarter_car_dynamics_nnz_out, quarter_car_dynamics_n_w, quarter_car_dynamics_n_ops,
+    },
+    {
+        "dynamics_f", quarter_car_dynamics_f, quarter_car_dynamics_f_n_in, quarter_car_dynamics_f_n_out,
+        quarter_car_dynamics_f_name_in, quarter_car_dynamics_f_name_out, quarter_car_dynamics_f_sparsity_in,
+        quarter_car_dynamics_f_sparsity_out, quarter_car_dynamics_f_nnz_out, quarter_car_dynamics_f_n_w, quarter_car_dynamics_f_n_ops,
     },
     {
         "constraints", quarter_car_constraints, quarter_car_constraints_n_in, quarter_car_constraints_n_out,

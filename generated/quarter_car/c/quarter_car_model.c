@@ -14,6 +14,10 @@ static const int quarter_car_quat[] = {
     3, 10
 };
 
+static const int quarter_car_omega[] = {
+    3, 9
+};
+
 static const double quarter_car_x0[] = {
     1.413, 0.5, 0.6, 1.0, 0.0, 0.0, 0.0, 1.413, 0.805, 0.297, 1.0, 0.0, 0.0, 0.0
 };
@@ -984,13 +988,14 @@ static const modeler_model quarter_car_model_data = {
     "quarter_car",
     14, 12, 10, 1, 30, 5,
     1, 0, 0, 0,
-    2, quarter_car_quat, quarter_car_x0, quarter_car_z0,
+    2, quarter_car_quat, quarter_car_omega, quarter_car_x0, quarter_car_z0,
     &quarter_car_kernels[0],  /* inputs */
     &quarter_car_kernels[1],  /* dynamics */
-    &quarter_car_kernels[2],  /* constraints */
-    &quarter_car_kernels[3],  /* constraints_g */
-    &quarter_car_kernels[4],  /* constraints_jac_x */
-    &quarter_car_kernels[5],  /* outputs */
+    &quarter_car_kernels[2],  /* dynamics_f */
+    &quarter_car_kernels[3],  /* constraints */
+    &quarter_car_kernels[4],  /* constraints_g */
+    &quarter_car_kernels[5],  /* constraints_jac_x */
+    &quarter_car_kernels[6],  /* outputs */
     0,  /* no controllers */
     0,
     &quarter_car_plan,

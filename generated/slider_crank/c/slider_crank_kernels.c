@@ -866,6 +866,482 @@ int slider_crank_dynamics_n_w(void) { return 0; }
 
 int slider_crank_dynamics_n_ops(void) { return 411; }
 
+/* ---- kernel dynamics_f ---- */
+
+static const int slider_crank_dynamics_f_sp_in0[] = {1, 1, 0, 1, 0};
+static const int slider_crank_dynamics_f_sp_in1[] = {
+    21, 1, 0, 21, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19,
+    20
+};
+static const int slider_crank_dynamics_f_sp_in2[] = {18, 1, 0, 18, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17};
+static const int slider_crank_dynamics_f_sp_in3[] = {0, 1, 0, 0};
+static const int slider_crank_dynamics_f_sp_in4[] = {0, 1, 0, 0};
+static const int slider_crank_dynamics_f_sp_in5[] = {
+    29, 1, 0, 29, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19,
+    20, 21, 22, 23, 24, 25, 26, 27, 28
+};
+static const int* const slider_crank_dynamics_f_sp_in[6] = {
+    slider_crank_dynamics_f_sp_in0,
+    slider_crank_dynamics_f_sp_in1,
+    slider_crank_dynamics_f_sp_in2,
+    slider_crank_dynamics_f_sp_in3,
+    slider_crank_dynamics_f_sp_in4,
+    slider_crank_dynamics_f_sp_in5,
+};
+
+static const int slider_crank_dynamics_f_sp_out0[] = {
+    18, 18, 0, 1, 2, 3, 6, 9, 12, 13, 14, 15, 18, 21, 24, 25, 26, 27, 30, 33, 36, 0, 1,
+    2, 3, 4, 5, 3, 4, 5, 3, 4, 5, 6, 7, 8, 9, 10, 11, 9, 10, 11, 9, 10, 11, 12, 13, 14,
+    15, 16, 17, 15, 16, 17, 15, 16, 17
+};
+static const int slider_crank_dynamics_f_sp_out1[] = {18, 1, 0, 18, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17};
+static const int slider_crank_dynamics_f_sp_out2[] = {
+    21, 18, 0, 1, 2, 3, 7, 11, 15, 16, 17, 18, 22, 26, 30, 31, 32, 33, 37, 41, 45, 0, 1,
+    2, 3, 4, 5, 6, 3, 4, 5, 6, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 10, 11, 12, 13, 10,
+    11, 12, 13, 14, 15, 16, 17, 18, 19, 20, 17, 18, 19, 20, 17, 18, 19, 20
+};
+static const int slider_crank_dynamics_f_sp_out3[] = {
+    21, 21, 0, 0, 0, 0, 3, 6, 9, 12, 12, 12, 12, 15, 18, 21, 24, 24, 24, 24, 27, 30, 33,
+    36, 4, 5, 6, 3, 5, 6, 3, 4, 6, 3, 4, 5, 11, 12, 13, 10, 12, 13, 10, 11, 13, 10, 11,
+    12, 18, 19, 20, 17, 19, 20, 17, 18, 20, 17, 18, 19
+};
+static const int* const slider_crank_dynamics_f_sp_out[4] = {
+    slider_crank_dynamics_f_sp_out0,
+    slider_crank_dynamics_f_sp_out1,
+    slider_crank_dynamics_f_sp_out2,
+    slider_crank_dynamics_f_sp_out3,
+};
+
+static const int slider_crank_dynamics_f_nnz[4] = {36, 18, 45, 36};
+
+static const char* const slider_crank_dynamics_f_names_out[4] = {
+    "M",
+    "f",
+    "Z",
+    "A",
+};
+
+int slider_crank_dynamics_f(const double** arg, double** res, double* w) {
+    double w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11, w12, w13, w14, w15;
+    double w16, w17, w18, w19, w20, w21, w22, w23, w24, w25, w26, w27, w28, w29, w30, w31;
+    double w32, w33, w34;
+    (void)w;
+    const double* a0 = arg[0];
+    const double* a1 = arg[1];
+    const double* a2 = arg[2];
+    const double* a5 = arg[5];
+    double* r0 = res[0];
+    double* r1 = res[1];
+    double* r2 = res[2];
+    double* r3 = res[3];
+    w0 = a5 ? a5[3] : 0.0;
+    if (r0) r0[0] = w0;
+    if (r0) r0[1] = w0;
+    if (r0) r0[2] = w0;
+    w1 = a5 ? a5[4] : 0.0;
+    if (r0) r0[3] = w1;
+    w2 = a5 ? a5[7] : 0.0;
+    if (r0) r0[4] = w2;
+    w3 = a5 ? a5[9] : 0.0;
+    if (r0) r0[5] = w3;
+    if (r0) r0[6] = w2;
+    w4 = a5 ? a5[5] : 0.0;
+    if (r0) r0[7] = w4;
+    w5 = a5 ? a5[8] : 0.0;
+    if (r0) r0[8] = w5;
+    if (r0) r0[9] = w3;
+    if (r0) r0[10] = w5;
+    w6 = a5 ? a5[6] : 0.0;
+    if (r0) r0[11] = w6;
+    w7 = a5 ? a5[10] : 0.0;
+    if (r0) r0[12] = w7;
+    if (r0) r0[13] = w7;
+    if (r0) r0[14] = w7;
+    w8 = a5 ? a5[11] : 0.0;
+    if (r0) r0[15] = w8;
+    w9 = a5 ? a5[14] : 0.0;
+    if (r0) r0[16] = w9;
+    w10 = a5 ? a5[16] : 0.0;
+    if (r0) r0[17] = w10;
+    if (r0) r0[18] = w9;
+    w11 = a5 ? a5[12] : 0.0;
+    if (r0) r0[19] = w11;
+    w12 = a5 ? a5[15] : 0.0;
+    if (r0) r0[20] = w12;
+    if (r0) r0[21] = w10;
+    if (r0) r0[22] = w12;
+    w13 = a5 ? a5[13] : 0.0;
+    if (r0) r0[23] = w13;
+    w14 = a5 ? a5[17] : 0.0;
+    if (r0) r0[24] = w14;
+    if (r0) r0[25] = w14;
+    if (r0) r0[26] = w14;
+    w15 = a5 ? a5[18] : 0.0;
+    if (r0) r0[27] = w15;
+    w16 = a5 ? a5[21] : 0.0;
+    if (r0) r0[28] = w16;
+    w17 = a5 ? a5[23] : 0.0;
+    if (r0) r0[29] = w17;
+    if (r0) r0[30] = w16;
+    w18 = a5 ? a5[19] : 0.0;
+    if (r0) r0[31] = w18;
+    w19 = a5 ? a5[22] : 0.0;
+    if (r0) r0[32] = w19;
+    if (r0) r0[33] = w17;
+    if (r0) r0[34] = w19;
+    w20 = a5 ? a5[20] : 0.0;
+    if (r0) r0[35] = w20;
+    w21 = a5 ? a5[0] : 0.0;
+    w22 = w0 * w21;
+    if (r1) r1[0] = w22;
+    w22 = a5 ? a5[1] : 0.0;
+    w23 = w0 * w22;
+    if (r1) r1[1] = w23;
+    w23 = a5 ? a5[2] : 0.0;
+    w0 = w0 * w23;
+    if (r1) r1[2] = w0;
+    w0 = a2 ? a2[4] : 0.0;
+    w24 = a2 ? a2[3] : 0.0;
+    w25 = w3 * w24;
+    w26 = w5 * w0;
+    w25 = w25 + w26;
+    w26 = a2 ? a2[5] : 0.0;
+    w6 = w6 * w26;
+    w25 = w25 + w6;
+    w6 = w0 * w25;
+    w27 = w2 * w24;
+    w4 = w4 * w0;
+    w27 = w27 + w4;
+    w5 = w5 * w26;
+    w27 = w27 + w5;
+    w5 = w26 * w27;
+    w6 = w6 - w5;
+    w5 = 2.0;
+    w4 = a1 ? a1[5] : 0.0;
+    w28 = a1 ? a1[4] : 0.0;
+    w29 = w4 * w28;
+    w30 = a1 ? a1[3] : 0.0;
+    w31 = a1 ? a1[6] : 0.0;
+    w32 = w30 * w31;
+    w29 = w29 + w32;
+    w29 = w5 * w29;
+    w32 = a5 ? a5[24] : 0.0;
+    w33 = a0 ? a0[0] : 0.0;
+    w34 = 0.2;
+    w33 = w33 / w34;
+    w34 = 0.0;
+    w33 = fmax(w33, w34);
+    w34 = 1.0;
+    w33 = fmin(w33, w34);
+    w32 = w32 * w33;
+    w29 = w29 * w32;
+    w6 = w6 + w29;
+    w6 = -w6;
+    if (r1) r1[3] = w6;
+    w1 = w1 * w24;
+    w2 = w2 * w0;
+    w1 = w1 + w2;
+    w3 = w3 * w26;
+    w1 = w1 + w3;
+    w3 = w26 * w1;
+    w25 = w24 * w25;
+    w3 = w3 - w25;
+    w25 = w5 * w30;
+    w25 = w25 * w30;
+    w25 = w25 - w34;
+    w2 = w4 * w4;
+    w2 = w5 * w2;
+    w25 = w25 + w2;
+    w25 = w25 * w32;
+    w3 = w3 + w25;
+    w3 = -w3;
+    if (r1) r1[4] = w3;
+    w27 = w24 * w27;
+    w1 = w0 * w1;
+    w27 = w27 - w1;
+    w1 = w4 * w31;
+    w3 = w30 * w28;
+    w1 = w1 - w3;
+    w5 = w5 * w1;
+    w5 = w5 * w32;
+    w27 = w27 + w5;
+    w27 = -w27;
+    if (r1) r1[5] = w27;
+    w27 = w7 * w21;
+    if (r1) r1[6] = w27;
+    w27 = w7 * w22;
+    if (r1) r1[7] = w27;
+    w7 = w7 * w23;
+    if (r1) r1[8] = w7;
+    w7 = a2 ? a2[10] : 0.0;
+    w27 = a2 ? a2[9] : 0.0;
+    w5 = w10 * w27;
+    w32 = w12 * w7;
+    w5 = w5 + w32;
+    w32 = a2 ? a2[11] : 0.0;
+    w13 = w13 * w32;
+    w5 = w5 + w13;
+    w13 = w7 * w5;
+    w1 = w9 * w27;
+    w11 = w11 * w7;
+    w1 = w1 + w11;
+    w12 = w12 * w32;
+    w1 = w1 + w12;
+    w12 = w32 * w1;
+    w13 = w13 - w12;
+    w13 = -w13;
+    if (r1) r1[9] = w13;
+    w8 = w8 * w27;
+    w9 = w9 * w7;
+    w8 = w8 + w9;
+    w10 = w10 * w32;
+    w8 = w8 + w10;
+    w10 = w32 * w8;
+    w5 = w27 * w5;
+    w10 = w10 - w5;
+    w10 = -w10;
+    if (r1) r1[10] = w10;
+    w1 = w27 * w1;
+    w8 = w7 * w8;
+    w1 = w1 - w8;
+    w1 = -w1;
+    if (r1) r1[11] = w1;
+    w21 = w14 * w21;
+    w1 = a5 ? a5[25] : 0.0;
+    w8 = a1 ? a1[14] : 0.0;
+    w10 = 0.782842712474619;
+    w8 = w8 - w10;
+    w10 = w8 * w8;
+    w5 = a1 ? a1[15] : 0.0;
+    w9 = w5 * w5;
+    w10 = w10 + w9;
+    w9 = a1 ? a1[16] : 0.0;
+    w13 = w9 * w9;
+    w10 = w10 + w13;
+    w10 = sqrt(w10);
+    w13 = a5 ? a5[27] : 0.0;
+    w13 = w10 - w13;
+    w1 = w1 * w13;
+    w13 = a5 ? a5[26] : 0.0;
+    w8 = w8 / w10;
+    w12 = a2 ? a2[12] : 0.0;
+    w12 = w8 * w12;
+    w5 = w5 / w10;
+    w11 = a2 ? a2[13] : 0.0;
+    w11 = w5 * w11;
+    w12 = w12 + w11;
+    w9 = w9 / w10;
+    w10 = a2 ? a2[14] : 0.0;
+    w10 = w9 * w10;
+    w12 = w12 + w10;
+    w13 = w13 * w12;
+    w1 = w1 + w13;
+    w13 = a5 ? a5[28] : 0.0;
+    w1 = w1 + w13;
+    w8 = w1 * w8;
+    w21 = w21 - w8;
+    if (r1) r1[12] = w21;
+    w22 = w14 * w22;
+    w5 = w1 * w5;
+    w22 = w22 - w5;
+    if (r1) r1[13] = w22;
+    w14 = w14 * w23;
+    w1 = w1 * w9;
+    w14 = w14 - w1;
+    if (r1) r1[14] = w14;
+    w14 = a2 ? a2[16] : 0.0;
+    w1 = a2 ? a2[15] : 0.0;
+    w9 = w17 * w1;
+    w23 = w19 * w14;
+    w9 = w9 + w23;
+    w23 = a2 ? a2[17] : 0.0;
+    w20 = w20 * w23;
+    w9 = w9 + w20;
+    w20 = w14 * w9;
+    w22 = w16 * w1;
+    w18 = w18 * w14;
+    w22 = w22 + w18;
+    w19 = w19 * w23;
+    w22 = w22 + w19;
+    w19 = w23 * w22;
+    w20 = w20 - w19;
+    w20 = -w20;
+    if (r1) r1[15] = w20;
+    w15 = w15 * w1;
+    w16 = w16 * w14;
+    w15 = w15 + w16;
+    w17 = w17 * w23;
+    w15 = w15 + w17;
+    w17 = w23 * w15;
+    w9 = w1 * w9;
+    w17 = w17 - w9;
+    w17 = -w17;
+    if (r1) r1[16] = w17;
+    w22 = w1 * w22;
+    w15 = w14 * w15;
+    w22 = w22 - w15;
+    w22 = -w22;
+    if (r1) r1[17] = w22;
+    if (r2) r2[0] = w34;
+    if (r2) r2[1] = w34;
+    if (r2) r2[2] = w34;
+    w22 = 0.5;
+    w28 = w22 * w28;
+    w15 = -w28;
+    if (r2) r2[3] = w15;
+    w30 = w22 * w30;
+    if (r2) r2[4] = w30;
+    w31 = w22 * w31;
+    if (r2) r2[5] = w31;
+    w4 = w22 * w4;
+    w17 = -w4;
+    if (r2) r2[6] = w17;
+    if (r2) r2[7] = w17;
+    w31 = -w31;
+    if (r2) r2[8] = w31;
+    if (r2) r2[9] = w30;
+    if (r2) r2[10] = w28;
+    if (r2) r2[11] = w31;
+    if (r2) r2[12] = w4;
+    if (r2) r2[13] = w15;
+    if (r2) r2[14] = w30;
+    if (r2) r2[15] = w34;
+    if (r2) r2[16] = w34;
+    if (r2) r2[17] = w34;
+    w30 = a1 ? a1[11] : 0.0;
+    w30 = w22 * w30;
+    w15 = -w30;
+    if (r2) r2[18] = w15;
+    w4 = a1 ? a1[10] : 0.0;
+    w4 = w22 * w4;
+    if (r2) r2[19] = w4;
+    w31 = a1 ? a1[13] : 0.0;
+    w31 = w22 * w31;
+    if (r2) r2[20] = w31;
+    w28 = a1 ? a1[12] : 0.0;
+    w28 = w22 * w28;
+    w17 = -w28;
+    if (r2) r2[21] = w17;
+    if (r2) r2[22] = w17;
+    w31 = -w31;
+    if (r2) r2[23] = w31;
+    if (r2) r2[24] = w4;
+    if (r2) r2[25] = w30;
+    if (r2) r2[26] = w31;
+    if (r2) r2[27] = w28;
+    if (r2) r2[28] = w15;
+    if (r2) r2[29] = w4;
+    if (r2) r2[30] = w34;
+    if (r2) r2[31] = w34;
+    if (r2) r2[32] = w34;
+    w34 = a1 ? a1[18] : 0.0;
+    w34 = w22 * w34;
+    w4 = -w34;
+    if (r2) r2[33] = w4;
+    w15 = a1 ? a1[17] : 0.0;
+    w15 = w22 * w15;
+    if (r2) r2[34] = w15;
+    w28 = a1 ? a1[20] : 0.0;
+    w28 = w22 * w28;
+    if (r2) r2[35] = w28;
+    w31 = a1 ? a1[19] : 0.0;
+    w31 = w22 * w31;
+    w30 = -w31;
+    if (r2) r2[36] = w30;
+    if (r2) r2[37] = w30;
+    w28 = -w28;
+    if (r2) r2[38] = w28;
+    if (r2) r2[39] = w15;
+    if (r2) r2[40] = w34;
+    if (r2) r2[41] = w28;
+    if (r2) r2[42] = w31;
+    if (r2) r2[43] = w4;
+    if (r2) r2[44] = w15;
+    w24 = w22 * w24;
+    if (r3) r3[0] = w24;
+    w0 = w22 * w0;
+    if (r3) r3[1] = w0;
+    w26 = w22 * w26;
+    if (r3) r3[2] = w26;
+    w15 = -w24;
+    if (r3) r3[3] = w15;
+    w4 = -w26;
+    if (r3) r3[4] = w4;
+    if (r3) r3[5] = w0;
+    w0 = -w0;
+    if (r3) r3[6] = w0;
+    if (r3) r3[7] = w26;
+    if (r3) r3[8] = w15;
+    if (r3) r3[9] = w4;
+    if (r3) r3[10] = w0;
+    if (r3) r3[11] = w24;
+    w27 = w22 * w27;
+    if (r3) r3[12] = w27;
+    w7 = w22 * w7;
+    if (r3) r3[13] = w7;
+    w32 = w22 * w32;
+    if (r3) r3[14] = w32;
+    w24 = -w27;
+    if (r3) r3[15] = w24;
+    w0 = -w32;
+    if (r3) r3[16] = w0;
+    if (r3) r3[17] = w7;
+    w7 = -w7;
+    if (r3) r3[18] = w7;
+    if (r3) r3[19] = w32;
+    if (r3) r3[20] = w24;
+    if (r3) r3[21] = w0;
+    if (r3) r3[22] = w7;
+    if (r3) r3[23] = w27;
+    w1 = w22 * w1;
+    if (r3) r3[24] = w1;
+    w14 = w22 * w14;
+    if (r3) r3[25] = w14;
+    w22 = w22 * w23;
+    if (r3) r3[26] = w22;
+    w23 = -w1;
+    if (r3) r3[27] = w23;
+    w27 = -w22;
+    if (r3) r3[28] = w27;
+    if (r3) r3[29] = w14;
+    w14 = -w14;
+    if (r3) r3[30] = w14;
+    if (r3) r3[31] = w22;
+    if (r3) r3[32] = w23;
+    if (r3) r3[33] = w27;
+    if (r3) r3[34] = w14;
+    if (r3) r3[35] = w1;
+    return 0;
+}
+
+int slider_crank_dynamics_f_n_in(void) { return 6; }
+
+int slider_crank_dynamics_f_n_out(void) { return 4; }
+
+const char* slider_crank_dynamics_f_name_in(int i) {
+    return i >= 0 && i < 6 ? slider_crank_names_in[i] : 0;
+}
+
+const char* slider_crank_dynamics_f_name_out(int i) {
+    return i >= 0 && i < 4 ? slider_crank_dynamics_f_names_out[i] : 0;
+}
+
+const int* slider_crank_dynamics_f_sparsity_in(int i) {
+    return i >= 0 && i < 6 ? slider_crank_dynamics_f_sp_in[i] : 0;
+}
+
+const int* slider_crank_dynamics_f_sparsity_out(int i) {
+    return i >= 0 && i < 4 ? slider_crank_dynamics_f_sp_out[i] : 0;
+}
+
+int slider_crank_dynamics_f_nnz_out(int i) {
+    return i >= 0 && i < 4 ? slider_crank_dynamics_f_nnz[i] : -1;
+}
+
+int slider_crank_dynamics_f_n_w(void) { return 0; }
+
+int slider_crank_dynamics_f_n_ops(void) { return 179; }
+
 /* ---- kernel constraints ---- */
 
 static const int slider_crank_constraints_sp_in0[] = {1, 1, 0, 1, 0};
@@ -2461,6 +2937,11 @@ const modeler_kernel slider_crank_kernels[SLIDER_CRANK_N_KERNELS] = {
         "dynamics", slider_crank_dynamics, slider_crank_dynamics_n_in, slider_crank_dynamics_n_out,
         slider_crank_dynamics_name_in, slider_crank_dynamics_name_out, slider_crank_dynamics_sparsity_in,
         slider_crank_dynamics_sparsity_out, slider_crank_dynamics_nnz_out, slider_crank_dynamics_n_w, slider_crank_dynamics_n_ops,
+    },
+    {
+        "dynamics_f", slider_crank_dynamics_f, slider_crank_dynamics_f_n_in, slider_crank_dynamics_f_n_out,
+        slider_crank_dynamics_f_name_in, slider_crank_dynamics_f_name_out, slider_crank_dynamics_f_sparsity_in,
+        slider_crank_dynamics_f_sparsity_out, slider_crank_dynamics_f_nnz_out, slider_crank_dynamics_f_n_w, slider_crank_dynamics_f_n_ops,
     },
     {
         "constraints", slider_crank_constraints, slider_crank_constraints_n_in, slider_crank_constraints_n_out,

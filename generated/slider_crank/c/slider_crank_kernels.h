@@ -28,7 +28,7 @@ extern "C" {
 #define SLIDER_CRANK_N_Y 2
 
 /* Number of kernels in slider_crank_kernels[]. */
-#define SLIDER_CRANK_N_KERNELS 7
+#define SLIDER_CRANK_N_KERNELS 8
 
 #ifndef MODELER_KERNEL_ABI
 /* Version of the kernel ABI below; shared by all modeler-generated models. */
@@ -73,6 +73,18 @@ const int* slider_crank_dynamics_sparsity_out(int i);
 int slider_crank_dynamics_nnz_out(int i);
 int slider_crank_dynamics_n_w(void);
 int slider_crank_dynamics_n_ops(void);
+
+/* Kernel dynamics_f: 179 operations; outputs M (18x18, 36 nnz), f (18x1, 18 nnz), Z (21x18, 45 nnz), A (21x21, 36 nnz). */
+int slider_crank_dynamics_f(const double** arg, double** res, double* w);
+int slider_crank_dynamics_f_n_in(void);
+int slider_crank_dynamics_f_n_out(void);
+const char* slider_crank_dynamics_f_name_in(int i);
+const char* slider_crank_dynamics_f_name_out(int i);
+const int* slider_crank_dynamics_f_sparsity_in(int i);
+const int* slider_crank_dynamics_f_sparsity_out(int i);
+int slider_crank_dynamics_f_nnz_out(int i);
+int slider_crank_dynamics_f_n_w(void);
+int slider_crank_dynamics_f_n_ops(void);
 
 /* Kernel constraints: 230 operations; outputs g (16x1, 16 nnz), G (16x18, 57 nnz), gt (16x1, 0 nnz), Z (21x18, 45 nnz). */
 int slider_crank_constraints(const double** arg, double** res, double* w);

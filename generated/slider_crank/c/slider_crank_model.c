@@ -14,6 +14,10 @@ static const int slider_crank_quat[] = {
     3, 10, 17
 };
 
+static const int slider_crank_omega[] = {
+    3, 9, 15
+};
+
 static const double slider_crank_x0[] = {
     0.0, 0.0, 0.05, 0.7071067811865476, 0.0, -0.7071067811865475, 0.0,
     0.1414213562373095, 0.0, 0.05, 0.9855985596534889, 0.0, 0.1691019787257628, 0.0,
@@ -814,13 +818,14 @@ static const modeler_model slider_crank_model_data = {
     "slider_crank",
     21, 18, 16, 0, 29, 2,
     0, 0, 0, 0,
-    3, slider_crank_quat, slider_crank_x0, slider_crank_z0,
+    3, slider_crank_quat, slider_crank_omega, slider_crank_x0, slider_crank_z0,
     &slider_crank_kernels[0],  /* inputs */
     &slider_crank_kernels[1],  /* dynamics */
-    &slider_crank_kernels[2],  /* constraints */
-    &slider_crank_kernels[3],  /* constraints_g */
-    &slider_crank_kernels[4],  /* constraints_jac_x */
-    &slider_crank_kernels[5],  /* outputs */
+    &slider_crank_kernels[2],  /* dynamics_f */
+    &slider_crank_kernels[3],  /* constraints */
+    &slider_crank_kernels[4],  /* constraints_g */
+    &slider_crank_kernels[5],  /* constraints_jac_x */
+    &slider_crank_kernels[6],  /* outputs */
     0,  /* no controllers */
     0,
     &slider_crank_plan,

@@ -20,7 +20,7 @@ from ..options import RuntimeOptions
 from ..reference import describe_rows, with_step_size
 from ..results import LOG_FIELDS, Result, log_arrays, logged_rows
 
-RUNTIME_VERSION = 6
+RUNTIME_VERSION = 7
 _dp = ctypes.POINTER(ctypes.c_double)
 
 # status codes (modeler_runtime.h)
@@ -34,7 +34,8 @@ class Options(ctypes.Structure):
                 ("projection_fail_tol", ctypes.c_double), ("initial_iterations", ctypes.c_int),
                 ("initial_tol", ctypes.c_double), ("log_every", ctypes.c_int),
                 ("velocity_linearised", ctypes.c_int), ("profile", ctypes.c_int),
-                ("projection_newton", ctypes.c_int), ("velocity_iterations", ctypes.c_int)]
+                ("projection_newton", ctypes.c_int), ("velocity_iterations", ctypes.c_int),
+                ("refactor_every", ctypes.c_int)]
 
 #: Phases of MODELER_T_* (modeler_runtime.h), the keys of ``Result.extra["timing"]``.
 TIMERS = ("controllers", "kernels", "assembly", "factor", "solve", "projection_kernels",
@@ -132,7 +133,8 @@ def simulate_c(cmodel: CModel, params: np.ndarray, options: RuntimeOptions,
                    options.projection_iterations, options.projection_fail_tol,
                    options.initial_iterations, options.initial_tol, options.log_every,
                    int(options.velocity_constraint == "linearised"), int(bool(profile)),
-                   int(options.projection == "newton"), options.velocity_iterations)
+                   int(options.projection == "newton"), options.velocity_iterations,
+                   options.refactor_every)
     p = np.ascontiguousarray(with_step_size(meta, params, options.h), dtype=float)
     if p.shape != (meta["n_p"],):
         raise ValueError(f"params: expected {meta['n_p']} values, got shape {p.shape}")

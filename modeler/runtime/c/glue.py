@@ -23,7 +23,8 @@ from .unrolled import matvec_body, products_body, sweep_body, sweep_terms
 WRITTEN_PRODUCTS: tuple[str, ...] = ("g",)
 
 #: Kernels the runtime calls, in the order of the modeler_model fields.
-RUNTIME_KERNELS: tuple[str, ...] = ("inputs", "dynamics", "constraints", "constraints_g",
+RUNTIME_KERNELS: tuple[str, ...] = ("inputs", "dynamics", "dynamics_f", "constraints",
+                                    "constraints_g",
                                     "constraints_jac_x", "outputs")
 
 
@@ -126,6 +127,8 @@ def render_glue(model_ir) -> dict[str, str]:
                   "n_u": model_ir.kernels[0].inputs[3].sparsity.nrow},
         "n_quat": len(meta["quaternions"]),
         "quat": array("quat", meta["quaternions"]),
+        # each quaternion's body: where its omega (body axes) starts in z
+        "omega": array("omega", [b["z"][0] + 3 for b in meta["bodies"]]),
         "x0": array("x0", meta["x0"], "double"),
         "z0": array("z0", meta["z0"], "double"),
         "kernel_index": {k: names.index(k) for k in RUNTIME_KERNELS},

@@ -12,10 +12,10 @@
 
 #include "modeler_linalg.h"
 
-#define MODELER_RUNTIME_VERSION 6  /* 2: options.profile, status.timing; 3: projection_newton,
+#define MODELER_RUNTIME_VERSION 7  /* 2: options.profile, status.timing; 3: projection_newton,
                                       velocity_iterations; 4: constraints_g kernel; 5: written-out
                                       loops in the plan; 6: velocity corrections with W = M
-                                      always */
+                                      always; 7: refactor_every, model.omega */
 
 int modeler_runtime_version(void) { return MODELER_RUNTIME_VERSION; }
 
@@ -129,6 +129,58 @@ static void normalize_quaternions(const modeler_model* m, double* x) {
     }
 }
 
+/* Keep each body's quaternion of x in p (4 per body): the pose a factorisation was made at. */
+static void keep_quaternions(const modeler_model* m, const double* x, double* p) {
+    int k;
+    for (k = 0; k < m->n_quat; ++k) memcpy(p + 4 * k, x + m->quat[k], 4 * sizeof(double));
+}
+
+/* Turn the angular components of v (n_z: each body's omega rows, body axes) between the
+ * body axes of the current pose x and those of the pose p a factorisation was made at:
+ * to_ref = 1: v_ref = R v with R = A(p)^T A(x) (the rotation since then, A(conj(p) x q)),
+ * to_ref = 0: v = R^T v_ref. A reused factorisation then sees the same physical
+ * components it was made for: a wheel's spin turns its body axes by h omega per step
+ * while its inertia, its tire's loads and its joint rows do not change (docs/method.md). */
+static void rel_rotation(const double* a, const double* c, double* R) {
+    /* r = conj(a) c (Hamilton product, scalar first), R = A(r) = A(a)^T A(c) */
+    const double r0 = a[0] * c[0] + a[1] * c[1] + a[2] * c[2] + a[3] * c[3];
+    const double r1 = a[0] * c[1] - c[0] * a[1] - (a[2] * c[3] - a[3] * c[2]);
+    const double r2 = a[0] * c[2] - c[0] * a[2] - (a[3] * c[1] - a[1] * c[3]);
+    const double r3 = a[0] * c[3] - c[0] * a[3] - (a[1] * c[2] - a[2] * c[1]);
+    const double d = 2.0 * r0 * r0 - 1.0;
+    R[0] = d + 2.0 * r1 * r1;
+    R[1] = 2.0 * (r1 * r2 - r0 * r3);
+    R[2] = 2.0 * (r1 * r3 + r0 * r2);
+    R[3] = 2.0 * (r2 * r1 + r0 * r3);
+    R[4] = d + 2.0 * r2 * r2;
+    R[5] = 2.0 * (r2 * r3 - r0 * r1);
+    R[6] = 2.0 * (r3 * r1 - r0 * r2);
+    R[7] = 2.0 * (r3 * r2 + r0 * r1);
+    R[8] = d + 2.0 * r3 * r3;
+}
+
+static void turn3(const double* R, double* w, int to_ref) {
+    double o[3];
+    int i;
+    for (i = 0; i < 3; ++i) {
+        o[i] = to_ref ? R[3 * i] * w[0] + R[3 * i + 1] * w[1] + R[3 * i + 2] * w[2]
+                      : R[i] * w[0] + R[3 + i] * w[1] + R[6 + i] * w[2];
+    }
+    w[0] = o[0];
+    w[1] = o[1];
+    w[2] = o[2];
+}
+
+static void realign(const modeler_model* m, const double* p, const double* x, double* v,
+                    int to_ref) {
+    double R[9];
+    int k;
+    for (k = 0; k < m->n_quat; ++k) {
+        rel_rotation(p + 4 * k, x + m->quat[k], R);
+        turn3(R, v + m->omega[k], to_ref);
+    }
+}
+
 static void eval(const modeler_sim* s, const modeler_kernel* k, double t, const double* x,
                  const double* z, double** res) {
     const double* arg[6];
@@ -151,6 +203,16 @@ static void eval_dynamics(const modeler_sim* s, double t, const double* x, const
     res[4] = s->K;
     res[5] = s->D;
     eval(s, s->m->dynamics, t, x, z, res);
+}
+
+/* M, f, Z, A only: K and D keep the values of the last factorisation */
+static void eval_dynamics_f(const modeler_sim* s, double t, const double* x, const double* z) {
+    double* res[4];
+    res[0] = s->M;
+    res[1] = s->f;
+    res[2] = s->Z;
+    res[3] = s->A;
+    eval(s, s->m->dynamics_f, t, x, z, res);
 }
 
 static void eval_constraints(const modeler_sim* s, double t, const double* x, const double* z) {
@@ -240,7 +302,7 @@ static size_t carve(modeler_sim* s, const modeler_model* m, double* base) {
     const size_t n = (size_t)m->n_z + (size_t)m->n_g;
     size_t off = 0;
     int i, kw = 0;
-    const modeler_kernel* ks[8];
+    const modeler_kernel* ks[9];
     ks[0] = m->inputs;
     ks[1] = m->dynamics;
     ks[2] = m->constraints;
@@ -249,7 +311,8 @@ static size_t carve(modeler_sim* s, const modeler_model* m, double* base) {
     ks[5] = m->constraints_g;
     ks[6] = m->controllers;
     ks[7] = m->constraints_gt;
-    for (i = 0; i < 8; ++i) {
+    ks[8] = m->dynamics_f;
+    for (i = 0; i < 9; ++i) {
         if (ks[i] && ks[i]->n_w() > kw) kw = ks[i]->n_w();
     }
 #define TAKE(ptr, count) do { (ptr) = base ? base + off : 0; off += (size_t)(count); } while (0)
@@ -291,6 +354,9 @@ static size_t carve(modeler_sim* s, const modeler_model* m, double* base) {
     TAKE(s->rhs, n);
     TAKE(s->sol, n);
     TAKE(s->dense_g, (size_t)m->n_z * (size_t)m->n_g);
+    TAKE(s->p_step, 4 * m->n_quat);
+    TAKE(s->p_proj, 4 * m->n_quat);
+    TAKE(s->sz_step, pl->n_sz);
     TAKE(s->kw, kw);
 #undef TAKE
     return off;
@@ -310,7 +376,10 @@ int modeler_init(modeler_sim* s, const modeler_model* m, const modeler_options* 
         return fail(st, MODELER_BAD_ARGUMENT, 0, 0, 0.0, -1, 0.0, "work buffer too small");
     }
     if (!(opt->h > 0.0) || opt->n_steps < 0 || opt->projection_iterations < 1
-        || opt->velocity_iterations < 1 || opt->log_every < 1 || opt->initial_iterations < 0) {
+        || opt->velocity_iterations < 1 || opt->log_every < 1 || opt->initial_iterations < 0
+        || opt->refactor_every < 1
+        || (opt->refactor_every > 1 && (opt->projection_newton || opt->weight_identity
+                                        || opt->velocity_linearised))) {
         return fail(st, MODELER_BAD_ARGUMENT, 0, 0, 0.0, -1, 0.0, "invalid runtime options");
     }
     memset(work, 0, work_bytes);
@@ -364,12 +433,12 @@ static int make_sz(modeler_sim* s) {
     return 0;
 }
 
-/* out (n_x) = S Z v */
-static void sz_times(const modeler_sim* s, const double* v, double* out) {
+/* out (n_x) = S Z v with the S Z entries sz (s->sz: the current ones) */
+static void sz_times(const modeler_sim* s, const double* sz, const double* v, double* out) {
     const modeler_plan* pl = s->m->plan;
     int k;
     for (k = 0; k < s->m->n_x; ++k) out[k] = 0.0;
-    for (k = 0; k < pl->n_sz; ++k) out[pl->sz_row[k]] += s->sz[k] * v[pl->sz_col[k]];
+    for (k = 0; k < pl->n_sz; ++k) out[pl->sz_row[k]] += sz[k] * v[pl->sz_col[k]];
 }
 
 /* the projection matrix [W G^T; G 0] in s->fp (W = I if identity, else M) */
@@ -442,9 +511,10 @@ static void velocity_residual(modeler_sim* s, const double* z) {
 
 /* ------------------------------------------------------------------ one step */
 
-/* The step matrix and right-hand side from the kernel values at the start of the step;
- * gz_current: s->gz is G z at the start of the step (the constraints were current). */
-static void assemble_step(modeler_sim* s, int gz_current) {
+/* The step matrix (when matrix is set) and right-hand side from the kernel values at the
+ * start of the step; gz_current: s->gz is G z at the start of the step (the constraints
+ * were current). */
+static void assemble_step(modeler_sim* s, int gz_current, int matrix) {
     const modeler_model* m = s->m;
     const modeler_plan* pl = m->plan;
     const double h = s->opt.h, h2 = h * h;
@@ -455,19 +525,30 @@ static void assemble_step(modeler_sim* s, int gz_current) {
     int k;
     /* M and G land on distinct entries of their own (stores, not read-modify-writes);
      * D and K S Z add to the velocity block */
-    for (k = 0; k < pl->step.nnz; ++k) fs[k] = 0.0;
-    for (k = 0; k < n_m; ++k) fs[pl->m_step[k]] = s->M[k];
-    for (k = 0; k < n_d; ++k) fs[pl->d_step[k]] -= h * s->D[k];
-    for (k = 0; k < n_G; ++k) {
-        fs[pl->g_step_b[k]] = s->G[k];
-        fs[pl->g_step_t[k]] = s->G[k];
+    if (matrix) {
+        for (k = 0; k < pl->step.nnz; ++k) fs[k] = 0.0;
+        for (k = 0; k < n_m; ++k) fs[pl->m_step[k]] = s->M[k];
+        for (k = 0; k < n_d; ++k) fs[pl->d_step[k]] -= h * s->D[k];
+        for (k = 0; k < n_G; ++k) {
+            fs[pl->g_step_b[k]] = s->G[k];
+            fs[pl->g_step_t[k]] = s->G[k];
+        }
+        add_products(&pl->ksz, s->K, s->sz, -h2, fs);
+        if (s->opt.velocity_linearised) add_products(&pl->csz, s->C, s->sz, h, fs);
     }
-    add_products(&pl->ksz, s->K, s->sz, -h2, fs);
-    if (s->opt.velocity_linearised) add_products(&pl->csz, s->C, s->sz, h, fs);
-    /* rhs = [h f + h^2 K (S Z z); -(G z + g_t) - h C (S Z z)] */
-    sz_times(s, s->z, s->vx);
+    /* rhs = [h f + h^2 K (S Z z); -(G z + g_t) - h C (S Z z)]; reusing the factors, the
+     * top in the bodies' axes of their factorisation (realign) and K S Z of then */
     scatter(s->sp_f, s->f, s->rhs, n_z);
     for (k = 0; k < n_z; ++k) s->rhs[k] *= h;
+    if (matrix) {
+        memcpy(s->sz_step, s->sz, sizeof(double) * (size_t)pl->n_sz);
+        sz_times(s, s->sz, s->z, s->vx);
+    } else {
+        memcpy(s->vz, s->z, sizeof(double) * (size_t)n_z);
+        realign(m, s->p_step, s->x, s->vz, 1);
+        realign(m, s->p_step, s->x, s->rhs, 1);
+        sz_times(s, s->sz_step, s->vz, s->vx);
+    }
     rows_matvec_add(&pl->k_rows, s->K, h2, s->vx, s->rhs);
     if (gz_current) {
         add_gt(s);
@@ -487,13 +568,20 @@ int modeler_step(modeler_sim* s, modeler_status* st) {
     int code = MODELER_OK, index, it, k;
     double t_start = 0.0;
     const int gz_current = s->constraints_current;
+    /* the step and projection matrices are factored every refactor_every-th step and
+     * reused, realigned to the bodies' axes of their poses, in between (a W-method) */
+    const int refactor = s->age == 0;
 
     if (s->opt.profile) s->t_mark = t_start = clock_s();
     if (m->controllers) {
         update_controllers(s);
         lap(s, MODELER_T_CONTROLLERS);
     }
-    eval_dynamics(s, t, s->x, s->z);
+    if (refactor) {
+        eval_dynamics(s, t, s->x, s->z);
+    } else {
+        eval_dynamics_f(s, t, s->x, s->z);
+    }
     /* g, G, g_t, Z at (t, x) are still those of the last projection (or the initial
      * conditions); the controllers change only the rates du of their outputs here (the
      * values follow at the end of the step), so only g_t is new */
@@ -513,23 +601,29 @@ int modeler_step(modeler_sim* s, modeler_status* st) {
         return fail(st, MODELER_SINGULAR, 1, step, t_new, -1, 0.0,
                     "singular matrix in the step (Singular matrix)");
     }
-    assemble_step(s, gz_current);
+    assemble_step(s, gz_current, refactor);
     lap(s, MODELER_T_ASSEMBLY);
-    /* B = G + h C S Z: G itself unless the velocity constraint is linearised */
-    index = modeler_lu_factor(&m->plan->step, s->fs, s->w, !s->opt.velocity_linearised);
+    if (refactor) {
+        /* B = G + h C S Z: G itself unless the velocity constraint is linearised */
+        index = modeler_lu_factor(&m->plan->step, s->fs, s->w, !s->opt.velocity_linearised);
+        keep_quaternions(m, s->x, s->p_step);
+    } else {
+        index = -1;
+    }
     lap(s, MODELER_T_FACTOR);
     if (index >= 0) {
         return fail(st, MODELER_SINGULAR, 1, step, t_new, index, 0.0,
                     "singular matrix in the step (Singular matrix)");
     }
     modeler_lu_solve(&m->plan->step, s->fs, s->rhs, s->sol, s->ly);
+    if (!refactor) realign(m, s->p_step, s->x, s->sol, 0);
     if (!all_finite(s->sol, n_z + n_g)) {
         return fail(st, MODELER_NONFINITE_SOLUTION, 1, step, t_new, -1, 0.0,
                     "singular matrix in the step (non-finite solution)");
     }
     /* x+ = x + h S Z (z + dz), z+ = z + dz, lambda = mu / h */
     for (k = 0; k < n_z; ++k) s->zs[k] = s->z[k] + s->sol[k];
-    sz_times(s, s->zs, s->vx);
+    sz_times(s, s->sz, s->zs, s->vx);
     for (k = 0; k < n_x; ++k) s->xs[k] = s->x[k] + h * s->vx[k];
     normalize_quaternions(m, s->xs);
     for (k = 0; k < n_g; ++k) s->lam_new[k] = s->sol[n_z + k] / h;
@@ -540,17 +634,24 @@ int modeler_step(modeler_sim* s, modeler_status* st) {
     }
     lap(s, MODELER_T_SOLVE);
     eval_inputs(s, t_new);
-    eval_constraints(s, t_new, s->xs, s->zs);
+    /* reusing the projection's factors, G is needed only at the projected pose */
+    if (refactor || s->opt.projection_newton) {
+        eval_constraints(s, t_new, s->xs, s->zs);
+    } else {
+        eval_constraints_g(s, t_new, s->xs, s->zs);
+    }
     lap(s, MODELER_T_PROJ_KERNELS);
     /* projection at t_new, W = M of the start of the step (still in s->M) */
     for (it = 0; it < s->opt.projection_iterations; ++it) {
-        if (it == 0 || s->opt.projection_newton) {
+        if ((it == 0 && refactor) || s->opt.projection_newton) {
             code = projection_factor(s, s->opt.weight_identity, &index);
             if (code != MODELER_OK) break;
+            keep_quaternions(m, s->xs, s->p_proj);
         }
         scatter(s->sp_g, s->g, s->vg, n_g);
         code = projection_backsolve(s);
         if (code != MODELER_OK) break;
+        if (!refactor) realign(m, s->p_proj, s->xs, s->sol, 0);
         move_along(s, s->xs, s->sol);
         lap(s, MODELER_T_PROJ_SOLVE);
         /* the simplified projection needs G again only at the projected pose */
@@ -581,6 +682,7 @@ int modeler_step(modeler_sim* s, modeler_status* st) {
         velocity_residual(s, s->zs);
         code = projection_backsolve(s);
         if (code == MODELER_OK) {
+            if (!refactor) realign(m, s->p_proj, s->xs, s->sol, 0);
             for (k = 0; k < n_z; ++k) s->zs[k] += s->sol[k];
         }
     }
@@ -604,6 +706,7 @@ int modeler_step(modeler_sim* s, modeler_status* st) {
     s->t = t_new;
     s->n = step;
     s->constraints_current = 1;
+    s->age = (s->age + 1) % s->opt.refactor_every;
     if (s->opt.profile) {
         lap(s, MODELER_T_PROJ_SOLVE);
         s->timing[MODELER_T_STEP] += s->t_mark - t_start;
@@ -707,6 +810,7 @@ static int initial_state(modeler_sim* s, double t0, const double* x0, const doub
     s->t = t0;
     s->n = 0;
     s->constraints_current = 1;
+    s->age = 0;
     return MODELER_OK;
 }
 

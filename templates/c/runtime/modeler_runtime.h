@@ -17,6 +17,11 @@
  * With projection_newton = 0 (default, "simplified") the matrix is factored once per step
  * with G at the predicted pose and reused by every correction; with 1 ("newton") it is
  * refactored with G at every position iterate and at the projected pose.
+ * With refactor_every = k > 1 both matrices are factored on every k-th step only; the steps
+ * between solve with those factors, each body's angular rows turned between its present
+ * axes and those it had at the factorisation (realign), evaluate dynamics_f (M, f, Z, A)
+ * instead of the dynamics kernel, take K and S Z of the factorising step in h^2 K S Z z,
+ * and evaluate only g and Z at the predicted pose (docs/method.md sections 4-5).
  *
  * Units: SI throughout (t, h in s; x, z as the model's coordinates).
  * Memory: modeler_init takes caller-owned work of modeler_work_size() bytes; modeler_step
@@ -165,10 +170,12 @@ typedef struct modeler_model {
     const double* u0_ctrl; /* initial controller outputs and states */
     int n_quat;
     const int* quat;       /* start index in x of each unit quaternion */
+    const int* omega;      /* start index in z of the same body's omega (body axes) */
     const double* x0;      /* declared initial pose (n_x) */
     const double* z0;      /* declared initial velocities (n_z) */
     const modeler_kernel* inputs;
     const modeler_kernel* dynamics;
+    const modeler_kernel* dynamics_f;         /* M, f, Z, A only (steps reusing a factorisation) */
     const modeler_kernel* constraints;
     const modeler_kernel* constraints_g;      /* g and Z only (projection iterates) */
     const modeler_kernel* constraints_jac_x;
@@ -192,6 +199,7 @@ typedef struct modeler_options {
     int profile;                 /* 1: time the phases of each step (modeler_status.timing) */
     int projection_newton;       /* 0: "simplified" (one projection factorisation), 1: "newton" */
     int velocity_iterations;     /* velocity corrections per step (>= 1) */
+    int refactor_every;          /* factor the step and projection matrices every n-th step */
 } modeler_options;
 
 /* Phases of a step timed with profile = 1 (wall seconds summed over the steps, from
@@ -260,6 +268,9 @@ typedef struct modeler_sim {
     double *u_ctrl, *du_ctrl, *ctrl_new;   /* controller values, ramp rates, targets */
     double pr, vr;
     int constraints_current;  /* g, G, g_t, Zc hold the values at (t, x, u, du), gz = G z */
+    int age;               /* steps since the step and projection matrices were factored */
+    double *p_step, *p_proj;  /* the bodies' quaternions where they were factored */
+    double *sz_step;       /* S Z where the step matrix was factored (K keeps its values) */
     /* kernel outputs (nonzeros) */
     double *M, *f, *Z, *A, *K, *D, *g, *G, *gt, *Zc, *C;
     /* kernel patterns (CasADi compressed) */
