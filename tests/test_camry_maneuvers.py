@@ -53,30 +53,35 @@ def run(variant: str, maneuver: str, t_end: float | None = None, parameters=None
     params = parameter_vector(b.meta, {"maneuver_id": camry.MANEUVER_IDS[maneuver],
                                        **(parameters or {})})
     t_end = t_end or mv.MANEUVERS[maneuver].duration
-    runtime = {**camry.simulation_defaults({})["runtime"], **options}
-    res = simulate(b, params, RuntimeOptions(h=1e-3, t_end=t_end, static_start=True, **runtime))
+    runtime = {"h": 1e-3, **camry.simulation_defaults({})["runtime"], **options}
+    res = simulate(b, params, RuntimeOptions(t_end=t_end, static_start=True, **runtime))
     return res, report.summarize(res, maneuver)
 
 
 @pytest.mark.parametrize("variant", ["rigid", "flexible", "modal"])
 def test_maneuvers(variant):
-    """The manoeuvre figures, and what the model's runtime defaults (one position and two
-    velocity corrections) leave of the constraints in every step: velocities at round-off,
-    positions below 1e-11 m (a Newton step leaves a residual quadratic in the step's drift;
-    5.2e-12 m at worst, on the DLC), as the runtime logs them and recomputed by CasADi from
-    every 100th logged state (the rows of the driven tie rods left out: the controllers'
-    rack values are not logged)."""
+    """The manoeuvre figures, and what the model's runtime defaults (one position and
+    three velocity corrections per step, the factorisations reused over three steps) leave
+    of the constraints in every step, as the runtime logs them and recomputed by CasADi
+    from every 100th logged state (the rows of the driven tie rods left out: the
+    controllers' rack values are not logged): positions below 1e-8 m (the Newton step
+    with a projection factor up to two steps old leaves about 1e-3 of the step's drift;
+    6.4e-9 m at worst, on the DLC; 1e-13 m along the straight), velocities below 1e-10 m/s
+    (measured: 1e-11)."""
     res_straight, straight = run(variant, "straight")
     assert straight["speed_error_kmh"] < 0.5
     res_dlc, dlc = run(variant, "dlc")
     assert dlc["cones_hit"] == 0 and dlc["passed"], dlc
     res_step, step = run(variant, "step_steer")
     for res, maneuver in ((res_straight, "straight"), (res_dlc, "dlc"), (res_step, "step_steer")):
-        assert res.position_residual.max() < 1e-11 and res.velocity_residual.max() < 1e-13
+        print(variant, maneuver, "max |g|", res.position_residual.max(),
+              "max |G z + g_t|", res.velocity_residual.max())
+        assert res.position_residual.max() < 1e-8 and res.velocity_residual.max() < 1e-10
         params = parameter_vector(built(variant).meta,
                                   {"maneuver_id": camry.MANEUVER_IDS[maneuver]})
         worst_g, worst_v = worst_residuals(built(variant), params, res, every=100)
-        assert worst_g < 1e-11 and worst_v < 1e-12, (maneuver, worst_g, worst_v)
+        assert worst_g < 1e-8 and worst_v < 1e-10, (maneuver, worst_g, worst_v)
+    assert res_straight.position_residual.max() < 1e-11
     # a passenger car at 80 km/h: yaw-rate gain 0.1-0.4 1/s per rad of steering-wheel
     # angle, ISO 7401 response time 0.08-0.4 s, steady lateral acceleration ~4 m/s^2
     assert 0.1 < step["yaw_rate_gain"] < 0.4, step
@@ -86,18 +91,48 @@ def test_maneuvers(variant):
 
 
 def test_one_position_correction_gives_the_path_of_two():
-    """The model's one position correction per step against the runtime's default two,
-    which leave max |g| at round-off (7e-14 m): over the whole DLC the path and the strut
-    forces are the same to far below anything the method resolves (its own change from
-    h = 1 to 0.5 ms: 5.6 mm, 25-60 N)."""
+    """The model's one position correction per step against two, which leave max |g| a
+    thousand times smaller (the second Newton step from a residual of ~1e-8 m): over the
+    whole DLC the path and the strut forces are the same to far below anything the method
+    resolves (its own change from h = 1 to 0.5 ms: 5.6 mm, 25-60 N)."""
     assert camry.simulation_defaults({})["runtime"]["projection_iterations"] == 1
     one, _ = run("modal", "dlc")
     two, _ = run("modal", "dlc", projection_iterations=2)
-    assert two.position_residual.max() < 1e-13 < one.position_residual.max()
+    print("max |g| one", one.position_residual.max(), "two", two.position_residual.max())
+    assert two.position_residual.max() < 1e-3 * one.position_residual.max()
     for column in ("car_body.rx", "car_body.ry", "car_body.rz"):
-        assert np.max(np.abs(one.column(column) - two.column(column))) < 1e-9, column
+        d = np.max(np.abs(one.column(column) - two.column(column)))
+        print(column, d)
+        assert d < 1e-7, column
     for c in camry.CORNERS:
-        assert np.max(np.abs(one.column(f"strut_force_{c}") - two.column(f"strut_force_{c}"))) < 1e-6
+        assert np.max(np.abs(one.column(f"strut_force_{c}") - two.column(f"strut_force_{c}"))) < 1e-3
+
+
+def test_reused_factorisations_on_the_dlc():
+    """The model's factorisations every third step against every step, on the DLC: a
+    W-method change of first order, measured here against the method's own error (the
+    same every-step method at h = 0.25 ms as reference): the path moves by 2.1 mm along the
+    road and 0.3 mm across it (the method's own 0.85 / 7.2 mm), the roll by 0.006 deg
+    (0.053), the strut forces by 2.8 N (46 N). Bounds: across the road and in roll and
+    strut forces a fifth of the method's own error; along it 3 mm (the speed controller
+    keeps the along-road shift from growing)."""
+    assert camry.simulation_defaults({})["runtime"]["refactor_every"] == 3
+    reuse, _ = run("modal", "dlc")
+    every, _ = run("modal", "dlc", refactor_every=1)
+    fine, _ = run("modal", "dlc", h=2.5e-4, refactor_every=1)
+
+    def differences(a, b, stride=1):
+        n = len(a.t)
+        return [np.max(np.abs(a.column(c) - b.column(c)[::stride][:n]))
+                for c in ("car_body.rx", "car_body.ry", "roll")] + [
+            max(np.max(np.abs(a.column(f"strut_force_{c}") - b.column(f"strut_force_{c}")[::stride][:n]))
+                for c in camry.CORNERS)]
+
+    change, own = differences(reuse, every), differences(every, fine, 4)
+    print("reuse vs every step", change, "method's own", own)
+    assert change[0] < 3e-3
+    for c, o in zip(change[1:], own[1:]):
+        assert c < 0.2 * o, (change, own)
 
 
 def test_flexible_rigid_simplified_and_modal_on_the_dlc():
@@ -229,7 +264,7 @@ def test_steady_state_circle_against_the_bicycle_model():
 
     res, s = run("modal", "circle")
     assert res.t[-1] == pytest.approx(mv.MANEUVERS["circle"].duration)
-    assert res.position_residual.max() < 1e-11 and res.velocity_residual.max() < 1e-13
+    assert res.position_residual.max() < 1e-8 and res.velocity_residual.max() < 1e-10
     lo, hi = mv.CIRCLE_FIT_AY
     assert s["circle_lateral_acceleration_range"][0] < lo + 0.1
     assert s["circle_lateral_acceleration_range"][1] > hi - 0.1
