@@ -307,9 +307,9 @@ def section_d(t_end: float = 2.0) -> str:
             "and solve; projection: assembly and L D L^T of the projection matrix and its "
             f"{runtime_opts.projection_iterations} position and "
             f"{runtime_opts.velocity_iterations} velocity solves per step; both matrices "
-            f"factored every {runtime_opts.refactor_every}. step and reused, realigned, in "
-            "between (the model's runtime defaults; docs/method.md section 4), so factor "
-            "and assembly times are means over the steps. Compile [s]: "
+            f"factored once every {runtime_opts.refactor_every} steps and reused, realigned, "
+            "in between (the model's runtime defaults; docs/method.md section 4), so the "
+            "factor and assembly times are means over all steps. Compile [s]: "
             "this run's compile, or 'cached' with the build time of the cached library.")
     return table(["variant", "n_z", "n_g", "dynamics ops", "compile [s]", "RTF", *BREAKDOWN],
                  rows) + "\n\n" + note
