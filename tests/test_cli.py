@@ -206,6 +206,9 @@ BAD = [
     (["info", "chain", "--model-arg", "n"], "expected KEY=VALUE"),
     (["simulate", "pendulum", "--h", "-1"], "h: expected a positive step"),
     (["simulate", "pendulum", "--velocity-iterations", "0"], "velocity_iterations: expected >= 1"),
+    (["simulate", "pendulum", "--refactor-every", "0"], "refactor_every: expected an integer"),
+    (["simulate", "pendulum", "--refactor-every", "2", "--projection", "newton"],
+     "got projection='newton'; use refactor_every=1"),
 ]
 
 
@@ -291,6 +294,27 @@ def test_model_runtime_defaults_and_flags(tmp_path, flags, converged):
                      "--out", str(out), *flags]) == 0
     residual = json.loads((out.parent / "summary.json").read_text())["max_velocity_residual"]
     assert (residual < 1e-13) if converged else (residual > 1e-9), residual
+
+
+def test_refactor_every_flag_reaches_the_runtime(tmp_path):
+    """--refactor-every 3 reuses the factorisations: the falling double pendulum's path
+    changes (a W-method) but stays within 1 mm of the every-step run over 0.2 s, and the
+    reused projection factor leaves a larger, still small position residual."""
+    from modeler.cli import main as cli_main
+
+    path = tmp_path / "hooked.py"
+    path.write_text(HOOKED_PENDULUM.replace("RUNTIME", repr({})))
+    ends, residual = {}, {}
+    for every in ("1", "3"):
+        out = tmp_path / every / "r.csv"
+        assert cli_main(["simulate", str(path), "--backend", "numpy", "--no-plot",
+                         "--out", str(out), "--refactor-every", every]) == 0
+        ends[every] = np.array(out.read_text().splitlines()[-1].split(","), dtype=float)
+        residual[every] = json.loads((out.parent / "summary.json").read_text())[
+            "max_position_residual"]
+    change = np.max(np.abs(ends["3"] - ends["1"])[1:4])   # bob0's position columns
+    assert 0.0 < change < 1e-3, change
+    assert residual["1"] < residual["3"] < 1e-9, residual
 
 
 def test_unknown_model_runtime_field_is_a_one_line_error(tmp_path, capsys):

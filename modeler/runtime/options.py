@@ -80,11 +80,16 @@ class RuntimeOptions:
         if not (isinstance(self.refactor_every, int) and self.refactor_every >= 1):
             problems.append("refactor_every: expected an integer >= 1 (factor the step and "
                             f"projection matrices every n-th step), got {self.refactor_every!r}")
-        elif self.refactor_every > 1 and (self.projection != "simplified"
-                                          or self.projection_weight != "mass"
-                                          or self.velocity_constraint != "tangent"):
-            problems.append("refactor_every > 1 needs projection='simplified', "
-                            "projection_weight='mass' and velocity_constraint='tangent'")
+        elif self.refactor_every > 1:
+            clash = [f"{name}={got!r}" for name, got, want in (
+                ("projection", self.projection, "simplified"),
+                ("projection_weight", self.projection_weight, "mass"),
+                ("velocity_constraint", self.velocity_constraint, "tangent")) if got != want]
+            if clash:
+                problems.append(f"refactor_every={self.refactor_every} (reused "
+                                "factorisations) needs projection='simplified', "
+                                "projection_weight='mass' and velocity_constraint='tangent', "
+                                f"got {', '.join(clash)}; use refactor_every=1 with those")
         if self.log_every < 1:
             problems.append("log_every: expected >= 1")
         if problems:
