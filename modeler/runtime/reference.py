@@ -147,7 +147,7 @@ class ReferenceRuntime:
             normalize_quaternions(x, self.quats)
             g, G, gt, Zc = self.constraints(t, x, z, u, du)
         pr = float(np.max(np.abs(g), initial=0.0))
-        self.age = (self.age + 1) % self.opt.refactor_every
+        self.age = (self.age + 1) % self.opt.refactor_every    # the step ends here
         if not pr <= self.opt.projection_fail_tol:
             return x, z, pr, np.inf
         if not simplified or identity:
@@ -238,15 +238,14 @@ class ReferenceRuntime:
         if self.opt.refactor_every > 1:
             self.kept.update(step=factor, K=K, SZ=SZ, p_step=self.quaternions_of(x))
         dz, mu = factor.solve(rhs_top, rhs_bottom)
-        x_new = x + h * SZ @ (z + dz)
-        normalize_quaternions(x_new, self.quats)
-        return x_new, z + dz, mu / h, M
+        return self.advance(x, z, dz, mu, SZ) + (M,)
 
     def reusing_step(self, t, x, z, u, du):
         """A step with the step matrix factored ``age`` steps ago (RuntimeOptions.
-        refactor_every): M, f, Z, A from the dynamics_f kernel; the right-hand side's top
-        h f + h^2 K S Z z in the bodies' axes of then, with K and S Z of then; the solution
-        turned back (docs/method.md §3)."""
+        refactor_every; the age advances in :meth:`project`, the end of a step): M, f, Z,
+        A from the dynamics_f kernel; the right-hand side's top h f + h^2 K S Z z in the
+        bodies' axes of then, with K and S Z of then; the solution turned back
+        (docs/method.md §4)."""
         h, kept = self.opt.h, self.kept
         M, f, Z, A = self.k("dynamics_f", t, x, z, u, du, self.p)
         _, G, gt, _ = self.constraints(t, x, z, u, du)
@@ -254,10 +253,14 @@ class ReferenceRuntime:
         turn = (lambda v, to_ref: realign(v, kept["p_step"], x, self.quats, self.omegas, to_ref))
         rhs_top = turn(h * f, True) + h * h * kept["K"] @ (kept["SZ"] @ turn(z, True))
         sol, mu = kept["step"].solve(rhs_top, -(G @ z + gt))
-        dz = turn(sol, False)
+        return self.advance(x, z, turn(sol, False), mu, SZ) + (M,)
+
+    def advance(self, x, z, dz, mu, SZ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """x_n+1 = x_n + h S Z (z_n + dz) (quaternions renormalised), z_n+1, lambda = mu / h."""
+        h = self.opt.h
         x_new = x + h * SZ @ (z + dz)
         normalize_quaternions(x_new, self.quats)
-        return x_new, z + dz, mu / h, M
+        return x_new, z + dz, mu / h
 
 
 def describe_rows(meta: dict, rows, g) -> str:

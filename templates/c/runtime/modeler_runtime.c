@@ -135,12 +135,7 @@ static void keep_quaternions(const modeler_model* m, const double* x, double* p)
     for (k = 0; k < m->n_quat; ++k) memcpy(p + 4 * k, x + m->quat[k], 4 * sizeof(double));
 }
 
-/* Turn the angular components of v (n_z: each body's omega rows, body axes) between the
- * body axes of the current pose x and those of the pose p a factorisation was made at:
- * to_ref = 1: v_ref = R v with R = A(p)^T A(x) (the rotation since then, A(conj(p) x q)),
- * to_ref = 0: v = R^T v_ref. A reused factorisation then sees the same physical
- * components it was made for: a wheel's spin turns its body axes by h omega per step
- * while its inertia, its tire's loads and its joint rows do not change (docs/method.md). */
+/* R (row-major) = A(a)^T A(c): the rotation from unit quaternion a to c in a's axes */
 static void rel_rotation(const double* a, const double* c, double* R) {
     /* r = conj(a) c (Hamilton product, scalar first), R = A(r) = A(a)^T A(c) */
     const double r0 = a[0] * c[0] + a[1] * c[1] + a[2] * c[2] + a[3] * c[3];
@@ -159,6 +154,7 @@ static void rel_rotation(const double* a, const double* c, double* R) {
     R[8] = d + 2.0 * r3 * r3;
 }
 
+/* w <- R w (to_ref) or R^T w */
 static void turn3(const double* R, double* w, int to_ref) {
     double o[3];
     int i;
@@ -171,6 +167,13 @@ static void turn3(const double* R, double* w, int to_ref) {
     w[2] = o[2];
 }
 
+/* Turn the angular components of v (n_z: each body's omega rows, body axes) between the
+ * body axes of the current pose x and those of the pose p (4 per body) a factorisation
+ * was made at: to_ref = 1: v_ref = R v with R = A(p)^T A(x) (the rotation since then),
+ * to_ref = 0: v = R^T v_ref. A reused factorisation then sees the same physical
+ * components it was made for: a wheel's spin turns its body axes by h omega per step
+ * while its inertia, its tire's loads and its joint rows do not change (docs/method.md
+ * section 4). */
 static void realign(const modeler_model* m, const double* p, const double* x, double* v,
                     int to_ref) {
     double R[9];

@@ -25,7 +25,8 @@
  *
  * Units: SI throughout (t, h in s; x, z as the model's coordinates).
  * Memory: modeler_init takes caller-owned work of modeler_work_size() bytes; modeler_step
- * allocates nothing and does a fixed amount of work. modeler_simulate allocates that work
+ * allocates nothing and does a fixed amount of work (with refactor_every > 1 one of two
+ * fixed amounts: a factorising step, or a cheaper reusing one). modeler_simulate allocates that work
  * once per simulation.
  */
 #ifndef MODELER_RUNTIME_H
