@@ -14,8 +14,8 @@ class RuntimeOptions:
         along a wrong direction, an O(1) error; docs/method.md §5), so "identity" costs a
         second factorisation per step.
     projection: "simplified" (default, DESIGN.md §3) factors the projection matrix
-        [W G^T; G 0] once per step, with G at the predicted pose, and reuses it for every
-        position and velocity correction (simplified Newton: one factorisation per step);
+        [W G^T; G 0] once per step (or per refactor_every steps), with G at the predicted
+        pose, and reuses it for every position and velocity correction (simplified Newton);
         "newton" refactors it with G at every iterate (quadratic convergence, 3
         factorisations per step with the default iterations).
     projection_iterations: position corrections per step, always all of them (fixed work).
