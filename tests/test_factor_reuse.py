@@ -94,6 +94,31 @@ def test_c_runtime_reuses_like_the_reference():
     assert rc.position_residual.max() < 1e-10 and rc.velocity_residual.max() < 1e-9
 
 
+def test_dynamics_f_kernel_is_the_dynamics_kernel_without_k_and_d():
+    """What the reusing steps evaluate: M, f, Z, A of the dynamics_f kernel equal the
+    dynamics kernel's (C and NumPy kernels, random states, round-off), on the rig and on
+    the nodal Camry kernels (the flexible car body's nodal form)."""
+    from modeler.loader import load_model
+    from modeler.runtime.c.kernels import CKernels
+
+    camry = build(load_model("camry2012", {}), "c", "modal")
+    rng = np.random.default_rng(3)
+    for b in (built("c"), camry):
+        meta = b.meta
+        for kernels in (CKernels(b.kernels, b.derivation.kernel_set), build(
+                b.derivation.model, "numpy", meta["jacobian"]).kernels):
+            for _ in range(2):
+                x = np.array(meta["x0"]) + rng.uniform(-0.01, 0.01, meta["n_x"])
+                z = rng.uniform(-1.0, 1.0, meta["n_z"])
+                u = rng.uniform(-0.01, 0.01, len(meta["u_names"]))
+                args = (0.1, x, z, u, u, parameter_vector(meta))
+                full, part = kernels("dynamics", *args), kernels("dynamics_f", *args)
+                assert len(part) == 4
+                for a, b_ in zip(full[:4], part):
+                    scale = max(1.0, float(np.max(np.abs(a), initial=0.0)))
+                    assert np.max(np.abs(a - b_), initial=0.0) <= 1e-13 * scale
+
+
 def test_without_realignment_the_reuse_is_wrong(monkeypatch):
     """The realignment is what makes the reuse right: with it switched off (the factors
     applied in the spinning wheel's axes of an earlier step) the projection no longer
