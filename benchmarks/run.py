@@ -34,7 +34,7 @@ import numpy as np
 
 from modeler import codegen
 from modeler.loader import load_model
-from modeler.pipeline import build, simulate
+from modeler.pipeline import build, cache_root, simulate
 from modeler.runtime import RuntimeOptions
 from modeler.runtime.c.build import cflags, compiler
 from modeler.symbolic import derive, parameter_vector
@@ -249,52 +249,41 @@ CAMRY_VARIANTS = [("flexible, full Jacobian", {"flexible": "true"}, "full"),
 ROUNDS_CAMRY = 3
 
 
-def section_d(t_end: float = 2.0) -> str:
+def section_d(cache: Path, t_end: float = 2.0) -> str:
     """Camry (issue 5): RTF at h = 1 ms on the DLC in the C runtime with the breakdown.
-    Builds go to the normal kernel cache (``MODELER_CACHE`` of the caller, else
-    ~/.cache/modeler), so only the first run pays the long flexible compile."""
+    Builds go to ``cache`` (``MODELER_BENCH_CACHE``, else the caller's kernel cache), so
+    only the first run pays the long flexible compile."""
     rows = []
-    saved = os.environ.get("MODELER_CACHE")
-    if os.environ.get("MODELER_BENCH_CACHE"):
-        os.environ["MODELER_CACHE"] = os.environ["MODELER_BENCH_CACHE"]
-    else:
-        os.environ.pop("MODELER_CACHE", None)
-    try:
-        prepared = []
-        for name, args, jacobian in CAMRY_VARIANTS:
-            model = load_model("camry2012", {"maneuver": "dlc", **args})
-            defaults = model.source_module.simulation_defaults(model.source_args)
-            start = time.perf_counter()
-            built = build(model, "c", jacobian=jacobian)
-            t_build = time.perf_counter() - start
-            params = parameter_vector(built.meta, defaults.get("parameters", {}))
-            # static equilibrium once (the reference algorithm on the compiled kernels),
-            # then every timed run starts from it
-            first = simulate(built, params, RuntimeOptions(h=H, t_end=0.01, static_start=True))
-            prepared.append((name, built, t_build, params, first.x[0], first.z[0],
-                             defaults.get("runtime")))
-        # the variants' profiles in rounds, each variant once per round, the best kept:
-        # this machine has spells of a minute or so in which everything, kernels
-        # included, runs 1.3-1.6x slower; rounds spread each variant's runs over time
-        best_timing: dict[str, dict] = {}
-        for _ in range(ROUNDS_CAMRY):
-            for name, built, _, params, x0, z0, runtime in prepared:
-                timing = profiled(built, params, t_end, x0, z0, runtime=runtime)
-                if name not in best_timing or timing["step"] < best_timing[name]["step"]:
-                    best_timing[name] = timing
-        for name, built, t_build, *_ in prepared:
-            timing, meta = best_timing[name], built.meta
-            dyn_ops = next(k.evaluation_ops for k in codegen.lower(built.derivation.kernel_set).kernels
-                           if k.name == "dynamics")
-            compile_txt = f"{built.compile_s:.0f}" if built.compiled else f"cached ({t_build:.0f})"
-            rows.append([name, str(meta["n_z"]), str(meta["n_g"]), str(dyn_ops), compile_txt,
-                         f"{timing['step'] / H:.3f}", *breakdown(timing)])
-            print("d", rows[-1], flush=True)
-    finally:
-        if saved is None:
-            os.environ.pop("MODELER_CACHE", None)
-        else:
-            os.environ["MODELER_CACHE"] = saved
+    prepared = []
+    for name, args, jacobian in CAMRY_VARIANTS:
+        model = load_model("camry2012", {"maneuver": "dlc", **args})
+        defaults = model.source_module.simulation_defaults(model.source_args)
+        start = time.perf_counter()
+        built = build(model, "c", jacobian=jacobian, cache=cache)
+        t_build = time.perf_counter() - start
+        params = parameter_vector(built.meta, defaults.get("parameters", {}))
+        # static equilibrium once (the reference algorithm on the compiled kernels),
+        # then every timed run starts from it
+        first = simulate(built, params, RuntimeOptions(h=H, t_end=0.01, static_start=True))
+        prepared.append((name, built, t_build, params, first.x[0], first.z[0],
+                         defaults.get("runtime")))
+    # the variants' profiles in rounds, each variant once per round, the best kept:
+    # this machine has spells of a minute or so in which everything, kernels
+    # included, runs 1.3-1.6x slower; rounds spread each variant's runs over time
+    best_timing: dict[str, dict] = {}
+    for _ in range(ROUNDS_CAMRY):
+        for name, built, _, params, x0, z0, runtime in prepared:
+            timing = profiled(built, params, t_end, x0, z0, runtime=runtime)
+            if name not in best_timing or timing["step"] < best_timing[name]["step"]:
+                best_timing[name] = timing
+    for name, built, t_build, *_ in prepared:
+        timing, meta = best_timing[name], built.meta
+        dyn_ops = next(k.evaluation_ops for k in codegen.lower(built.derivation.kernel_set).kernels
+                       if k.name == "dynamics")
+        compile_txt = f"{built.compile_s:.0f}" if built.compiled else f"cached ({t_build:.0f})"
+        rows.append([name, str(meta["n_z"]), str(meta["n_g"]), str(dyn_ops), compile_txt,
+                     f"{timing['step'] / H:.3f}", *breakdown(timing)])
+        print("d", rows[-1], flush=True)
     # the solve counts of the note: every variant runs the model's runtime defaults (one
     # simulation_defaults for all; the last element of each prepared entry)
     runtime_opts = RuntimeOptions(**(prepared[0][-1] or {}))
@@ -335,13 +324,16 @@ def machine() -> str:
 
 
 def main() -> int:
-    os.environ.setdefault("MODELER_CACHE", tempfile.mkdtemp(prefix="modeler-bench-"))
+    # (d) builds into MODELER_BENCH_CACHE or the caller's kernel cache (the Camry's long
+    # compiles paid once); (a)-(c) into a fresh one (cold against cached builds)
+    camry_cache = Path(os.environ.get("MODELER_BENCH_CACHE") or cache_root())
+    os.environ["MODELER_CACHE"] = tempfile.mkdtemp(prefix="modeler-bench-")
     head = machine()
     a = section_a()
     b_steps, b_builds, _ = section_b()
     b_phases = chain_breakdown()
     c = section_c()
-    d = section_d()
+    d = section_d(camry_cache)
     text = (f"# Benchmarks\n\n{head}\n\n## (a) Issue 2 baseline: derivation, generation, "
             f"NumPy runtime\n\n{a}\n\n## (b) C runtime vs NumPy runtime (same run)\n\n"
             f"{b_steps}\n\n### Time per step by phase (C runtime profile) [us]\n\n"

@@ -71,16 +71,18 @@ def write_sources(files: dict[str, str], directory: Path) -> bool:
     return True
 
 
-def build(model, backend: str = "numpy", jacobian: str = "full") -> BuiltKernels:
-    """Derive ``model``, render ``backend`` sources into the cache and load the kernels
-    (for "c": compile them with the shared runtime, or reuse the cached library)."""
+def build(model, backend: str = "numpy", jacobian: str = "full",
+          cache: Path | None = None) -> BuiltKernels:
+    """Derive ``model``, render ``backend`` sources into the cache (``cache``, default
+    :func:`cache_root`) and load the kernels (for "c": compile them with the shared
+    runtime, or reuse the cached library)."""
     if backend not in ("numpy", "c"):
         raise ValueError(f"backend: expected 'numpy' or 'c', got {backend!r}")
     start = time.perf_counter()
     derivation = derive(model, jacobian)
     files = codegen.render(derivation.kernel_set, backend)
     generate_s = time.perf_counter() - start
-    directory = cache_root() / f"{model.name}-{backend}-{source_digest(files)[:16]}"
+    directory = (cache or cache_root()) / f"{model.name}-{backend}-{source_digest(files)[:16]}"
     wrote = write_sources(files, directory)
     log.info("kernels of %s (%s): %s %s", model.name, backend,
              "generated in" if wrote else "cached in", directory)
