@@ -60,14 +60,16 @@ def run(variant: str, maneuver: str, t_end: float | None = None, parameters=None
 
 @pytest.mark.parametrize("variant", ["rigid", "flexible", "modal"])
 def test_maneuvers(variant):
-    """The manoeuvre figures, and what the model's runtime defaults (one position and
-    three velocity corrections per step, the factorisations reused over three steps) leave
-    of the constraints in every step, as the runtime logs them and recomputed by CasADi
-    from every 100th logged state (the rows of the driven tie rods left out: the
-    controllers' rack values are not logged): positions below 1e-8 m (the Newton step
-    with a projection factor up to two steps old leaves about 1e-3 of the step's drift;
-    6.4e-9 m at worst, on the DLC; 1e-13 m along the straight), velocities below 1e-10 m/s
-    (measured: 1e-11)."""
+    """The manoeuvre figures, and what the model's runtime defaults (one position and two
+    velocity corrections per step, one more of each on the two steps of three that reuse
+    the factorisations) leave of the constraints in every step, as the runtime logs them
+    and recomputed by CasADi from every 100th logged state (the rows of the driven tie
+    rods left out: the controllers' rack values are not logged): positions below 1e-11 m
+    (a Newton step from the predicted pose leaves a residual quadratic in the step's
+    drift, 5.2e-12 m at worst, on the DLC; with a factor up to two steps old each
+    correction leaves about 1e-3 of the residual, so the reusing steps' two leave less),
+    velocities below 5e-11 m/s (measured: 7.6e-12 on the DLC, the reusing steps' three
+    corrections; every step factored, two reach round-off)."""
     res_straight, straight = run(variant, "straight")
     assert straight["speed_error_kmh"] < 0.5
     res_dlc, dlc = run(variant, "dlc")
@@ -76,12 +78,11 @@ def test_maneuvers(variant):
     for res, maneuver in ((res_straight, "straight"), (res_dlc, "dlc"), (res_step, "step_steer")):
         print(variant, maneuver, "max |g|", res.position_residual.max(),
               "max |G z + g_t|", res.velocity_residual.max())
-        assert res.position_residual.max() < 1e-8 and res.velocity_residual.max() < 1e-10
+        assert res.position_residual.max() < 1e-11 and res.velocity_residual.max() < 5e-11
         params = parameter_vector(built(variant).meta,
                                   {"maneuver_id": camry.MANEUVER_IDS[maneuver]})
         worst_g, worst_v = worst_residuals(built(variant), params, res, every=100)
-        assert worst_g < 1e-8 and worst_v < 1e-10, (maneuver, worst_g, worst_v)
-    assert res_straight.position_residual.max() < 1e-11
+        assert worst_g < 1e-11 and worst_v < 5e-11, (maneuver, worst_g, worst_v)
     # a passenger car at 80 km/h: yaw-rate gain 0.1-0.4 1/s per rad of steering-wheel
     # angle, ISO 7401 response time 0.08-0.4 s, steady lateral acceleration ~4 m/s^2
     assert 0.1 < step["yaw_rate_gain"] < 0.4, step
@@ -91,21 +92,21 @@ def test_maneuvers(variant):
 
 
 def test_one_position_correction_gives_the_path_of_two():
-    """The model's one position correction per step against two, which leave max |g| a
-    thousand times smaller (the second Newton step from a residual of ~1e-8 m): over the
+    """The model's one position correction per step (two on the steps reusing the
+    factors) against two (three), which leave max |g| at round-off (1e-13 m): over the
     whole DLC the path and the strut forces are the same to far below anything the method
     resolves (its own change from h = 1 to 0.5 ms: 5.6 mm, 25-60 N)."""
     assert camry.simulation_defaults({})["runtime"]["projection_iterations"] == 1
     one, _ = run("modal", "dlc")
     two, _ = run("modal", "dlc", projection_iterations=2)
     print("max |g| one", one.position_residual.max(), "two", two.position_residual.max())
-    assert two.position_residual.max() < 1e-3 * one.position_residual.max()
+    assert two.position_residual.max() < 1e-13 < one.position_residual.max()
     for column in ("car_body.rx", "car_body.ry", "car_body.rz"):
         d = np.max(np.abs(one.column(column) - two.column(column)))
         print(column, d)
-        assert d < 1e-7, column
+        assert d < 1e-9, column
     for c in camry.CORNERS:
-        assert np.max(np.abs(one.column(f"strut_force_{c}") - two.column(f"strut_force_{c}"))) < 1e-3
+        assert np.max(np.abs(one.column(f"strut_force_{c}") - two.column(f"strut_force_{c}"))) < 1e-6
 
 
 def test_reused_factorisations_on_the_dlc():
@@ -264,7 +265,7 @@ def test_steady_state_circle_against_the_bicycle_model():
 
     res, s = run("modal", "circle")
     assert res.t[-1] == pytest.approx(mv.MANEUVERS["circle"].duration)
-    assert res.position_residual.max() < 1e-8 and res.velocity_residual.max() < 1e-10
+    assert res.position_residual.max() < 1e-11 and res.velocity_residual.max() < 5e-11
     lo, hi = mv.CIRCLE_FIT_AY
     assert s["circle_lateral_acceleration_range"][0] < lo + 0.1
     assert s["circle_lateral_acceleration_range"][1] > hi - 0.1

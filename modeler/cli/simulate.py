@@ -45,9 +45,11 @@ def add_parser(sub) -> None:
                    help="simplified (default): the projection matrix is factored once per "
                    "step and reused by every correction; newton: refactored at each iterate")
     p.add_argument("--projection-iterations", type=int, default=None, metavar="N",
-                   help="position corrections per step (default: the model's, else 2)")
+                   help="position corrections per step (default: the model's, else 2; one "
+                   "more on steps reusing factorisations)")
     p.add_argument("--velocity-iterations", type=int, default=None, metavar="N",
-                   help="velocity corrections per step (default: the model's, else 3)")
+                   help="velocity corrections per step (default: the model's, else 3; one "
+                   "more on steps reusing factorisations)")
     p.add_argument("--velocity-constraint", choices=("tangent", "linearised"),
                    default=None,
                    help="tangent (default): G(x_n) z_n+1 + g_t = 0, constraint forces do no "

@@ -18,7 +18,9 @@ class RuntimeOptions:
         pose, and reuses it for every position and velocity correction (simplified Newton);
         "newton" refactors it with G at every iterate (quadratic convergence, 3
         factorisations per step with the default iterations).
-    projection_iterations: position corrections per step, always all of them (fixed work).
+    projection_iterations: position corrections per step, always all of them (fixed work);
+        a step reusing older factors (refactor_every) does one more, and one more velocity
+        correction.
     velocity_iterations: velocity corrections per step, always all of them (with
         "simplified" each one shrinks the residual by the relative change of G over the
         position corrections, about 1e-5 to 1e-4 at h = 1 ms on the shipped models, so
@@ -40,7 +42,8 @@ class RuntimeOptions:
         since it was made) and the reusing steps skip K and D (the ``dynamics_f`` kernel;
         the step's h^2 K S Z z takes K and S Z of the factorising step): a W-method, still
         first order, and for the projection a simplified Newton step with an older matrix,
-        whose residuals are then larger (docs/method.md §4-5). Needs projection
+        converging linearly, hence the reusing steps' extra corrections (docs/method.md
+        §4-5). Needs projection
         "simplified", projection_weight "mass" and velocity_constraint "tangent".
     """
 

@@ -55,6 +55,7 @@ class ReferenceRuntime:
         self.omegas = [b["z"][0] + 3 for b in self.meta["bodies"]]
         self.age = 0
         self.kept: dict = {}
+        self.position_iterations = options.projection_iterations   # of the last projection
 
     # ------------------------------------------------------------------ helpers
     def inputs(self, t: float) -> tuple[np.ndarray, np.ndarray]:
@@ -137,7 +138,10 @@ class ReferenceRuntime:
         factor = self.kept["projection"] if reuse else None
         back = ((lambda v: realign(v, self.kept["p_projection"], x, self.quats, self.omegas,
                                    False)) if reuse else (lambda v: v))
-        for _ in range(self.opt.projection_iterations):
+        # with older factors the corrections converge linearly (at the relative change of
+        # G M^-1 G^T since then): one position and one velocity correction more
+        self.position_iterations = self.opt.projection_iterations + reuse
+        for _ in range(self.position_iterations):
             if factor is None or not simplified:
                 factor = SaddleFactor(W, G)
                 self.kept["projection"] = factor
@@ -152,7 +156,7 @@ class ReferenceRuntime:
             return x, z, pr, np.inf
         if not simplified or identity:
             factor = SaddleFactor(M, G)
-        for _ in range(self.opt.velocity_iterations):
+        for _ in range(self.opt.velocity_iterations + reuse):
             dv, _ = factor.solve(np.zeros(W.shape[0]), -(G @ z + gt))
             z = z + back(dv)
         return x, z, pr, float(np.max(np.abs(G @ z + gt), initial=0.0))

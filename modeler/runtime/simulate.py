@@ -60,7 +60,7 @@ def simulate_reference(kernels, params: np.ndarray, options: RuntimeOptions,
             x_new, z_new, pr, vr = rt.project(t_new, x_new, z_new, u, du, M)
             if not pr <= options.projection_fail_tol:
                 raise SimulationError(f"position projection did not converge: max |g| = "
-                                      f"{pr:.3g} after {options.projection_iterations} "
+                                      f"{pr:.3g} after {rt.position_iterations} "
                                       "iterations", t_new, n)
             if not (np.all(np.isfinite(x_new)) and np.all(np.isfinite(z_new))):
                 raise SimulationError("non-finite state (NaN or inf)", t_new, n)

@@ -56,19 +56,19 @@ def simulation_defaults(args: dict) -> dict:
     (docs/camry.md, benchmarks/results/bench.md). The rigid variant keeps the full
     Jacobian (for rigid bodies "modal" would only drop the wheels' gyroscopic terms).
     The step and projection matrices are factored every third step and reused, realigned
-    to the bodies' axes, in the two steps between (``refactor_every``, docs/method.md §3):
-    ~30 -> ~19 us per step; over the DLC the path moves from the every-step run's by 1.3
-    mm along it and 0.27 mm across (the method's own error at h = 1 ms against h = 0.25
-    ms: 0.85 / 7.2 mm). One position correction per step (a Newton step from the predicted
-    pose, with a factor up to two steps old: max |g| <= 1e-8 m, 6.4e-9 on the DLC, hence
-    the fail tolerance of 1e-6 m) and three velocity corrections (max |G z + g_t| ~1e-11
-    m/s); tests/test_camry_maneuvers.py asserts both."""
+    to the bodies' axes, in the two steps between (``refactor_every``, docs/method.md §4):
+    ~30 -> ~18 us per step; over the DLC the path moves from the every-step run's by 2.1
+    mm along it and 0.3 mm across (the method's own error at h = 1 ms against h = 0.25
+    ms: 0.85 / 7.2 mm). One position and two velocity corrections per step (the steps
+    reusing factors do one more of each): max |g| <= 5.2e-12 m (a Newton step from the
+    predicted pose leaves a residual quadratic in the step's drift), max |G z + g_t| ~1e-11
+    m/s; tests/test_camry_maneuvers.py asserts both."""
     name = args.get("maneuver", "dlc")
     jacobian = "modal" if args.get("flexible", True) else "full"
     return {"static_start": True, "t_end": mv.MANEUVERS[name].duration, "jacobian": jacobian,
             "parameters": {"maneuver_id": float(MANEUVER_IDS[name])},
-            "runtime": {"velocity_iterations": 3, "projection_iterations": 1,
-                        "refactor_every": 3, "projection_fail_tol": 1e-6}}
+            "runtime": {"velocity_iterations": 2, "projection_iterations": 1,
+                        "refactor_every": 3}}
 
 
 def summarize(result, args: dict) -> dict:

@@ -574,6 +574,10 @@ int modeler_step(modeler_sim* s, modeler_status* st) {
     /* the step and projection matrices are factored every refactor_every-th step and
      * reused, realigned to the bodies' axes of their poses, in between (a W-method) */
     const int refactor = s->age == 0;
+    /* reusing older factors, the corrections converge linearly (at the relative change of
+     * G M^-1 G^T since then): one position and one velocity correction more */
+    const int n_pos = s->opt.projection_iterations + !refactor;
+    const int n_vel = s->opt.velocity_iterations + !refactor;
 
     if (s->opt.profile) s->t_mark = t_start = clock_s();
     if (m->controllers) {
@@ -645,7 +649,7 @@ int modeler_step(modeler_sim* s, modeler_status* st) {
     }
     lap(s, MODELER_T_PROJ_KERNELS);
     /* projection at t_new, W = M of the start of the step (still in s->M) */
-    for (it = 0; it < s->opt.projection_iterations; ++it) {
+    for (it = 0; it < n_pos; ++it) {
         if ((it == 0 && refactor) || s->opt.projection_newton) {
             code = projection_factor(s, s->opt.weight_identity, &index);
             if (code != MODELER_OK) break;
@@ -658,7 +662,7 @@ int modeler_step(modeler_sim* s, modeler_status* st) {
         move_along(s, s->xs, s->sol);
         lap(s, MODELER_T_PROJ_SOLVE);
         /* the simplified projection needs G again only at the projected pose */
-        if (s->opt.projection_newton || it + 1 == s->opt.projection_iterations) {
+        if (s->opt.projection_newton || it + 1 == n_pos) {
             eval_constraints(s, t_new, s->xs, s->zs);
         } else {
             eval_constraints_g(s, t_new, s->xs, s->zs);
@@ -671,7 +675,7 @@ int modeler_step(modeler_sim* s, modeler_status* st) {
         if (!(s->pr <= s->opt.projection_fail_tol)) {
             char what[160];
             snprintf(what, sizeof what, "position projection did not converge: max |g| = %.3g "
-                     "after %d iterations", s->pr, s->opt.projection_iterations);
+                     "after %d iterations", s->pr, n_pos);
             return fail(st, MODELER_PROJECTION, 1, step, t_new, -1, s->pr, what);
         }
         /* the velocity corrections always weigh with M: the residual a step leaves is
@@ -681,7 +685,7 @@ int modeler_step(modeler_sim* s, modeler_status* st) {
             code = projection_factor(s, 0, &index);
         }
     }
-    for (it = 0; it < s->opt.velocity_iterations && code == MODELER_OK; ++it) {
+    for (it = 0; it < n_vel && code == MODELER_OK; ++it) {
         velocity_residual(s, s->zs);
         code = projection_backsolve(s);
         if (code == MODELER_OK) {

@@ -21,7 +21,8 @@
  * between solve with those factors, each body's angular rows turned between its present
  * axes and those it had at the factorisation (realign), evaluate dynamics_f (M, f, Z, A)
  * instead of the dynamics kernel, take K and S Z of the factorising step in h^2 K S Z z,
- * and evaluate only g and Z at the predicted pose (docs/method.md sections 4-5).
+ * evaluate only g and Z at the predicted pose and do one more position and one more velocity
+ * correction (docs/method.md sections 4-5).
  *
  * Units: SI throughout (t, h in s; x, z as the model's coordinates).
  * Memory: modeler_init takes caller-owned work of modeler_work_size() bytes; modeler_step
