@@ -181,6 +181,7 @@ def model_meta(model, layout: Layout, eq: Equations, jacobian: str) -> dict:
                     "z": [layout.slot(b.name).z.start, layout.slot(b.name).z.stop]}
                    for b in model.rigid_bodies],
         "quaternions": layout.quaternion_offsets(),
+        "omegas": layout.omega_offsets(),
         "x_names": layout.x_names(), "z_names": layout.z_names(),
         "x0": [float(v) for v in x0], "z0": [float(v) for v in z0],
         "parameters": [{"name": p.name, "default": p.default, "unit": p.unit,

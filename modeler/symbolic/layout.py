@@ -49,6 +49,10 @@ class Layout:
         """Start index in x of each body's unit quaternion."""
         return [s.x.start + 3 for s in self.slots]
 
+    def omega_offsets(self) -> list[int]:
+        """Start index in z of each body's angular velocity omega_B (the same order)."""
+        return [s.z.start + 3 for s in self.slots]
+
     def initial_state(self, model) -> tuple[np.ndarray, np.ndarray]:
         """x0, z0 from the declared design pose and velocities."""
         x0, z0 = np.zeros(self.n_x), np.zeros(self.n_z)

@@ -36,6 +36,7 @@ META = {
         },
     ],
     "quaternions": [3],
+    "omegas": [3],
     "x_names": [
         "beam.rx", "beam.ry", "beam.rz", "beam.p0", "beam.p1", "beam.p2", "beam.p3",
         "beam.q0", "beam.q1", "beam.q2", "beam.q3", "beam.q4", "beam.q5", "beam.q6",

@@ -72,6 +72,7 @@ META = {
         },
     ],
     "quaternions": [3, 10, 17, 24, 31],
+    "omegas": [3, 9, 15, 21, 27],
     "x_names": [
         "link0.rx", "link0.ry", "link0.rz", "link0.p0", "link0.p1", "link0.p2",
         "link0.p3", "link1.rx", "link1.ry", "link1.rz", "link1.p0", "link1.p1",

@@ -45,6 +45,7 @@ META = {
         },
     ],
     "quaternions": [3, 10],
+    "omegas": [3, 9],
     "x_names": [
         "upper.rx", "upper.ry", "upper.rz", "upper.p0", "upper.p1", "upper.p2",
         "upper.p3", "lower.rx", "lower.ry", "lower.rz", "lower.p0", "lower.p1",

@@ -54,6 +54,7 @@ META = {
         },
     ],
     "quaternions": [3, 10, 17],
+    "omegas": [3, 9, 15],
     "x_names": [
         "crank.rx", "crank.ry", "crank.rz", "crank.p0", "crank.p1", "crank.p2",
         "crank.p3", "coupler.rx", "coupler.ry", "coupler.rz", "coupler.p0",

@@ -36,6 +36,7 @@ META = {
         },
     ],
     "quaternions": [3],
+    "omegas": [3],
     "x_names": ["link.rx", "link.ry", "link.rz", "link.p0", "link.p1", "link.p2", "link.p3"],
     "z_names": ["link.vx", "link.vy", "link.vz", "link.wx", "link.wy", "link.wz"],
     "x0": [0.5, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0],

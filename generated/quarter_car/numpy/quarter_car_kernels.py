@@ -45,6 +45,7 @@ META = {
         },
     ],
     "quaternions": [3, 10],
+    "omegas": [3, 9],
     "x_names": [
         "body.rx", "body.ry", "body.rz", "body.p0", "body.p1", "body.p2", "body.p3",
         "carrier.rx", "carrier.ry", "carrier.rz", "carrier.p0", "carrier.p1",

@@ -54,6 +54,7 @@ META = {
         },
     ],
     "quaternions": [3, 10, 17],
+    "omegas": [3, 9, 15],
     "x_names": [
         "crank.rx", "crank.ry", "crank.rz", "crank.p0", "crank.p1", "crank.p2",
         "crank.p3", "rod.rx", "rod.ry", "rod.rz", "rod.p0", "rod.p1", "rod.p2",

@@ -127,8 +127,7 @@ def render_glue(model_ir) -> dict[str, str]:
                   "n_u": model_ir.kernels[0].inputs[3].sparsity.nrow},
         "n_quat": len(meta["quaternions"]),
         "quat": array("quat", meta["quaternions"]),
-        # each quaternion's body: where its omega (body axes) starts in z
-        "omega": array("omega", [b["z"][0] + 3 for b in meta["bodies"]]),
+        "omega": array("omega", meta["omegas"]),
         "x0": array("x0", meta["x0"], "double"),
         "z0": array("z0", meta["z0"], "double"),
         "kernel_index": {k: names.index(k) for k in RUNTIME_KERNELS},
