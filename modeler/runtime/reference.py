@@ -22,7 +22,7 @@ import numpy as np
 
 from .errors import InitialConditionError
 from .options import RuntimeOptions
-from .state import SaddleFactor, normalize_quaternions, realign, saddle_solve
+from .state import SaddleFactor, normalize_quaternions, realign, rotations_since, saddle_solve
 
 log = logging.getLogger(__name__)
 
@@ -52,7 +52,7 @@ class ReferenceRuntime:
         self._pending = None
         # factorisations reused for refactor_every steps (see RuntimeOptions): steps since
         # the last one, and what the reusing steps need of it
-        self.omegas = [b["z"][0] + 3 for b in self.meta["bodies"]]
+        self.omegas = self.meta["omegas"]
         self.age = 0
         self.kept: dict = {}
         self.position_iterations = options.projection_iterations   # of the last projection
@@ -136,8 +136,12 @@ class ReferenceRuntime:
         g, G, _, Zc = self.constraints(t, x, z, u, du)
         reuse = self.age > 0      # the factors of an earlier step, in its bodies' axes
         factor = self.kept["projection"] if reuse else None
-        back = ((lambda v: realign(v, self.kept["p_projection"], x, self.quats, self.omegas,
-                                   False)) if reuse else (lambda v: v))
+
+        def back(v):      # a solution of the kept factors in the present axes at x
+            if not reuse:
+                return v
+            return realign(v, rotations_since(self.kept["p_projection"], x, self.quats),
+                           self.omegas, False)
         # with older factors the corrections converge linearly (at the relative change of
         # G M^-1 G^T since then): one position and one velocity correction more
         self.position_iterations = self.opt.projection_iterations + reuse
@@ -254,10 +258,11 @@ class ReferenceRuntime:
         M, f, Z, A = self.k("dynamics_f", t, x, z, u, du, self.p)
         _, G, gt, _ = self.constraints(t, x, z, u, du)
         SZ = np.linalg.solve(np.eye(A.shape[0]) - h * A, Z)
-        turn = (lambda v, to_ref: realign(v, kept["p_step"], x, self.quats, self.omegas, to_ref))
-        rhs_top = turn(h * f, True) + h * h * kept["K"] @ (kept["SZ"] @ turn(z, True))
+        rot = rotations_since(kept["p_step"], x, self.quats)
+        rhs_top = (realign(h * f, rot, self.omegas, True)
+                   + h * h * kept["K"] @ (kept["SZ"] @ realign(z, rot, self.omegas, True)))
         sol, mu = kept["step"].solve(rhs_top, -(G @ z + gt))
-        return self.advance(x, z, turn(sol, False), mu, SZ) + (M,)
+        return self.advance(x, z, realign(sol, rot, self.omegas, False), mu, SZ) + (M,)
 
     def advance(self, x, z, dz, mu, SZ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """x_n+1 = x_n + h S Z (z_n + dz) (quaternions renormalised), z_n+1, lambda = mu / h."""

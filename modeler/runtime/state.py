@@ -13,17 +13,22 @@ def normalize_quaternions(x: np.ndarray, offsets) -> None:
         x[k:k + 4] /= np.linalg.norm(x[k:k + 4])
 
 
-def realign(v: np.ndarray, p_ref: np.ndarray, x: np.ndarray, quats, omegas,
-            to_ref: bool) -> np.ndarray:
-    """v (n_z) with each body's angular rows turned between the body axes of the current
-    pose x and those of the pose a factorisation was made at (``p_ref``: the quaternions
-    then, one row per body): to_ref gives R v with R = A(p_ref)^T A(p), else R^T v.
-    (The C runtime's realign; docs/method.md §3, reused factorisations.)"""
+def rotations_since(p_ref: np.ndarray, x: np.ndarray, quats) -> list[np.ndarray]:
+    """Each body's rotation R = A(p_ref)^T A(p) from the pose a factorisation was made at
+    (``p_ref``: the quaternions then, one row per body) to the pose x."""
     from ..model.geometry import rotation_from_quaternion
 
+    return [rotation_from_quaternion(pr).T @ rotation_from_quaternion(x[q:q + 4])
+            for pr, q in zip(p_ref, quats)]
+
+
+def realign(v: np.ndarray, rotations, omegas, to_ref: bool) -> np.ndarray:
+    """v (n_z) with each body's angular rows (at ``omegas``) turned between the body axes
+    of the current pose and those of a factorisation's pose (``rotations`` from
+    :func:`rotations_since`): to_ref gives R v, else R^T v. (The C runtime's realign;
+    docs/method.md §4, reused factorisations.)"""
     out = np.array(v, dtype=float)
-    for pr, q, w in zip(p_ref, quats, omegas):
-        R = rotation_from_quaternion(pr).T @ rotation_from_quaternion(x[q:q + 4])
+    for R, w in zip(rotations, omegas):
         out[w:w + 3] = (R if to_ref else R.T) @ out[w:w + 3]
     return out
 

@@ -167,21 +167,23 @@ static void turn3(const double* R, double* w, int to_ref) {
     w[2] = o[2];
 }
 
-/* Turn the angular components of v (n_z: each body's omega rows, body axes) between the
- * body axes of the current pose x and those of the pose p (4 per body) a factorisation
- * was made at: to_ref = 1: v_ref = R v with R = A(p)^T A(x) (the rotation since then),
- * to_ref = 0: v = R^T v_ref. A reused factorisation then sees the same physical
- * components it was made for: a wheel's spin turns its body axes by h omega per step
- * while its inertia, its tire's loads and its joint rows do not change (docs/method.md
- * section 4). */
-static void realign(const modeler_model* m, const double* p, const double* x, double* v,
-                    int to_ref) {
-    double R[9];
+/* Each body's rotation since the pose p (4 per body) a factorisation was made at, to the
+ * current pose x: R_k = A(p_k)^T A(x_k) into R (9 per body), once per pose. */
+static void rotations_since(const modeler_model* m, const double* p, const double* x,
+                            double* R) {
     int k;
-    for (k = 0; k < m->n_quat; ++k) {
-        rel_rotation(p + 4 * k, x + m->quat[k], R);
-        turn3(R, v + m->omega[k], to_ref);
-    }
+    for (k = 0; k < m->n_quat; ++k) rel_rotation(p + 4 * k, x + m->quat[k], R + 9 * k);
+}
+
+/* Turn the angular components of v (n_z: each body's omega rows, body axes) between the
+ * body axes of the current pose and those of the factorisation's pose, with the rotations
+ * R of rotations_since: to_ref = 1: v_ref = R v, to_ref = 0: v = R^T v_ref. A reused
+ * factorisation then sees the same physical components it was made for: a wheel's spin
+ * turns its body axes by h omega per step while its inertia, its tire's loads and its
+ * joint rows do not change (docs/method.md section 4). */
+static void realign(const modeler_model* m, const double* R, double* v, int to_ref) {
+    int k;
+    for (k = 0; k < m->n_quat; ++k) turn3(R + 9 * k, v + m->omega[k], to_ref);
 }
 
 static void eval(const modeler_sim* s, const modeler_kernel* k, double t, const double* x,
@@ -360,6 +362,7 @@ static size_t carve(modeler_sim* s, const modeler_model* m, double* base) {
     TAKE(s->p_step, 4 * m->n_quat);
     TAKE(s->p_proj, 4 * m->n_quat);
     TAKE(s->sz_step, pl->n_sz);
+    TAKE(s->rot, 9 * m->n_quat);
     TAKE(s->kw, kw);
 #undef TAKE
     return off;
@@ -548,8 +551,9 @@ static void assemble_step(modeler_sim* s, int gz_current, int matrix) {
         sz_times(s, s->sz, s->z, s->vx);
     } else {
         memcpy(s->vz, s->z, sizeof(double) * (size_t)n_z);
-        realign(m, s->p_step, s->x, s->vz, 1);
-        realign(m, s->p_step, s->x, s->rhs, 1);
+        rotations_since(m, s->p_step, s->x, s->rot);   /* also for the solution, below */
+        realign(m, s->rot, s->vz, 1);
+        realign(m, s->rot, s->rhs, 1);
         sz_times(s, s->sz_step, s->vz, s->vx);
     }
     rows_matvec_add(&pl->k_rows, s->K, h2, s->vx, s->rhs);
@@ -623,7 +627,7 @@ int modeler_step(modeler_sim* s, modeler_status* st) {
                     "singular matrix in the step (Singular matrix)");
     }
     modeler_lu_solve(&m->plan->step, s->fs, s->rhs, s->sol, s->ly);
-    if (!refactor) realign(m, s->p_step, s->x, s->sol, 0);
+    if (!refactor) realign(m, s->rot, s->sol, 0);
     if (!all_finite(s->sol, n_z + n_g)) {
         return fail(st, MODELER_NONFINITE_SOLUTION, 1, step, t_new, -1, 0.0,
                     "singular matrix in the step (non-finite solution)");
@@ -658,7 +662,10 @@ int modeler_step(modeler_sim* s, modeler_status* st) {
         scatter(s->sp_g, s->g, s->vg, n_g);
         code = projection_backsolve(s);
         if (code != MODELER_OK) break;
-        if (!refactor) realign(m, s->p_proj, s->xs, s->sol, 0);
+        if (!refactor) {
+            rotations_since(m, s->p_proj, s->xs, s->rot);
+            realign(m, s->rot, s->sol, 0);
+        }
         move_along(s, s->xs, s->sol);
         lap(s, MODELER_T_PROJ_SOLVE);
         /* the simplified projection needs G again only at the projected pose */
@@ -685,11 +692,12 @@ int modeler_step(modeler_sim* s, modeler_status* st) {
             code = projection_factor(s, 0, &index);
         }
     }
+    if (!refactor) rotations_since(m, s->p_proj, s->xs, s->rot);   /* the projected pose */
     for (it = 0; it < n_vel && code == MODELER_OK; ++it) {
         velocity_residual(s, s->zs);
         code = projection_backsolve(s);
         if (code == MODELER_OK) {
-            if (!refactor) realign(m, s->p_proj, s->xs, s->sol, 0);
+            if (!refactor) realign(m, s->rot, s->sol, 0);
             for (k = 0; k < n_z; ++k) s->zs[k] += s->sol[k];
         }
     }

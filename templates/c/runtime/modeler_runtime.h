@@ -273,6 +273,7 @@ typedef struct modeler_sim {
     int age;               /* steps since the step and projection matrices were factored */
     double *p_step, *p_proj;  /* the bodies' quaternions where they were factored */
     double *sz_step;       /* S Z where the step matrix was factored (K keeps its values) */
+    double *rot;           /* each body's rotation since then, at the pose being solved */
     /* kernel outputs (nonzeros) */
     double *M, *f, *Z, *A, *K, *D, *g, *G, *gt, *Zc, *C;
     /* kernel patterns (CasADi compressed) */
