@@ -115,12 +115,22 @@ def test_reused_factorisations_on_the_dlc():
     same every-step method at h = 0.25 ms as reference): the path moves by 2.1 mm along the
     road and 0.3 mm across it (the method's own 0.85 / 7.2 mm), the roll by 0.006 deg
     (0.053), the strut forces by 2.8 N (46 N). Bounds: across the road and in roll and
-    strut forces a fifth of the method's own error; along it 3 mm (the speed controller
-    keeps the along-road shift from growing)."""
+    strut forces a fifth of the method's own error. Along the road the reuse's change is
+    the larger share, so the path is judged by what the reuse buys: its path error against
+    the reference (measured 7.6 mm) must be below that of the every-step method at the
+    1.5 times larger step that costs about as much per simulated second (29.6 / 1.5 = 20
+    against 18 us per ms; measured 15.8 mm)."""
     assert camry.simulation_defaults({})["runtime"]["refactor_every"] == 3
     reuse, _ = run("modal", "dlc")
     every, _ = run("modal", "dlc", refactor_every=1)
     fine, _ = run("modal", "dlc", h=2.5e-4, refactor_every=1)
+    coarse, _ = run("modal", "dlc", h=1.5e-3, refactor_every=1)
+
+    def path_error(a, stride):
+        n = len(a.t)
+        assert np.allclose(a.t, fine.t[::stride][:n])
+        return np.max(np.hypot(*(a.column(c) - fine.column(c)[::stride][:n]
+                                 for c in ("car_body.rx", "car_body.ry"))))
 
     def differences(a, b, stride=1):
         n = len(a.t)
@@ -130,8 +140,9 @@ def test_reused_factorisations_on_the_dlc():
                 for c in camry.CORNERS)]
 
     change, own = differences(reuse, every), differences(every, fine, 4)
-    print("reuse vs every step", change, "method's own", own)
-    assert change[0] < 3e-3
+    paths = path_error(reuse, 4), path_error(coarse, 6)
+    print("reuse vs every step", change, "method's own", own, "path errors", paths)
+    assert paths[0] < paths[1]
     for c, o in zip(change[1:], own[1:]):
         assert c < 0.2 * o, (change, own)
 

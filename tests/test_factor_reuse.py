@@ -1,9 +1,9 @@
-"""Factorisations reused over several steps (RuntimeOptions.refactor_every, docs/method.md §3).
+"""Factorisations reused over several steps (RuntimeOptions.refactor_every, docs/method.md §4).
 
-Truth: the same method with a factorisation every step. Reusing the step matrix makes the
-step a W-method (its matrix a few steps old), still first order: the difference from the
-every-step run must shrink with h at least as fast as the method's own error does, and
-stay a small part of it. The rig is where reuse is hardest: a wheel spinning at 100 rad/s
+Truth: the same method with a factorisation every step, and the method's own error (the
+run at h against h / 2). Reusing the step matrix makes the step a W-method (its matrix a
+few steps old), still first order: the difference from the every-step run must vanish
+with h and stay a small part of the method's own error. The rig is where reuse is hardest: a wheel spinning at 100 rad/s
 on a hinge at the end of a swinging arm, so the wheel's body axes turn by 0.1 rad per step
 and its bearing carries a large gyroscopic moment. The reused factors are realigned to the
 bodies' axes of their pose (the wheel's inertia and joint rows do not change with its
@@ -122,8 +122,8 @@ def test_dynamics_f_kernel_is_the_dynamics_kernel_without_k_and_d():
 def test_without_realignment_the_reuse_is_wrong(monkeypatch):
     """The realignment is what makes the reuse right: with it switched off (the factors
     applied in the spinning wheel's axes of an earlier step) the projection no longer
-    converges (max |g| 2e-8 m at the second step stops the run at the default tolerance;
-    with the realignment it stays below 1e-10 m), and with the tolerance opened the wheel
+    converges (max |g| 3.1e-8 m at the third step, after its three corrections, stops the
+    run at the default tolerance; with the realignment it stays below 1e-10 m), and with the tolerance opened the wheel
     centre leaves the every-step run by more than the method's own error at h = 1 ms."""
     every = wheel_centre(1e-3, 1)
     own = np.max(np.abs(every - wheel_centre(5e-4, 1)[:len(every)]))

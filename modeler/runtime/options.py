@@ -43,8 +43,8 @@ class RuntimeOptions:
         the step's h^2 K S Z z takes K and S Z of the factorising step): a W-method, still
         first order, and for the projection a simplified Newton step with an older matrix,
         converging linearly, hence the reusing steps' extra corrections (docs/method.md
-        §4-5). Needs projection
-        "simplified", projection_weight "mass" and velocity_constraint "tangent".
+        §4-5). Needs projection "simplified", projection_weight "mass" and
+        velocity_constraint "tangent".
     """
 
     h: float = 1e-3

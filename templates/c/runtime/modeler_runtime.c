@@ -645,8 +645,9 @@ int modeler_step(modeler_sim* s, modeler_status* st) {
     }
     lap(s, MODELER_T_SOLVE);
     eval_inputs(s, t_new);
-    /* reusing the projection's factors, G is needed only at the projected pose */
-    if (refactor || s->opt.projection_newton) {
+    /* reusing the projection's factors (never with projection_newton), G is needed only
+     * at the projected pose */
+    if (refactor) {
         eval_constraints(s, t_new, s->xs, s->zs);
     } else {
         eval_constraints_g(s, t_new, s->xs, s->zs);
