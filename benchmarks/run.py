@@ -36,7 +36,7 @@ from modeler import codegen
 from modeler.loader import load_model
 from modeler.pipeline import build, cache_root, simulate
 from modeler.runtime import RuntimeOptions
-from modeler.runtime.c.build import cflags, compiler
+from modeler.build import cflags, compiler
 from modeler.symbolic import derive, parameter_vector
 
 H = 1e-3

@@ -1,9 +1,9 @@
 """Finding and loading model files.
 
 A model file is a Python file with a function ``model(**args) -> Model``. MODEL on the
-command line is a path to such a file, or the name of a model in the ``models/`` folder of
-this repository (``models/NAME.py`` or ``models/NAME/model.py``); ``MODELER_MODELS`` may
-name further folders (separated by ``os.pathsep``).
+command line is a path to such a file, or the name of a shipped model (``models/NAME.py`` or
+``models/NAME/model.py`` of the source tree, installed as ``modeler.models``);
+``MODELER_MODELS`` may name further folders (separated by ``os.pathsep``), searched first.
 """
 from __future__ import annotations
 
@@ -13,10 +13,8 @@ import inspect
 import os
 from pathlib import Path
 
+from . import resources
 from .model import Model
-
-REPO_ROOT = Path(__file__).resolve().parent.parent
-MODELS_DIR = REPO_ROOT / "models"
 
 
 class ModelLoadError(ValueError):
@@ -25,7 +23,7 @@ class ModelLoadError(ValueError):
 
 def model_dirs() -> list[Path]:
     extra = [Path(p) for p in os.environ.get("MODELER_MODELS", "").split(os.pathsep) if p]
-    return extra + [MODELS_DIR]
+    return extra + [resources.models_dir()]
 
 
 def find_model_file(ref: str) -> Path:

@@ -4,7 +4,7 @@ Generated sources are cached by a hash of their content under ``MODELER_CACHE``
 (default ``~/.cache/modeler``), so an unchanged model reuses its kernels; parameters are
 kernel inputs, so ``--set`` never invalidates the cache. The C backend also compiles the
 sources with the shared C runtime into a library cached beside them
-(:mod:`modeler.runtime.c.build`): a second build of an unchanged model does not recompile.
+(:mod:`modeler.build`): a second build of an unchanged model does not recompile.
 """
 from __future__ import annotations
 
@@ -91,7 +91,8 @@ def build(model, backend: str = "numpy", jacobian: str = "full",
         module = codegen.load_numpy_kernels(directory / f"{model.name}_kernels.py")
         built.kernels = GeneratedNumpyKernels(module)
     else:
-        from .runtime.c import CModel, build_library
+        from .build import build_library
+        from .runtime.c import CModel
 
         lib = build_library(directory, model.name, files)
         built.compiled, built.compile_s, built.library = lib.compiled, lib.seconds, lib.path

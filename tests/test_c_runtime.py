@@ -9,15 +9,16 @@ import numpy as np
 import pytest
 
 from modeler.cli import main
-from modeler.codegen.backends.c.build import CompileError
-from modeler.loader import MODELS_DIR, load_model
+from modeler.build import CompileError
+from modeler.loader import load_model
+from modeler.resources import models_dir
 from modeler.pipeline import build, simulate
 from modeler.runtime import CasadiKernels, InitialConditionError, RuntimeOptions, SimulationError
 from modeler.runtime.reference import with_step_size
 from modeler.symbolic import parameter_vector
 from modeler.symbolic.kernelset import KERNEL_ARGS
 
-MODELS = sorted(p.stem for p in MODELS_DIR.glob("*.py") if not p.name.startswith("_"))
+MODELS = sorted(p.stem for p in models_dir().glob("*.py") if not p.name.startswith("_"))
 
 CONTROLLED = '''
 import numpy as np
@@ -164,7 +165,7 @@ def test_written_out_loops_equal_the_runtime_loops(built, name, monkeypatch):
     build of the same model without them (size limit 0: null pointers, the loops run) the
     trajectories are the same to the last bit, in both velocity-constraint forms. free_flex
     has no constraints (its sweeps never read b)."""
-    from modeler.runtime.c import unrolled
+    from modeler.codegen.backends.c import unrolled
 
     written, _ = built[name]
     source = (written.directory / f"{name}_model.c").read_text()
@@ -279,7 +280,7 @@ def test_second_build_hits_the_cache(tmp_path, monkeypatch):
 def test_large_sources_compile_with_their_own_flags(tmp_path, monkeypatch):
     """A generated source above LARGE_SOURCE_BYTES gets LARGE_CFLAGS (the kernels of the
     Camry's full Jacobian at -O1); shown by a flag only the large-source set has."""
-    from modeler.runtime.c import build as B
+    from modeler.build import compiler as B
 
     monkeypatch.setenv("MODELER_CACHE", str(tmp_path / "cache"))
     monkeypatch.delenv("MODELER_CFLAGS", raising=False)
@@ -366,7 +367,7 @@ def test_cold_kernels_compile_at_their_own_flags_with_the_same_arithmetic(tmp_pa
     else does (a flag only that set has breaks that file alone); the linearised trajectory
     is the same to the last bit as with the kernel optimised in kernels.c."""
     import modeler.codegen.backends.c.printer as printer
-    from modeler.runtime.c import build as B
+    from modeler.build import compiler as B
 
     monkeypatch.setenv("MODELER_CACHE", str(tmp_path / "cache"))
     monkeypatch.delenv("MODELER_CFLAGS", raising=False)
@@ -444,8 +445,8 @@ def test_projection_forward_sweep_skips_only_rows_that_stay_zero():
     """The projection's right-hand sides [0; c] leave many forward-sweep unknowns zero; the
     plan's live rows must give the full sweep's y exactly (random L on the chain's pattern)."""
     from modeler.codegen import lower
-    from modeler.runtime.c.glue import patterns_of_ir
-    from modeler.runtime.c.plan import make_plan
+    from modeler.codegen.backends.c.glue import patterns_of_ir
+    from modeler.codegen.backends.c.plan import make_plan
     from modeler.symbolic import derive
 
     model = load_model("chain", {"n": "8"})
@@ -475,8 +476,8 @@ def test_plan_keeps_the_cheaper_of_the_two_orders():
     update targets), so the plan keeps it; the step matrix couples the bodies and keeps
     minimum degree (the Schur order would fill in)."""
     from modeler.codegen import lower
-    from modeler.runtime.c import plan as P
-    from modeler.runtime.c.glue import patterns_of_ir
+    from modeler.codegen.backends.c import plan as P
+    from modeler.codegen.backends.c.glue import patterns_of_ir
     from modeler.symbolic import derive
 
     derivation = derive(load_model("chain", {"n": "8"}))
@@ -504,8 +505,8 @@ def test_a_leaf_bodys_joint_rows_are_pivoted_after_its_own_coordinates():
     a row eliminated first). The runtime's results with this order are checked against
     the NumPy reference by the C = NumPy tests of the Camry and the chain."""
     from modeler.codegen import lower
-    from modeler.runtime.c import plan as P
-    from modeler.runtime.c.glue import patterns_of_ir
+    from modeler.codegen.backends.c import plan as P
+    from modeler.codegen.backends.c.glue import patterns_of_ir
     from modeler.symbolic import derive
 
     derivation = derive(load_model("camry2012", {"flexible": "false"}), "modal")
@@ -540,8 +541,8 @@ def test_symmetric_factor_plan_solves_the_projection_matrix():
     on a random symmetric matrix with the chain's projection pattern, then the plan's
     sweeps: the solution equals numpy.linalg.solve, with half the LU's multiply-adds."""
     from modeler.codegen import lower
-    from modeler.runtime.c import plan as P
-    from modeler.runtime.c.glue import patterns_of_ir
+    from modeler.codegen.backends.c import plan as P
+    from modeler.codegen.backends.c.glue import patterns_of_ir
     from modeler.symbolic import derive
 
     derivation = derive(load_model("chain", {"n": "6"}))
@@ -587,8 +588,8 @@ def test_condensed_coordinates_are_eliminated_as_dense_blocks():
     B E^-1 G^T, the sparse rest solved, then x_c = E^-1 (b_c - G^T x_rows)), solve a random
     matrix of the pattern as numpy.linalg.solve does. A rigid chain has nothing to condense."""
     from modeler.codegen import lower
-    from modeler.runtime.c import plan as P
-    from modeler.runtime.c.glue import patterns_of_ir
+    from modeler.codegen.backends.c import plan as P
+    from modeler.codegen.backends.c.glue import patterns_of_ir
     from modeler.symbolic import derive
 
     chain = derive(load_model("chain", {"n": "4"}))
@@ -652,12 +653,12 @@ def test_condensed_coordinates_of_a_small_flexible_body(pinned, monkeypatch):
     from modeler.codegen import lower
     from modeler.model import Model
     from modeler.runtime import simulate_reference
-    from modeler.runtime.c import plan as P
-    from modeler.runtime.c import unrolled
-    from modeler.runtime.c.glue import patterns_of_ir
+    from modeler.codegen.backends.c import plan as P
+    from modeler.codegen.backends.c import unrolled
+    from modeler.codegen.backends.c.glue import patterns_of_ir
     from modeler.runtime.c.kernels import CKernels
 
-    sys.path.insert(0, str(MODELS_DIR))
+    sys.path.insert(0, str(models_dir()))
     import free_flex
 
     m = Model("pinned_beam" if pinned else "free_beam", gravity=(0.0, 0.0, -9.81))
@@ -696,9 +697,9 @@ def test_written_out_products_keep_the_loops_order_of_additions(tmp_path):
     where the sums are exact (a planar chain's zeros)."""
     import subprocess
 
-    from modeler.runtime.c import unrolled
-    from modeler.runtime.c.build import cflags, compiler
-    from modeler.runtime.c.plan import Products, Rows
+    from modeler.codegen.backends.c import unrolled
+    from modeler.build import cflags, compiler
+    from modeler.codegen.backends.c.plan import Products, Rows
 
     rng = np.random.default_rng(8)
     n_a = n_b = 64

@@ -16,7 +16,7 @@ import pytest
 from modeler.codegen import CodegenError, check, generate, load_numpy_kernels, render
 from modeler.codegen.backends import c as c_backend
 from modeler.codegen.backends import numpy as numpy_backend
-from modeler.codegen.backends.c.build import CompileError, compile_shared
+from modeler.build import CompileError, compile_shared
 from modeler.codegen.ir import OPS, lower
 from modeler.symbolic.kernelset import KERNEL_ARGS, KernelSet
 

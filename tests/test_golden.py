@@ -11,10 +11,12 @@ from pathlib import Path
 import pytest
 
 from modeler.codegen import render
-from modeler.loader import REPO_ROOT, load_model
-from modeler.runtime.c.build import RUNTIME_DIR, compiler
+from modeler.loader import load_model
+from modeler.build import compiler
+from modeler.resources import runtime_dir
 from modeler.symbolic import derive
 
+REPO_ROOT = Path(__file__).resolve().parents[1]
 GENERATED = REPO_ROOT / "generated"
 GOLDEN_MODELS = sorted(p.name for p in GENERATED.iterdir() if (p / "c").is_dir())
 CLI = (sys.executable, "-c", "import sys; from modeler.cli import main; sys.exit(main(sys.argv[1:]))")
@@ -22,8 +24,8 @@ STRICT = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-O0", "-fPIC"
 
 
 def _strict_compile(model: str, out_dir: Path) -> subprocess.CompletedProcess:
-    sources = sorted((GENERATED / model / "c").glob("*.c")) + sorted(RUNTIME_DIR.glob("*.c"))
-    cmd = [compiler(), *STRICT, "-I", str(GENERATED / model / "c"), "-I", str(RUNTIME_DIR),
+    sources = sorted((GENERATED / model / "c").glob("*.c")) + sorted(runtime_dir().glob("*.c"))
+    cmd = [compiler(), *STRICT, "-I", str(GENERATED / model / "c"), "-I", str(runtime_dir()),
            *map(str, sources), "-o", str(out_dir / f"lib{model}.so"), "-lm"]
     return subprocess.run(cmd, capture_output=True, text=True, check=False)
 
@@ -70,9 +72,13 @@ def test_rendering_is_deterministic_in_process_and_across_hash_seeds(tmp_path):
 def repo_copy(tmp_path_factory) -> Path:
     """A copy of the parts of the repository that generation needs (never the real one)."""
     root = tmp_path_factory.mktemp("repo")
-    for name in ("modeler", "models", "templates", "generated"):
-        shutil.copytree(REPO_ROOT / name, root / name,
-                        ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+    ignore = shutil.ignore_patterns("__pycache__", "*.pyc")
+    for name in ("modeler", "generated"):
+        shutil.copytree(REPO_ROOT / name, root / name, ignore=ignore)
+    # on PYTHONPATH the copy is a plain source tree: its data folders sit where the wheel
+    # installs them (modeler.templates, modeler.models)
+    for name in ("models", "templates"):
+        shutil.copytree(REPO_ROOT / name, root / "modeler" / name, ignore=ignore)
     for name in ("Makefile", "pyproject.toml"):
         shutil.copy2(REPO_ROOT / name, root / name)
     return root
@@ -88,7 +94,7 @@ def test_check_fails_on_one_byte_template_change_and_passes_after_update(repo_co
     where = _in_copy(repo_copy, sys.executable, "-c", "import modeler; print(modeler.__file__)")
     assert where.stdout.strip().startswith(str(repo_copy)), where.stdout
     assert _in_copy(repo_copy, *check).returncode == 0
-    template = repo_copy / "templates" / "c" / "model.c.jinja"
+    template = repo_copy / "modeler" / "templates" / "c" / "model.c.jinja"
     text = template.read_bytes()
     template.write_bytes(text.replace(b"factor storage", b"factor storagE", 1))
     assert template.read_bytes() != text

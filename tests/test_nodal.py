@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from modeler.codegen import CodegenError, lower
-from modeler.loader import MODELS_DIR
+from modeler.resources import models_dir
 from modeler.model import Model
 from modeler.pipeline import build, simulate
 from modeler.runtime import CasadiKernels, RuntimeOptions, simulate_reference
@@ -24,7 +24,7 @@ def beam_model(inner_modes: int = 4) -> Model:
     """A spinning flexible beam (Buckens frame, inertia order 0) pinned at its root node,
     held by a spring-damper at its tip node and a bushing 5 cm off its middle node (the
     offset turns with the node: rotational mode shapes enter); the tip height as output."""
-    sys.path.insert(0, str(MODELS_DIR))
+    sys.path.insert(0, str(models_dir()))
     import free_flex
 
     m = Model("nodal_beam", gravity=(0.0, 0.0, -9.81))
@@ -129,7 +129,7 @@ def test_two_flexible_bodies_each_get_their_nodal_products():
     """Two pinned beams joined by a spring-damper between nodes of each: the nodal load and
     G's rows reach both bodies (one post product per body); C and NumPy kernels equal the
     plain CasADi kernels."""
-    sys.path.insert(0, str(MODELS_DIR))
+    sys.path.insert(0, str(models_dir()))
     import free_flex
 
     m = Model("two_beams", gravity=(0.0, 0.0, -9.81))

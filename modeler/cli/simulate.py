@@ -6,7 +6,7 @@ import sys
 from dataclasses import fields
 from pathlib import Path
 
-from ..codegen.backends.c.build import CompileError
+from ..build import CompileError
 from ..pipeline import build, simulate
 from ..runtime import RuntimeOptions, SimulationError
 from ..symbolic import parameter_vector

@@ -1,21 +1,18 @@
 """The strict jinja2 environment shared by all backends, and the preamble facts.
 
-Templates live in the top-level ``templates/<backend>/`` directory next to the ``modeler``
-package (the package is installed editable), named after the file they produce.
+Templates live in ``templates/<backend>/`` (installed as the package data
+``modeler.templates``, :mod:`modeler.resources`), named after the file they produce.
 """
 from __future__ import annotations
 
 import functools
 from dataclasses import dataclass
-from pathlib import Path
-
 import casadi
 import jinja2
 
 import modeler
+from modeler import resources
 from modeler.codegen.errors import CodegenError
-
-TEMPLATE_DIR: Path = Path(__file__).resolve().parents[2] / "templates"
 
 
 @dataclass(frozen=True)
@@ -30,10 +27,11 @@ class Toolchain:
 @functools.lru_cache(maxsize=1)
 def environment() -> jinja2.Environment:
     """The jinja2 environment: strict undefined, block whitespace trimmed, trailing newline kept."""
-    if not TEMPLATE_DIR.is_dir():
-        raise CodegenError(f"template directory {TEMPLATE_DIR} not found (is modeler installed editable?)")
+    folder = resources.template_dir()
+    if not (folder / "c").is_dir():
+        raise CodegenError(f"template directory {folder} is incomplete: reinstall modeler")
     return jinja2.Environment(
-        loader=jinja2.FileSystemLoader(str(TEMPLATE_DIR)),
+        loader=jinja2.FileSystemLoader(str(folder)),
         undefined=jinja2.StrictUndefined,
         trim_blocks=True,
         lstrip_blocks=True,

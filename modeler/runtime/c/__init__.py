@@ -1,9 +1,8 @@
-"""The shared C runtime: generation-time plan, per-model glue, build cache, ctypes binding.
+"""The C runtime's Python side: ctypes binding of a compiled model library.
 
-The C sources live in ``templates/c/runtime/`` (shared by all models) and the per-model glue
-templates in ``templates/c/model.{c,h}.jinja``; see ``modeler_runtime.h`` for the C API.
+The C sources live in ``templates/c/runtime/`` (installed as package data; see
+``modeler_runtime.h`` for the C API); they are compiled by :mod:`modeler.build`.
 """
 from .binding import CModel, simulate_c
-from .build import Library, build_library, cflags, compiler
 
-__all__ = ["CModel", "Library", "build_library", "cflags", "compiler", "simulate_c"]
+__all__ = ["CModel", "simulate_c"]

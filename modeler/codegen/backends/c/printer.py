@@ -127,7 +127,7 @@ def render(model: ModelIR) -> dict[str, str]:
                 FILE_TEMPLATE, prefix, prefix=prefix, kernel=k["name"],
                 function=k["symbol"] + ("_core" if k["core_body"] else ""),
                 body=k["core_body"] or k["body"], nodal=bool(k["core_body"]))
-    from modeler.runtime.c.glue import RUNTIME_KERNELS, render_glue
+    from modeler.codegen.backends.c.glue import RUNTIME_KERNELS, render_glue
 
     if set(RUNTIME_KERNELS) <= {k.name for k in model.kernels}:
         # a simulation model: also the glue of the shared C runtime (<model>_model.{h,c})

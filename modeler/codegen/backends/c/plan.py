@@ -28,7 +28,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from ...codegen.ir import Sparsity
+from modeler.codegen.ir import Sparsity
 
 
 #: column-compressed (CSC) pattern of a kernel output, CasADi's order (the code generator's)

@@ -17,7 +17,7 @@ may be split into several files) compile in parallel.
 The library is cached next to the generated sources under a key hashing the generated
 files, the runtime sources, the compiler identity (``$CC --version``), the flags and, for
 ``-march=native``, the CPU model: an unchanged model never recompiles. Compiler failures
-raise :class:`~modeler.codegen.backends.c.build.CompileError` with the command and output.
+raise :class:`~modeler.build.errors.CompileError` with the command and output.
 """
 from __future__ import annotations
 
@@ -34,12 +34,11 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from modeler.codegen.backends.c.build import CompileError
-from modeler.codegen.templating import TEMPLATE_DIR
+from modeler import resources
+from modeler.build.errors import CompileError
 
 log = logging.getLogger(__name__)
 
-RUNTIME_DIR: Path = TEMPLATE_DIR / "c" / "runtime"
 #: Optimisation flags unless MODELER_CFLAGS is set: -O2 without the four passes that take
 #: most of its compile time on long straight-line kernels (partial redundancy elimination,
 #: global CSE, code hoisting, value-range propagation; CasADi's code has no redundancy left
@@ -135,8 +134,7 @@ def _cpu() -> str:
 
 def runtime_sources() -> dict[str, str]:
     """The shared runtime's C sources and headers (file name -> text)."""
-    return {p.name: p.read_text() for p in sorted(RUNTIME_DIR.iterdir())
-            if p.suffix in (".c", ".h")}
+    return resources.runtime_sources()
 
 
 def build_key(files: dict[str, str], cc: str, flags: tuple[str, ...]) -> str:
@@ -220,3 +218,17 @@ def build_library(directory: Path, model_name: str, files: dict[str, str]) -> Li
     seconds = time.perf_counter() - start
     log.info("compiled %s in %.1f s: %s", model_name, seconds, lib)
     return Library(lib, True, seconds, key)
+
+
+#: Strict flags the generated C must pass, plus what a loadable shared library needs.
+STRICT_SHARED_FLAGS: tuple[str, ...] = (
+    "-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-O2", "-shared", "-fPIC",
+)
+
+
+def compile_shared(sources, out_path: Path, flags=STRICT_SHARED_FLAGS,
+                   cc: str | None = None) -> Path:
+    """Compile ``sources`` in one command into the shared library ``out_path`` (with libm);
+    for tests and quick experiments, uncached."""
+    _run_all([[cc or compiler(), *flags, *(str(s) for s in sources), "-o", str(out_path), "-lm"]])
+    return Path(out_path)
