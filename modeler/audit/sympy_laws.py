@@ -1,6 +1,6 @@
 """Independent SymPy derivations of the elementary element laws.
 
-Each law is written here again from its documented definition (DESIGN.md §2, the element
+Each law is written here again from its documented definition (docs/user-guide.md §3, the element
 docstrings in :mod:`modeler.model.elements`), in SymPy, and differentiated symbolically. The
 checker compares these derivatives with the CasADi ones (∂L/∂d̂, ∂L/∂Q̂ of force elements,
 ∂g/∂Q̂ of constraints) at the same numbers.
@@ -124,7 +124,7 @@ def _point_to_point(prm, tension_of):
 
 @register(el.SpringDamper)
 def _spring_damper(elem):
-    """tension = k (L - l0) + c L' + F0 (DESIGN.md §2: F = c (|d| - l0) d/|d|)."""
+    """tension = k (L - l0) + c L' + F0 (docs/user-guide.md §3)."""
     prm = _params(elem, ("stiffness", "damping", "free_length", "preload"))
     k, c, l0, F0 = (_p(elem, key, prm) for key in ("stiffness", "damping", "free_length",
                                                     "preload"))

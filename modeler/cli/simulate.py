@@ -53,7 +53,8 @@ def add_parser(sub) -> None:
     p.add_argument("--velocity-constraint", choices=("tangent", "linearised"),
                    default=None,
                    help="tangent (default): G(x_n) z_n+1 + g_t = 0, constraint forces do no "
-                   "work in a step; linearised: with DESIGN's C dx term (energy grows at O(h))")
+                   "work in a step; linearised: with the C dx term (energy grows at O(h); "
+                   "docs/method.md section 4)")
     p.add_argument("--refactor-every", type=int, default=None, metavar="N",
                    help="factor the step and projection matrices every N-th step and reuse "
                    "them, realigned to the bodies' axes, in between (a W-method; "

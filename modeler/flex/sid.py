@@ -15,7 +15,7 @@ Index convention for first-order (Taylor order 1) terms: the **last** index is t
 coordinate, ``X(q) = X0 + Σ_l X1[..., l] q_l``; velocity-linear terms likewise,
 ``G(q̇) = Σ_k G[..., k] q̇_k``.
 
-Equations (DESIGN §4), in K::
+Equations (docs/method.md §8, docs/sid-format.md), in K::
 
     [ m I₃    m c̃ᵀ   Ctᵀ ] [ a  ]   [ ω̃ω̃ mc + 2 ω̃ Ctᵀ q̇     ]   [ 0          ]   [ h_t ]
     [ m c̃     J(q)   Crᵀ ] [ ω' ] + [ ω̃ J ω + Gr(q̇) ω        ] + [ 0          ] = [ h_r ]

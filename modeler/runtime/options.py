@@ -13,7 +13,7 @@ class RuntimeOptions:
         always weigh with M (any other metric removes the step's O(h) velocity residual
         along a wrong direction, an O(1) error; docs/method.md §5), so "identity" costs a
         second factorisation per step.
-    projection: "simplified" (default, DESIGN.md §3) factors the projection matrix
+    projection: "simplified" (default, docs/method.md §5) factors the projection matrix
         [W G^T; G 0] once per step (or per refactor_every steps), with G at the predicted
         pose, and reuses it for every position and velocity correction (simplified Newton);
         "newton" refactors it with G at every iterate (quadratic convergence, 3
@@ -33,7 +33,7 @@ class RuntimeOptions:
     velocity_constraint: "tangent" (default) imposes G(x_n) z_{n+1} + g_t = 0 in the step,
         the same G as the constraint forces G^T lambda, so they do no work within a step and
         the energy of a conservative model never increases; "linearised" adds the C dx term
-        of DESIGN.md §3 (G(x_{n+1}) z_{n+1} + g_t linearised at x_n): the velocity constraint
+        of docs/method.md §4 (G(x_{n+1}) z_{n+1} + g_t linearised at x_n): the velocity constraint
         then holds at the new position, but forces along G(x_n)^T do work of O(h^2) per step
         and the energy of conservative models grows at O(h). Projection follows either way.
     refactor_every: factor the step and projection matrices every n-th step only and reuse

@@ -1,4 +1,4 @@
-"""The NumPy reference implementation of the shared runtime (DESIGN.md §3).
+"""The NumPy reference implementation of the shared runtime (docs/method.md §4-6).
 
 Readable and dense on purpose: the C runtime is proven equal to it.
 
@@ -124,7 +124,7 @@ class ReferenceRuntime:
         residual is O(h), and its correction is a share of the constraint impulse that only
         the mass metric gets right (docs/method.md §5). With projection="simplified" the
         matrix is factored once, with G at the predicted pose x, and reused by every
-        correction (simplified Newton, DESIGN.md §3), unless W = I (then once more with M
+        correction (simplified Newton, docs/method.md §5), unless W = I (then once more with M
         at the projected pose); with "newton" it is
         refactored with G at each position iterate and once more at the projected pose for
         the velocities. Returns x, z, max|g| and max|G z + g_t|.

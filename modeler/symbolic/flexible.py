@@ -1,4 +1,4 @@
-"""Equations of motion of a flexible body from its SID (DESIGN.md §4, floating frame).
+"""Equations of motion of a flexible body from its SID (docs/method.md §8, floating frame).
 
 Coordinates z_b = (v_W_K, omega_K, q'). With s(q) = R + Phi q the body-fixed position of a
 material point in K, the velocity is v_P = v + A (omega x s + Phi q'), so the mass matrix is

@@ -4,7 +4,7 @@ Modeling*, CRC 2012, ch. 3 "TMeasy") as a pure CasADi expression.
 Every function here accepts ``casadi.SX`` (or ``MX``) expressions as well as plain numbers,
 NumPy arrays and ``casadi.DM``, and builds the same expression graph in all cases; the
 symbolic toolchain can therefore differentiate the tire loads analytically
-(DESIGN.md §2: a force element written in its intermediate variables, here the wheel centre
+(docs/method.md §3: a force element written in its intermediate variables, here the wheel centre
 pose and velocity). All regularisations are smooth and every branch of every ``if_else`` is
 finite for every input, so the Jacobians exist and are finite everywhere (CasADi evaluates
 both branches of an ``if_else``; a NaN in the unused one would poison the result).
@@ -27,22 +27,22 @@ __all__ = [
 ]
 
 # --------------------------------------------------------------------------------- parameters
-# Reference loads and characteristic values: /work/shared/CAMRY.md "Tires (215/55R17)".
-# Entries marked "assumed" are not in CAMRY.md; they are representative passenger-car values
-# (Rill's examples) or numerical regularisation widths, documented in docs/tire.md.
+# Reference loads and characteristic values: the Camry's 215/55 R17 tire data (docs/tire.md,
+# "Parameters"). Entries marked "assumed" are not in that data; they are representative
+# passenger-car values (Rill's examples) or numerical regularisation widths, documented there.
 TMEASY_215_55_R17: dict[str, float] = {
-    "r0": 0.334,          # unloaded radius (CAMRY.md)
-    "cz": 230.0e3,        # vertical stiffness (CAMRY.md, "≈ 230 kN/m")
+    "r0": 0.334,          # unloaded radius (tire data)
+    "cz": 230.0e3,        # vertical stiffness (tire data, "≈ 230 kN/m")
     "dz": 250.0,          # vertical damping (assumed: a few % of critical for ~40 kg unsprung)
-    "Fz1": 3181.0,        # reference load 1 (CAMRY.md)
-    "Fz2": 6362.0,        # reference load 2 (CAMRY.md)
-    # longitudinal: slip stiffness, maximum, sliding (CAMRY.md), at Fz1 / Fz2
+    "Fz1": 3181.0,        # reference load 1 (tire data)
+    "Fz2": 6362.0,        # reference load 2 (tire data)
+    # longitudinal: slip stiffness, maximum, sliding (tire data), at Fz1 / Fz2
     "dFx0_1": 58.4e3, "dFx0_2": 123.8e3,
     "FxM_1": 3592.0, "FxM_2": 6932.0,
     "sxM_1": 0.139, "sxM_2": 0.139,
     "FxS_1": 2549.0, "FxS_2": 4893.0,
     "sxS_1": 0.667, "sxS_2": 0.667,
-    # lateral: cornering stiffness [N/rad], maximum, sliding (CAMRY.md), at Fz1 / Fz2
+    # lateral: cornering stiffness [N/rad], maximum, sliding (tire data), at Fz1 / Fz2
     "dFy0_1": 50.8e3, "dFy0_2": 81.8e3,
     "FyM_1": 3184.0, "FyM_2": 5812.0,
     "syM_1": 0.149, "syM_2": 0.185,
@@ -53,7 +53,7 @@ TMEASY_215_55_R17: dict[str, float] = {
     # set n0_1 = n0_2 = 0 to switch the aligning torque off)
     "n0_1": 0.034, "n0_2": 0.052,
     "sy0_1": 0.20, "sy0_2": 0.225,
-    # rolling resistance coefficient (CAMRY.md) and its spin-rate regularisation (assumed)
+    # rolling resistance coefficient (tire data) and its spin-rate regularisation (assumed)
     "rr": 0.010, "omega_rr": 0.1,
     # regularisations (numerical, assumed; see docs/tire.md)
     "vN": 0.01,           # fictitious slip velocity in the slip denominators
@@ -304,7 +304,7 @@ def tmeasy_loads(r_W_C, A_W_R, v_W_C, omega_W, prm: Mapping, road_height=0.0):
 
     All outputs are CasADi expressions of the inputs' type (SX/MX, else DM). The loads are
     the composition contact_kinematics → tire_core → tire_wrench, which the force element
-    differentiates through the five contact scalars (DESIGN.md §2).
+    differentiates through the five contact scalars (docs/method.md §3).
     """
     r, A, v, w, h0 = _common(r_W_C, A_W_R, v_W_C, omega_W, road_height)
     r = _check_shape(r, (3, 1), "r_W_C")
