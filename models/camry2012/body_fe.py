@@ -1,4 +1,4 @@
-"""Representative FE model of the trimmed car body of the 2012 Toyota Camry (CAMRY.md).
+"""Representative FE model of the trimmed car body of the 2012 Toyota Camry (README.md here).
 
 The original crash FE model is not available, so the body is a 3-D Euler-Bernoulli beam
 space frame (``modeler.flex.fe_beam``) of the load paths of a unibody sedan - sills, front
@@ -11,13 +11,13 @@ nodes (:data:`NSM_ITEMS`) plus four calibration groups (:data:`CALIBRATION_GROUP
 masses are solved so that the total mass is exactly 1006.5 kg and the CoG exactly
 (0, 0, 0.602) m.  The structural mass matrix is consistent.
 
-Frame: the FE frame *is* the vehicle frame of CAMRY.md (x forward, y left, z up, origin under
-the car body CoG), units m, kg, N, s.  The 20 interface nodes sit exactly at the CAMRY.md hard
-points; the strut domes are frame nodes at the top of the strut towers, the suspension-member
+Frame: the FE frame *is* the vehicle frame of the model (x forward, y left, z up, origin under
+the car body CoG), units m, kg, N, s.  The 20 interface nodes sit exactly at the hard points of
+vehicle_data.py; the strut domes are frame nodes at the top of the strut towers, the suspension-member
 points are nodes of the two suspension members (modelled as part of the body, stiff), the engine
 mounts and the torque rod end sit on short stiff brackets.
 
-Not mirror-symmetric on purpose: the engine mounts and the torque rod end are where CAMRY.md puts
+Not mirror-symmetric on purpose: the engine mounts and the torque rod end are where the data put
 them and the battery and steering column sit on the left (driver) side; a front-right mass group
 (washer reservoir, air box, fuse box) keeps the CoG on y = 0.  The small asymmetry also makes every eigenvector unique up to its
 sign (no exactly mirrored entries of equal magnitude), which keeps the sign-fixed SID reproducible.
@@ -54,14 +54,14 @@ DATA_DIR = HERE / "data"
 FE_DIR = DATA_DIR / "fe"
 SID_FILE = DATA_DIR / "car_body.sid.npz"
 
-# --- given (CAMRY.md) -----------------------------------------------------------------------
+# --- given (README.md, "Vehicle data") ------------------------------------------------------
 BODY_MASS = 1006.5                          # [kg] car body (flexible), given
 BODY_COG = (0.0, 0.0, 0.602)                # [m] in the vehicle frame, given
-DAMPING = 0.025                             # modal damping ratio (CAMRY.md: 2-3 %)
+DAMPING = 0.025                             # modal damping ratio (estimate: 2-3 % for a car body)
 N_INNER = 28                                # inner (free normal) modes; + 12 boundary modes
 SID_NAME = "car_body"
 
-# Interface nodes: FE id, name, position [m] (CAMRY.md suspension and engine-mount hard points).
+# Interface nodes: FE id, name, position [m] (the suspension and engine-mount hard points).
 # Ids 1..20 are reserved for them; frame nodes start at FRAME_FIRST_ID.
 _FRONT_LEFT = (("dome", (1.412, 0.594, 0.766)),           # strut top (dome)
                ("lower_rod1", (1.684, 0.400, 0.237)),     # lower rod 1 inner (front bushing)
@@ -425,7 +425,7 @@ def _geometry() -> _Frame:
     f.cross("subframe", [(1.22, 0.43, 0.20), (1.22, 0.255, 0.21), (1.22, 0.0, 0.21)])
     f.sym("subframe_mount", [(1.76, 0.40, 0.24), (1.76, 0.45, 0.48)])
     f.sym("bracket", [ip["tie_rod_fl"], (1.22, 0.255, 0.21)])                        # rack mounts
-    # Engine mounts and torque rod end on short stiff brackets (as CAMRY.md places them).
+    # Engine mounts and torque rod end on short stiff brackets (where vehicle_data.py puts them).
     f.member("bracket", [ip["engine_mount_right"], (1.60, -0.45, 0.48)])
     f.member("bracket", [ip["engine_mount_right"], (1.55, -0.67, 0.78)])
     f.member("bracket", [ip["engine_mount_left"], (1.55, 0.45, 0.48)])

@@ -137,7 +137,7 @@ def main(argv: list[str] | None = None) -> int:
         again = Path(tmp) / "again.npz"
         save_sid(load_sid(body_fe.SID_FILE), again)
         assert again.read_bytes() == body_fe.SID_FILE.read_bytes()
-    print("reproduce with the CLI:\n  " + cli_command("/tmp/car_body.sid.npz"))
+    print("reproduce with the CLI:\n  " + cli_command("car_body.sid.npz"))
     return 0
 
 

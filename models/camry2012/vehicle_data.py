@@ -1,4 +1,4 @@
-"""2012 Toyota Camry: data of the reference model (../shared/CAMRY.md).
+"""2012 Toyota Camry: data of the reference model (README.md here, "Vehicle data").
 
 Frame: x forward, y left, z up; origin under the car-body CoG. Values marked *given* are
 fixed facts of the reference model; everything else is a documented estimate. Left-side
@@ -17,16 +17,16 @@ REAR_WHEEL_MASS, REAR_WHEEL_COG = 28.35, (-1.377, 0.790, 0.299)
 ENGINE_MASS, ENGINE_COG = 254.63, (1.558, 0.000, 0.460)
 
 # ---- inertias (estimates) [kg m^2], principal values about the CoG in vehicle axes
-# wheels: spin inertia 0.6-1.0 incl. rotating parts (CAMRY.md); transverse ~ half of it
+# wheels: spin inertia 0.6-1.0 incl. rotating parts (typical range); transverse ~ half of it
 FRONT_WHEEL_INERTIA = (0.50, 0.90, 0.50)     # 17" steel/alloy wheel + tire + disc + hub
 REAR_WHEEL_INERTIA = (0.45, 0.80, 0.45)
 # carriers: knuckle/upright ~ solid of 0.25 x 0.15 x 0.35 m (estimate)
 FRONT_CARRIER_INERTIA = (0.20, 0.12, 0.10)
 REAR_CARRIER_INERTIA = (0.25, 0.15, 0.12)
-# powertrain (CAMRY.md): 14 / 10 / 13 about x / y / z
+# powertrain (estimate): 14 / 10 / 13 about x / y / z
 ENGINE_INERTIA = (14.0, 10.0, 13.0)
 
-# ---- front suspension hard points, left (CAMRY.md, adapted public MacPherson data)
+# ---- front suspension hard points, left (estimate: adapted public MacPherson data)
 FRONT = {
     "wheel_centre": (1.413, 0.805, 0.297),
     "lower_rod1_inner": (1.684, 0.400, 0.237),   # front bushing
@@ -50,7 +50,7 @@ REAR = {
     "strut_rod_carrier": (-1.357, 0.710, 0.251),
 }
 
-# ---- wheel alignment in the design pose (given: CAMRY.md, published for this car).
+# ---- wheel alignment in the design pose (published for this car).
 # Camber < 0: the top of the wheel leans inboard; toe > 0: toe-in (the front of the wheel
 # points inboard), per wheel (the rear's 0 deg 13' is the total of both). The front toe is
 # not given: 0. Caster and kingpin inclination follow from the hard points (strut axis and
@@ -60,10 +60,10 @@ REAR_CAMBER_DEG = -(1.0 + 10.0 / 60.0)       # -1 deg 10'
 FRONT_TOE_DEG = 0.0                          # not given
 REAR_TOE_DEG = 0.5 * 13.0 / 60.0             # 0 deg 13' total toe-in
 
-# ---- force elements (CAMRY.md)
+# ---- force elements (estimates, README.md "Vehicle data")
 STRUT_STIFFNESS = {"front": 25.0e3, "rear": 21.7e3}     # [N/m], ride ~1.15 / 1.35 Hz
 STRUT_DAMPING = {"front": 2.2e3, "rear": 1.65e3}        # [N s/m], linear
-# anti-roll bars (CAMRY.md: optional; front 10-16, rear 4.5-6.7 kN m/rad at the wheels):
+# anti-roll bars (optional; estimated ranges front 10-16, rear 4.5-6.7 kN m/rad at the wheels):
 # the middle of each range [N m/rad]. The bar acts on the difference of the wheel centres'
 # vertical travels relative to the domes above them, so its stiffness per metre of travel
 # difference is the roll stiffness over the track squared (anti_roll_bar_stiffness).
@@ -77,11 +77,11 @@ ENGINE_MOUNTS = {
 }
 TORQUE_ROD = {"engine": (1.40, -0.05, 0.30), "body": (1.15, -0.05, 0.28)}
 
-# ---- tire 215/55 R17 (CAMRY.md)
+# ---- tire 215/55 R17 (size published; values docs/tire.md)
 TIRE_RADIUS = 0.334                          # [m] unloaded
 TIRE_VERTICAL_STIFFNESS = 230e3              # [N/m]
 
-# ---- steering (CAMRY.md: ratio ~14.8); the rack moves both inner tie-rod points in y.
+# ---- steering (published ratio ~14.8); the rack moves both inner tie-rod points in y.
 STEERING_RATIO = 14.8
 STEERING_ARM = 0.200      # [m] steering-arm lever, x distance tie-rod outer -> wheel centre
 VEHICLE_WIDTH = 1.82      # [m] b in ISO 3888-1
