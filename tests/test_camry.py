@@ -21,7 +21,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "models" / "camr
 import model as camry  # noqa: E402
 import vehicle_data as vd  # noqa: E402
 
-GIVEN = {  # CAMRY.md body table: mass [kg], CoG [m]
+GIVEN = {  # the given body data (models/camry2012/README.md): mass [kg], CoG [m]
     "car_body": (1006.5, (0.000, 0.000, 0.602)),
     "carrier_fl": (17.32, (1.413, 0.765, 0.297)), "carrier_fr": (17.32, (1.413, -0.765, 0.297)),
     "wheel_fl": (39.04, (1.413, 0.805, 0.297)), "wheel_fr": (39.04, (1.413, -0.805, 0.297)),
@@ -54,7 +54,7 @@ def test_structure_and_given_data(flexible):
 def test_anti_roll_bars_have_the_given_roll_stiffness_at_the_wheels(flexible):
     """anti_roll_bars=true adds two explicit bars (the structure's counts stay); each acts
     on its own axle's left and right wheel centres against the domes above them, along the
-    vertical, with k t^2 in CAMRY.md's range (front 10-16, rear 4.5-6.7 kN m/rad); the
+    vertical, with k t^2 in the estimated range (front 10-16, rear 4.5-6.7 kN m/rad); the
     default model has none."""
     plain = load_model("camry2012", {"flexible": flexible})
     assert not [e for e in plain.elements if e.kind == "anti_roll_bar"]
@@ -104,11 +104,11 @@ def test_static_equilibrium(flexible):
 
 
 def test_wheel_alignment_in_the_design_pose():
-    """The published alignment (CAMRY.md) on the declared pose's wheel frames: camber, the
-    wheel plane's inclination to the vertical (the spin axis's elevation; < 0: the top
-    inboard), front 0 deg 40', rear 1 deg 10'; toe, the angle of the wheel plane's trace on
-    the road to the x axis (> 0: the front inboard), half the rear's 0 deg 13' total, the
-    fronts straight. The hub joints turn about the spin axes."""
+    """The published alignment (models/camry2012/README.md) on the declared pose's wheel
+    frames: camber, the wheel plane's inclination to the vertical (the spin axis's
+    elevation; < 0: the top inboard), front 0 deg 40', rear 1 deg 10'; toe, the angle of
+    the wheel plane's trace on the road to the x axis (> 0: the front inboard), half the
+    rear's 0 deg 13' total, the fronts straight. The hub joints turn about the spin axes."""
     m = load_model("camry2012", {})
     expected = {"f": (40 / 60, 0.0), "r": (70 / 60, 13 / 60 / 2)}
     for corner in ("fl", "fr", "rl", "rr"):
@@ -130,7 +130,7 @@ def test_wheel_alignment_in_the_design_pose():
 def test_rear_toe_in_gives_the_tires_cornering_force():
     """Straight at 80 km/h: the rear toe-in δ adds ±C_α(F_z) tan δ to the rear tires' lateral
     forces, C_α the tire data's cornering stiffness at the rear static load (TMeasy's
-    quadratic load law through CAMRY.md's 50.8 / 81.8 kN/rad at 3181 / 6362 N): against
+    quadratic load law through the tire data's 50.8 / 81.8 kN/rad at 3181 / 6362 N): against
     the same run with the axes straight, over the last second, within 2 %."""
     from modeler.pipeline import simulate
 
@@ -154,7 +154,7 @@ def test_rear_toe_in_gives_the_tires_cornering_force():
 
 
 def _kinematic_toe(dz: float) -> float:
-    """Independent truth: the front-left carrier's pose from CAMRY.md's hard points alone
+    """Independent truth: the front-left carrier's pose from the hard points alone
     (body fixed): the two lower rods and the tie rod keep their lengths, the dome stays on
     the carrier-fixed strut axis (McPherson), and the carrier's CoG is raised by dz [m];
     six equations for the carrier's six pose coordinates, solved by SciPy. Returns the toe
@@ -192,7 +192,7 @@ def _kinematic_toe(dz: float) -> float:
 
 def test_bump_steer_of_the_front_suspension_equals_an_independent_kinematic_solve():
     """The model's constraints (rods on the car body's interface points, the McPherson
-    point-on-axis, the hub) give the front wheel the bump steer of CAMRY.md's hard points:
+    point-on-axis, the hub) give the front wheel the bump steer of the hard points:
     the assembly found by the runtime's position Newton with the car body and the carrier's
     height pinned (a weight of 1e12 on their velocity coordinates) against _kinematic_toe,
     the carrier raised and lowered by 5 mm: the toe gradient (2.1 deg per 100 mm of travel,

@@ -18,7 +18,8 @@ from modeler.flex.report import buckens_residual, elastic_frequencies_hz  # noqa
 from modeler.flex.sid import validate  # noqa: E402
 from modeler.flex.sid_io import load_sid  # noqa: E402
 
-# CAMRY.md hard points (left side; right side mirrors y), written out independently here.
+# The vehicle's hard points (left side; right side mirrors y; models/camry2012/README.md),
+# written out independently here.
 CAMRY_POINTS = {
     "dome_fl": (1.412, 0.594, 0.766), "lower_rod1_fl": (1.684, 0.400, 0.237),
     "lower_rod2_fl": (1.370, 0.428, 0.171), "tie_rod_fl": (1.213, 0.255, 0.247),

@@ -239,7 +239,7 @@ def test_driver_tuning_region_passes_the_dlc():
 
 
 def test_anti_roll_bars_follow_the_roll_and_reduce_it_on_the_dlc():
-    """--model-arg anti_roll_bars=true (CAMRY.md's optional bars, off by default): the DLC
+    """--model-arg anti_roll_bars=true (the optional bars, off by default): the DLC
     still passes. At the instant of the largest roll phi (right side down positive) each
     axle's travel difference delta is about -t phi: the body rolls on the suspension
     (delta / t) and on the tires' vertical compliance, whose share of the roll, with tire

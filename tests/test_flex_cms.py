@@ -114,7 +114,7 @@ def test_sid_rigid_mass_properties(mode: str) -> None:
 
 def test_higher_order_terms_match_point_mass_sums() -> None:
     """Index conventions of J1, Cr1, Gr, Ge, Oe0, Oe1: compare with direct sums over the
-    lumped nodal masses of the DESIGN §4 terms (lumped M: the SID is exact for it)."""
+    lumped nodal masses of the docs/sid-format.md terms (lumped M: the SID is exact for it)."""
     fe = beam(8, lumped=True, start=(0.2, 0.1, -0.3), direction=(1.0, 0.3, 0.2))
     sid = sid_from_fe(fe.M, fe.K, fe.nodes, mode="clamped", boundary_nodes=[1], n_inner=5,
                       keep_boundary=True, origin="fe")

@@ -264,8 +264,9 @@ def test_energy_never_increases(name, args):
 
 
 def test_linearised_velocity_constraint_gains_energy_as_documented():
-    """RuntimeOptions(velocity_constraint="linearised") keeps DESIGN's C dx term; its
-    constraint forces do work mu^T C dx = O(h^2) per step, so the pendulum gains energy."""
+    """RuntimeOptions(velocity_constraint="linearised") keeps the C dx term of
+    docs/method.md §4; its constraint forces do work mu^T C dx = O(h^2) per step, so the
+    pendulum gains energy."""
     built = build(load_model("pendulum"), "numpy")
     params = parameter_vector(built.meta)
     gains = {}
