@@ -22,7 +22,7 @@ from .unrolled import matvec_body, products_body, sweep_body, sweep_terms
 #: more (the first phase ~0.5 us slower instead), so they stay loops.
 WRITTEN_PRODUCTS: tuple[str, ...] = ("g",)
 
-#: Kernels the runtime calls, in the order of the modeler_model fields.
+#: Kernels the runtime calls, each the modeler_model field of its name (designated initialisers).
 RUNTIME_KERNELS: tuple[str, ...] = ("inputs", "dynamics", "dynamics_f", "constraints",
                                     "constraints_g",
                                     "constraints_jac_x", "outputs")
