@@ -20,7 +20,10 @@ from ..options import RuntimeOptions
 from ..reference import describe_rows, with_step_size
 from ..results import LOG_FIELDS, Result, log_arrays, logged_rows
 
-RUNTIME_VERSION = 7
+#: ABI of the C runtime this module declares: MODELER_ABI_VERSION in modeler_runtime.h.
+#: Rule: bump both whenever a struct below (Options, Status, Log) or the signature of a
+#: function called here changes, in the same commit.
+ABI_VERSION = 8
 _dp = ctypes.POINTER(ctypes.c_double)
 
 # status codes (modeler_runtime.h)
@@ -55,14 +58,54 @@ class Log(ctypes.Structure):
                                                ("t", "x", "z", "y", "lam", "pr", "vr")]
 
 
+class AbiMismatchError(RuntimeError):
+    """A loaded library was built from a C runtime other than the one this binding declares."""
+
+
+#: What to do about a mismatch (the library cache key hashes the runtime sources, so a
+#: mismatch means a library built elsewhere or structs changed on one side only).
+_FIX = ("rebuild the library: delete it or clear the kernel cache (MODELER_CACHE) and build "
+        "again; if it was just built, modeler_runtime.h and the ctypes declarations in "
+        "modeler/runtime/c/binding.py disagree: change both and bump the ABI version")
+
+
+def abi_structs() -> list[tuple[str, type]]:
+    """The C structs passed through ctypes with their declarations here, in the order of
+    MODELER_SIZEOF_* (modeler_runtime.h); looked up at call time."""
+    return [("modeler_options", Options), ("modeler_status", Status), ("modeler_log", Log)]
+
+
+def check_abi(lib: ctypes.CDLL, path) -> None:
+    """Raise :class:`AbiMismatchError` unless ``lib`` has this binding's ABI version and
+    the size of every struct of :func:`abi_structs` that its ctypes declaration has."""
+    try:
+        version, sizeof = lib.modeler_abi_version, lib.modeler_sizeof
+    except AttributeError:
+        raise AbiMismatchError(f"{path}: no modeler_abi_version/modeler_sizeof, built from an "
+                               f"older C runtime than this binding's (ABI version "
+                               f"{ABI_VERSION}); {_FIX}") from None
+    version.restype, version.argtypes = ctypes.c_int, []
+    sizeof.restype, sizeof.argtypes = ctypes.c_size_t, [ctypes.c_int]
+    found = version()
+    if found != ABI_VERSION:
+        raise AbiMismatchError(f"{path}: C runtime ABI version {found}, the binding expects "
+                               f"{ABI_VERSION}; {_FIX}")
+    for which, (name, struct) in enumerate(abi_structs()):
+        size, declared = sizeof(which), ctypes.sizeof(struct)
+        if size != declared:
+            raise AbiMismatchError(f"{path}: struct {name}: {size} bytes in the library, "
+                                   f"{declared} bytes in the ctypes declaration "
+                                   f"{struct.__name__} (ABI version {found} on both sides); "
+                                   f"{_FIX}")
+
+
 class CModel:
     """A loaded model library: ``lib<model>_<key>.so`` with ``<model>_model()``."""
 
     def __init__(self, path: Path, meta: dict):
         self.path, self.meta = Path(path), meta
         self.lib = ctypes.CDLL(str(self.path))
-        if self.lib.modeler_runtime_version() != RUNTIME_VERSION:
-            raise RuntimeError(f"{path}: C runtime version mismatch")
+        check_abi(self.lib, self.path)
         getter = getattr(self.lib, f"{meta['model']}_model")
         getter.restype = ctypes.c_void_p
         self.model = ctypes.c_void_p(getter())

@@ -12,12 +12,16 @@
 
 #include "modeler_linalg.h"
 
-#define MODELER_RUNTIME_VERSION 7  /* 2: options.profile, status.timing; 3: projection_newton,
-                                      velocity_iterations; 4: constraints_g kernel; 5: written-out
-                                      loops in the plan; 6: velocity corrections with W = M
-                                      always; 7: refactor_every, model.omega */
+int modeler_abi_version(void) { return MODELER_ABI_VERSION; }
 
-int modeler_runtime_version(void) { return MODELER_RUNTIME_VERSION; }
+size_t modeler_sizeof(int which) {
+    switch (which) {
+    case MODELER_SIZEOF_OPTIONS: return sizeof(modeler_options);
+    case MODELER_SIZEOF_STATUS: return sizeof(modeler_status);
+    case MODELER_SIZEOF_LOG: return sizeof(modeler_log);
+    default: return 0;
+    }
+}
 
 /* ------------------------------------------------------------------ small helpers */
 

@@ -39,6 +39,11 @@
 extern "C" {
 #endif
 
+/* Version of the interface the Python binding declares in ctypes: modeler_options,
+ * modeler_status, modeler_log and the signatures it calls. Rule: bump it, and ABI_VERSION
+ * in modeler/runtime/c/binding.py, whenever one of those structs or signatures changes. */
+#define MODELER_ABI_VERSION 8
+
 #ifndef MODELER_KERNEL_ABI
 /* Same definition as in every generated <model>_kernels.h (whichever comes first). */
 #define MODELER_KERNEL_ABI 1
@@ -313,8 +318,20 @@ int modeler_simulate(const modeler_model* m, const modeler_options* opt, const d
                      const double* x0, const double* z0, modeler_log* log, double* diag,
                      modeler_status* st);
 
-/* Runtime version, for the Python binding's sanity check. */
-int modeler_runtime_version(void);
+/* MODELER_ABI_VERSION of the compiled runtime, checked by the binding after loading. */
+int modeler_abi_version(void);
+
+/* The structs modeler_sizeof measures, in the order of the binding's abi_structs(). */
+enum {
+    MODELER_SIZEOF_OPTIONS = 0,   /* modeler_options */
+    MODELER_SIZEOF_STATUS,        /* modeler_status */
+    MODELER_SIZEOF_LOG,           /* modeler_log */
+    MODELER_N_SIZEOF
+};
+
+/* sizeof the struct `which` (MODELER_SIZEOF_*), 0 for any other value: the binding
+ * compares each with its ctypes declaration. */
+size_t modeler_sizeof(int which);
 
 #ifdef __cplusplus
 }
