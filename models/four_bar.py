@@ -5,6 +5,7 @@ stays on the rocker's pin axis (a point-on-axis constraint), which closes the lo
 the redundant equations of an all-revolute planar loop in 3-D.
 """
 from modeler.model import Model, box_inertia
+from modeler.model.geometry import norm
 
 
 def model() -> Model:
@@ -17,14 +18,14 @@ def model() -> Model:
     D = np.array([d, 0.0, 0.0])
     # coupler end B: |B - A| = b, |B - D| = c, upper solution
     dx = D - A
-    L = np.linalg.norm(dx)
+    L = norm(dx)                       # plain float arithmetic: the same bits on any CPU
     along = (b * b - c * c + L * L) / (2 * L)
     perp = np.sqrt(b * b - along * along)
     n = np.array([dx[2], 0.0, -dx[0]]) / L
     B = A + along * dx / L - perp * n
     bodies = {}
     for name, p0, p1 in (("crank", np.zeros(3), A), ("coupler", A, B), ("rocker", D, B)):
-        length = np.linalg.norm(p1 - p0)
+        length = norm(p1 - p0)
         axis = (p1 - p0) / length
         yaxis = np.array([0.0, 1.0, 0.0])
         rot = np.column_stack([axis, yaxis, np.cross(axis, yaxis)])

@@ -11,6 +11,7 @@ input ``road`` (a 3 cm bump at 0.5 s).
 import numpy as np
 
 from modeler.model import Model, box_inertia
+from modeler.model.geometry import norm
 from modeler.signals import smooth_step
 
 # CAMRY.md front-left hard points [m] (x forward, y left, z up)
@@ -45,7 +46,7 @@ def model(sprung_mass: float = 350.0, bump: float = 0.03) -> Model:
     axis = np.subtract(STRUT_TOP, STRUT_LOWER)
     m.mcpherson("strut_guide", dome, strut_lower, axis=axis)
     # strut spring: preload carries the sprung weight in the design pose (strut ~ vertical)
-    cos_strut = axis[2] / np.linalg.norm(axis)
+    cos_strut = axis[2] / norm(axis)
     m.spring_damper("strut", dome, strut_lower, stiffness=25e3, damping=2.2e3,
                     preload=-sprung_mass * G / cos_strut)
     # tire: vertical spring 230 kN/m (CAMRY.md); the road point sits above the wheel centre

@@ -11,7 +11,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from .geometry import as_vector, quaternion_from_rotation, rotation_from_quaternion
+from .geometry import as_vector, matmul, norm, quaternion_from_rotation, rotation_from_quaternion
 from .parameters import Value
 
 
@@ -43,11 +43,11 @@ class Marker:
 
     def world_position(self) -> np.ndarray:
         """r_W_P at the design pose [m] (without driven displacement)."""
-        return self.body.position + self.body.rotation @ self.position
+        return self.body.position + matmul(self.body.rotation, self.position)
 
     def world_rotation(self) -> np.ndarray:
         """A_WP at the design pose."""
-        return self.body.rotation @ self.rotation
+        return matmul(self.body.rotation, self.rotation)
 
     def __repr__(self) -> str:
         return f"Marker({self.path!r}, position={self.position.tolist()})"
@@ -80,8 +80,8 @@ class Body:
     def marker_at(self, name: str, point, axes=None, displacement=None) -> Marker:
         """Add a marker at the world ``point`` [m] of the design pose; ``axes`` is A_WP."""
         point = np.asarray(point, dtype=float)
-        local = self.rotation.T @ (point - self.position)
-        rot = None if axes is None else self.rotation.T @ np.asarray(axes, dtype=float)
+        local = matmul(self.rotation.T, point - self.position)
+        rot = None if axes is None else matmul(self.rotation.T, axes)
         return self.marker(name, local, rot, displacement)
 
 
@@ -131,7 +131,7 @@ class RigidBody(Body):
         if orientation is None:
             return np.eye(3)
         arr = np.asarray(orientation, dtype=float)
-        if arr.shape == (4,) and np.linalg.norm(arr) > 0:
+        if arr.shape == (4,) and norm(arr) > 0:
             return rotation_from_quaternion(arr)
         if arr.shape == (3, 3):
             return arr
@@ -187,7 +187,7 @@ class FlexibleBody(RigidBody):
 
     @property
     def cog_world(self) -> np.ndarray:
-        return self.position + self.rotation @ self.sid.cog
+        return self.position + matmul(self.rotation, self.sid.cog)
 
     def node_marker_at(self, name: str, node_id: int) -> Marker:
         """A marker exactly at interface node ``node_id``."""

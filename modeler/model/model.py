@@ -9,7 +9,7 @@ import numpy as np
 from . import elements as el
 from .bodies import Body, FlexibleBody, Ground, Marker, RigidBody
 from .errors import ModelError, Problem
-from .geometry import as_vector, frame_with_z, is_rotation
+from .geometry import as_vector, frame_with_z, is_rotation, matmul, norm
 from .parameters import Controller, Input, Output, Parameter, Value
 
 STEP_PARAMETER = "runtime.h"   # set by the runtime to the step size [s]
@@ -455,7 +455,7 @@ def _placeholder_sid(name: str):
 
 def _design_distance(P, Q) -> float:
     try:
-        return float(np.linalg.norm(P.world_position() - Q.world_position()))
+        return norm(P.world_position() - Q.world_position())
     except AttributeError:
         return float("nan")  # unresolved string reference: reported by validate
 
@@ -471,8 +471,8 @@ def _as_signal(value):
 def joint_frames(elem: el.JointConstraint, P: Marker, Q: Marker) -> None:
     """Fix the joint frame of ``elem`` in both bodies from its world axis (design pose)."""
     frame_W = frame_with_z(elem.axis_W)
-    elem.frame_P = P.body.rotation.T @ frame_W
-    elem.frame_Q = Q.body.rotation.T @ frame_W
+    elem.frame_P = matmul(P.body.rotation.T, frame_W)
+    elem.frame_Q = matmul(Q.body.rotation.T, frame_W)
 
 
 __all__ = ["Model", "ModelError", "Problem", "joint_frames"]

@@ -7,7 +7,7 @@ import numpy as np
 
 from . import elements as el
 from .errors import Problem
-from .geometry import is_rotation
+from .geometry import dot, is_rotation, matmul, norm
 
 _NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 _MIN_LENGTH = 1e-9  # [m] below this a rod or axis counts as zero-length
@@ -117,24 +117,24 @@ def _geometry_problems(model, elem) -> list[Problem]:
                                "expected markers at distinct points or a positive length"))
     if isinstance(elem, (el.SpringDamper, el.ForceLaw)):
         P, Q = elem.markers
-        if np.linalg.norm(P.world_position() - Q.world_position()) <= _MIN_LENGTH:
+        if norm(P.world_position() - Q.world_position()) <= _MIN_LENGTH:
             out.append(Problem(elem.name, "Q", "markers coincide in the design pose; the line "
                                "of action of a point-to-point element is undefined"))
     if isinstance(elem, (el.PointOnAxis, el.JointConstraint)):
         axis = getattr(elem, "axis_W", None)
-        if axis is None or not np.linalg.norm(axis) > _MIN_LENGTH:
+        if axis is None or not norm(axis) > _MIN_LENGTH:
             out.append(Problem(elem.name, "axis", f"expected a non-zero 3-vector, got {axis!r}"))
         elif isinstance(elem, el.PointOnAxis):
             Q = elem.markers[1]
-            elem.axis_B = Q.body.rotation.T @ (axis / np.linalg.norm(axis))
+            elem.axis_B = matmul(Q.body.rotation.T, axis / norm(axis))
         else:
             joint_frames(elem, *elem.markers)
     if isinstance(elem, el.Bushing):
         if not is_rotation(elem.axes_W, 1e-6):
             out.append(Problem(elem.name, "axes", "expected a rotation matrix"))
         else:
-            elem.frame_P = elem.markers[0].body.rotation.T @ elem.axes_W
-            elem.frame_Q = elem.markers[1].body.rotation.T @ elem.axes_W
+            elem.frame_P = matmul(elem.markers[0].body.rotation.T, elem.axes_W)
+            elem.frame_Q = matmul(elem.markers[1].body.rotation.T, elem.axes_W)
     if isinstance(elem, el.AntiRollBar):
         out += _bar_problems(elem)
     if isinstance(elem, el.ForceLaw) and not callable(elem.law):
@@ -158,15 +158,15 @@ _BAR_FIELDS = ("left.P", "left.Q", "right.P", "right.Q")
 def _bar_problems(elem: el.AntiRollBar) -> list[Problem]:
     """An anti-roll bar's travel axis in its Q bodies and its design offset s_L0 - s_R0."""
     axis = np.asarray(elem.axis_W, dtype=float)
-    if axis.shape != (3,) or not np.all(np.isfinite(axis)) or not np.linalg.norm(axis) > _MIN_LENGTH:
+    if axis.shape != (3,) or not np.all(np.isfinite(axis)) or not norm(axis) > _MIN_LENGTH:
         return [Problem(elem.name, "axis", f"expected a non-zero 3-vector, got {elem.axis_W!r}")]
     out = []
     for side, (P, Q) in (("left", elem.markers[0:2]), ("right", elem.markers[2:4])):
         if P.body is Q.body:
             out.append(Problem(elem.name, f"{side}.Q", f"connects body {P.body.name!r} to itself"))
-    n = axis / np.linalg.norm(axis)
+    n = axis / norm(axis)
     P_L, Q_L, P_R, Q_R = elem.markers
-    elem.axis_B = tuple(Q.body.rotation.T @ n for Q in (Q_L, Q_R))
-    travel = [float(n @ (P.world_position() - Q.world_position())) for P, Q in ((P_L, Q_L), (P_R, Q_R))]
+    elem.axis_B = tuple(matmul(Q.body.rotation.T, n) for Q in (Q_L, Q_R))
+    travel = [dot(n, P.world_position() - Q.world_position()) for P, Q in ((P_L, Q_L), (P_R, Q_R))]
     elem.offset0 = travel[0] - travel[1]
     return out

@@ -16,7 +16,7 @@ import casadi as ca
 import numpy as np
 
 from ..model import elements as el
-from ..model.geometry import frame_with_z
+from ..model.geometry import frame_with_z, matmul
 from .quaternion import as_sx_vector, skew
 
 
@@ -34,7 +34,7 @@ def _dm(a):
 
 def _frame(Q, marker, frame_B):
     """World axes of a frame given in the marker's body (A_BF): A_WP A_BP^T A_BF."""
-    return _R(Q) @ _dm(marker.rotation.T @ frame_B)
+    return _R(Q) @ _dm(matmul(marker.rotation.T, frame_B))
 
 
 def _body_rotation(Q, marker):

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from ..model.geometry import norm
 from .quaternion import skew
 
 
@@ -43,7 +44,7 @@ class CleanSID:
 
     def __init__(self, sid):
         self._sid = sid
-        size = max([1.0] + [float(np.linalg.norm(n.origin0)) for n in sid.nodes])
+        size = max([1.0] + [norm(n.origin0) for n in sid.nodes])
         self._scales = {"mass": np.sqrt(sid.m), "moment": np.sqrt(sid.m) * size}
 
     def __getattr__(self, name):
