@@ -36,6 +36,12 @@ Mode = Literal["free", "clamped"]
 BoundaryDofs = Literal["all", "translations"]
 RIGID_TOL = 1e-10      # eigenvalue λ counts as rigid-body when λ <= RIGID_TOL * max λ
 _ROUNDOFF = 1e-8       # allowed deviation of Vᵀ M V from I and of Vᵀ K V from diagonal
+# Canonical mode shapes (canonical_modes): eigenvalues closer than CLUSTER_TOL (relative) span
+# one eigenspace, and magnitudes closer than TIE_TOL (relative) count as equal.  Both sit far
+# above the eigensolver's round-off (~1e-9 relative in λ for the beams here) and far below
+# any physical splitting, so the decisions are the same on every machine.
+CLUSTER_TOL = 1e-6
+TIE_TOL = 1e-6
 
 
 class CMSError(ValueError):
@@ -59,7 +65,7 @@ def lowest_modes(K: sparse.spmatrix, M: sparse.spmatrix, k: int) -> tuple[np.nda
         lam, X = _arpack(K, M, k)
     order = np.argsort(lam)
     lam, X = lam[order], X[:, order]
-    return lam, fix_signs(X / np.sqrt(np.einsum("ij,ij->j", X, M @ X)))
+    return lam, canonical_modes(X / np.sqrt(np.einsum("ij,ij->j", X, M @ X)), lam, M)
 
 
 def _arpack(K: sparse.spmatrix, M: sparse.spmatrix, k: int) -> tuple[np.ndarray, np.ndarray]:
@@ -69,9 +75,54 @@ def _arpack(K: sparse.spmatrix, M: sparse.spmatrix, k: int) -> tuple[np.ndarray,
 
 
 def fix_signs(V: np.ndarray) -> np.ndarray:
-    """Flip columns so that each one's largest-magnitude entry is positive (reproducible SIDs)."""
-    idx = np.argmax(np.abs(V), axis=0)
+    """Flip columns so that each one's largest-magnitude entry is positive (reproducible SIDs);
+    among entries equal in magnitude to TIE_TOL (mirror nodes of a symmetric structure) the
+    first one counts, so round-off cannot choose."""
+    a = np.abs(V)
+    idx = np.argmax(a >= (1 - TIE_TOL) * a.max(axis=0), axis=0)
     return V * np.where(V[idx, np.arange(V.shape[1])] < 0, -1.0, 1.0)
+
+
+def eigen_clusters(lam: np.ndarray, tol: float = CLUSTER_TOL) -> list[slice]:
+    """Runs of ascending eigenvalues ``lam`` whose neighbours differ by at most ``tol``
+    relative (numerically one eigenspace: a degenerate pair of a symmetric section)."""
+    cuts = [0] + [i + 1 for i in range(len(lam) - 1)
+                  if lam[i + 1] - lam[i] > tol * max(abs(lam[i]), abs(lam[i + 1]))] + [len(lam)]
+    return [slice(a, b) for a, b in zip(cuts[:-1], cuts[1:])]
+
+
+def canonical_modes(V: np.ndarray, lam: np.ndarray, M) -> np.ndarray:
+    """The M-orthonormal eigenvectors V (n, k) of ascending eigenvalues ``lam`` in a basis
+    fixed by the eigenspaces alone, not by the solver's round-off.
+
+    Within an eigenspace (:func:`eigen_clusters`) any orthonormal basis is an eigenbasis, and
+    a solver returns whichever its round-off picks (the y and z bending modes of a square
+    beam, mixed at random).  Here each cluster's basis becomes the unique M-orthonormal basis
+    of its span whose pivot rows form an upper triangular matrix with a positive diagonal;
+    the pivots are taken greedily, each the row of largest norm after removing the earlier
+    pivots' directions (first in row order among TIE_TOL ties).  A single mode: its largest
+    entry positive (:func:`fix_signs`).  The result differs between machines only by the
+    eigensolver's round-off in the eigenspaces themselves.
+    """
+    V = np.array(V, dtype=float)
+    for sl in eigen_clusters(lam):
+        X = V[:, sl]
+        k = X.shape[1]
+        if k == 1:
+            V[:, sl] = fix_signs(X)
+            continue
+        basis = np.zeros((0, k))
+        pivots = []
+        for _ in range(k):
+            R = X - (X @ basis.T) @ basis
+            r = np.sqrt(np.einsum("ij,ij->i", R, R))
+            i = int(np.flatnonzero(r >= (1 - TIE_TOL) * r.max())[0])
+            pivots.append(i)
+            basis = np.vstack([basis, R[i] / r[i]])
+        Y = np.linalg.solve(X[pivots].T, X.T).T                  # same span, Y[pivots] = I
+        L = np.linalg.cholesky(Y.T @ (M @ Y))
+        V[:, sl] = np.linalg.solve(L, Y.T).T                     # Y L⁻ᵀ: pivots upper triangular
+    return V
 
 
 def boundary_dof_indices(nodes: NodeTable, boundary_nodes: Sequence[int],
@@ -232,7 +283,7 @@ def sid_from_fe(M: sparse.spmatrix, K: sparse.spmatrix, nodes: NodeTable, mode: 
         V = craig_bampton(fe, boundary, n_inner, keep_boundary)
     if mode == "free" or not keep_boundary:
         Me, Ke, order = _orthonormal_matrices(fe, V)
-        V = fix_signs(V[:, order])
+        V = canonical_modes(V[:, order], np.diag(Ke), fe.M)     # Ke stays: a cluster's λ agree
     else:
         Me, Ke = _reduced(fe, V)
     De = np.zeros_like(Me) if damping is None else modal_damping(Me, Ke, damping)
