@@ -40,7 +40,7 @@ import maneuvers as mv  # noqa: E402
 import vehicle_data as vd  # noqa: E402
 
 from modeler.model import Model  # noqa: E402
-from modeler.model.geometry import rotation_about  # noqa: E402
+from modeler.model.geometry import matmul, rotation_about  # noqa: E402
 from modeler.signals import clip, smooth_step  # noqa: E402
 
 CORNERS = ("fl", "fr", "rl", "rr")
@@ -104,8 +104,8 @@ def wheel_axes(corner: str, alignment: bool = True) -> np.ndarray:
     camber = np.radians(vd.FRONT_CAMBER_DEG if front else vd.REAR_CAMBER_DEG)
     toe = np.radians(vd.FRONT_TOE_DEG if front else vd.REAR_TOE_DEG)
     sign = 1.0 if corner[1] == "l" else -1.0
-    return rotation_about((0.0, 0.0, 1.0), -sign * toe) @ rotation_about((1.0, 0.0, 0.0),
-                                                                          -sign * camber)
+    return matmul(rotation_about((0.0, 0.0, 1.0), -sign * toe),
+                  rotation_about((1.0, 0.0, 0.0), -sign * camber))
 
 
 def road_height() -> float:
