@@ -13,6 +13,7 @@ sys.path.insert(0, str(CAMRY_DIR))
 import body_fe  # noqa: E402
 import reduce_body  # noqa: E402
 from modeler.flex import cli as flex_cli  # noqa: E402
+from modeler.flex.cms import lowest_modes  # noqa: E402
 from modeler.flex.fe_io import read_fe_model  # noqa: E402
 from modeler.flex.report import buckens_residual, elastic_frequencies_hz  # noqa: E402
 from modeler.flex.sid import validate  # noqa: E402
@@ -45,6 +46,23 @@ def fresh_sid(body):
 @pytest.fixture(scope="module")
 def committed_sid():
     return load_sid(body_fe.SID_FILE)
+
+
+@pytest.fixture(scope="module")
+def sid_roundoff(body) -> float:
+    """Bound on an SID reproduction's difference (relative to each field's scale) from round-off
+    alone: the eigensolver and the FE assembly are backward stable, so the computed modes are
+    exact for (K, M) perturbed by about eps |K| and eps |M|, which turns a mode by about
+    eps (|K| / |M|) / gap (gap: to the nearest other eigenvalue); SID fields are products of
+    two modes (x2), the static attachment solves and the FE assembly add as much again (x2 x2),
+    and a margin (x2): 16 eps (|K| / |M|) / min gap, 4.6e-9 here (BLAS kernels measured up to
+    1.5e-9; any modelling change is orders of magnitude above)."""
+    fe = body.fe
+    lam, _ = lowest_modes(fe.K, fe.M, 6 + body_fe.N_INNER + 1)
+    gap = float(np.min(np.diff(lam[5:])))               # elastic modes and the next one
+    bound = 16 * np.finfo(float).eps * abs(fe.K).max() / abs(fe.M).max() / gap
+    assert 1e-12 < bound < 1e-8
+    return bound
 
 
 def test_mass_and_cog_exact(body) -> None:
@@ -91,10 +109,10 @@ def test_first_torsion_and_bending_in_range(body) -> None:
     assert modes[0].kind == "torsion"                       # no local mode below it
 
 
-def test_committed_sid_equals_fresh_reduction(fresh_sid, committed_sid) -> None:
+def test_committed_sid_equals_fresh_reduction(fresh_sid, committed_sid, sid_roundoff) -> None:
     assert validate(committed_sid) == []
     diff = reduce_body.sid_difference(committed_sid, fresh_sid)
-    assert max(diff.values()) <= 1e-10, {k: v for k, v in diff.items() if v > 1e-10}
+    assert max(diff.values()) <= sid_roundoff, {k: v for k, v in diff.items() if v > sid_roundoff}
     assert committed_sid.name == "car_body" and committed_sid.metadata == fresh_sid.metadata
 
 
@@ -118,7 +136,8 @@ def test_sid_basis_and_frame(committed_sid, body) -> None:
     assert np.allclose(elastic_frequencies_hz(sid)[:10], fe_modes, rtol=1e-8)
 
 
-def test_fe_files_match_model_and_cli_reproduces_sid(body, committed_sid, tmp_path) -> None:
+def test_fe_files_match_model_and_cli_reproduces_sid(body, committed_sid, sid_roundoff,
+                                                     tmp_path) -> None:
     fe = read_fe_model(*(body_fe.FE_DIR / f for f in reduce_body.FE_FILES))
     assert np.array_equal(fe.nodes.ids, body.fe.nodes.ids)
     assert np.array_equal(fe.nodes.xyz, body.fe.nodes.xyz)
@@ -129,4 +148,4 @@ def test_fe_files_match_model_and_cli_reproduces_sid(body, committed_sid, tmp_pa
     argv = [str(CAMRY_DIR.parent.parent / a) if a.startswith("models/") else a for a in argv]
     assert flex_cli.main(argv) == 0
     diff = reduce_body.sid_difference(committed_sid, load_sid(out))
-    assert max(diff.values()) <= 1e-10
+    assert max(diff.values()) <= sid_roundoff
