@@ -11,7 +11,11 @@ import hashlib
 import importlib.util
 import inspect
 import os
+import sys
+import sysconfig
+from dataclasses import dataclass, field
 from pathlib import Path
+from types import ModuleType
 
 from . import resources
 from .model import Model
@@ -77,18 +81,124 @@ def _coerce(value: str, default, annotation):
     return value
 
 
-def load_model(ref: str, model_args: dict[str, str] | None = None) -> Model:
-    """Import the model file ``ref`` and call its ``model`` function with ``model_args``
-    (strings converted to the types of the function's defaults or annotations)."""
+#: Files read while a model file loads, while :func:`_reads` is active (None: not tracking).
+_READS: list[str] | None = None
+_HOOKED = False
+
+
+def _audit(event: str, args) -> None:
+    if _READS is not None and event == "open" and isinstance(args[0], (str, bytes, os.PathLike)):
+        mode = args[1] if len(args) > 1 and isinstance(args[1], str) else "r"
+        if "w" not in mode and "a" not in mode and "x" not in mode:
+            _READS.append(os.fsdecode(args[0]))
+
+
+class _reads:
+    """Collect the paths of files opened for reading in the block (audit hook: every
+    ``open`` of Python code, NumPy's included); nests."""
+
+    def __enter__(self) -> list[str]:
+        global _READS, _HOOKED
+        if not _HOOKED:
+            sys.addaudithook(_audit)   # (audit hooks cannot be removed: it stays idle)
+            _HOOKED = True
+        self._outer, _READS = _READS, []
+        return _READS
+
+    def __exit__(self, *exc) -> None:
+        global _READS
+        inner, _READS = _READS, self._outer
+        if _READS is not None:
+            _READS.extend(inner)
+
+
+def _foreign_roots() -> tuple[Path, ...]:
+    """Folders whose files are not the model's own: the interpreter, installed packages
+    (their versions are part of a cache key) and modeler itself (hashed as a whole)."""
+    roots = {sys.prefix, sys.base_prefix, sys.exec_prefix,
+             *(sysconfig.get_paths().get(k) for k in ("stdlib", "purelib", "platlib")),
+             str(Path(__file__).resolve().parent)}
+    return tuple(Path(r).resolve() for r in roots if r)
+
+
+def _own_files(paths, modules_before: set[str]) -> tuple[Path, ...]:
+    """The model's own files among ``paths`` read and modules imported since
+    ``modules_before``: source and data files outside :func:`_foreign_roots`."""
+    found = set()
+    for name in set(sys.modules) - modules_before:
+        f = getattr(sys.modules.get(name), "__file__", None)
+        if f:
+            found.add(f)
+    found.update(p for p in paths if not p.endswith(".pyc"))
+    roots = _foreign_roots()
+    own = set()
+    for f in found:
+        path = Path(f).resolve()
+        if path.is_file() and not any(path.is_relative_to(r) for r in roots):
+            own.add(path)
+    return tuple(sorted(own))
+
+
+@dataclass
+class ModelFile:
+    """An imported model file, before its ``model`` function runs.
+
+    path:   the model file (resolved).
+    module: the imported module (hooks: simulation_defaults, summarize, plot).
+    kwargs: the model arguments, converted to the function's types.
+    reads:  the model's own files read so far (the file, local modules, data).
+    """
+
+    path: Path
+    module: ModuleType
+    kwargs: dict
+    reads: tuple[Path, ...] = field(default=())
+
+    @property
+    def name(self) -> str:
+        """The model's reference name: the file's stem, or its folder for NAME/model.py."""
+        return self.path.parent.name if self.path.name == "model.py" else self.path.stem
+
+    def defaults(self) -> dict:
+        """The file's ``simulation_defaults(args)`` (t_end, static_start, jacobian,
+        parameters, runtime), or {} without that hook."""
+        fn = getattr(self.module, "simulation_defaults", None)
+        return dict(fn(self.kwargs)) if callable(fn) else {}
+
+    def model(self) -> Model:
+        """Call the file's ``model(**kwargs)``; the Model keeps this file as ``source``."""
+        before = set(sys.modules)
+        with _reads() as reads:
+            try:
+                model = self.module.model(**self.kwargs)
+            except (ValueError, TypeError) as exc:
+                raise ModelLoadError(f"{self.path.stem}: {exc}") from exc
+        if not isinstance(model, Model):
+            raise ModelLoadError(f"{self.path}: model() returned {type(model).__name__}, "
+                                 "expected Model")
+        self.reads = tuple(sorted(set(self.reads) | set(_own_files(reads, before))))
+        # optional hooks of the model file, used by the CLI: simulation_defaults(args) -> dict,
+        # summarize(result, args) -> dict, plot(result, args, out_dir) -> list of paths
+        model.source_module = self.module
+        model.source_args = dict(self.kwargs)
+        model.source = self
+        return model
+
+
+def load_model_file(ref: str, model_args: dict[str, str] | None = None) -> ModelFile:
+    """Import the model file ``ref`` and convert ``model_args`` (strings) to the types of
+    its ``model`` function's defaults or annotations; the function is not called yet."""
     path = find_model_file(ref)
     digest = hashlib.sha1(str(path).encode()).hexdigest()[:10]
     spec = importlib.util.spec_from_file_location(f"modeler_model_{path.stem}_{digest}", path)
     module = importlib.util.module_from_spec(spec)
-    try:
-        spec.loader.exec_module(module)
-    except Exception as exc:
-        raise ModelLoadError(f"{path}: could not import the model file: "
-                             f"{type(exc).__name__}: {exc}") from exc
+    before = set(sys.modules)
+    with _reads() as reads:
+        try:
+            spec.loader.exec_module(module)
+        except Exception as exc:
+            raise ModelLoadError(f"{path}: could not import the model file: "
+                                 f"{type(exc).__name__}: {exc}") from exc
     fn = getattr(module, "model", None)
     if not callable(fn):
         raise ModelLoadError(f"{path}: expected a function model(...) returning a Model")
@@ -103,14 +213,11 @@ def load_model(ref: str, model_args: dict[str, str] | None = None) -> Model:
             kwargs[key] = _coerce(raw, prm.default, prm.annotation)
         except ValueError as exc:
             raise ModelLoadError(f"--model-arg {key}={raw}: {exc}") from None
-    try:
-        model = fn(**kwargs)
-    except (ValueError, TypeError) as exc:
-        raise ModelLoadError(f"{path.stem}: {exc}") from exc
-    if not isinstance(model, Model):
-        raise ModelLoadError(f"{path}: model() returned {type(model).__name__}, expected Model")
-    # optional hooks of the model file, used by the CLI: simulation_defaults(args) -> dict,
-    # summarize(result, args) -> dict, plot(result, args, out_dir) -> list of paths
-    model.source_module = module
-    model.source_args = dict(kwargs)
-    return model
+    reads = tuple(sorted({path, *_own_files(reads, before)}))
+    return ModelFile(path, module, kwargs, reads)
+
+
+def load_model(ref: str, model_args: dict[str, str] | None = None) -> Model:
+    """Import the model file ``ref`` and call its ``model`` function with ``model_args``
+    (strings converted to the types of the function's defaults or annotations)."""
+    return load_model_file(ref, model_args).model()

@@ -1,50 +1,84 @@
-"""From a model to loaded kernels: derive, render, cache, load.
+"""From a model to loaded kernels and a run: defaults, artifact cache, derive, render, load.
 
-Generated sources are cached by a hash of their content under ``MODELER_CACHE``
-(default ``~/.cache/modeler``), so an unchanged model reuses its kernels; parameters are
-kernel inputs, so ``--set`` never invalidates the cache. The C backend also compiles the
-sources with the shared C runtime into a library cached beside them
-(:mod:`modeler.build`): a second build of an unchanged model does not recompile.
+:func:`build` looks a model loaded from a file up in the artifact cache
+(:mod:`modeler.build.artifacts`) *before* deriving anything: a hit loads the cached library
+(or NumPy module) and the kernel description and derives nothing; a miss derives, renders,
+compiles (reusing a library of identical generated sources) and writes the entry. A model
+built in code without a file has no key before derivation: its sources are rendered and
+their content hash finds the library. Parameters are kernel inputs, so a new value never
+invalidates the cache.
+
+:func:`plan_run` applies a model file's own defaults (``simulation_defaults``: t_end, static
+start, Jacobian, parameters such as the manoeuvre, runtime options) under the caller's
+choices, the same for the CLI and the Python API; :func:`run` does all of it in one call.
 """
 from __future__ import annotations
 
 import hashlib
 import logging
-import os
 import tempfile
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 
-from . import codegen
+from .build.artifacts import artifact_key, cache_root, lookup, store
 from .runtime import GeneratedNumpyKernels, RuntimeOptions, Result, simulate_reference
 from .runtime.results import log_arrays
-from .symbolic import Derivation, derive
 
 log = logging.getLogger(__name__)
 
-
-def cache_root() -> Path:
-    return Path(os.environ.get("MODELER_CACHE", Path.home() / ".cache" / "modeler"))
+__all__ = ["BuiltKernels", "RunPlan", "build", "cache_root", "plan_run", "run", "simulate"]
 
 
 @dataclass
 class BuiltKernels:
-    """Kernels of one model for one backend, ready to run."""
+    """Kernels of one model for one backend, ready to run.
 
-    derivation: Derivation
+    meta:       the kernel set's description (sizes, names, parameters, ...).
+    signatures: each kernel's argument sizes and output patterns.
+    cached:     the generated sources were already in the cache.
+    artifact_hit: found in the artifact cache: nothing was derived or rendered.
+    """
+
     backend: str
     directory: Path
+    meta: dict
+    signatures: dict
     cached: bool
     kernels: object = None
+    artifact_hit: bool = False
     compiled: bool = False       # C: this build ran the compiler
     compile_s: float = 0.0       # C: compiler wall time [s]
     library: Path | None = None  # C: the shared library
-    generate_s: float = 0.0      # derivation + rendering wall time [s]
+    generate_s: float = 0.0      # derivation + rendering wall time [s] (0 on a hit)
+    jacobian: str = "full"
+    entry: Path | None = None    # the artifact cache entry, if the model came from a file
+    _model: object = field(default=None, repr=False)
+    _source: object = field(default=None, repr=False)
+    _derivation: object = field(default=None, repr=False)
 
     @property
-    def meta(self) -> dict:
-        return self.derivation.kernel_set.meta
+    def derivation(self):
+        """The symbolic derivation (derived now if the build was a cache hit)."""
+        if self._derivation is None:
+            from .symbolic import derive
+
+            self._derivation = derive(self.model, self.jacobian)
+        return self._derivation
+
+    @property
+    def model(self):
+        """The :class:`~modeler.model.Model` (built from its file now on a cache hit)."""
+        if self._model is None:
+            self._model = self._source.model()
+        return self._model
+
+    def parameters(self, overrides: dict[str, float] | None = None):
+        """Parameter values in kernel order, ``overrides`` by name checked and applied
+        (:func:`modeler.model.parameters.parameter_vector`)."""
+        from .model.parameters import parameter_vector
+
+        return parameter_vector(self.meta, overrides)
 
 
 def source_digest(files: dict[str, str]) -> str:
@@ -71,41 +105,97 @@ def write_sources(files: dict[str, str], directory: Path) -> bool:
     return True
 
 
-def build(model, backend: str = "numpy", jacobian: str = "full",
-          cache: Path | None = None) -> BuiltKernels:
-    """Derive ``model``, render ``backend`` sources into the cache (``cache``, default
-    :func:`cache_root`) and load the kernels (for "c": compile them with the shared
-    runtime, or reuse the cached library)."""
-    if backend not in ("numpy", "c"):
-        raise ValueError(f"backend: expected 'numpy' or 'c', got {backend!r}")
-    start = time.perf_counter()
-    derivation = derive(model, jacobian)
-    files = codegen.render(derivation.kernel_set, backend)
-    generate_s = time.perf_counter() - start
-    directory = (cache or cache_root()) / f"{model.name}-{backend}-{source_digest(files)[:16]}"
-    wrote = write_sources(files, directory)
-    log.info("kernels of %s (%s): %s %s", model.name, backend,
-             "generated in" if wrote else "cached in", directory)
-    built = BuiltKernels(derivation, backend, directory, cached=not wrote, generate_s=generate_s)
-    if backend == "numpy":
-        module = codegen.load_numpy_kernels(directory / f"{model.name}_kernels.py")
-        built.kernels = GeneratedNumpyKernels(module)
+def _load(built: BuiltKernels, artifact: Path) -> BuiltKernels:
+    if built.backend == "numpy":
+        from .runtime.kernels import load_numpy_kernels
+
+        built.kernels = GeneratedNumpyKernels(load_numpy_kernels(artifact))
     else:
-        from .build import build_library
         from .runtime.c import CModel
 
-        lib = build_library(directory, model.name, files)
-        built.compiled, built.compile_s, built.library = lib.compiled, lib.seconds, lib.path
-        built.kernels = CModel(lib.path, derivation.kernel_set.meta)
+        built.library = artifact
+        built.kernels = CModel(artifact, built.meta)
     return built
 
 
-def simulate(built: BuiltKernels, params, options: RuntimeOptions, x0=None, z0=None) -> Result:
-    """Run ``built`` with its backend's runtime (NumPy reference or C).
+def _model_jacobian(model_or_source, jacobian: str | None) -> str:
+    if jacobian is not None:
+        return jacobian
+    source = getattr(model_or_source, "source", model_or_source)
+    defaults = source.defaults() if hasattr(source, "defaults") else {}
+    return defaults.get("jacobian", "full")
+
+
+def build(model, backend: str = "numpy", jacobian: str | None = None,
+          cache: Path | None = None) -> BuiltKernels:
+    """The kernels of ``model`` for ``backend`` ("numpy" or "c") with the step ``jacobian``
+    (None: the model file's default, else "full"), from the artifact cache when they are
+    there. ``model`` is a :class:`~modeler.model.Model` or a
+    :class:`~modeler.loader.ModelFile` (then a cache hit builds no model at all)."""
+    if backend not in ("numpy", "c"):
+        raise ValueError(f"backend: expected 'numpy' or 'c', got {backend!r}")
+    jacobian = _model_jacobian(model, jacobian)
+    root = Path(cache) if cache is not None else cache_root()
+    source = getattr(model, "source", None) if not hasattr(model, "defaults") else model
+    if source is not None:
+        key, parts = artifact_key(source, backend, jacobian)
+        entry, why = lookup(root, source.name, backend, key)
+        if entry is not None:
+            log.info("kernels of %s (%s) from the artifact cache: %s", source.name, backend,
+                     entry.path)
+            built = BuiltKernels(backend, entry.kernel_dir, entry.meta,
+                                 entry.manifest["signatures"], cached=True, artifact_hit=True,
+                                 jacobian=jacobian, entry=entry.path,
+                                 _model=None if source is model else model, _source=source)
+            return _load(built, entry.artifact)
+        log.info("artifact cache of %s (%s): %s", source.name, backend, why)
+    built = _derive_and_build(model if source is not model else source.model(), backend,
+                              jacobian, root)
+    if source is not None:
+        artifact = built.library if backend == "c" else built.directory / (
+            built.meta["model"] + "_kernels.py")
+        built.entry = store(root, source.name, backend, key, parts, source.reads, built.meta,
+                            built.signatures, built.directory, Path(artifact).name,
+                            built.generate_s).path
+        built._source = source
+    return built
+
+
+def _derive_and_build(model, backend: str, jacobian: str, root: Path) -> BuiltKernels:
+    from . import codegen
+    from .symbolic import derive
+
+    start = time.perf_counter()
+    derivation = derive(model, jacobian)
+    kernel_set = derivation.kernel_set
+    files = codegen.render(kernel_set, backend)
+    generate_s = time.perf_counter() - start
+    directory = root / f"{model.name}-{backend}-{source_digest(files)[:16]}"
+    wrote = write_sources(files, directory)
+    log.info("kernels of %s (%s): %s %s", model.name, backend,
+             "generated in" if wrote else "cached in", directory)
+    built = BuiltKernels(backend, directory, kernel_set.meta, kernel_set.signatures(),
+                         cached=not wrote, generate_s=generate_s, jacobian=jacobian,
+                         _model=model, _derivation=derivation)
+    if backend == "numpy":
+        return _load(built, directory / f"{model.name}_kernels.py")
+    from .build import build_library
+
+    lib = build_library(directory, model.name, files)
+    built.compiled, built.compile_s = lib.compiled, lib.seconds
+    return _load(built, lib.path)
+
+
+def simulate(built: BuiltKernels, params=None, options: RuntimeOptions | None = None,
+             x0=None, z0=None) -> Result:
+    """Run ``built`` with its backend's runtime (NumPy reference or C). ``params``: the
+    parameter vector (default: the defaults); ``options``: default RuntimeOptions().
 
     With ``options.static_start`` the C path finds the static equilibrium with the reference
     algorithm evaluating the compiled kernels, then starts the C runtime from it.
     """
+    params = built.parameters() if params is None else params
+    options = options or RuntimeOptions()
     if built.backend == "c":
         from .runtime.c import simulate_c
         from .runtime.c.kernels import CKernels
@@ -113,8 +203,7 @@ def simulate(built: BuiltKernels, params, options: RuntimeOptions, x0=None, z0=N
         if options.static_start and x0 is None:
             from .runtime.errors import SimulationError
             from .runtime.reference import ReferenceRuntime
-            rt = ReferenceRuntime(CKernels(built.kernels, built.derivation.kernel_set),
-                                  params, options)
+            rt = ReferenceRuntime(CKernels(built.kernels, built.signatures), params, options)
             try:
                 x0, z0 = rt.initial_state(0.0, None, z0)
             except SimulationError as exc:   # nothing simulated yet: an empty result
@@ -123,3 +212,61 @@ def simulate(built: BuiltKernels, params, options: RuntimeOptions, x0=None, z0=N
                 raise
         return simulate_c(built.kernels, params, options, x0, z0)
     return simulate_reference(built.kernels, params, options, x0, z0)
+
+
+@dataclass(frozen=True)
+class RunPlan:
+    """What one run uses once the model's defaults and the caller's choices are merged."""
+
+    jacobian: str
+    options: RuntimeOptions
+    parameters: dict[str, float]
+
+
+#: RuntimeOptions fields a model's simulation_defaults may set under "runtime"
+RUNTIME_FIELDS = tuple(f.name for f in fields(RuntimeOptions)
+                       if f.name not in ("h", "t_end", "static_start"))
+
+
+def plan_run(defaults: dict | None = None, *, h: float = 1e-3, t_end: float | None = None,
+             static_start: bool | None = None, jacobian: str | None = None,
+             parameters: dict[str, float] | None = None, model_name: str = "model",
+             **runtime) -> RunPlan:
+    """Merge a model file's ``simulation_defaults`` (``defaults``) with the caller's
+    choices: a choice given (not None) wins, else the model's default, else modeler's
+    (t_end 2 s, no static start, the full Jacobian, RuntimeOptions' defaults). ``runtime``:
+    RuntimeOptions fields. Raises ValueError naming a bad field or value."""
+    defaults = dict(defaults or {})
+    model_runtime = dict(defaults.get("runtime", {}))
+    for where, names in (("simulation_defaults runtime", model_runtime), ("runtime", runtime)):
+        unknown = sorted(set(names) - set(RUNTIME_FIELDS))
+        if unknown:
+            raise ValueError(f"model {model_name!r}: {where}: unknown RuntimeOptions "
+                             f"field(s) {', '.join(unknown)}; expected some of "
+                             f"{', '.join(sorted(RUNTIME_FIELDS))}")
+    chosen = {**model_runtime, **{k: v for k, v in runtime.items() if v is not None}}
+    options = RuntimeOptions(
+        h=h, t_end=t_end if t_end is not None else defaults.get("t_end", 2.0),
+        static_start=(static_start if static_start is not None
+                      else defaults.get("static_start", False)), **chosen)
+    options.check()
+    return RunPlan(jacobian or defaults.get("jacobian", "full"), options,
+                   {**defaults.get("parameters", {}), **(parameters or {})})
+
+
+def run(model: str, backend: str = "c", *, maneuver: str | None = None,
+        model_args: dict | None = None, cache: Path | None = None, **choices) -> Result:
+    """Load the model file or shipped model ``model``, build it (from the cache when it is
+    there) and simulate it with its own defaults under ``choices`` (the keywords of
+    :func:`plan_run`: h, t_end, static_start, jacobian, parameters, RuntimeOptions fields).
+    ``maneuver`` sets the model argument of that name. A failed run raises
+    :class:`~modeler.runtime.SimulationError` whose ``result`` holds what was computed."""
+    from .loader import load_model_file
+
+    args = {k: str(v) for k, v in (model_args or {}).items()}
+    if maneuver is not None:
+        args["maneuver"] = maneuver
+    source = load_model_file(model, args)
+    plan = plan_run(source.defaults(), model_name=source.name, **choices)
+    built = build(source, backend, plan.jacobian, cache)
+    return simulate(built, built.parameters(plan.parameters), plan.options)

@@ -89,7 +89,7 @@ def test_generate_writes_loadable_numpy_kernels(tmp_path, capsys):
     written = capsys.readouterr().out.split()
     path = tmp_path / "pendulum_kernels.py"
     assert str(path) in written and path.is_file()
-    from modeler.codegen import load_numpy_kernels
+    from modeler.runtime.kernels import load_numpy_kernels
     module = load_numpy_kernels(path)
     assert module.META["n_x"] == 7 and module.META["n_g"] == 5
 
@@ -131,8 +131,10 @@ def test_set_changes_result_without_regeneration(tmp_path, monkeypatch):
     assert code == 0
     s1, s2 = json.loads(sum1.read_text()), json.loads(sum2.read_text())
     assert s1["kernels_cached"] is False and s2["kernels_cached"] is True
+    assert s1["artifact_cached"] is False and s2["artifact_cached"] is True
     assert s1["kernel_dir"] == s2["kernel_dir"]
-    assert len(list((tmp_path / "cache").iterdir())) == 1
+    assert sorted(p.name for p in (tmp_path / "cache").iterdir()) == \
+        sorted(["artifacts", Path(s1["kernel_dir"]).name])
     assert s2["parameters_set"] == {"link.Iyy": 0.3, "gravity.z": -5.0}
     (_, a), (_, b) = read_csv(out1), read_csv(out2)
     assert np.max(np.abs(a[-1, 1:] - b[-1, 1:])) > 1e-2        # slower fall: it changed

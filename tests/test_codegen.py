@@ -13,7 +13,8 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from modeler.codegen import CodegenError, check, generate, load_numpy_kernels, render
+from modeler.codegen import CodegenError, check, generate, render
+from modeler.runtime.kernels import load_numpy_kernels
 from modeler.codegen.backends import c as c_backend
 from modeler.codegen.backends import numpy as numpy_backend
 from modeler.build import CompileError, compile_shared

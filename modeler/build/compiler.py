@@ -137,14 +137,28 @@ def runtime_sources() -> dict[str, str]:
     return resources.runtime_sources()
 
 
+def all_flags() -> tuple[str, ...]:
+    """Every flag set a build uses (default, large, cold and runtime sources), in one tuple."""
+    return (cflags() + ("--large",) + cflags(LARGE_SOURCE_BYTES + 1) + ("--cold",)
+            + cflags(cold=True) + ("--runtime",) + runtime_cflags())
+
+
+def toolchain_identity(cc: str | None = None, flags: tuple[str, ...] | None = None) -> str:
+    """What besides the sources decides the library's bytes: the compiler's ``--version``,
+    the flags and, with -march=native, the CPU model."""
+    cc, flags = cc or compiler(), flags if flags is not None else all_flags()
+    ident = compiler_identity(cc) + "\0" + "\0".join(flags)
+    if any("native" in f for f in flags):
+        ident += "\0" + _cpu()
+    return ident
+
+
 def build_key(files: dict[str, str], cc: str, flags: tuple[str, ...]) -> str:
     h = hashlib.sha256()
     for group in (files, runtime_sources()):
         for name in sorted(group):
             h.update(name.encode() + b"\0" + group[name].encode() + b"\0")
-    h.update(compiler_identity(cc).encode() + b"\0" + "\0".join(flags).encode())
-    if any("native" in f for f in flags):
-        h.update(_cpu().encode())
+    h.update(toolchain_identity(cc, flags).encode())
     return h.hexdigest()
 
 
@@ -189,8 +203,7 @@ def _run_all(commands: list[list[str]]) -> None:
 def build_library(directory: Path, model_name: str, files: dict[str, str]) -> Library:
     """The shared library of ``model_name`` whose generated ``files`` are in ``directory``."""
     cc, flags, rt_flags = compiler(), cflags(), runtime_cflags()
-    key = build_key(files, cc, flags + ("--large",) + cflags(LARGE_SOURCE_BYTES + 1)
-                    + ("--cold",) + cflags(cold=True) + ("--runtime",) + rt_flags)
+    key = build_key(files, cc, all_flags())
     lib = Path(directory) / f"lib{model_name}_{key[:16]}.so"
     if lib.is_file():
         log.info("C library of %s cached: %s", model_name, lib)

@@ -5,8 +5,8 @@ import argparse
 import sys
 from contextlib import contextmanager
 
-from ..loader import ModelLoadError, load_model, parse_model_args
-from ..model import ModelError
+from ..loader import ModelLoadError, load_model, load_model_file, parse_model_args
+from ..model.errors import ModelError
 
 
 def add_model_arguments(p: argparse.ArgumentParser) -> None:
@@ -50,6 +50,11 @@ def model_defaults(model) -> dict:
 
 def load(args):
     return load_model(args.model, parse_model_args(args.model_arg))
+
+
+def load_source(args):
+    """The model file of ``args`` imported, its model not built yet (a cache hit needs none)."""
+    return load_model_file(args.model, parse_model_args(args.model_arg))
 
 
 @contextmanager

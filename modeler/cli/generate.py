@@ -5,8 +5,6 @@ import re
 import sys
 from pathlib import Path
 
-from .. import codegen
-from ..symbolic import derive
 from .common import add_model_arguments, load, model_defaults, reported_errors
 
 BACKEND_CHOICES = ("numpy", "c")
@@ -77,6 +75,9 @@ def toolchain_note(golden_dir: Path) -> str | None:
 
 
 def run(args) -> int:
+    from .. import codegen
+    from ..symbolic import derive
+
     with reported_errors():
         model = load(args)
         jacobian = args.jacobian or model_defaults(model).get("jacobian", "full")

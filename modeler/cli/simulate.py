@@ -3,15 +3,10 @@ from __future__ import annotations
 
 import argparse
 import sys
-from dataclasses import fields
 from pathlib import Path
 
-from ..build import CompileError
-from ..pipeline import build, simulate
-from ..runtime import RuntimeOptions, SimulationError
-from ..symbolic import parameter_vector
-from .common import (UserError, add_model_arguments, add_set_argument, load, model_defaults,
-                     parse_sets, reported_errors)
+from .common import (UserError, add_model_arguments, add_set_argument, load_source, parse_sets,
+                     reported_errors)
 
 
 def add_parser(sub) -> None:
@@ -81,47 +76,35 @@ RUNTIME_FLAGS = ("projection_weight", "projection", "projection_iterations",
                  "projection_fail_tol", "log_every")
 
 
-def runtime_options(model, model_runtime: dict, args) -> dict:
-    """RuntimeOptions fields from the model's simulation_defaults()["runtime"], overridden
-    by the flags given on the command line."""
-    known = {f.name for f in fields(RuntimeOptions)} - {"h", "t_end", "static_start"}
-    unknown = sorted(set(model_runtime) - known)
-    if unknown:
-        raise UserError(f"model {model.name!r}: simulation_defaults runtime: unknown "
-                        f"RuntimeOptions field(s) {', '.join(unknown)}; expected some of "
-                        f"{', '.join(sorted(known))}")
-    return {**model_runtime,
-            **{k: v for k in RUNTIME_FLAGS if (v := getattr(args, k)) is not None}}
-
-
 def run(args) -> int:
+    # imported here: ``modeler --help`` and the other commands need none of it
+    from ..build import CompileError
+    from ..pipeline import build, plan_run, simulate
+    from ..runtime import SimulationError
+
     with reported_errors():
         if args.maneuver is not None:
             args.model_arg = list(args.model_arg) + [f"maneuver={args.maneuver}"]
-        model = load(args)
-        hooks = getattr(model, "source_module", None)
-        defaults = model_defaults(model)
-        overrides = {**defaults.get("parameters", {}), **parse_sets(args.set)}
-        t_end = args.t_end if args.t_end is not None else defaults.get("t_end", 2.0)
-        static = (args.static_start if args.static_start is not None
-                  else defaults.get("static_start", False))
-        jacobian = args.jacobian or defaults.get("jacobian", "full")
-        runtime = runtime_options(model, defaults.get("runtime", {}), args)
-        options = RuntimeOptions(h=args.h, t_end=t_end, static_start=static, **runtime)
+        source = load_source(args)
+        hooks = source.module
         try:
-            options.check()
+            plan = plan_run(source.defaults(), h=args.h, t_end=args.t_end,
+                            static_start=args.static_start, jacobian=args.jacobian,
+                            parameters=parse_sets(args.set), model_name=source.name,
+                            **{k: getattr(args, k) for k in RUNTIME_FLAGS})
         except ValueError as exc:
             raise UserError(str(exc)) from None
         try:
-            built = build(model, args.backend, jacobian)
+            built = build(source, args.backend, plan.jacobian)
         except CompileError as exc:
             raise UserError(str(exc)) from None
-        params = parameter_vector(built.meta, overrides)
-        problems = [f"--set {p.name}={v}: {msg}" for p in model.parameters.values()
-                    for v in [overrides.get(p.name, p.default)] if (msg := p.check(v))]
-        if problems:
-            raise UserError("; ".join(problems))
-    out = args.out or Path("results") / model.name / "results.csv"
+        try:
+            params = built.parameters(plan.parameters)
+        except ValueError as exc:
+            raise UserError(str(exc).replace("parameter(s)", "--set", 1)) from None
+    name = built.meta["model"]
+    options, overrides = plan.options, plan.parameters
+    out = args.out or Path("results") / name / "results.csv"
     summary_path = args.summary_json or out.with_name("summary.json")
     status = 0
     try:
@@ -131,25 +114,26 @@ def run(args) -> int:
         print(f"modeler: {exc}", file=sys.stderr)
         status = 1
     result.extra.update({"h": args.h, "kernels_cached": built.cached,
-                         "kernel_dir": str(built.directory), "jacobian": jacobian,
+                         "artifact_cached": built.artifact_hit,
+                         "kernel_dir": str(built.directory), "jacobian": plan.jacobian,
                          "parameters_set": overrides})
     if built.backend == "c":
         result.extra.update({"compiled": built.compiled, "compile_s": built.compile_s,
                              "library": str(built.library)})
-    result.extra["static_start"] = static
+    result.extra["static_start"] = options.static_start
     if hasattr(hooks, "summarize"):
-        result.extra.update(hooks.summarize(result, model.source_args))
+        result.extra.update(hooks.summarize(result, source.kwargs))
     result.write_csv(out)
     result.write_summary(summary_path)
     written = [out, summary_path]
     if not args.no_plot and len(result.t) > 1:
         if hasattr(hooks, "plot"):   # the model's own plots replace the generic one
-            written += hooks.plot(result, model.source_args, out.parent)
+            written += hooks.plot(result, source.kwargs, out.parent)
         else:
             from ..plots import plot_result
             written.append(plot_result(result, out.with_suffix(".png")))
     s = result.summary()
-    print(f"{model.name}: {s['status']}, {s['steps']} steps to t = {s['t_end']:.4g} s, "
+    print(f"{name}: {s['status']}, {s['steps']} steps to t = {s['t_end']:.4g} s, "
           f"wall {s['wall_s']:.3g} s (rtf {s['rtf'] or float('nan'):.3g}), max residuals "
           f"position {s['max_position_residual']:.2e}, velocity {s['max_velocity_residual']:.2e}")
     for path in written:

@@ -8,19 +8,14 @@ versions give the same bytes.
 from __future__ import annotations
 
 import difflib
-import importlib.util
-import itertools
 from pathlib import Path
-from types import ModuleType
 
 from modeler.codegen.backends import BACKENDS, get_backend
 from modeler.codegen.errors import CodegenError
 from modeler.codegen.ir import lower
 from modeler.symbolic.kernelset import KernelSet
 
-__all__ = ["BACKENDS", "CodegenError", "check", "generate", "load_numpy_kernels", "render"]
-
-_module_ids = itertools.count()
+__all__ = ["BACKENDS", "CodegenError", "check", "generate", "render"]
 
 
 def render(kernel_set: KernelSet, backend: str) -> dict[str, str]:
@@ -73,18 +68,3 @@ def _lines(data: bytes | None) -> list[str]:
         lines[-1] += "\n"
         lines.append("\\ No newline at end of file\n")
     return lines
-
-
-def load_numpy_kernels(path: Path) -> ModuleType:
-    """Import a generated ``<model>_kernels.py`` from its file path as a fresh module.
-
-    Each call gives a new module object with a unique name; ``sys.modules`` is not touched.
-    """
-    path = Path(path)
-    name = f"_modeler_generated_{path.stem}_{next(_module_ids)}"
-    spec = importlib.util.spec_from_file_location(name, path)
-    if spec is None or spec.loader is None:
-        raise CodegenError(f"cannot import generated NumPy kernels from {path}")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module

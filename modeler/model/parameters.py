@@ -30,13 +30,50 @@ class Parameter:
 
     def check(self, value: float) -> str | None:
         """Return a message if ``value`` is not admissible, else None."""
-        if value != value or value in (float("inf"), float("-inf")):
-            return f"expected a finite number, got {value!r}"
-        if self.positive and not value > 0:
-            return f"expected a positive value [{self.unit}], got {value!r}"
-        if self.lower is not None and value < self.lower:
-            return f"expected a value >= {self.lower} [{self.unit}], got {value!r}"
-        return None
+        return check_value(value, self.unit, self.positive, self.lower)
+
+
+def check_value(value: float, unit: str = "", positive: bool = False,
+                lower: float | None = None) -> str | None:
+    """A message if ``value`` is not admissible for a parameter with these bounds, else None."""
+    if value != value or value in (float("inf"), float("-inf")):
+        return f"expected a finite number, got {value!r}"
+    if positive and not value > 0:
+        return f"expected a positive value [{unit}], got {value!r}"
+    if lower is not None and value < lower:
+        return f"expected a value >= {lower} [{unit}], got {value!r}"
+    return None
+
+
+def parameter_vector(meta: dict, overrides: dict[str, float] | None = None):
+    """Parameter values in kernel order (a NumPy array): the defaults of ``meta`` (a kernel
+    set's description) with ``overrides`` by name applied and checked against each
+    parameter's bounds. Unknown names raise KeyError (with the closest known names), values
+    out of bounds ValueError; both name the parameter."""
+    import difflib
+
+    import numpy as np
+
+    overrides = dict(overrides or {})
+    specs = {p["name"]: p for p in meta["parameters"]}
+    unknown = sorted(set(overrides) - set(specs))
+    if unknown:
+        hints = []
+        for name in unknown:
+            close = difflib.get_close_matches(name, specs, n=3)
+            hints.append(name + (f" (did you mean {', '.join(close)}?)" if close else ""))
+        raise KeyError(f"unknown parameter(s) {'; '.join(hints)} of model {meta['model']!r}; "
+                       "modeler info MODEL lists them")
+    problems = []
+    for name, value in overrides.items():
+        spec = specs[name]
+        msg = check_value(float(value), spec.get("unit", ""), spec.get("positive", False),
+                          spec.get("lower"))
+        if msg:
+            problems.append(f"{name}={value}: {msg}")
+    if problems:
+        raise ValueError(f"parameter(s) of model {meta['model']!r}: " + "; ".join(problems))
+    return np.array([float(overrides.get(n, spec["default"])) for n, spec in specs.items()])
 
 
 Value = Union[float, int, Parameter]

@@ -6,9 +6,30 @@ CasADi functions (the independent check in tests).
 """
 from __future__ import annotations
 
+import importlib.util
+import itertools
+from pathlib import Path
+from types import ModuleType
 from typing import Protocol
 
 import numpy as np
+
+_module_ids = itertools.count()
+
+
+def load_numpy_kernels(path: Path) -> ModuleType:
+    """Import a generated ``<model>_kernels.py`` from its file path as a fresh module.
+
+    Each call gives a new module object with a unique name; ``sys.modules`` is not touched.
+    """
+    path = Path(path)
+    name = f"_modeler_generated_{path.stem}_{next(_module_ids)}"
+    spec = importlib.util.spec_from_file_location(name, path)
+    if spec is None or spec.loader is None:
+        raise ImportError(f"cannot import generated NumPy kernels from {path}")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
 class KernelSource(Protocol):
@@ -31,6 +52,7 @@ class GeneratedNumpyKernels:
     def __init__(self, module):
         self.module = module
         self.meta = module.META
+        self.names = tuple(module.SPARSITY)
         self._patterns = {}
         for kernel, outs in module.SPARSITY.items():
             self._patterns[kernel] = [(nrow, ncol, *scatter_indices(nrow, ncol, colind, row))
@@ -52,6 +74,7 @@ class CasadiKernels:
     def __init__(self, kernel_set):
         self.kernel_set = kernel_set
         self.meta = kernel_set.meta
+        self.names = tuple(fn.name() for fn in kernel_set.functions)
 
     def __call__(self, name, t, x, z, u, du, p):
         outs = self.kernel_set.function(name)(t, x, z, u, du, p)

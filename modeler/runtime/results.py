@@ -83,10 +83,11 @@ class Result:
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         with path.open("w", newline="") as fh:
-            writer = csv.writer(fh)
-            writer.writerow(cols)
-            for row in zip(*cols.values()):
-                writer.writerow([f"{v:.17g}" for v in row])
+            csv.writer(fh).writerow(cols)
+            # %.17g reads back as the same double; one format per row runs in C
+            rows = np.column_stack([np.asarray(c, dtype=float) for c in cols.values()])
+            fmt = ",".join(["%.17g"] * rows.shape[1]) + "\n"
+            fh.writelines(fmt % tuple(row) for row in rows.tolist())
 
     def summary(self) -> dict:
         t_sim = float(self.t[-1] - self.t[0]) if len(self.t) > 1 else 0.0

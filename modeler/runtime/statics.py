@@ -56,12 +56,14 @@ def static_equilibrium(rt, t0: float, x: np.ndarray, max_iterations: int = 200,
 def _stiffness_by_differences(rt, t0, x, z, u, du, Z, step: float = 1e-6):
     """d f / d s along x = x + Z s (s: the velocity coordinates' displacements) by central
     differences, the quaternions renormalised after each displacement."""
+    # dynamics_f has the same f without K and D: a fraction of the cost per evaluation
+    kernel = "dynamics_f" if "dynamics_f" in getattr(rt.k, "names", ()) else "dynamics"
     cols = []
     for j in range(Z.shape[1]):
         fs = []
         for sign in (1.0, -1.0):
             xj = x + sign * step * Z[:, j]
             normalize_quaternions(xj, rt.quats)
-            fs.append(rt.k("dynamics", t0, xj, z, u, du, rt.p)[1])
+            fs.append(rt.k(kernel, t0, xj, z, u, du, rt.p)[1])
         cols.append((fs[0] - fs[1]) / (2.0 * step))
     return np.column_stack(cols)

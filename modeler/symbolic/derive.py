@@ -12,6 +12,7 @@ from .kernelset import KERNEL_ARGS, NODAL_ARGS, KernelSet, NodalKernel
 from .layout import Layout
 from .namespaces import Namespace
 from .outputs import OutputContext
+from ..model.parameters import parameter_vector  # noqa: F401  (its old home)
 
 log = logging.getLogger(__name__)
 
@@ -202,13 +203,3 @@ def model_meta(model, layout: Layout, eq: Equations, jacobian: str) -> dict:
                     **({"explicit": True} if leaves_out(e, jacobian) else {})}
                    for e in model.forces],
     }
-
-
-def parameter_vector(meta: dict, overrides: dict[str, float] | None = None) -> np.ndarray:
-    """Parameter values in kernel order: defaults with ``overrides`` by name applied."""
-    overrides = dict(overrides or {})
-    names = [p["name"] for p in meta["parameters"]]
-    unknown = sorted(set(overrides) - set(names))
-    if unknown:
-        raise KeyError(f"unknown parameter(s) {', '.join(unknown)} of model {meta['model']!r}")
-    return np.array([float(overrides.get(p["name"], p["default"])) for p in meta["parameters"]])

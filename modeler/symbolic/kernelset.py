@@ -81,3 +81,18 @@ class KernelSet:
             if fn.name() == name:
                 return fn
         raise KeyError(f"kernel set of model {self.model_name!r} has no kernel {name!r}")
+
+    def signatures(self) -> dict[str, dict]:
+        """Each kernel's argument sizes and output patterns as plain lists, what evaluating a
+        compiled kernel needs (JSON: kept in the artifact cache):
+        ``{kernel: {"inputs": [n_t, n_x, ...], "outputs": [[nrow, ncol, colind, row], ...]}}``."""
+        out = {}
+        for fn in self.functions:
+            outs = []
+            for i in range(fn.n_out()):
+                sp = fn.sparsity_out(i)
+                outs.append([sp.size1(), sp.size2(), [int(v) for v in sp.colind()],
+                             [int(v) for v in sp.row()]])
+            out[fn.name()] = {"inputs": [fn.size1_in(i) for i in range(fn.n_in())],
+                              "outputs": outs}
+        return out

@@ -35,7 +35,6 @@ HERE = Path(__file__).resolve().parent
 if str(HERE) not in sys.path:
     sys.path.insert(0, str(HERE))
 
-import body_fe  # noqa: E402
 import maneuvers as mv  # noqa: E402
 import vehicle_data as vd  # noqa: E402
 
@@ -126,6 +125,8 @@ def rolling_radius(corner: str) -> float:
 
 def model(flexible: bool = True, maneuver: str = "dlc", calibrate: bool = False,
           inertia_order: int = 0, alignment: bool = True, anti_roll_bars: bool = False) -> Model:
+    import body_fe  # here, not at the top: a cached run imports this file but builds no model
+
     if maneuver not in mv.MANEUVERS:
         raise ValueError(f"maneuver: expected one of {', '.join(mv.MANEUVERS)}, got {maneuver!r}")
     speed = 80.0 * mv.KMH            # [m/s] initial and target speed of every manoeuvre

@@ -12,24 +12,28 @@ _dp = ctypes.POINTER(ctypes.c_double)
 
 
 class CKernels:
-    """``kernels(name, t, x, z, u, du, p)`` -> dense arrays, evaluated by the C library."""
+    """``kernels(name, t, x, z, u, du, p)`` -> dense arrays, evaluated by the C library.
 
-    def __init__(self, cmodel, kernel_set):
-        self.meta = kernel_set.meta
+    ``signatures``: each kernel's argument sizes and output patterns (a kernel set's
+    ``signatures()``, as the artifact cache keeps them), or the kernel set itself."""
+
+    def __init__(self, cmodel, signatures):
+        if hasattr(signatures, "signatures"):        # a KernelSet
+            signatures = signatures.signatures()
+        self.meta = cmodel.meta
         self._lib = cmodel.lib
         self._fns = {}
-        model = kernel_set.model_name
-        for fn in kernel_set.functions:
-            c_fn = getattr(self._lib, f"{model}_{fn.name()}")
+        model = self.meta["model"]
+        for name, sig in signatures.items():
+            c_fn = getattr(self._lib, f"{model}_{name}")
             c_fn.restype = ctypes.c_int
             c_fn.argtypes = [ctypes.POINTER(_dp), ctypes.POINTER(_dp), _dp]
             outs = []
-            for i in range(fn.n_out()):
-                sp = fn.sparsity_out(i)
-                rows, cols = scatter_indices(sp.size1(), sp.size2(), sp.colind(), sp.row())
-                outs.append((sp.size1(), sp.size2(), rows, cols, np.zeros(sp.nnz())))
-            sizes = [fn.size1_in(i) for i in range(fn.n_in())]
-            self._fns[fn.name()] = (c_fn, outs, sizes)
+            for nrow, ncol, colind, row in sig["outputs"]:
+                rows, cols = scatter_indices(nrow, ncol, colind, row)
+                outs.append((nrow, ncol, rows, cols, np.zeros(len(row))))
+            self._fns[name] = (c_fn, outs, list(sig["inputs"]))
+        self.names = tuple(self._fns)
 
     def __call__(self, name, t, x, z, u, du, p):
         c_fn, outs, sizes = self._fns[name]
