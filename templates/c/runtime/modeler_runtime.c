@@ -570,24 +570,13 @@ static void assemble_step(modeler_sim* s, int gz_current, int matrix) {
     if (s->opt.velocity_linearised) rows_matvec_add(&pl->c_rows, s->C, -h, s->vx, s->rhs + n_z);
 }
 
-int modeler_step(modeler_sim* s, modeler_status* st) {
-    const modeler_model* m = s->m;
-    const double h = s->opt.h;
-    const int n_x = m->n_x, n_z = m->n_z, n_g = m->n_g, step = s->n + 1;
-    const double t = s->t, t_new = step * h;
-    double* res[1];
-    int code = MODELER_OK, index, it, k;
-    double t_start = 0.0;
-    const int gz_current = s->constraints_current;
-    /* the step and projection matrices are factored every refactor_every-th step and
-     * reused, realigned to the bodies' axes of their poses, in between (a W-method) */
-    const int refactor = s->age == 0;
-    /* reusing older factors, the corrections converge linearly (at the relative change of
-     * G M^-1 G^T since then): one position and one velocity correction more */
-    const int n_pos = s->opt.projection_iterations + !refactor;
-    const int n_vel = s->opt.velocity_iterations + !refactor;
+/* modeler_step's stages in its order (static in one translation unit: inlined, free). */
 
-    if (s->opt.profile) s->t_mark = t_start = clock_s();
+/* Kernels at the start of the step: the prediction linearises there. */
+static void start_kernels(modeler_sim* s, int refactor) {
+    const modeler_model* m = s->m;
+    const double t = s->t;
+    double* res[1];
     if (m->controllers) {
         update_controllers(s);
         lap(s, MODELER_T_CONTROLLERS);
@@ -612,30 +601,34 @@ int modeler_step(modeler_sim* s, modeler_status* st) {
         eval(s, m->constraints_jac_x, t, s->x, s->z, res);
     }
     lap(s, MODELER_T_KERNELS);
-    if (make_sz(s)) {
-        return fail(st, MODELER_SINGULAR, 1, step, t_new, -1, 0.0,
-                    "singular matrix in the step (Singular matrix)");
-    }
+}
+
+/* [dz; mu] of the linearly implicit Euler system into s->sol (*index: a zero pivot). */
+static int factor_and_solve(modeler_sim* s, int gz_current, int refactor, int* index) {
+    const modeler_model* m = s->m;
+    *index = -1;
+    if (make_sz(s)) return MODELER_SINGULAR;
     assemble_step(s, gz_current, refactor);
     lap(s, MODELER_T_ASSEMBLY);
     if (refactor) {
         /* B = G + h C S Z: G itself unless the velocity constraint is linearised */
-        index = modeler_lu_factor(&m->plan->step, s->fs, s->w, !s->opt.velocity_linearised);
+        *index = modeler_lu_factor(&m->plan->step, s->fs, s->w, !s->opt.velocity_linearised);
         keep_quaternions(m, s->x, s->p_step);
-    } else {
-        index = -1;
     }
     lap(s, MODELER_T_FACTOR);
-    if (index >= 0) {
-        return fail(st, MODELER_SINGULAR, 1, step, t_new, index, 0.0,
-                    "singular matrix in the step (Singular matrix)");
-    }
+    if (*index >= 0) return MODELER_SINGULAR;
     modeler_lu_solve(&m->plan->step, s->fs, s->rhs, s->sol, s->ly);
     if (!refactor) realign(m, s->rot, s->sol, 0);
-    if (!all_finite(s->sol, n_z + n_g)) {
-        return fail(st, MODELER_NONFINITE_SOLUTION, 1, step, t_new, -1, 0.0,
-                    "singular matrix in the step (non-finite solution)");
-    }
+    if (!all_finite(s->sol, m->n_z + m->n_g)) return MODELER_NONFINITE_SOLUTION;
+    return MODELER_OK;
+}
+
+/* The predicted state (xs, zs, lam_new) the corrections start from. */
+static void predict(modeler_sim* s) {
+    const modeler_model* m = s->m;
+    const double h = s->opt.h;
+    const int n_x = m->n_x, n_z = m->n_z, n_g = m->n_g;
+    int k;
     /* x+ = x + h S Z (z + dz), z+ = z + dz, lambda = mu / h */
     for (k = 0; k < n_z; ++k) s->zs[k] = s->z[k] + s->sol[k];
     sz_times(s, s->sz, s->zs, s->vx);
@@ -648,6 +641,13 @@ int modeler_step(modeler_sim* s, modeler_status* st) {
         for (k = 0; k < m->n_u - m->n_signals; ++k) s->u_ctrl[k] = s->ctrl_new[k];
     }
     lap(s, MODELER_T_SOLVE);
+}
+
+/* Position corrections of xs: the prediction drifts off g = 0 (max |g| -> s->pr, checked). */
+static int project_positions(modeler_sim* s, double t_new, int refactor, int n_pos, int* index) {
+    const modeler_model* m = s->m;
+    const int n_g = m->n_g;
+    int code = MODELER_OK, it;
     eval_inputs(s, t_new);
     /* reusing the projection's factors (never with projection_newton), G is needed only
      * at the projected pose */
@@ -660,13 +660,13 @@ int modeler_step(modeler_sim* s, modeler_status* st) {
     /* projection at t_new, W = M of the start of the step (still in s->M) */
     for (it = 0; it < n_pos; ++it) {
         if ((it == 0 && refactor) || s->opt.projection_newton) {
-            code = projection_factor(s, s->opt.weight_identity, &index);
-            if (code != MODELER_OK) break;
+            code = projection_factor(s, s->opt.weight_identity, index);
+            if (code != MODELER_OK) return code;
             keep_quaternions(m, s->xs, s->p_proj);
         }
         scatter(s->sp_g, s->g, s->vg, n_g);
         code = projection_backsolve(s);
-        if (code != MODELER_OK) break;
+        if (code != MODELER_OK) return code;
         if (!refactor) {
             rotations_since(m, s->p_proj, s->xs, s->rot);
             realign(m, s->rot, s->sol, 0);
@@ -681,21 +681,21 @@ int modeler_step(modeler_sim* s, modeler_status* st) {
         }
         lap(s, MODELER_T_PROJ_KERNELS);
     }
-    if (code == MODELER_OK) {
-        scatter(s->sp_g, s->g, s->vg, n_g);
-        s->pr = max_abs(s->vg, n_g);
-        if (!(s->pr <= s->opt.projection_fail_tol)) {
-            char what[160];
-            snprintf(what, sizeof what, "position projection did not converge: max |g| = %.3g "
-                     "after %d iterations", s->pr, n_pos);
-            return fail(st, MODELER_PROJECTION, 1, step, t_new, -1, s->pr, what);
-        }
-        /* the velocity corrections always weigh with M: the residual a step leaves is
-         * O(h) and its correction a share of the constraint impulse, which only the mass
-         * metric gives (docs/method.md section 5) */
-        if (s->opt.projection_newton || s->opt.weight_identity) {
-            code = projection_factor(s, 0, &index);
-        }
+    scatter(s->sp_g, s->g, s->vg, n_g);
+    s->pr = max_abs(s->vg, n_g);
+    return s->pr <= s->opt.projection_fail_tol ? MODELER_OK : MODELER_PROJECTION;
+}
+
+/* Velocity corrections of zs: it met the velocity constraint at the old pose, not the new. */
+static int correct_velocities(modeler_sim* s, int refactor, int n_vel, int* index) {
+    const modeler_model* m = s->m;
+    const int n_z = m->n_z;
+    int code = MODELER_OK, it, k;
+    /* the velocity corrections always weigh with M: the residual a step leaves is
+     * O(h) and its correction a share of the constraint impulse, which only the mass
+     * metric gives (docs/method.md section 5) */
+    if (s->opt.projection_newton || s->opt.weight_identity) {
+        code = projection_factor(s, 0, index);
     }
     if (!refactor) rotations_since(m, s->p_proj, s->xs, s->rot);   /* the projected pose */
     for (it = 0; it < n_vel && code == MODELER_OK; ++it) {
@@ -706,20 +706,36 @@ int modeler_step(modeler_sim* s, modeler_status* st) {
             for (k = 0; k < n_z; ++k) s->zs[k] += s->sol[k];
         }
     }
-    if (code == MODELER_SINGULAR) {
+    return code;
+}
+
+/* A failed stage's status, in the wording the binding maps onto the reference's errors. */
+static int step_failed(const modeler_sim* s, modeler_status* st, int code, int step,
+                       double t_new, int index, int n_pos) {
+    char what[160];
+    switch (code) {
+    case MODELER_SINGULAR:
         return fail(st, code, 1, step, t_new, index, 0.0,
                     "singular matrix in the step (Singular matrix)");
-    }
-    if (code == MODELER_NONFINITE_SOLUTION) {
+    case MODELER_NONFINITE_SOLUTION:
         return fail(st, code, 1, step, t_new, -1, 0.0,
                     "singular matrix in the step (non-finite solution)");
+    case MODELER_PROJECTION:
+        snprintf(what, sizeof what, "position projection did not converge: max |g| = %.3g "
+                 "after %d iterations", s->pr, n_pos);
+        return fail(st, code, 1, step, t_new, -1, s->pr, what);
+    default:   /* MODELER_NONFINITE_STATE */
+        return fail(st, code, 1, step, t_new, -1, 0.0, "non-finite state (NaN or inf)");
     }
+}
+
+/* The new state into s only after every check: a failed step leaves the last good one. */
+static int commit(modeler_sim* s, int step, double t_new, double t_start) {
+    const modeler_model* m = s->m;
+    const int n_x = m->n_x, n_z = m->n_z, n_g = m->n_g;
     velocity_residual(s, s->zs);
     s->vr = max_abs(s->vg, n_g);
-    if (!(all_finite(s->xs, n_x) && all_finite(s->zs, n_z))) {
-        return fail(st, MODELER_NONFINITE_STATE, 1, step, t_new, -1, 0.0,
-                    "non-finite state (NaN or inf)");
-    }
+    if (!(all_finite(s->xs, n_x) && all_finite(s->zs, n_z))) return MODELER_NONFINITE_STATE;
     memcpy(s->x, s->xs, sizeof(double) * (size_t)n_x);
     memcpy(s->z, s->zs, sizeof(double) * (size_t)n_z);
     if (n_g) memcpy(s->lam, s->lam_new, sizeof(double) * (size_t)n_g);
@@ -731,6 +747,32 @@ int modeler_step(modeler_sim* s, modeler_status* st) {
         lap(s, MODELER_T_PROJ_SOLVE);
         s->timing[MODELER_T_STEP] += s->t_mark - t_start;
     }
+    return MODELER_OK;
+}
+
+int modeler_step(modeler_sim* s, modeler_status* st) {
+    const int step = s->n + 1;
+    const double t_new = step * s->opt.h;
+    const int gz_current = s->constraints_current;
+    /* the step and projection matrices are factored every refactor_every-th step and
+     * reused, realigned to the bodies' axes of their poses, in between (a W-method) */
+    const int refactor = s->age == 0;
+    /* reusing older factors, the corrections converge linearly (at the relative change of
+     * G M^-1 G^T since then): one position and one velocity correction more */
+    const int n_pos = s->opt.projection_iterations + !refactor;
+    const int n_vel = s->opt.velocity_iterations + !refactor;
+    double t_start = 0.0;
+    int code, index = -1;
+
+    if (s->opt.profile) s->t_mark = t_start = clock_s();
+    start_kernels(s, refactor);
+    code = factor_and_solve(s, gz_current, refactor, &index);
+    if (code != MODELER_OK) return step_failed(s, st, code, step, t_new, index, n_pos);
+    predict(s);
+    code = project_positions(s, t_new, refactor, n_pos, &index);
+    if (code == MODELER_OK) code = correct_velocities(s, refactor, n_vel, &index);
+    if (code == MODELER_OK) code = commit(s, step, t_new, t_start);
+    if (code != MODELER_OK) return step_failed(s, st, code, step, t_new, index, n_pos);
     return MODELER_OK;
 }
 
