@@ -1,4 +1,5 @@
-"""Quarter car with a McPherson front suspension (Camry front-left geometry, CAMRY.md).
+"""Quarter car with a McPherson front suspension (Camry front-left geometry,
+models/camry2012/README.md).
 
 Bodies: the sprung quarter of the car body on a vertical prismatic guide, and the wheel
 carrier (carrier + wheel lumped). The carrier is located by three connection rods (the two
@@ -14,7 +15,7 @@ from modeler.model import Model, box_inertia
 from modeler.model.geometry import norm
 from modeler.signals import smooth_step
 
-# CAMRY.md front-left hard points [m] (x forward, y left, z up)
+# the Camry's front-left hard points [m] (x forward, y left, z up; models/camry2012/README.md)
 WHEEL_CENTRE = (1.413, 0.805, 0.297)
 LOWER_ROD1_INNER = (1.684, 0.400, 0.237)
 LOWER_ROD2_INNER = (1.370, 0.428, 0.171)
@@ -29,7 +30,7 @@ G = 9.81
 
 def model(sprung_mass: float = 350.0, bump: float = 0.03) -> Model:
     m = Model("quarter_car", gravity=(0.0, 0.0, -G))
-    unsprung = 17.32 + 39.04                 # carrier + wheel (CAMRY.md, given)
+    unsprung = 17.32 + 39.04                 # carrier + wheel (the Camry's, given)
     body = m.rigid_body("body", sprung_mass, box_inertia(sprung_mass, (1.0, 0.6, 0.5)),
                         position=(1.413, 0.5, 0.60))
     carrier = m.rigid_body("carrier", unsprung, np.diag([1.2, 1.0, 1.2]),
@@ -49,7 +50,7 @@ def model(sprung_mass: float = 350.0, bump: float = 0.03) -> Model:
     cos_strut = axis[2] / norm(axis)
     m.spring_damper("strut", dome, strut_lower, stiffness=25e3, damping=2.2e3,
                     preload=-sprung_mass * G / cos_strut)
-    # tire: vertical spring 230 kN/m (CAMRY.md); the road point sits above the wheel centre
+    # tire: vertical spring 230 kN/m (the Camry's); the road point sits above the wheel centre
     # by the static deflection so the design pose is close to equilibrium.
     k_tire = 230e3
     deflection = (sprung_mass + unsprung) * G / k_tire

@@ -1,4 +1,4 @@
-"""The 2012 Toyota Camry with a flexible car body (../shared/CAMRY.md).
+"""The 2012 Toyota Camry with a flexible car body (data: README.md here, "Vehicle data").
 
 10 bodies (car body, 4 wheel carriers, 4 wheels, engine), 21 constraints / 41 equations:
 per front carrier two lower rods to one ball joint, the tie rod (its inner end on the
@@ -16,7 +16,7 @@ the DLC by far less than the body's flexibility does, tests/test_camry_maneuvers
 replaced by rods of fixed length: their multipliers give the strut preloads, see
 calibrate.py), ``alignment`` (the published static camber and rear toe-in on the wheels'
 spin axes, the default; false: axes straight lateral, see wheel_axes), ``anti_roll_bars``
-(CAMRY.md's optional front and rear bars, the middle of their roll-stiffness ranges, on
+(optional front and rear bars, the middle of their estimated roll-stiffness ranges, on
 the wheel centres' travel relative to the domes; off by default: the figures of
 docs/camry.md are without them). The manoeuvre is
 not structural: all four are in the same kernels and the
@@ -251,7 +251,7 @@ def _forward_speed(s):
 
 
 def _controllers(m: Model, speed: float) -> None:
-    # speed: PI on the total front drive torque, K_p in the CAMRY.md range 240-470 N m/(m/s)
+    # speed: PI on the total front drive torque, K_p chosen in the range 240-470 N m/(m/s)
     m.parameter("v_ref", speed, "m/s", description="target speed")
     m.parameter("speed_kp", 400.0, "N m s/m")
     m.parameter("speed_ki", 150.0, "N m/m")
