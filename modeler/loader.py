@@ -121,22 +121,37 @@ def _foreign_roots() -> tuple[Path, ...]:
     return tuple(Path(r).resolve() for r in roots if r)
 
 
-def _own_files(paths, modules_before: set[str]) -> tuple[Path, ...]:
-    """The model's own files among ``paths`` read and modules imported since
-    ``modules_before``: source and data files outside :func:`_foreign_roots`."""
-    found = set()
-    for name in set(sys.modules) - modules_before:
-        f = getattr(sys.modules.get(name), "__file__", None)
-        if f:
-            found.add(f)
-    found.update(p for p in paths if not p.endswith(".pyc"))
+def _is_own(path: Path, roots: tuple[Path, ...]) -> bool:
+    return path.is_file() and (path.is_relative_to(resources.models_dir().resolve())
+                               or not any(path.is_relative_to(r) for r in roots))
+
+
+def _referenced_modules(module: ModuleType, roots, seen: set[str]) -> None:
+    """Names of the model's own modules that ``module`` uses (imported before this load
+    too), followed through their own globals."""
+    for value in list(vars(module).values()):
+        used = value if isinstance(value, ModuleType) else sys.modules.get(
+            getattr(value, "__module__", None) or "")
+        f = getattr(used, "__file__", None)
+        if used is None or not f or used.__name__ in seen:
+            continue
+        if _is_own(Path(f).resolve(), roots):
+            seen.add(used.__name__)
+            _referenced_modules(used, roots, seen)
+
+
+def _own_files(paths, modules_before: set[str], module: ModuleType | None = None
+               ) -> tuple[Path, ...]:
+    """The model's own files: of ``paths`` read, of the modules imported since
+    ``modules_before`` and of those ``module`` uses, the source and data files outside
+    :func:`_foreign_roots` (the shipped models' files count as own)."""
     roots = _foreign_roots()
-    own = set()
-    for f in found:
-        path = Path(f).resolve()
-        if path.is_file() and not any(path.is_relative_to(r) for r in roots):
-            own.add(path)
-    return tuple(sorted(own))
+    names = set(sys.modules) - modules_before
+    if module is not None:
+        _referenced_modules(module, roots, names)
+    found = {f for n in names if (f := getattr(sys.modules.get(n), "__file__", None))}
+    found.update(p for p in paths if not p.endswith(".pyc"))
+    return tuple(sorted({Path(f).resolve() for f in found if _is_own(Path(f).resolve(), roots)}))
 
 
 @dataclass
@@ -176,7 +191,8 @@ class ModelFile:
         if not isinstance(model, Model):
             raise ModelLoadError(f"{self.path}: model() returned {type(model).__name__}, "
                                  "expected Model")
-        self.reads = tuple(sorted(set(self.reads) | set(_own_files(reads, before))))
+        self.reads = tuple(sorted(set(self.reads)
+                                  | set(_own_files(reads, before, self.module))))
         # optional hooks of the model file, used by the CLI: simulation_defaults(args) -> dict,
         # summarize(result, args) -> dict, plot(result, args, out_dir) -> list of paths
         model.source_module = self.module
@@ -213,7 +229,7 @@ def load_model_file(ref: str, model_args: dict[str, str] | None = None) -> Model
             kwargs[key] = _coerce(raw, prm.default, prm.annotation)
         except ValueError as exc:
             raise ModelLoadError(f"--model-arg {key}={raw}: {exc}") from None
-    reads = tuple(sorted({path, *_own_files(reads, before)}))
+    reads = tuple(sorted({path, *_own_files(reads, before, module)}))
     return ModelFile(path, module, kwargs, reads)
 
 

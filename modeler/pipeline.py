@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import hashlib
 import logging
+import os
 import tempfile
 import time
 from dataclasses import dataclass, field, fields
@@ -73,6 +74,11 @@ class BuiltKernels:
             self._model = self._source.model()
         return self._model
 
+    def defaults(self) -> dict:
+        """The model file's ``simulation_defaults`` ({} for a model built in code)."""
+        source = self._source or getattr(self._model, "source", None)
+        return source.defaults() if source is not None else {}
+
     def parameters(self, overrides: dict[str, float] | None = None):
         """Parameter values in kernel order, ``overrides`` by name checked and applied
         (:func:`modeler.model.parameters.parameter_vector`)."""
@@ -89,9 +95,20 @@ def source_digest(files: dict[str, str]) -> str:
 
 
 def write_sources(files: dict[str, str], directory: Path) -> bool:
-    """Write ``files`` into ``directory`` unless it already holds them; True if it did."""
-    if directory.is_dir() and all((directory / n).is_file() for n in files):
-        return False
+    """Write ``files`` into ``directory`` unless it already holds them; True if it did. A
+    cached file that differs (emptied, edited) is written again."""
+    if directory.is_dir():
+        stale = [n for n in files if not _holds(directory / n, files[n])]
+        for name in stale:
+            log.warning("cached source %s differs from the generated one: rewriting",
+                        directory / name)
+            tmp = directory / f".{name}.tmp"
+            tmp.write_bytes(files[name].encode("utf-8"))
+            os.replace(tmp, directory / name)
+        if stale:   # a library compiled from the bad sources must not be reused
+            for lib in [*directory.glob("*.so"), *directory.glob("*.so.sha256")]:
+                lib.unlink(missing_ok=True)
+        return bool(stale)
     directory.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(dir=directory.parent, prefix=".tmp-"))
     for name, text in files.items():
@@ -103,6 +120,13 @@ def write_sources(files: dict[str, str], directory: Path) -> bool:
             p.unlink()
         tmp.rmdir()
     return True
+
+
+def _holds(path: Path, text: str) -> bool:
+    try:
+        return path.read_bytes() == text.encode("utf-8")
+    except OSError:
+        return False
 
 
 def _load(built: BuiltKernels, artifact: Path) -> BuiltKernels:
@@ -189,13 +213,17 @@ def _derive_and_build(model, backend: str, jacobian: str, root: Path) -> BuiltKe
 def simulate(built: BuiltKernels, params=None, options: RuntimeOptions | None = None,
              x0=None, z0=None) -> Result:
     """Run ``built`` with its backend's runtime (NumPy reference or C). ``params``: the
-    parameter vector (default: the defaults); ``options``: default RuntimeOptions().
+    parameter vector (default: the model file's default parameters, such as its manoeuvre);
+    ``options``: default the model file's (its t_end, static start and runtime options,
+    :func:`plan_run`), else RuntimeOptions().
 
     With ``options.static_start`` the C path finds the static equilibrium with the reference
     algorithm evaluating the compiled kernels, then starts the C runtime from it.
     """
-    params = built.parameters() if params is None else params
-    options = options or RuntimeOptions()
+    if params is None or options is None:
+        plan = plan_run(built.defaults(), model_name=built.meta["model"])
+        params = built.parameters(plan.parameters) if params is None else params
+        options = plan.options if options is None else options
     if built.backend == "c":
         from .runtime.c import simulate_c
         from .runtime.c.kernels import CKernels

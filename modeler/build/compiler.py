@@ -200,14 +200,22 @@ def _run_all(commands: list[list[str]]) -> None:
         raise CompileError("\n".join(failures))
 
 
+def _digest(path: Path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
 def build_library(directory: Path, model_name: str, files: dict[str, str]) -> Library:
     """The shared library of ``model_name`` whose generated ``files`` are in ``directory``."""
     cc, flags, rt_flags = compiler(), cflags(), runtime_cflags()
     key = build_key(files, cc, all_flags())
     lib = Path(directory) / f"lib{model_name}_{key[:16]}.so"
+    checksum = lib.with_name(lib.name + ".sha256")
     if lib.is_file():
-        log.info("C library of %s cached: %s", model_name, lib)
-        return Library(lib, False, 0.0, key)
+        if checksum.is_file() and checksum.read_text().strip() == _digest(lib):
+            log.info("C library of %s cached: %s", model_name, lib)
+            return Library(lib, False, 0.0, key)
+        # a truncated or replaced library would crash the process that loads it
+        log.warning("cached C library %s does not match its checksum: rebuilding", lib)
     start = time.perf_counter()
     tmp = Path(tempfile.mkdtemp(dir=directory, prefix=".build-"))
     try:
@@ -225,7 +233,9 @@ def build_library(directory: Path, model_name: str, files: dict[str, str]) -> Li
                   for s, o in zip(sources + rt_sources, objects)])
         out = tmp / lib.name
         _run_all([[cc, *flags, "-shared", *(str(o) for o in objects), "-o", str(out), "-lm"]])
+        (tmp / checksum.name).write_text(_digest(out) + "\n")
         os.replace(out, lib)
+        os.replace(tmp / checksum.name, checksum)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     seconds = time.perf_counter() - start
