@@ -62,7 +62,7 @@ int camry2012_inputs_nnz_out(int i);
 int camry2012_inputs_n_w(void);
 int camry2012_inputs_n_ops(void);
 
-/* Kernel dynamics: 26436 operations; outputs M (100x100, 178 nnz), f (100x1, 100 nnz), Z (110x100, 190 nnz), A (110x110, 120 nnz), K (100x110, 730 nnz), D (100x100, 644 nnz). */
+/* Kernel dynamics: 26346 operations; outputs M (100x100, 178 nnz), f (100x1, 100 nnz), Z (110x100, 190 nnz), A (110x110, 120 nnz), K (100x110, 730 nnz), D (100x100, 644 nnz). */
 int camry2012_dynamics(const double** arg, double** res, double* w);
 int camry2012_dynamics_n_in(void);
 int camry2012_dynamics_n_out(void);
@@ -74,7 +74,7 @@ int camry2012_dynamics_nnz_out(int i);
 int camry2012_dynamics_n_w(void);
 int camry2012_dynamics_n_ops(void);
 
-/* Kernel dynamics_f: 11375 operations; outputs M (100x100, 178 nnz), f (100x1, 100 nnz), Z (110x100, 190 nnz), A (110x110, 120 nnz). */
+/* Kernel dynamics_f: 11363 operations; outputs M (100x100, 178 nnz), f (100x1, 100 nnz), Z (110x100, 190 nnz), A (110x110, 120 nnz). */
 int camry2012_dynamics_f(const double** arg, double** res, double* w);
 int camry2012_dynamics_f_n_in(void);
 int camry2012_dynamics_f_n_out(void);
@@ -86,7 +86,7 @@ int camry2012_dynamics_f_nnz_out(int i);
 int camry2012_dynamics_f_n_w(void);
 int camry2012_dynamics_f_n_ops(void);
 
-/* Kernel constraints: 14012 operations; outputs g (41x1, 41 nnz), G (41x100, 1186 nnz), gt (41x1, 2 nnz), Z (110x100, 190 nnz). */
+/* Kernel constraints: 13944 operations; outputs g (41x1, 41 nnz), G (41x100, 1182 nnz), gt (41x1, 2 nnz), Z (110x100, 190 nnz). */
 int camry2012_constraints(const double** arg, double** res, double* w);
 int camry2012_constraints_n_in(void);
 int camry2012_constraints_n_out(void);
@@ -98,7 +98,7 @@ int camry2012_constraints_nnz_out(int i);
 int camry2012_constraints_n_w(void);
 int camry2012_constraints_n_ops(void);
 
-/* Kernel constraints_g: 5877 operations; outputs g (41x1, 41 nnz), Z (110x100, 190 nnz). */
+/* Kernel constraints_g: 5845 operations; outputs g (41x1, 41 nnz), Z (110x100, 190 nnz). */
 int camry2012_constraints_g(const double** arg, double** res, double* w);
 int camry2012_constraints_g_n_in(void);
 int camry2012_constraints_g_n_out(void);
@@ -110,7 +110,7 @@ int camry2012_constraints_g_nnz_out(int i);
 int camry2012_constraints_g_n_w(void);
 int camry2012_constraints_g_n_ops(void);
 
-/* Kernel constraints_jac_x: 25531 operations; outputs C (41x110, 1246 nnz). */
+/* Kernel constraints_jac_x: 25405 operations; outputs C (41x110, 1246 nnz). */
 int camry2012_constraints_jac_x(const double** arg, double** res, double* w);
 int camry2012_constraints_jac_x_n_in(void);
 int camry2012_constraints_jac_x_n_out(void);

@@ -62,7 +62,7 @@ int cantilever_inputs_nnz_out(int i);
 int cantilever_inputs_n_w(void);
 int cantilever_inputs_n_ops(void);
 
-/* Kernel dynamics: 5104 operations; outputs M (18x18, 174 nnz), f (18x1, 18 nnz), Z (19x18, 27 nnz), A (19x19, 12 nnz), K (18x19, 271 nnz), D (18x18, 239 nnz). */
+/* Kernel dynamics: 4554 operations; outputs M (18x18, 170 nnz), f (18x1, 18 nnz), Z (19x18, 27 nnz), A (19x19, 12 nnz), K (18x19, 267 nnz), D (18x18, 226 nnz). */
 int cantilever_dynamics(const double** arg, double** res, double* w);
 int cantilever_dynamics_n_in(void);
 int cantilever_dynamics_n_out(void);
@@ -74,7 +74,7 @@ int cantilever_dynamics_nnz_out(int i);
 int cantilever_dynamics_n_w(void);
 int cantilever_dynamics_n_ops(void);
 
-/* Kernel dynamics_f: 2345 operations; outputs M (18x18, 174 nnz), f (18x1, 18 nnz), Z (19x18, 27 nnz), A (19x19, 12 nnz). */
+/* Kernel dynamics_f: 1967 operations; outputs M (18x18, 170 nnz), f (18x1, 18 nnz), Z (19x18, 27 nnz), A (19x19, 12 nnz). */
 int cantilever_dynamics_f(const double** arg, double** res, double* w);
 int cantilever_dynamics_f_n_in(void);
 int cantilever_dynamics_f_n_out(void);
@@ -134,7 +134,7 @@ int cantilever_outputs_nnz_out(int i);
 int cantilever_outputs_n_w(void);
 int cantilever_outputs_n_ops(void);
 
-/* Kernel energy: 957 operations; outputs kinetic (1x1, 1 nnz), potential (1x1, 1 nnz). */
+/* Kernel energy: 921 operations; outputs kinetic (1x1, 1 nnz), potential (1x1, 1 nnz). */
 int cantilever_energy(const double** arg, double** res, double* w);
 int cantilever_energy_n_in(void);
 int cantilever_energy_n_out(void);

@@ -1594,46 +1594,73 @@ static void chain_g_matvec_add(const double* restrict nz, double alpha,
          + (0.0 + nz[116] * v[29])));
 }
 
+/* designated initialisers: a field added to or moved in modeler_runtime.h cannot shift values */
 static const modeler_plan chain_plan = {
-    20, 75, 95,
-    chain_blk_ptr, chain_blk_rows, chain_blk_cols_ptr, chain_blk_cols,
-    chain_blk_sz, chain_blk_a, chain_a_dest, chain_z_dest, chain_sz_row,
-    chain_sz_col,
-    {55, 803, chain_step_perm, chain_step_rowptr, chain_step_col, chain_step_diag, 74,
-     chain_step_run_ptr, chain_step_runs, chain_step_tpos, 462, chain_step_target, 0,
-     0, 0, 0, 0,
-     0, 0, 0, 0, 0,
-     0, chain_step_sweeps},
-    {55, 645, chain_proj_perm, chain_proj_rowptr, chain_proj_col, chain_proj_diag, 0,
-     0, 0, chain_proj_tpos, 0, 0, 25,
-     chain_proj_live_rows, chain_proj_live_ptr, chain_proj_live_pos, chain_proj_sym_ptr,
-     chain_proj_sym, 0, 0, 0, 0,
-     0, chain_proj_sweeps},
-    chain_m_step, chain_d_step, chain_g_step_b, chain_g_step_t,
-    {117, chain_ksz_ptr, chain_ksz_dest, chain_ksz, chain_ksz_add},
-    {135, chain_csz_ptr, chain_csz_dest, chain_csz, chain_csz_add},
-    {25, chain_g_rows_ptr, chain_g_rows_pos, chain_g_rows_col, chain_g_matvec_add},
-    {30, chain_k_rows_ptr, chain_k_rows_pos, chain_k_rows_col, 0},
-    {25, chain_c_rows_ptr, chain_c_rows_pos, chain_c_rows_col, 0},
-    {35, chain_z_rows_ptr, chain_z_rows_pos, chain_z_rows_col, 0},
-    chain_m_proj, chain_eye_proj, chain_g_proj_b, chain_g_proj_t,
+    .n_blk = 20, .n_sz = 75, .n_ablk = 95,
+    .blk_ptr = chain_blk_ptr, .blk_rows = chain_blk_rows,
+    .blk_cols_ptr = chain_blk_cols_ptr, .blk_cols = chain_blk_cols,
+    .blk_sz = chain_blk_sz, .blk_a = chain_blk_a, .a_dest = chain_a_dest,
+    .z_dest = chain_z_dest, .sz_row = chain_sz_row, .sz_col = chain_sz_col,
+    .step = {
+        .n = 55, .nnz = 803, .perm = chain_step_perm, .rowptr = chain_step_rowptr,
+        .col = chain_step_col, .diag = chain_step_diag,
+        .n_runs = 74, .run_ptr = chain_step_run_ptr, .runs = chain_step_runs,
+        .tpos = chain_step_tpos, .n_target = 462, .target = chain_step_target,
+        .n_live = 0, .live_rows = 0,
+        .live_ptr = 0, .live_pos = 0,
+        .sym_ptr = 0, .sym = 0,
+        .n_cond = 0, .n_cond_cols = 0,
+        .cond_grp = 0, .cond_rows = 0, .cond_s = 0,
+        .sweeps = chain_step_sweeps,
+    },
+    .proj = {
+        .n = 55, .nnz = 645, .perm = chain_proj_perm, .rowptr = chain_proj_rowptr,
+        .col = chain_proj_col, .diag = chain_proj_diag,
+        .n_runs = 0, .run_ptr = 0, .runs = 0,
+        .tpos = chain_proj_tpos, .n_target = 0, .target = 0,
+        .n_live = 25, .live_rows = chain_proj_live_rows,
+        .live_ptr = chain_proj_live_ptr, .live_pos = chain_proj_live_pos,
+        .sym_ptr = chain_proj_sym_ptr, .sym = chain_proj_sym,
+        .n_cond = 0, .n_cond_cols = 0,
+        .cond_grp = 0, .cond_rows = 0, .cond_s = 0,
+        .sweeps = chain_proj_sweeps,
+    },
+    .m_step = chain_m_step, .d_step = chain_d_step,
+    .g_step_b = chain_g_step_b, .g_step_t = chain_g_step_t,
+    .ksz = { .n = 117, .ptr = chain_ksz_ptr, .dest = chain_ksz_dest,
+        .pairs = chain_ksz, .add = chain_ksz_add },
+    .csz = { .n = 135, .ptr = chain_csz_ptr, .dest = chain_csz_dest,
+        .pairs = chain_csz, .add = chain_csz_add },
+    .g_rows = { .n = 25, .ptr = chain_g_rows_ptr, .pos = chain_g_rows_pos,
+        .col = chain_g_rows_col, .matvec_add = chain_g_matvec_add },
+    .k_rows = { .n = 30, .ptr = chain_k_rows_ptr, .pos = chain_k_rows_pos,
+        .col = chain_k_rows_col, .matvec_add = 0 },
+    .c_rows = { .n = 25, .ptr = chain_c_rows_ptr, .pos = chain_c_rows_pos,
+        .col = chain_c_rows_col, .matvec_add = 0 },
+    .z_rows = { .n = 35, .ptr = chain_z_rows_ptr, .pos = chain_z_rows_pos,
+        .col = chain_z_rows_col, .matvec_add = 0 },
+    .m_proj = chain_m_proj, .eye_proj = chain_eye_proj,
+    .g_proj_b = chain_g_proj_b, .g_proj_t = chain_g_proj_t,
 };
 
 static const modeler_model chain_model_data = {
-    "chain",
-    35, 30, 25, 0, 58, 1,
-    0, 0, 0, 0,
-    5, chain_quat, chain_omega, chain_x0, chain_z0,
-    &chain_kernels[0],  /* inputs */
-    &chain_kernels[1],  /* dynamics */
-    &chain_kernels[2],  /* dynamics_f */
-    &chain_kernels[3],  /* constraints */
-    &chain_kernels[4],  /* constraints_g */
-    &chain_kernels[5],  /* constraints_jac_x */
-    &chain_kernels[6],  /* outputs */
-    0,  /* no controllers */
-    0,
-    &chain_plan,
+    .name = "chain",
+    .n_x = 35, .n_z = 30, .n_g = 25, .n_u = 0,
+    .n_p = 58, .n_y = 1,
+    .n_signals = 0, .n_ctrl_out = 0,
+    .n_ctrl_states = 0, .u0_ctrl = 0,
+    .n_quat = 5, .quat = chain_quat, .omega = chain_omega, .x0 = chain_x0,
+    .z0 = chain_z0,
+    .inputs = &chain_kernels[0],
+    .dynamics = &chain_kernels[1],
+    .dynamics_f = &chain_kernels[2],
+    .constraints = &chain_kernels[3],
+    .constraints_g = &chain_kernels[4],
+    .constraints_jac_x = &chain_kernels[5],
+    .outputs = &chain_kernels[6],
+    .controllers = 0,  /* no controllers */
+    .constraints_gt = 0,
+    .plan = &chain_plan,
 };
 
 const modeler_model* chain_model(void) { return &chain_model_data; }

@@ -605,46 +605,73 @@ static void double_pendulum_g_matvec_add(const double* restrict nz, double alpha
          + nz[38] * v[11])));
 }
 
+/* designated initialisers: a field added to or moved in modeler_runtime.h cannot shift values */
 static const modeler_plan double_pendulum_plan = {
-    8, 30, 38,
-    double_pendulum_blk_ptr, double_pendulum_blk_rows, double_pendulum_blk_cols_ptr, double_pendulum_blk_cols,
-    double_pendulum_blk_sz, double_pendulum_blk_a, double_pendulum_a_dest, double_pendulum_z_dest, double_pendulum_sz_row,
-    double_pendulum_sz_col,
-    {22, 194, double_pendulum_step_perm, double_pendulum_step_rowptr, double_pendulum_step_col, double_pendulum_step_diag, 24,
-     double_pendulum_step_run_ptr, double_pendulum_step_runs, double_pendulum_step_tpos, 92, double_pendulum_step_target, 0,
-     0, 0, 0, 0,
-     0, 0, 0, 0, 0,
-     0, double_pendulum_step_sweeps},
-    {22, 188, double_pendulum_proj_perm, double_pendulum_proj_rowptr, double_pendulum_proj_col, double_pendulum_proj_diag, 0,
-     0, 0, double_pendulum_proj_tpos, 0, 0, 12,
-     double_pendulum_proj_live_rows, double_pendulum_proj_live_ptr, double_pendulum_proj_live_pos, double_pendulum_proj_sym_ptr,
-     double_pendulum_proj_sym, 0, 0, 0, 0,
-     0, double_pendulum_proj_sweeps},
-    double_pendulum_m_step, double_pendulum_d_step, double_pendulum_g_step_b, double_pendulum_g_step_t,
-    {0, 0, 0, 0, double_pendulum_ksz_add},
-    {45, double_pendulum_csz_ptr, double_pendulum_csz_dest, double_pendulum_csz, double_pendulum_csz_add},
-    {10, double_pendulum_g_rows_ptr, double_pendulum_g_rows_pos, double_pendulum_g_rows_col, double_pendulum_g_matvec_add},
-    {12, double_pendulum_k_rows_ptr, 0, 0, 0},
-    {10, double_pendulum_c_rows_ptr, double_pendulum_c_rows_pos, double_pendulum_c_rows_col, 0},
-    {14, double_pendulum_z_rows_ptr, double_pendulum_z_rows_pos, double_pendulum_z_rows_col, 0},
-    double_pendulum_m_proj, double_pendulum_eye_proj, double_pendulum_g_proj_b, double_pendulum_g_proj_t,
+    .n_blk = 8, .n_sz = 30, .n_ablk = 38,
+    .blk_ptr = double_pendulum_blk_ptr, .blk_rows = double_pendulum_blk_rows,
+    .blk_cols_ptr = double_pendulum_blk_cols_ptr, .blk_cols = double_pendulum_blk_cols,
+    .blk_sz = double_pendulum_blk_sz, .blk_a = double_pendulum_blk_a, .a_dest = double_pendulum_a_dest,
+    .z_dest = double_pendulum_z_dest, .sz_row = double_pendulum_sz_row, .sz_col = double_pendulum_sz_col,
+    .step = {
+        .n = 22, .nnz = 194, .perm = double_pendulum_step_perm, .rowptr = double_pendulum_step_rowptr,
+        .col = double_pendulum_step_col, .diag = double_pendulum_step_diag,
+        .n_runs = 24, .run_ptr = double_pendulum_step_run_ptr, .runs = double_pendulum_step_runs,
+        .tpos = double_pendulum_step_tpos, .n_target = 92, .target = double_pendulum_step_target,
+        .n_live = 0, .live_rows = 0,
+        .live_ptr = 0, .live_pos = 0,
+        .sym_ptr = 0, .sym = 0,
+        .n_cond = 0, .n_cond_cols = 0,
+        .cond_grp = 0, .cond_rows = 0, .cond_s = 0,
+        .sweeps = double_pendulum_step_sweeps,
+    },
+    .proj = {
+        .n = 22, .nnz = 188, .perm = double_pendulum_proj_perm, .rowptr = double_pendulum_proj_rowptr,
+        .col = double_pendulum_proj_col, .diag = double_pendulum_proj_diag,
+        .n_runs = 0, .run_ptr = 0, .runs = 0,
+        .tpos = double_pendulum_proj_tpos, .n_target = 0, .target = 0,
+        .n_live = 12, .live_rows = double_pendulum_proj_live_rows,
+        .live_ptr = double_pendulum_proj_live_ptr, .live_pos = double_pendulum_proj_live_pos,
+        .sym_ptr = double_pendulum_proj_sym_ptr, .sym = double_pendulum_proj_sym,
+        .n_cond = 0, .n_cond_cols = 0,
+        .cond_grp = 0, .cond_rows = 0, .cond_s = 0,
+        .sweeps = double_pendulum_proj_sweeps,
+    },
+    .m_step = double_pendulum_m_step, .d_step = double_pendulum_d_step,
+    .g_step_b = double_pendulum_g_step_b, .g_step_t = double_pendulum_g_step_t,
+    .ksz = { .n = 0, .ptr = 0, .dest = 0,
+        .pairs = 0, .add = double_pendulum_ksz_add },
+    .csz = { .n = 45, .ptr = double_pendulum_csz_ptr, .dest = double_pendulum_csz_dest,
+        .pairs = double_pendulum_csz, .add = double_pendulum_csz_add },
+    .g_rows = { .n = 10, .ptr = double_pendulum_g_rows_ptr, .pos = double_pendulum_g_rows_pos,
+        .col = double_pendulum_g_rows_col, .matvec_add = double_pendulum_g_matvec_add },
+    .k_rows = { .n = 12, .ptr = double_pendulum_k_rows_ptr, .pos = 0,
+        .col = 0, .matvec_add = 0 },
+    .c_rows = { .n = 10, .ptr = double_pendulum_c_rows_ptr, .pos = double_pendulum_c_rows_pos,
+        .col = double_pendulum_c_rows_col, .matvec_add = 0 },
+    .z_rows = { .n = 14, .ptr = double_pendulum_z_rows_ptr, .pos = double_pendulum_z_rows_pos,
+        .col = double_pendulum_z_rows_col, .matvec_add = 0 },
+    .m_proj = double_pendulum_m_proj, .eye_proj = double_pendulum_eye_proj,
+    .g_proj_b = double_pendulum_g_proj_b, .g_proj_t = double_pendulum_g_proj_t,
 };
 
 static const modeler_model double_pendulum_model_data = {
-    "double_pendulum",
-    14, 12, 10, 0, 17, 2,
-    0, 0, 0, 0,
-    2, double_pendulum_quat, double_pendulum_omega, double_pendulum_x0, double_pendulum_z0,
-    &double_pendulum_kernels[0],  /* inputs */
-    &double_pendulum_kernels[1],  /* dynamics */
-    &double_pendulum_kernels[2],  /* dynamics_f */
-    &double_pendulum_kernels[3],  /* constraints */
-    &double_pendulum_kernels[4],  /* constraints_g */
-    &double_pendulum_kernels[5],  /* constraints_jac_x */
-    &double_pendulum_kernels[6],  /* outputs */
-    0,  /* no controllers */
-    0,
-    &double_pendulum_plan,
+    .name = "double_pendulum",
+    .n_x = 14, .n_z = 12, .n_g = 10, .n_u = 0,
+    .n_p = 17, .n_y = 2,
+    .n_signals = 0, .n_ctrl_out = 0,
+    .n_ctrl_states = 0, .u0_ctrl = 0,
+    .n_quat = 2, .quat = double_pendulum_quat, .omega = double_pendulum_omega, .x0 = double_pendulum_x0,
+    .z0 = double_pendulum_z0,
+    .inputs = &double_pendulum_kernels[0],
+    .dynamics = &double_pendulum_kernels[1],
+    .dynamics_f = &double_pendulum_kernels[2],
+    .constraints = &double_pendulum_kernels[3],
+    .constraints_g = &double_pendulum_kernels[4],
+    .constraints_jac_x = &double_pendulum_kernels[5],
+    .outputs = &double_pendulum_kernels[6],
+    .controllers = 0,  /* no controllers */
+    .constraints_gt = 0,
+    .plan = &double_pendulum_plan,
 };
 
 const modeler_model* double_pendulum_model(void) { return &double_pendulum_model_data; }

@@ -86,7 +86,7 @@ int four_bar_dynamics_f_nnz_out(int i);
 int four_bar_dynamics_f_n_w(void);
 int four_bar_dynamics_f_n_ops(void);
 
-/* Kernel constraints: 488 operations; outputs g (17x1, 17 nnz), G (17x18, 86 nnz), gt (17x1, 0 nnz), Z (21x18, 45 nnz). */
+/* Kernel constraints: 479 operations; outputs g (17x1, 17 nnz), G (17x18, 86 nnz), gt (17x1, 0 nnz), Z (21x18, 45 nnz). */
 int four_bar_constraints(const double** arg, double** res, double* w);
 int four_bar_constraints_n_in(void);
 int four_bar_constraints_n_out(void);
@@ -98,7 +98,7 @@ int four_bar_constraints_nnz_out(int i);
 int four_bar_constraints_n_w(void);
 int four_bar_constraints_n_ops(void);
 
-/* Kernel constraints_g: 213 operations; outputs g (17x1, 17 nnz), Z (21x18, 45 nnz). */
+/* Kernel constraints_g: 210 operations; outputs g (17x1, 17 nnz), Z (21x18, 45 nnz). */
 int four_bar_constraints_g(const double** arg, double** res, double* w);
 int four_bar_constraints_g_n_in(void);
 int four_bar_constraints_g_n_out(void);
@@ -110,7 +110,7 @@ int four_bar_constraints_g_nnz_out(int i);
 int four_bar_constraints_g_n_w(void);
 int four_bar_constraints_g_n_ops(void);
 
-/* Kernel constraints_jac_x: 1353 operations; outputs C (17x21, 108 nnz). */
+/* Kernel constraints_jac_x: 1331 operations; outputs C (17x21, 108 nnz). */
 int four_bar_constraints_jac_x(const double** arg, double** res, double* w);
 int four_bar_constraints_jac_x_n_in(void);
 int four_bar_constraints_jac_x_n_out(void);

@@ -903,46 +903,73 @@ static void four_bar_g_matvec_add(const double* restrict nz, double alpha,
     y[16] += alpha * (((0.0 + nz[71] * v[15] + nz[78] * v[16] + nz[85] * v[17]) + 0.0) + (0.0 + 0.0));
 }
 
+/* designated initialisers: a field added to or moved in modeler_runtime.h cannot shift values */
 static const modeler_plan four_bar_plan = {
-    12, 45, 57,
-    four_bar_blk_ptr, four_bar_blk_rows, four_bar_blk_cols_ptr, four_bar_blk_cols,
-    four_bar_blk_sz, four_bar_blk_a, four_bar_a_dest, four_bar_z_dest, four_bar_sz_row,
-    four_bar_sz_col,
-    {35, 397, four_bar_step_perm, four_bar_step_rowptr, four_bar_step_col, four_bar_step_diag, 49,
-     four_bar_step_run_ptr, four_bar_step_runs, four_bar_step_tpos, 252, four_bar_step_target, 0,
-     0, 0, 0, 0,
-     0, 0, 0, 0, 0,
-     0, four_bar_step_sweeps},
-    {35, 383, four_bar_proj_perm, four_bar_proj_rowptr, four_bar_proj_col, four_bar_proj_diag, 0,
-     0, 0, four_bar_proj_tpos, 0, 0, 17,
-     four_bar_proj_live_rows, four_bar_proj_live_ptr, four_bar_proj_live_pos, four_bar_proj_sym_ptr,
-     four_bar_proj_sym, 0, 0, 0, 0,
-     0, four_bar_proj_sweeps},
-    four_bar_m_step, four_bar_d_step, four_bar_g_step_b, four_bar_g_step_t,
-    {0, 0, 0, 0, four_bar_ksz_add},
-    {84, four_bar_csz_ptr, four_bar_csz_dest, four_bar_csz, four_bar_csz_add},
-    {17, four_bar_g_rows_ptr, four_bar_g_rows_pos, four_bar_g_rows_col, four_bar_g_matvec_add},
-    {18, four_bar_k_rows_ptr, 0, 0, 0},
-    {17, four_bar_c_rows_ptr, four_bar_c_rows_pos, four_bar_c_rows_col, 0},
-    {21, four_bar_z_rows_ptr, four_bar_z_rows_pos, four_bar_z_rows_col, 0},
-    four_bar_m_proj, four_bar_eye_proj, four_bar_g_proj_b, four_bar_g_proj_t,
+    .n_blk = 12, .n_sz = 45, .n_ablk = 57,
+    .blk_ptr = four_bar_blk_ptr, .blk_rows = four_bar_blk_rows,
+    .blk_cols_ptr = four_bar_blk_cols_ptr, .blk_cols = four_bar_blk_cols,
+    .blk_sz = four_bar_blk_sz, .blk_a = four_bar_blk_a, .a_dest = four_bar_a_dest,
+    .z_dest = four_bar_z_dest, .sz_row = four_bar_sz_row, .sz_col = four_bar_sz_col,
+    .step = {
+        .n = 35, .nnz = 397, .perm = four_bar_step_perm, .rowptr = four_bar_step_rowptr,
+        .col = four_bar_step_col, .diag = four_bar_step_diag,
+        .n_runs = 49, .run_ptr = four_bar_step_run_ptr, .runs = four_bar_step_runs,
+        .tpos = four_bar_step_tpos, .n_target = 252, .target = four_bar_step_target,
+        .n_live = 0, .live_rows = 0,
+        .live_ptr = 0, .live_pos = 0,
+        .sym_ptr = 0, .sym = 0,
+        .n_cond = 0, .n_cond_cols = 0,
+        .cond_grp = 0, .cond_rows = 0, .cond_s = 0,
+        .sweeps = four_bar_step_sweeps,
+    },
+    .proj = {
+        .n = 35, .nnz = 383, .perm = four_bar_proj_perm, .rowptr = four_bar_proj_rowptr,
+        .col = four_bar_proj_col, .diag = four_bar_proj_diag,
+        .n_runs = 0, .run_ptr = 0, .runs = 0,
+        .tpos = four_bar_proj_tpos, .n_target = 0, .target = 0,
+        .n_live = 17, .live_rows = four_bar_proj_live_rows,
+        .live_ptr = four_bar_proj_live_ptr, .live_pos = four_bar_proj_live_pos,
+        .sym_ptr = four_bar_proj_sym_ptr, .sym = four_bar_proj_sym,
+        .n_cond = 0, .n_cond_cols = 0,
+        .cond_grp = 0, .cond_rows = 0, .cond_s = 0,
+        .sweeps = four_bar_proj_sweeps,
+    },
+    .m_step = four_bar_m_step, .d_step = four_bar_d_step,
+    .g_step_b = four_bar_g_step_b, .g_step_t = four_bar_g_step_t,
+    .ksz = { .n = 0, .ptr = 0, .dest = 0,
+        .pairs = 0, .add = four_bar_ksz_add },
+    .csz = { .n = 84, .ptr = four_bar_csz_ptr, .dest = four_bar_csz_dest,
+        .pairs = four_bar_csz, .add = four_bar_csz_add },
+    .g_rows = { .n = 17, .ptr = four_bar_g_rows_ptr, .pos = four_bar_g_rows_pos,
+        .col = four_bar_g_rows_col, .matvec_add = four_bar_g_matvec_add },
+    .k_rows = { .n = 18, .ptr = four_bar_k_rows_ptr, .pos = 0,
+        .col = 0, .matvec_add = 0 },
+    .c_rows = { .n = 17, .ptr = four_bar_c_rows_ptr, .pos = four_bar_c_rows_pos,
+        .col = four_bar_c_rows_col, .matvec_add = 0 },
+    .z_rows = { .n = 21, .ptr = four_bar_z_rows_ptr, .pos = four_bar_z_rows_pos,
+        .col = four_bar_z_rows_col, .matvec_add = 0 },
+    .m_proj = four_bar_m_proj, .eye_proj = four_bar_eye_proj,
+    .g_proj_b = four_bar_g_proj_b, .g_proj_t = four_bar_g_proj_t,
 };
 
 static const modeler_model four_bar_model_data = {
-    "four_bar",
-    21, 18, 17, 0, 24, 1,
-    0, 0, 0, 0,
-    3, four_bar_quat, four_bar_omega, four_bar_x0, four_bar_z0,
-    &four_bar_kernels[0],  /* inputs */
-    &four_bar_kernels[1],  /* dynamics */
-    &four_bar_kernels[2],  /* dynamics_f */
-    &four_bar_kernels[3],  /* constraints */
-    &four_bar_kernels[4],  /* constraints_g */
-    &four_bar_kernels[5],  /* constraints_jac_x */
-    &four_bar_kernels[6],  /* outputs */
-    0,  /* no controllers */
-    0,
-    &four_bar_plan,
+    .name = "four_bar",
+    .n_x = 21, .n_z = 18, .n_g = 17, .n_u = 0,
+    .n_p = 24, .n_y = 1,
+    .n_signals = 0, .n_ctrl_out = 0,
+    .n_ctrl_states = 0, .u0_ctrl = 0,
+    .n_quat = 3, .quat = four_bar_quat, .omega = four_bar_omega, .x0 = four_bar_x0,
+    .z0 = four_bar_z0,
+    .inputs = &four_bar_kernels[0],
+    .dynamics = &four_bar_kernels[1],
+    .dynamics_f = &four_bar_kernels[2],
+    .constraints = &four_bar_kernels[3],
+    .constraints_g = &four_bar_kernels[4],
+    .constraints_jac_x = &four_bar_kernels[5],
+    .outputs = &four_bar_kernels[6],
+    .controllers = 0,  /* no controllers */
+    .constraints_gt = 0,
+    .plan = &four_bar_plan,
 };
 
 const modeler_model* four_bar_model(void) { return &four_bar_model_data; }

@@ -789,46 +789,73 @@ static void free_flex_g_matvec_add(const double* restrict nz, double alpha,
     (void)y;
 }
 
+/* designated initialisers: a field added to or moved in modeler_runtime.h cannot shift values */
 static const modeler_plan free_flex_plan = {
-    20, 31, 35,
-    free_flex_blk_ptr, free_flex_blk_rows, free_flex_blk_cols_ptr, free_flex_blk_cols,
-    free_flex_blk_sz, free_flex_blk_a, free_flex_a_dest, free_flex_z_dest, free_flex_sz_row,
-    free_flex_sz_col,
-    {22, 306, free_flex_step_perm, free_flex_step_rowptr, free_flex_step_col, free_flex_step_diag, 29,
-     free_flex_step_run_ptr, free_flex_step_runs, free_flex_step_tpos, 217, free_flex_step_target, 0,
-     0, 0, 0, 0,
-     0, 0, 0, 0, 0,
-     0, free_flex_step_sweeps},
-    {22, 116, free_flex_proj_perm, free_flex_proj_rowptr, free_flex_proj_col, free_flex_proj_diag, 0,
-     0, 0, free_flex_proj_tpos, 0, 0, 0,
-     0, free_flex_proj_live_ptr, 0, free_flex_proj_sym_ptr,
-     free_flex_proj_sym, 0, 0, 0, 0,
-     0, free_flex_proj_sweeps},
-    free_flex_m_step, free_flex_d_step, 0, 0,
-    {213, free_flex_ksz_ptr, free_flex_ksz_dest, free_flex_ksz, free_flex_ksz_add},
-    {0, 0, 0, 0, free_flex_csz_add},
-    {0, free_flex_g_rows_ptr, 0, 0, free_flex_g_matvec_add},
-    {22, free_flex_k_rows_ptr, free_flex_k_rows_pos, free_flex_k_rows_col, 0},
-    {0, free_flex_c_rows_ptr, 0, 0, 0},
-    {23, free_flex_z_rows_ptr, free_flex_z_rows_pos, free_flex_z_rows_col, 0},
-    free_flex_m_proj, free_flex_eye_proj, 0, 0,
+    .n_blk = 20, .n_sz = 31, .n_ablk = 35,
+    .blk_ptr = free_flex_blk_ptr, .blk_rows = free_flex_blk_rows,
+    .blk_cols_ptr = free_flex_blk_cols_ptr, .blk_cols = free_flex_blk_cols,
+    .blk_sz = free_flex_blk_sz, .blk_a = free_flex_blk_a, .a_dest = free_flex_a_dest,
+    .z_dest = free_flex_z_dest, .sz_row = free_flex_sz_row, .sz_col = free_flex_sz_col,
+    .step = {
+        .n = 22, .nnz = 306, .perm = free_flex_step_perm, .rowptr = free_flex_step_rowptr,
+        .col = free_flex_step_col, .diag = free_flex_step_diag,
+        .n_runs = 29, .run_ptr = free_flex_step_run_ptr, .runs = free_flex_step_runs,
+        .tpos = free_flex_step_tpos, .n_target = 217, .target = free_flex_step_target,
+        .n_live = 0, .live_rows = 0,
+        .live_ptr = 0, .live_pos = 0,
+        .sym_ptr = 0, .sym = 0,
+        .n_cond = 0, .n_cond_cols = 0,
+        .cond_grp = 0, .cond_rows = 0, .cond_s = 0,
+        .sweeps = free_flex_step_sweeps,
+    },
+    .proj = {
+        .n = 22, .nnz = 116, .perm = free_flex_proj_perm, .rowptr = free_flex_proj_rowptr,
+        .col = free_flex_proj_col, .diag = free_flex_proj_diag,
+        .n_runs = 0, .run_ptr = 0, .runs = 0,
+        .tpos = free_flex_proj_tpos, .n_target = 0, .target = 0,
+        .n_live = 0, .live_rows = 0,
+        .live_ptr = free_flex_proj_live_ptr, .live_pos = 0,
+        .sym_ptr = free_flex_proj_sym_ptr, .sym = free_flex_proj_sym,
+        .n_cond = 0, .n_cond_cols = 0,
+        .cond_grp = 0, .cond_rows = 0, .cond_s = 0,
+        .sweeps = free_flex_proj_sweeps,
+    },
+    .m_step = free_flex_m_step, .d_step = free_flex_d_step,
+    .g_step_b = 0, .g_step_t = 0,
+    .ksz = { .n = 213, .ptr = free_flex_ksz_ptr, .dest = free_flex_ksz_dest,
+        .pairs = free_flex_ksz, .add = free_flex_ksz_add },
+    .csz = { .n = 0, .ptr = 0, .dest = 0,
+        .pairs = 0, .add = free_flex_csz_add },
+    .g_rows = { .n = 0, .ptr = free_flex_g_rows_ptr, .pos = 0,
+        .col = 0, .matvec_add = free_flex_g_matvec_add },
+    .k_rows = { .n = 22, .ptr = free_flex_k_rows_ptr, .pos = free_flex_k_rows_pos,
+        .col = free_flex_k_rows_col, .matvec_add = 0 },
+    .c_rows = { .n = 0, .ptr = free_flex_c_rows_ptr, .pos = 0,
+        .col = 0, .matvec_add = 0 },
+    .z_rows = { .n = 23, .ptr = free_flex_z_rows_ptr, .pos = free_flex_z_rows_pos,
+        .col = free_flex_z_rows_col, .matvec_add = 0 },
+    .m_proj = free_flex_m_proj, .eye_proj = free_flex_eye_proj,
+    .g_proj_b = 0, .g_proj_t = 0,
 };
 
 static const modeler_model free_flex_model_data = {
-    "free_flex",
-    23, 22, 0, 0, 3, 2,
-    0, 0, 0, 0,
-    1, free_flex_quat, free_flex_omega, free_flex_x0, free_flex_z0,
-    &free_flex_kernels[0],  /* inputs */
-    &free_flex_kernels[1],  /* dynamics */
-    &free_flex_kernels[2],  /* dynamics_f */
-    &free_flex_kernels[3],  /* constraints */
-    &free_flex_kernels[4],  /* constraints_g */
-    &free_flex_kernels[5],  /* constraints_jac_x */
-    &free_flex_kernels[6],  /* outputs */
-    0,  /* no controllers */
-    0,
-    &free_flex_plan,
+    .name = "free_flex",
+    .n_x = 23, .n_z = 22, .n_g = 0, .n_u = 0,
+    .n_p = 3, .n_y = 2,
+    .n_signals = 0, .n_ctrl_out = 0,
+    .n_ctrl_states = 0, .u0_ctrl = 0,
+    .n_quat = 1, .quat = free_flex_quat, .omega = free_flex_omega, .x0 = free_flex_x0,
+    .z0 = free_flex_z0,
+    .inputs = &free_flex_kernels[0],
+    .dynamics = &free_flex_kernels[1],
+    .dynamics_f = &free_flex_kernels[2],
+    .constraints = &free_flex_kernels[3],
+    .constraints_g = &free_flex_kernels[4],
+    .constraints_jac_x = &free_flex_kernels[5],
+    .outputs = &free_flex_kernels[6],
+    .controllers = 0,  /* no controllers */
+    .constraints_gt = 0,
+    .plan = &free_flex_plan,
 };
 
 const modeler_model* free_flex_model(void) { return &free_flex_model_data; }

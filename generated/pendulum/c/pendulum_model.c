@@ -380,46 +380,73 @@ static void pendulum_g_matvec_add(const double* restrict nz, double alpha,
     y[4] += alpha * (((0.0 + nz[8] * v[4] + nz[12] * v[5]) + 0.0) + (0.0 + 0.0));
 }
 
+/* designated initialisers: a field added to or moved in modeler_runtime.h cannot shift values */
 static const modeler_plan pendulum_plan = {
-    4, 15, 19,
-    pendulum_blk_ptr, pendulum_blk_rows, pendulum_blk_cols_ptr, pendulum_blk_cols,
-    pendulum_blk_sz, pendulum_blk_a, pendulum_a_dest, pendulum_z_dest, pendulum_sz_row,
-    pendulum_sz_col,
-    {11, 73, pendulum_step_perm, pendulum_step_rowptr, pendulum_step_col, pendulum_step_diag, 10,
-     pendulum_step_run_ptr, pendulum_step_runs, pendulum_step_tpos, 31, pendulum_step_target, 0,
-     0, 0, 0, 0,
-     0, 0, 0, 0, 0,
-     0, pendulum_step_sweeps},
-    {11, 65, pendulum_proj_perm, pendulum_proj_rowptr, pendulum_proj_col, pendulum_proj_diag, 0,
-     0, 0, pendulum_proj_tpos, 0, 0, 5,
-     pendulum_proj_live_rows, pendulum_proj_live_ptr, pendulum_proj_live_pos, pendulum_proj_sym_ptr,
-     pendulum_proj_sym, 0, 0, 0, 0,
-     0, pendulum_proj_sweeps},
-    pendulum_m_step, pendulum_d_step, pendulum_g_step_b, pendulum_g_step_t,
-    {0, 0, 0, 0, pendulum_ksz_add},
-    {15, pendulum_csz_ptr, pendulum_csz_dest, pendulum_csz, pendulum_csz_add},
-    {5, pendulum_g_rows_ptr, pendulum_g_rows_pos, pendulum_g_rows_col, pendulum_g_matvec_add},
-    {6, pendulum_k_rows_ptr, 0, 0, 0},
-    {5, pendulum_c_rows_ptr, pendulum_c_rows_pos, pendulum_c_rows_col, 0},
-    {7, pendulum_z_rows_ptr, pendulum_z_rows_pos, pendulum_z_rows_col, 0},
-    pendulum_m_proj, pendulum_eye_proj, pendulum_g_proj_b, pendulum_g_proj_t,
+    .n_blk = 4, .n_sz = 15, .n_ablk = 19,
+    .blk_ptr = pendulum_blk_ptr, .blk_rows = pendulum_blk_rows,
+    .blk_cols_ptr = pendulum_blk_cols_ptr, .blk_cols = pendulum_blk_cols,
+    .blk_sz = pendulum_blk_sz, .blk_a = pendulum_blk_a, .a_dest = pendulum_a_dest,
+    .z_dest = pendulum_z_dest, .sz_row = pendulum_sz_row, .sz_col = pendulum_sz_col,
+    .step = {
+        .n = 11, .nnz = 73, .perm = pendulum_step_perm, .rowptr = pendulum_step_rowptr,
+        .col = pendulum_step_col, .diag = pendulum_step_diag,
+        .n_runs = 10, .run_ptr = pendulum_step_run_ptr, .runs = pendulum_step_runs,
+        .tpos = pendulum_step_tpos, .n_target = 31, .target = pendulum_step_target,
+        .n_live = 0, .live_rows = 0,
+        .live_ptr = 0, .live_pos = 0,
+        .sym_ptr = 0, .sym = 0,
+        .n_cond = 0, .n_cond_cols = 0,
+        .cond_grp = 0, .cond_rows = 0, .cond_s = 0,
+        .sweeps = pendulum_step_sweeps,
+    },
+    .proj = {
+        .n = 11, .nnz = 65, .perm = pendulum_proj_perm, .rowptr = pendulum_proj_rowptr,
+        .col = pendulum_proj_col, .diag = pendulum_proj_diag,
+        .n_runs = 0, .run_ptr = 0, .runs = 0,
+        .tpos = pendulum_proj_tpos, .n_target = 0, .target = 0,
+        .n_live = 5, .live_rows = pendulum_proj_live_rows,
+        .live_ptr = pendulum_proj_live_ptr, .live_pos = pendulum_proj_live_pos,
+        .sym_ptr = pendulum_proj_sym_ptr, .sym = pendulum_proj_sym,
+        .n_cond = 0, .n_cond_cols = 0,
+        .cond_grp = 0, .cond_rows = 0, .cond_s = 0,
+        .sweeps = pendulum_proj_sweeps,
+    },
+    .m_step = pendulum_m_step, .d_step = pendulum_d_step,
+    .g_step_b = pendulum_g_step_b, .g_step_t = pendulum_g_step_t,
+    .ksz = { .n = 0, .ptr = 0, .dest = 0,
+        .pairs = 0, .add = pendulum_ksz_add },
+    .csz = { .n = 15, .ptr = pendulum_csz_ptr, .dest = pendulum_csz_dest,
+        .pairs = pendulum_csz, .add = pendulum_csz_add },
+    .g_rows = { .n = 5, .ptr = pendulum_g_rows_ptr, .pos = pendulum_g_rows_pos,
+        .col = pendulum_g_rows_col, .matvec_add = pendulum_g_matvec_add },
+    .k_rows = { .n = 6, .ptr = pendulum_k_rows_ptr, .pos = 0,
+        .col = 0, .matvec_add = 0 },
+    .c_rows = { .n = 5, .ptr = pendulum_c_rows_ptr, .pos = pendulum_c_rows_pos,
+        .col = pendulum_c_rows_col, .matvec_add = 0 },
+    .z_rows = { .n = 7, .ptr = pendulum_z_rows_ptr, .pos = pendulum_z_rows_pos,
+        .col = pendulum_z_rows_col, .matvec_add = 0 },
+    .m_proj = pendulum_m_proj, .eye_proj = pendulum_eye_proj,
+    .g_proj_b = pendulum_g_proj_b, .g_proj_t = pendulum_g_proj_t,
 };
 
 static const modeler_model pendulum_model_data = {
-    "pendulum",
-    7, 6, 5, 0, 10, 1,
-    0, 0, 0, 0,
-    1, pendulum_quat, pendulum_omega, pendulum_x0, pendulum_z0,
-    &pendulum_kernels[0],  /* inputs */
-    &pendulum_kernels[1],  /* dynamics */
-    &pendulum_kernels[2],  /* dynamics_f */
-    &pendulum_kernels[3],  /* constraints */
-    &pendulum_kernels[4],  /* constraints_g */
-    &pendulum_kernels[5],  /* constraints_jac_x */
-    &pendulum_kernels[6],  /* outputs */
-    0,  /* no controllers */
-    0,
-    &pendulum_plan,
+    .name = "pendulum",
+    .n_x = 7, .n_z = 6, .n_g = 5, .n_u = 0,
+    .n_p = 10, .n_y = 1,
+    .n_signals = 0, .n_ctrl_out = 0,
+    .n_ctrl_states = 0, .u0_ctrl = 0,
+    .n_quat = 1, .quat = pendulum_quat, .omega = pendulum_omega, .x0 = pendulum_x0,
+    .z0 = pendulum_z0,
+    .inputs = &pendulum_kernels[0],
+    .dynamics = &pendulum_kernels[1],
+    .dynamics_f = &pendulum_kernels[2],
+    .constraints = &pendulum_kernels[3],
+    .constraints_g = &pendulum_kernels[4],
+    .constraints_jac_x = &pendulum_kernels[5],
+    .outputs = &pendulum_kernels[6],
+    .controllers = 0,  /* no controllers */
+    .constraints_gt = 0,
+    .plan = &pendulum_plan,
 };
 
 const modeler_model* pendulum_model(void) { return &pendulum_model_data; }

@@ -959,46 +959,73 @@ static void quarter_car_g_matvec_add(const double* restrict nz, double alpha,
          + (0.0 + nz[23] * v[3] + nz[47] * v[7] + nz[67] * v[11])));
 }
 
+/* designated initialisers: a field added to or moved in modeler_runtime.h cannot shift values */
 static const modeler_plan quarter_car_plan = {
-    8, 30, 38,
-    quarter_car_blk_ptr, quarter_car_blk_rows, quarter_car_blk_cols_ptr, quarter_car_blk_cols,
-    quarter_car_blk_sz, quarter_car_blk_a, quarter_car_a_dest, quarter_car_z_dest, quarter_car_sz_row,
-    quarter_car_sz_col,
-    {22, 400, quarter_car_step_perm, quarter_car_step_rowptr, quarter_car_step_col, quarter_car_step_diag, 30,
-     quarter_car_step_run_ptr, quarter_car_step_runs, quarter_car_step_tpos, 300, quarter_car_step_target, 0,
-     0, 0, 0, 0,
-     0, 0, 0, 0, 0,
-     0, quarter_car_step_sweeps},
-    {22, 250, quarter_car_proj_perm, quarter_car_proj_rowptr, quarter_car_proj_col, quarter_car_proj_diag, 0,
-     0, 0, quarter_car_proj_tpos, 0, 0, 10,
-     quarter_car_proj_live_rows, quarter_car_proj_live_ptr, quarter_car_proj_live_pos, quarter_car_proj_sym_ptr,
-     quarter_car_proj_sym, 0, 0, 0, 0,
-     0, quarter_car_proj_sweeps},
-    quarter_car_m_step, quarter_car_d_step, quarter_car_g_step_b, quarter_car_g_step_t,
-    {144, quarter_car_ksz_ptr, quarter_car_ksz_dest, quarter_car_ksz, quarter_car_ksz_add},
-    {69, quarter_car_csz_ptr, quarter_car_csz_dest, quarter_car_csz, quarter_car_csz_add},
-    {10, quarter_car_g_rows_ptr, quarter_car_g_rows_pos, quarter_car_g_rows_col, quarter_car_g_matvec_add},
-    {12, quarter_car_k_rows_ptr, quarter_car_k_rows_pos, quarter_car_k_rows_col, 0},
-    {10, quarter_car_c_rows_ptr, quarter_car_c_rows_pos, quarter_car_c_rows_col, 0},
-    {14, quarter_car_z_rows_ptr, quarter_car_z_rows_pos, quarter_car_z_rows_col, 0},
-    quarter_car_m_proj, quarter_car_eye_proj, quarter_car_g_proj_b, quarter_car_g_proj_t,
+    .n_blk = 8, .n_sz = 30, .n_ablk = 38,
+    .blk_ptr = quarter_car_blk_ptr, .blk_rows = quarter_car_blk_rows,
+    .blk_cols_ptr = quarter_car_blk_cols_ptr, .blk_cols = quarter_car_blk_cols,
+    .blk_sz = quarter_car_blk_sz, .blk_a = quarter_car_blk_a, .a_dest = quarter_car_a_dest,
+    .z_dest = quarter_car_z_dest, .sz_row = quarter_car_sz_row, .sz_col = quarter_car_sz_col,
+    .step = {
+        .n = 22, .nnz = 400, .perm = quarter_car_step_perm, .rowptr = quarter_car_step_rowptr,
+        .col = quarter_car_step_col, .diag = quarter_car_step_diag,
+        .n_runs = 30, .run_ptr = quarter_car_step_run_ptr, .runs = quarter_car_step_runs,
+        .tpos = quarter_car_step_tpos, .n_target = 300, .target = quarter_car_step_target,
+        .n_live = 0, .live_rows = 0,
+        .live_ptr = 0, .live_pos = 0,
+        .sym_ptr = 0, .sym = 0,
+        .n_cond = 0, .n_cond_cols = 0,
+        .cond_grp = 0, .cond_rows = 0, .cond_s = 0,
+        .sweeps = quarter_car_step_sweeps,
+    },
+    .proj = {
+        .n = 22, .nnz = 250, .perm = quarter_car_proj_perm, .rowptr = quarter_car_proj_rowptr,
+        .col = quarter_car_proj_col, .diag = quarter_car_proj_diag,
+        .n_runs = 0, .run_ptr = 0, .runs = 0,
+        .tpos = quarter_car_proj_tpos, .n_target = 0, .target = 0,
+        .n_live = 10, .live_rows = quarter_car_proj_live_rows,
+        .live_ptr = quarter_car_proj_live_ptr, .live_pos = quarter_car_proj_live_pos,
+        .sym_ptr = quarter_car_proj_sym_ptr, .sym = quarter_car_proj_sym,
+        .n_cond = 0, .n_cond_cols = 0,
+        .cond_grp = 0, .cond_rows = 0, .cond_s = 0,
+        .sweeps = quarter_car_proj_sweeps,
+    },
+    .m_step = quarter_car_m_step, .d_step = quarter_car_d_step,
+    .g_step_b = quarter_car_g_step_b, .g_step_t = quarter_car_g_step_t,
+    .ksz = { .n = 144, .ptr = quarter_car_ksz_ptr, .dest = quarter_car_ksz_dest,
+        .pairs = quarter_car_ksz, .add = quarter_car_ksz_add },
+    .csz = { .n = 69, .ptr = quarter_car_csz_ptr, .dest = quarter_car_csz_dest,
+        .pairs = quarter_car_csz, .add = quarter_car_csz_add },
+    .g_rows = { .n = 10, .ptr = quarter_car_g_rows_ptr, .pos = quarter_car_g_rows_pos,
+        .col = quarter_car_g_rows_col, .matvec_add = quarter_car_g_matvec_add },
+    .k_rows = { .n = 12, .ptr = quarter_car_k_rows_ptr, .pos = quarter_car_k_rows_pos,
+        .col = quarter_car_k_rows_col, .matvec_add = 0 },
+    .c_rows = { .n = 10, .ptr = quarter_car_c_rows_ptr, .pos = quarter_car_c_rows_pos,
+        .col = quarter_car_c_rows_col, .matvec_add = 0 },
+    .z_rows = { .n = 14, .ptr = quarter_car_z_rows_ptr, .pos = quarter_car_z_rows_pos,
+        .col = quarter_car_z_rows_col, .matvec_add = 0 },
+    .m_proj = quarter_car_m_proj, .eye_proj = quarter_car_eye_proj,
+    .g_proj_b = quarter_car_g_proj_b, .g_proj_t = quarter_car_g_proj_t,
 };
 
 static const modeler_model quarter_car_model_data = {
-    "quarter_car",
-    14, 12, 10, 1, 30, 5,
-    1, 0, 0, 0,
-    2, quarter_car_quat, quarter_car_omega, quarter_car_x0, quarter_car_z0,
-    &quarter_car_kernels[0],  /* inputs */
-    &quarter_car_kernels[1],  /* dynamics */
-    &quarter_car_kernels[2],  /* dynamics_f */
-    &quarter_car_kernels[3],  /* constraints */
-    &quarter_car_kernels[4],  /* constraints_g */
-    &quarter_car_kernels[5],  /* constraints_jac_x */
-    &quarter_car_kernels[6],  /* outputs */
-    0,  /* no controllers */
-    0,
-    &quarter_car_plan,
+    .name = "quarter_car",
+    .n_x = 14, .n_z = 12, .n_g = 10, .n_u = 1,
+    .n_p = 30, .n_y = 5,
+    .n_signals = 1, .n_ctrl_out = 0,
+    .n_ctrl_states = 0, .u0_ctrl = 0,
+    .n_quat = 2, .quat = quarter_car_quat, .omega = quarter_car_omega, .x0 = quarter_car_x0,
+    .z0 = quarter_car_z0,
+    .inputs = &quarter_car_kernels[0],
+    .dynamics = &quarter_car_kernels[1],
+    .dynamics_f = &quarter_car_kernels[2],
+    .constraints = &quarter_car_kernels[3],
+    .constraints_g = &quarter_car_kernels[4],
+    .constraints_jac_x = &quarter_car_kernels[5],
+    .outputs = &quarter_car_kernels[6],
+    .controllers = 0,  /* no controllers */
+    .constraints_gt = 0,
+    .plan = &quarter_car_plan,
 };
 
 const modeler_model* quarter_car_model(void) { return &quarter_car_model_data; }

@@ -1460,7 +1460,7 @@ int slider_crank_constraints(const double** arg, double** res, double* w) {
     w24 = w2 * w24;
     w24 = w22 + w24;
     w25 = w20 * w24;
-    w26 = -4.32207313943427e-18;
+    w26 = -6.938893903907228e-18;
     w27 = a1 ? a1[13] : 0.0;
     w28 = w23 * w27;
     w29 = a1 ? a1[12] : 0.0;
@@ -1506,7 +1506,7 @@ int slider_crank_constraints(const double** arg, double** res, double* w) {
     if (r0) r0[7] = w13;
     w13 = 0.15;
     w30 = w13 * w24;
-    w35 = 4.32207313943427e-18;
+    w35 = 6.938893903907228e-18;
     w36 = w35 * w28;
     w30 = w30 + w36;
     w7 = w7 + w30;
@@ -1918,7 +1918,7 @@ int slider_crank_constraints_g(const double** arg, double** res, double* w) {
     w17 = w2 * w17;
     w17 = w15 + w17;
     w18 = w13 * w17;
-    w19 = -4.32207313943427e-18;
+    w19 = -6.938893903907228e-18;
     w20 = a1 ? a1[13] : 0.0;
     w21 = w16 * w20;
     w22 = a1 ? a1[12] : 0.0;
@@ -1964,7 +1964,7 @@ int slider_crank_constraints_g(const double** arg, double** res, double* w) {
     if (r0) r0[7] = w11;
     w11 = 0.15;
     w17 = w11 * w17;
-    w13 = 4.32207313943427e-18;
+    w13 = 6.938893903907228e-18;
     w21 = w13 * w21;
     w17 = w17 + w21;
     w4 = w4 + w17;
@@ -2288,13 +2288,13 @@ int slider_crank_constraints_jac_x(const double** arg, double** res, double* w) 
     w7 = -w7;
     if (r0) r0[31] = w7;
     w7 = a2 ? a2[9] : 0.0;
-    w11 = -4.32207313943427e-18;
+    w11 = -6.938893903907228e-18;
     w1 = a1 ? a1[13] : 0.0;
     w3 = w2 * w1;
     w25 = w11 * w3;
     w18 = w7 * w25;
     w21 = a2 ? a2[10] : 0.0;
-    w16 = 4.32207313943427e-18;
+    w16 = 6.938893903907228e-18;
     w10 = a1 ? a1[10] : 0.0;
     w10 = w2 * w10;
     w8 = w10 + w10;

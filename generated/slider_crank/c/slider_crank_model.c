@@ -789,46 +789,73 @@ static void slider_crank_g_matvec_add(const double* restrict nz, double alpha,
     y[15] += alpha * (((0.0 + nz[54] * v[16] + nz[56] * v[17]) + 0.0) + (0.0 + 0.0));
 }
 
+/* designated initialisers: a field added to or moved in modeler_runtime.h cannot shift values */
 static const modeler_plan slider_crank_plan = {
-    12, 45, 57,
-    slider_crank_blk_ptr, slider_crank_blk_rows, slider_crank_blk_cols_ptr, slider_crank_blk_cols,
-    slider_crank_blk_sz, slider_crank_blk_a, slider_crank_a_dest, slider_crank_z_dest, slider_crank_sz_row,
-    slider_crank_sz_col,
-    {34, 298, slider_crank_step_perm, slider_crank_step_rowptr, slider_crank_step_col, slider_crank_step_diag, 48,
-     slider_crank_step_run_ptr, slider_crank_step_runs, slider_crank_step_tpos, 191, slider_crank_step_target, 0,
-     0, 0, 0, 0,
-     0, 0, 0, 0, 0,
-     0, slider_crank_step_sweeps},
-    {34, 262, slider_crank_proj_perm, slider_crank_proj_rowptr, slider_crank_proj_col, slider_crank_proj_diag, 0,
-     0, 0, slider_crank_proj_tpos, 0, 0, 16,
-     slider_crank_proj_live_rows, slider_crank_proj_live_ptr, slider_crank_proj_live_pos, slider_crank_proj_sym_ptr,
-     slider_crank_proj_sym, 0, 0, 0, 0,
-     0, slider_crank_proj_sweeps},
-    slider_crank_m_step, slider_crank_d_step, slider_crank_g_step_b, slider_crank_g_step_t,
-    {18, slider_crank_ksz_ptr, slider_crank_ksz_dest, slider_crank_ksz, slider_crank_ksz_add},
-    {51, slider_crank_csz_ptr, slider_crank_csz_dest, slider_crank_csz, slider_crank_csz_add},
-    {16, slider_crank_g_rows_ptr, slider_crank_g_rows_pos, slider_crank_g_rows_col, slider_crank_g_matvec_add},
-    {18, slider_crank_k_rows_ptr, slider_crank_k_rows_pos, slider_crank_k_rows_col, 0},
-    {16, slider_crank_c_rows_ptr, slider_crank_c_rows_pos, slider_crank_c_rows_col, 0},
-    {21, slider_crank_z_rows_ptr, slider_crank_z_rows_pos, slider_crank_z_rows_col, 0},
-    slider_crank_m_proj, slider_crank_eye_proj, slider_crank_g_proj_b, slider_crank_g_proj_t,
+    .n_blk = 12, .n_sz = 45, .n_ablk = 57,
+    .blk_ptr = slider_crank_blk_ptr, .blk_rows = slider_crank_blk_rows,
+    .blk_cols_ptr = slider_crank_blk_cols_ptr, .blk_cols = slider_crank_blk_cols,
+    .blk_sz = slider_crank_blk_sz, .blk_a = slider_crank_blk_a, .a_dest = slider_crank_a_dest,
+    .z_dest = slider_crank_z_dest, .sz_row = slider_crank_sz_row, .sz_col = slider_crank_sz_col,
+    .step = {
+        .n = 34, .nnz = 298, .perm = slider_crank_step_perm, .rowptr = slider_crank_step_rowptr,
+        .col = slider_crank_step_col, .diag = slider_crank_step_diag,
+        .n_runs = 48, .run_ptr = slider_crank_step_run_ptr, .runs = slider_crank_step_runs,
+        .tpos = slider_crank_step_tpos, .n_target = 191, .target = slider_crank_step_target,
+        .n_live = 0, .live_rows = 0,
+        .live_ptr = 0, .live_pos = 0,
+        .sym_ptr = 0, .sym = 0,
+        .n_cond = 0, .n_cond_cols = 0,
+        .cond_grp = 0, .cond_rows = 0, .cond_s = 0,
+        .sweeps = slider_crank_step_sweeps,
+    },
+    .proj = {
+        .n = 34, .nnz = 262, .perm = slider_crank_proj_perm, .rowptr = slider_crank_proj_rowptr,
+        .col = slider_crank_proj_col, .diag = slider_crank_proj_diag,
+        .n_runs = 0, .run_ptr = 0, .runs = 0,
+        .tpos = slider_crank_proj_tpos, .n_target = 0, .target = 0,
+        .n_live = 16, .live_rows = slider_crank_proj_live_rows,
+        .live_ptr = slider_crank_proj_live_ptr, .live_pos = slider_crank_proj_live_pos,
+        .sym_ptr = slider_crank_proj_sym_ptr, .sym = slider_crank_proj_sym,
+        .n_cond = 0, .n_cond_cols = 0,
+        .cond_grp = 0, .cond_rows = 0, .cond_s = 0,
+        .sweeps = slider_crank_proj_sweeps,
+    },
+    .m_step = slider_crank_m_step, .d_step = slider_crank_d_step,
+    .g_step_b = slider_crank_g_step_b, .g_step_t = slider_crank_g_step_t,
+    .ksz = { .n = 18, .ptr = slider_crank_ksz_ptr, .dest = slider_crank_ksz_dest,
+        .pairs = slider_crank_ksz, .add = slider_crank_ksz_add },
+    .csz = { .n = 51, .ptr = slider_crank_csz_ptr, .dest = slider_crank_csz_dest,
+        .pairs = slider_crank_csz, .add = slider_crank_csz_add },
+    .g_rows = { .n = 16, .ptr = slider_crank_g_rows_ptr, .pos = slider_crank_g_rows_pos,
+        .col = slider_crank_g_rows_col, .matvec_add = slider_crank_g_matvec_add },
+    .k_rows = { .n = 18, .ptr = slider_crank_k_rows_ptr, .pos = slider_crank_k_rows_pos,
+        .col = slider_crank_k_rows_col, .matvec_add = 0 },
+    .c_rows = { .n = 16, .ptr = slider_crank_c_rows_ptr, .pos = slider_crank_c_rows_pos,
+        .col = slider_crank_c_rows_col, .matvec_add = 0 },
+    .z_rows = { .n = 21, .ptr = slider_crank_z_rows_ptr, .pos = slider_crank_z_rows_pos,
+        .col = slider_crank_z_rows_col, .matvec_add = 0 },
+    .m_proj = slider_crank_m_proj, .eye_proj = slider_crank_eye_proj,
+    .g_proj_b = slider_crank_g_proj_b, .g_proj_t = slider_crank_g_proj_t,
 };
 
 static const modeler_model slider_crank_model_data = {
-    "slider_crank",
-    21, 18, 16, 0, 29, 2,
-    0, 0, 0, 0,
-    3, slider_crank_quat, slider_crank_omega, slider_crank_x0, slider_crank_z0,
-    &slider_crank_kernels[0],  /* inputs */
-    &slider_crank_kernels[1],  /* dynamics */
-    &slider_crank_kernels[2],  /* dynamics_f */
-    &slider_crank_kernels[3],  /* constraints */
-    &slider_crank_kernels[4],  /* constraints_g */
-    &slider_crank_kernels[5],  /* constraints_jac_x */
-    &slider_crank_kernels[6],  /* outputs */
-    0,  /* no controllers */
-    0,
-    &slider_crank_plan,
+    .name = "slider_crank",
+    .n_x = 21, .n_z = 18, .n_g = 16, .n_u = 0,
+    .n_p = 29, .n_y = 2,
+    .n_signals = 0, .n_ctrl_out = 0,
+    .n_ctrl_states = 0, .u0_ctrl = 0,
+    .n_quat = 3, .quat = slider_crank_quat, .omega = slider_crank_omega, .x0 = slider_crank_x0,
+    .z0 = slider_crank_z0,
+    .inputs = &slider_crank_kernels[0],
+    .dynamics = &slider_crank_kernels[1],
+    .dynamics_f = &slider_crank_kernels[2],
+    .constraints = &slider_crank_kernels[3],
+    .constraints_g = &slider_crank_kernels[4],
+    .constraints_jac_x = &slider_crank_kernels[5],
+    .outputs = &slider_crank_kernels[6],
+    .controllers = 0,  /* no controllers */
+    .constraints_gt = 0,
+    .plan = &slider_crank_plan,
 };
 
 const modeler_model* slider_crank_model(void) { return &slider_crank_model_data; }
