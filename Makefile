@@ -7,10 +7,12 @@ MODELS := pendulum double_pendulum slider_crank four_bar quarter_car chain canti
 
 .PHONY: run test bench check-golden update-golden clean
 
-$(STAMP): pyproject.toml
+# the venv, created when missing and refreshed when the dependencies change; the exact
+# versions of constraints.txt are those the golden files (generated/) were made with
+$(STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e '.[test]'
+	$(BIN)/pip install --quiet -c constraints.txt -e '.[test]'
 	touch $(STAMP)
 
 ## run: the flexible Camry through the ISO 3888-1 double lane change (C runtime);
@@ -20,7 +22,9 @@ run: $(STAMP)
 
 ## test: the whole test suite (2 workers)
 test: $(STAMP)
-	$(BIN)/python -m pytest -q -n 2 --dist loadgroup
+	@$(BIN)/python -m pytest -q -n 2 --dist loadgroup; status=$$?; \
+	if [ $$status -eq 5 ]; then echo "make test: pytest collected no tests" >&2; fi; \
+	exit $$status
 
 ## bench: benchmarks, tables under benchmarks/results/
 bench: $(STAMP)
