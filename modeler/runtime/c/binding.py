@@ -4,7 +4,9 @@
 :class:`~modeler.runtime.results.Result` (``backend="c"``) and, on failure, the same
 :class:`SimulationError` / :class:`InitialConditionError` message with ``.result`` holding
 the rows up to the last good step. Messages are formatted here, from the status code and
-numbers the C runtime returns, with the reference's own wording and helpers.
+numbers the C runtime returns, with the reference's own wording and helpers. Right after
+loading a library, :func:`check_abi` compares its ABI version and struct sizes with the
+ctypes declarations here and refuses a mismatch (:class:`AbiMismatchError`).
 """
 from __future__ import annotations
 
