@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from modeler.build.compiler import compile_shared
+from modeler.build.library import compile_shared
 from modeler.loader import load_model
 from modeler.pipeline import build
 from modeler.resources import runtime_dir

@@ -19,16 +19,19 @@ from modeler.codegen.backends import c as c_backend
 from modeler.codegen.backends import numpy as numpy_backend
 from modeler.build import CompileError, compile_shared
 from modeler.codegen.ir import OPS, lower
+from modeler.kernel_meta import KernelMeta, ParameterMeta
 from modeler.symbolic.kernelset import KERNEL_ARGS, KernelSet
 
 MODEL = "demo"
 SIZES = {"t": 1, "x": 4, "z": 3, "u": 0, "du": 0, "p": 2}
-META = {
-    "n_x": 4, "n_z": 3, "n_u": 0, "n_p": 2,
-    "names": {"x": ["a", "b", "c", "d"]},
-    "parameters": [{"name": "m", "default": 1.5}, {"name": "k", "default": float("inf")}],
-    "note": 'quotes " and \\ backslash',
-}
+# the unit's quotes and backslash check the embedded META's string escaping
+META = KernelMeta(
+    model=MODEL, jacobian="full", bodies=(), quaternions=(), omegas=(),
+    x_names=("a", "b", "c", "d"), z_names=("e", "f", "g"), x0=(0.0,) * 4, z0=(0.0,) * 3,
+    parameters=(ParameterMeta("m", 1.5, 'quotes " and \\ backslash'),
+                ParameterMeta("k", float("inf"))),
+    inputs=(), u_names=(), controllers=(), u0_controllers=(), outputs=(), constraints=(),
+    forces=())
 SAMPLES = 25
 
 
@@ -214,7 +217,7 @@ def test_cse_merges_duplicates_and_counts_ops() -> None:
     fn = _function("dup", args, {"y": ca.sin(x[0]) * z[0] + ca.sin(x[0]) * z[0]})
     raw = [fn.instruction_id(k) for k in range(fn.n_instructions())]
     assert raw.count(ca.OP_SIN) == 2 and raw.count(ca.OP_MUL) == 2
-    (ir,) = lower(KernelSet(MODEL, (fn,), {})).kernels
+    (ir,) = lower(KernelSet(MODEL, (fn,), META)).kernels
     assert ir.op_counts == {"add": 1, "mul": 1, "sin": 1}
     assert ir.n_ops == 3
 
@@ -223,14 +226,14 @@ def test_unsupported_op_names_kernel_and_op() -> None:
     args = _symbols()
     bad = _function("bad_kernel", args, {"y": ca.erfinv(args[1][0])})
     with pytest.raises(CodegenError, match=r"bad_kernel.*OP_ERFINV"):
-        render(KernelSet(MODEL, (bad,), {}), "numpy")
+        render(KernelSet(MODEL, (bad,), META), "numpy")
 
 
 def test_wrong_input_names_are_rejected() -> None:
     x = ca.SX.sym("x", 2)
     fn = ca.Function("f", [x], [x], ["x"], ["y"])
     with pytest.raises(CodegenError, match=r"kernel 'f'.*inputs must be named"):
-        render(KernelSet(MODEL, (fn,), {}), "c")
+        render(KernelSet(MODEL, (fn,), META), "c")
 
 
 def test_clashing_c_identifiers_are_rejected() -> None:
@@ -238,7 +241,7 @@ def test_clashing_c_identifiers_are_rejected() -> None:
     f = _function("f", args, {"y": args[1][0]})
     f_n_in = _function("f_n_in", args, {"y": args[1][1]})
     with pytest.raises(CodegenError, match=r"demo_f_n_in"):
-        render(KernelSet(MODEL, (f, f_n_in), {}), "c")
+        render(KernelSet(MODEL, (f, f_n_in), META), "c")
 
 
 def test_unknown_backend() -> None:
@@ -271,7 +274,7 @@ def test_numpy_ieee_semantics_match_casadi(kernels: KernelSet, numpy_module) -> 
 
 
 def test_numpy_module_describes_itself(kernels: KernelSet, numpy_module) -> None:
-    assert numpy_module.META == META
+    assert numpy_module.META == META.to_dict()
     assert numpy_module.INPUT_NAMES == KERNEL_ARGS
     assert numpy_module.KERNELS == ("ops", "sparse", "special", "constant")
     for ir in lower(kernels).kernels:
@@ -361,7 +364,7 @@ def test_c_header_carries_model_sizes(kernels: KernelSet) -> None:
 def test_compile_error_reports_command_and_output(tmp_path: Path) -> None:
     source = tmp_path / "broken.c"
     source.write_text("int f(void) { return x; }\n")
-    with pytest.raises(CompileError, match=r"(?s)gcc .*broken\.c.*undeclared"):
+    with pytest.raises(CompileError, match=r"(?s)cc .*broken\.c.*undeclared"):
         compile_shared([source], tmp_path / "broken.so")
 
 

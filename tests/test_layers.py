@@ -123,7 +123,7 @@ def test_no_cycle_between_packages():
 def test_the_walk_sees_imports(tmp_path):
     """The checker itself: a relative, a lazy and an absolute import are all found."""
     g = graph()
-    assert "modeler.build.compiler" in g["modeler.build"]
+    assert "modeler.build.library" in g["modeler.build"]
     assert "modeler.runtime.c.binding" in g["modeler.pipeline"] | g["modeler.runtime.c"]
     assert any(t.startswith("modeler.symbolic") for t in g["modeler.pipeline"])   # lazy
     assert layer("modeler.runtime.c.binding") == 4 and layer("modeler.cli.simulate") == 5

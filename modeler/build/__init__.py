@@ -3,9 +3,10 @@
 Sits between code generation and the runtime: it may import :mod:`modeler.codegen` (to
 know the generated file names) but never the runtime.
 """
-from .compiler import (Library, build_library, cflags, compile_shared, compiler,
+from .library import (Library, build_library, cflags, compile_shared, compiler,
                        runtime_cflags)
+from .config import BuildConfig
 from .errors import CompileError
 
-__all__ = ["CompileError", "Library", "build_library", "cflags", "compile_shared", "compiler",
-           "runtime_cflags"]
+__all__ = ["BuildConfig", "CompileError", "Library", "build_library", "cflags",
+           "compile_shared", "compiler", "runtime_cflags"]

@@ -13,15 +13,18 @@ from pathlib import Path
 from modeler.codegen.backends import BACKENDS, get_backend
 from modeler.codegen.errors import CodegenError
 from modeler.codegen.ir import lower
+from modeler.codegen.options import CodegenOptions
 from modeler.symbolic.kernelset import KernelSet
 
-__all__ = ["BACKENDS", "CodegenError", "check", "generate", "render"]
+__all__ = ["BACKENDS", "CodegenError", "CodegenOptions", "check", "generate", "render"]
 
 
-def render(kernel_set: KernelSet, backend: str) -> dict[str, str]:
-    """The generated files of ``kernel_set`` for ``backend`` ("numpy" or "c"): name -> text."""
+def render(kernel_set: KernelSet, backend: str,
+           options: CodegenOptions | None = None) -> dict[str, str]:
+    """The generated files of ``kernel_set`` for ``backend`` ("numpy" or "c"): name -> text,
+    laid out by ``options`` (default :class:`CodegenOptions`)."""
     renderer = get_backend(backend)
-    return renderer(lower(kernel_set))
+    return renderer(lower(kernel_set), options or CodegenOptions())
 
 
 def generate(kernel_set: KernelSet, backend: str, out_dir: Path) -> list[Path]:

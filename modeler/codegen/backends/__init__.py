@@ -1,6 +1,6 @@
 """Registry of code generation backends.
 
-A backend is a function ``render(model: ModelIR) -> dict[file name, file content]`` plus the
+A backend is a function ``render(model: ModelIR, options) -> dict[file name, content]`` plus the
 set ``SUPPORTED_OPS`` of IR op names it can print (see ``modeler/codegen/README.md``).
 """
 from __future__ import annotations
@@ -9,9 +9,8 @@ from typing import Callable
 
 from modeler.codegen.backends import c, numpy
 from modeler.codegen.errors import CodegenError
-from modeler.codegen.ir import ModelIR
 
-Renderer = Callable[[ModelIR], dict[str, str]]
+Renderer = Callable[..., dict[str, str]]   # (model IR, CodegenOptions) -> files
 
 BACKENDS: dict[str, Renderer] = {"numpy": numpy.render, "c": c.render}
 

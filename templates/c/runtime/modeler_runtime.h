@@ -4,7 +4,7 @@
  * kernels (<model>_kernels.c) and its generated plan (<model>_model.c), which supplies the
  * sparse patterns, elimination order and fill computed at generation time.
  *
- * Algorithm (DESIGN.md section 3, identical to modeler/runtime/reference.py): per step,
+ * Algorithm (docs/method.md sections 4-5, identical to modeler/runtime/reference.py): per step,
  * all blocks at (t_n, x_n, z_n),
  *     S Z = (I - h A)^-1 Z                                      (block diagonal S)
  *     [ M - hD - h^2 K S Z   G^T ] [dz]   [ h f + h^2 K S Z z         ]

@@ -18,22 +18,19 @@ chains; tests/test_c_runtime.py compares the trajectories bit for bit):
 - the step matrix's **sums of products** K S Z and C S Z (:class:`~.plan.Products`), one
   sum per destination entry from 0.0 in the pairs' order.
 
-Measured on the flexible Camry (benchmarks/README.md): the step's solve 2.4 -> 1.85 us and
-the projection's four solves with their G z products 8.5 -> 5.5 us, the step's assembly
-with K S Z 5.7 -> 4.9 us per step. The factorisations stay loops:
-written out, the projection's L D L^T ran no faster and the step's LU slower (its 18k
-updates are bound by their loads and stores, not by the loop overhead).
+Written out, the solves and products lose their loop overhead; the factorisations stay
+loops, since their updates are bound by loads and stores (benchmarks/README.md has the
+measurements).
 """
 from __future__ import annotations
 
+from modeler.codegen.options import CodegenOptions
+
 from .plan import Factor, Products, Rows
 
-#: beyond this many terms per function (both sweeps of a factor, or one product) the loops
-#: stay: the compile time grows faster than the function (chain N=80's glue with 15.5k-term
-#: sweeps took 122 s with the kernel flags, 23 s at -O1; at -O1, though, the Camry's
-#: projection solves ran 1.5 us slower). The flexible Camry's largest has 2.5k terms,
-#: chain N=20's 3.8k.
-MAX_TERMS = 5000
+#: the default bound on written-out terms (CodegenOptions.max_unrolled_terms): beyond it the
+#: loops stay, since the compile time grows faster than the function
+MAX_TERMS = CodegenOptions().max_unrolled_terms
 
 
 def sweep_terms(f: Factor, zero_top: bool) -> int:
@@ -54,13 +51,13 @@ def _statement(head: str, terms: list[str], tail: str = ";", width: int = 96) ->
     return lines + [line + tail]
 
 
-def sweep_body(f: Factor, zero_top: bool) -> list[str] | None:
+def sweep_body(f: Factor, zero_top: bool, max_terms: int = MAX_TERMS) -> list[str] | None:
     """Statements of ``void sweeps(const double* v, const double* b, double* x, double* y)``
     (v: the factors, b: the right-hand side, x: the solution, original order; y: n doubles
-    of work), or None when the factor is too large (:data:`MAX_TERMS`). zero_top: the
+    of work), or None when the factor is too large (``max_terms``). zero_top: the
     right-hand side vanishes in the first n_zero unknowns (``modeler_lu_solve_zero_top``):
     the forward sweep visits the live rows only."""
-    if sweep_terms(f, zero_top) > MAX_TERMS:
+    if sweep_terms(f, zero_top) > max_terms:
         return None
     col, lines = f.col, []
 
@@ -83,13 +80,13 @@ def sweep_body(f: Factor, zero_top: bool) -> list[str] | None:
     return _with_voids(lines, ("v", "b", "x", "y"))
 
 
-def matvec_body(rows: Rows) -> list[str] | None:
+def matvec_body(rows: Rows, max_terms: int = MAX_TERMS) -> list[str] | None:
     """Statements of ``void matvec_add(const double* nz, double alpha, const double* v,
     double* y)``: y += alpha A v for the output A by rows (nz: its nonzeros in the kernel's
     order), each row's terms in four partial sums as ``rows_matvec_add`` takes them (term t
     into sum t % 4, a remainder after the last full group of four into the first), or None
-    beyond :data:`MAX_TERMS`."""
-    if len(rows.pos) > MAX_TERMS:
+    beyond ``max_terms``."""
+    if len(rows.pos) > max_terms:
         return None
     lines = []
     for i in range(len(rows.ptr) - 1):
@@ -106,11 +103,11 @@ def matvec_body(rows: Rows) -> list[str] | None:
     return _with_voids(lines, ("nz", "alpha", "v", "y"))
 
 
-def products_body(pr: Products) -> list[str] | None:
+def products_body(pr: Products, max_terms: int = MAX_TERMS) -> list[str] | None:
     """Statements of ``void add_products(const double* a, const double* b, double alpha,
     double* y)``: y[dest[g]] += alpha (sum of a[i] b[j] over group g's pairs, in order from
-    0.0), as ``add_products`` takes them, or None beyond :data:`MAX_TERMS`."""
-    if len(pr.pairs) > MAX_TERMS:
+    0.0), as ``add_products`` takes them, or None beyond ``max_terms``."""
+    if len(pr.pairs) > max_terms:
         return None
     lines = []
     for g, d in enumerate(pr.dest):

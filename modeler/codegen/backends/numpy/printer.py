@@ -91,14 +91,14 @@ _INLINE: dict[str, str] = {
 SUPPORTED_OPS: frozenset[str] = frozenset(_SAFE) | frozenset(_INLINE)
 
 
-def render(model: ModelIR) -> dict[str, str]:
+def render(model: ModelIR, options=None) -> dict[str, str]:
     """The NumPy module of ``model``: ``{"<model>_kernels.py": source}``."""
     _check_kernel_names(model)
     helpers = {_SAFE[op] for k in model.kernels for op in k.ops_used() if op in _SAFE}
     source = render_template(
         TEMPLATE,
         model.model_name,
-        meta=py_literal(model.meta),
+        meta=py_literal(model.meta.to_dict()),
         input_names=py_literal(tuple(p.name for p in model.kernels[0].inputs)),
         kernel_names=py_literal(tuple(k.name for k in model.kernels)),
         input_sizes=py_literal({k.name: tuple(p.sparsity.nrow for p in k.inputs) for k in model.kernels}),

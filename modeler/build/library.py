@@ -1,23 +1,17 @@
 """Compile a model's generated C with the shared runtime into a cached shared library.
 
-Compiler: ``$CC`` (default ``cc``, else ``gcc``). Flags: ``$MODELER_CFLAGS`` (split like a
-shell word list) replaces the optimisation flags :data:`DEFAULT_CFLAGS` of the generated
-sources (:data:`LARGE_CFLAGS` for those above :data:`LARGE_SOURCE_BYTES`),
-``$MODELER_RUNTIME_CFLAGS`` those of the shared runtime (:data:`DEFAULT_RUNTIME_CFLAGS`: it
-is small, so it gets -O3, whose vectoriser the sparse LU needs), :data:`COLD_CFLAGS` the
-files of kernels only non-default options call; ``-std=c99 -fPIC`` and,
-for the link, ``-shared ... -lm`` are always added.
-The default flags contract a*b+c into fused multiply-adds (``-ffp-contract=fast``; in
-``-std=c99`` mode GCC would not): the flexible Camry's step is ~11 % faster, and the results
-differ from unfused ones by round-off only (the C runtime equals the NumPy reference to
-1e-6 m on the DLC either way; benchmarks/README.md, tenth round). Set the flag variables
-without it for results that do not depend on the CPU's FMA unit. The sources (the kernels
-may be split into several files) compile in parallel.
+The compiler, flags and parallelism come from a :class:`~modeler.build.config.BuildConfig`
+(default: :meth:`~modeler.build.config.BuildConfig.from_environment`); ``-std=c99 -fPIC``
+and, for the link, ``-shared ... -lm`` are always added. The default flags fuse multiply-adds
+(``-ffp-contract=fast``), so results depend on the CPU's FMA unit in the last bits; set
+``MODELER_CFLAGS`` and ``MODELER_RUNTIME_CFLAGS`` without it for results that do not. The
+sources (the kernels may be split into several files) compile in parallel.
 
 The library is cached next to the generated sources under a key hashing the generated
 files, the runtime sources, the compiler identity (``$CC --version``), the flags and, for
-``-march=native``, the CPU model: an unchanged model never recompiles. Compiler failures
-raise :class:`~modeler.build.errors.CompileError` with the command and output.
+``-march=native``, the CPU model, and is checked against its checksum before reuse: an
+unchanged model never recompiles, a damaged library is rebuilt. Compiler failures raise
+:class:`~modeler.build.errors.CompileError` with the command and output.
 """
 from __future__ import annotations
 
@@ -35,39 +29,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from modeler import resources
+from modeler.build.config import BuildConfig
 from modeler.build.errors import CompileError
 
 log = logging.getLogger(__name__)
 
-#: Optimisation flags unless MODELER_CFLAGS is set: -O2 without the four passes that take
-#: most of its compile time on long straight-line kernels (partial redundancy elimination,
-#: global CSE, code hoisting, value-range propagation; CasADi's code has no redundancy left
-#: for them). Measured on the flexible Camry's kernels (gcc 12, stand-alone harness,
-#: benchmarks/README.md): dynamics 10.1 -> 8.0 us and constraints 2.3 -> 1.65 us against
-#: -O1, the same as full -O2 (which takes 31-35 s to compile them against 10-14 s for -O1 and
-#: 12-16 s for these flags). Large chains compile slower than at -O1 (chain N=80's kernels
-#: 44 vs 25 s). -march=native makes the dynamics kernel ~20 % faster (the key then includes
-#: the CPU). -ffp-contract=fast fuses multiply-adds (round-off changes only; module
-#: docstring); nothing reassociates or drops IEEE semantics (no -ffast-math).
-DEFAULT_CFLAGS: tuple[str, ...] = ("-O2", "-fno-tree-pre", "-fno-gcse", "-fno-code-hoisting",
-                                   "-fno-tree-vrp", "-march=native", "-ffp-contract=fast")
-#: Generated sources above this size get :data:`LARGE_CFLAGS` instead (unless MODELER_CFLAGS
-#: is set): the Camry's full and simplified Jacobian kernels (17 MB) compiled in 90-135 s with
-#: the flags above against ~60 s at -O1 and ran no faster (RTF 0.49-0.54 against 0.47-0.51,
-#: bench runs of both). The flexible Camry's default kernels are 2.7 MB, chain N=80's 4.1 MB.
-LARGE_SOURCE_BYTES = 8_000_000
-LARGE_CFLAGS: tuple[str, ...] = ("-O1", "-march=native", "-ffp-contract=fast")
-#: The runtime (sparse LU, assembly): -O3 vectorises the LU's update loops; measured on chain
-#: N=20 the step factorisation takes ~25 % less time than at -O1 (benchmarks/README.md).
-DEFAULT_RUNTIME_CFLAGS: tuple[str, ...] = ("-O3", "-march=native", "-ffp-contract=fast")
-BASE_FLAGS: tuple[str, ...] = ("-std=c99", "-fPIC")
-#: Kernels only a non-default runtime option calls (constraints_jac_x: the C term of
-#: velocity_constraint="linearised"). In a file of their own (large kernels) they get
-#: :data:`COLD_CFLAGS` unless MODELER_CFLAGS is set: the flexible Camry's constraints_jac_x
-#: compiles in 0.95 s instead of 4.8 s, the largest share of its first build after the
-#: dynamics kernel (the same arithmetic: -O0 reorders nothing either).
-COLD_KERNELS: tuple[str, ...] = ("constraints_jac_x",)
-COLD_CFLAGS: tuple[str, ...] = ("-O0",)
 
 
 @dataclass(frozen=True)
@@ -80,35 +46,29 @@ class Library:
     key: str
 
 
-def compiler() -> str:
-    cc = os.environ.get("CC")
-    if cc:
-        return cc
-    return "cc" if shutil.which("cc") else "gcc"
+def _config(config: BuildConfig | None) -> BuildConfig:
+    return config if config is not None else BuildConfig.from_environment()
 
 
-def cflags(size: int = 0, cold: bool = False) -> tuple[str, ...]:
-    """Flags of a generated source of ``size`` bytes (``cold``: a file of
-    :data:`COLD_KERNELS`)."""
-    env = os.environ.get("MODELER_CFLAGS")
-    if env is not None:
-        return BASE_FLAGS + tuple(shlex.split(env))
-    if cold:
-        return BASE_FLAGS + COLD_CFLAGS
-    return BASE_FLAGS + (LARGE_CFLAGS if size > LARGE_SOURCE_BYTES else DEFAULT_CFLAGS)
+def compiler(config: BuildConfig | None = None) -> str:
+    return _config(config).compiler()
 
 
-def is_cold(file_name: str, model_name: str) -> bool:
-    """Is ``file_name`` the own file of one of :data:`COLD_KERNELS`?"""
+def cflags(size: int = 0, cold: bool = False, config: BuildConfig | None = None
+           ) -> tuple[str, ...]:
+    """Flags of a generated source of ``size`` bytes (``cold``: a cold kernel's own file)."""
+    return _config(config).flags(size, cold)
+
+
+def is_cold(file_name: str, model_name: str, config: BuildConfig | None = None) -> bool:
+    """Is ``file_name`` the own file of one of the configuration's cold kernels?"""
     from modeler.codegen.backends.c.printer import own_file
 
-    return file_name in {own_file(model_name, k) for k in COLD_KERNELS}
+    return file_name in {own_file(model_name, k) for k in _config(config).cold_kernels}
 
 
-def runtime_cflags() -> tuple[str, ...]:
-    env = os.environ.get("MODELER_RUNTIME_CFLAGS")
-    extra = tuple(shlex.split(env)) if env is not None else DEFAULT_RUNTIME_CFLAGS
-    return BASE_FLAGS + extra
+def runtime_cflags(config: BuildConfig | None = None) -> tuple[str, ...]:
+    return _config(config).all_runtime_flags()
 
 
 @functools.lru_cache(maxsize=8)
@@ -137,16 +97,17 @@ def runtime_sources() -> dict[str, str]:
     return resources.runtime_sources()
 
 
-def all_flags() -> tuple[str, ...]:
+def all_flags(config: BuildConfig | None = None) -> tuple[str, ...]:
     """Every flag set a build uses (default, large, cold and runtime sources), in one tuple."""
-    return (cflags() + ("--large",) + cflags(LARGE_SOURCE_BYTES + 1) + ("--cold",)
-            + cflags(cold=True) + ("--runtime",) + runtime_cflags())
+    c = _config(config)
+    return (c.flags() + ("--large",) + c.flags(c.large_source_bytes + 1) + ("--cold",)
+            + c.flags(cold=True) + ("--runtime",) + c.all_runtime_flags())
 
 
-def toolchain_identity(cc: str | None = None, flags: tuple[str, ...] | None = None) -> str:
+def toolchain_identity(config: BuildConfig | None = None) -> str:
     """What besides the sources decides the library's bytes: the compiler's ``--version``,
     the flags and, with -march=native, the CPU model."""
-    cc, flags = cc or compiler(), flags if flags is not None else all_flags()
+    cc, flags = compiler(config), all_flags(config)
     ident = compiler_identity(cc) + "\0" + "\0".join(flags)
     if any("native" in f for f in flags):
         ident += "\0" + _cpu()
@@ -158,21 +119,17 @@ def build_key(files: dict[str, str], cc: str, flags: tuple[str, ...]) -> str:
     for group in (files, runtime_sources()):
         for name in sorted(group):
             h.update(name.encode() + b"\0" + group[name].encode() + b"\0")
-    h.update(toolchain_identity(cc, flags).encode())
+    ident = compiler_identity(cc) + "\0" + "\0".join(flags)
+    if any("native" in f for f in flags):
+        ident += "\0" + _cpu()
+    h.update(ident.encode())
     return h.hexdigest()
 
 
-def jobs() -> int:
-    """Parallel compiler processes: ``$MODELER_JOBS``, default the number of CPUs."""
-    env = os.environ.get("MODELER_JOBS")
-    return max(1, int(env)) if env else max(1, os.cpu_count() or 1)
-
-
-def _run_all(commands: list[list[str]]) -> None:
-    """Run compiler commands, at most jobs() at a time (the next starts when any finishes);
+def _run_all(commands: list[list[str]], limit: int) -> None:
+    """Run compiler commands, at most ``limit`` at a time (the next starts when any finishes);
     raise CompileError listing every failure with its command and output."""
     pending, running, failures = list(commands), [], []
-    limit = jobs()
     while pending or running:
         while pending and len(running) < limit:
             cmd = pending.pop(0)
@@ -204,10 +161,12 @@ def _digest(path: Path) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
-def build_library(directory: Path, model_name: str, files: dict[str, str]) -> Library:
+def build_library(directory: Path, model_name: str, files: dict[str, str],
+                  config: BuildConfig | None = None) -> Library:
     """The shared library of ``model_name`` whose generated ``files`` are in ``directory``."""
-    cc, flags, rt_flags = compiler(), cflags(), runtime_cflags()
-    key = build_key(files, cc, all_flags())
+    config = _config(config)
+    cc, flags, rt_flags = config.compiler(), config.flags(), config.all_runtime_flags()
+    key = build_key(files, cc, all_flags(config))
     lib = Path(directory) / f"lib{model_name}_{key[:16]}.so"
     checksum = lib.with_name(lib.name + ".sha256")
     if lib.is_file():
@@ -228,11 +187,13 @@ def build_library(directory: Path, model_name: str, files: dict[str, str]) -> Li
         sources.sort(key=lambda s: -len(files[s.name]))
         objects = [tmp / (s.stem + ".o") for s in sources + rt_sources]
         _run_all([[cc, *(rt_flags if s in rt_sources
-                         else cflags(len(files[s.name]), is_cold(s.name, model_name))),
+                         else config.flags(len(files[s.name]),
+                                           is_cold(s.name, model_name, config))),
                    *include, "-c", str(s), "-o", str(o)]
-                  for s, o in zip(sources + rt_sources, objects)])
+                  for s, o in zip(sources + rt_sources, objects)], config.parallel_jobs())
         out = tmp / lib.name
-        _run_all([[cc, *flags, "-shared", *(str(o) for o in objects), "-o", str(out), "-lm"]])
+        _run_all([[cc, *flags, "-shared", *(str(o) for o in objects), "-o", str(out), "-lm"]],
+                 1)
         (tmp / checksum.name).write_text(_digest(out) + "\n")
         os.replace(out, lib)
         os.replace(tmp / checksum.name, checksum)
@@ -253,5 +214,6 @@ def compile_shared(sources, out_path: Path, flags=STRICT_SHARED_FLAGS,
                    cc: str | None = None) -> Path:
     """Compile ``sources`` in one command into the shared library ``out_path`` (with libm);
     for tests and quick experiments, uncached."""
-    _run_all([[cc or compiler(), *flags, *(str(s) for s in sources), "-o", str(out_path), "-lm"]])
+    _run_all([[cc or compiler(), *flags, *(str(s) for s in sources), "-o", str(out_path), "-lm"]],
+             1)
     return Path(out_path)

@@ -1,0 +1,94 @@
+"""Every tunable of a build, in one object: code layout, compiler, flags, parallelism.
+
+:meth:`BuildConfig.from_environment` applies the environment variables
+(docs/configuration.md): ``CC``, ``MODELER_CFLAGS`` (replaces the kernel, large-source and
+cold flags), ``MODELER_RUNTIME_CFLAGS`` (the shared runtime's) and ``MODELER_JOBS``. The
+object is part of every cache key (:meth:`BuildConfig.fingerprint`), so two configurations
+never share a library. The reasons and measurements behind the defaults are in
+benchmarks/README.md (rounds 7-10).
+"""
+from __future__ import annotations
+
+import os
+import shlex
+import shutil
+from dataclasses import asdict, dataclass, field, replace
+
+from modeler.codegen.options import CodegenOptions
+
+#: Added to every compile: the generated C is C99, and it ends up in a shared library.
+BASE_FLAGS: tuple[str, ...] = ("-std=c99", "-fPIC")
+
+
+@dataclass(frozen=True)
+class BuildConfig:
+    """cc: the C compiler (None: ``cc``, else ``gcc``).
+    kernel_flags: optimisation of the generated kernels: -O2 without the four passes that take
+        most of its time on straight-line code that has no redundancy left (the same speed
+        as full -O2 at under half its compile time); -march=native (the key then holds the
+        CPU); -ffp-contract=fast fuses multiply-adds (round-off changes only; nothing
+        reassociates: no -ffast-math).
+    large_flags, large_source_bytes: sources above that size (the Camry's full Jacobian)
+        compile at -O1, which runs as fast there and compiles in half the time.
+    cold_flags, cold_kernels: kernels only non-default options call, in files of their own,
+        compile at -O0 (the same arithmetic; a quicker first build).
+    runtime_flags: the shared runtime: -O3 vectorises the sparse LU's update loops.
+    jobs: compiler processes at once (None: the number of CPUs).
+    codegen: how the generated code is laid out (:class:`CodegenOptions`).
+    """
+
+    cc: str | None = None
+    kernel_flags: tuple[str, ...] = ("-O2", "-fno-tree-pre", "-fno-gcse", "-fno-code-hoisting",
+                                     "-fno-tree-vrp", "-march=native", "-ffp-contract=fast")
+    large_flags: tuple[str, ...] = ("-O1", "-march=native", "-ffp-contract=fast")
+    large_source_bytes: int = 8_000_000
+    cold_flags: tuple[str, ...] = ("-O0",)
+    cold_kernels: tuple[str, ...] = ("constraints_jac_x",)
+    runtime_flags: tuple[str, ...] = ("-O3", "-march=native", "-ffp-contract=fast")
+    jobs: int | None = None
+    codegen: CodegenOptions = field(default_factory=CodegenOptions)
+
+    @classmethod
+    def from_environment(cls, env=None, **overrides) -> "BuildConfig":
+        """The defaults with the environment's variables, then ``overrides`` (fields)."""
+        env = os.environ if env is None else env
+        chosen: dict = {}
+        if env.get("CC"):
+            chosen["cc"] = env["CC"]
+        if env.get("MODELER_CFLAGS") is not None:
+            flags = tuple(shlex.split(env["MODELER_CFLAGS"]))
+            chosen.update(kernel_flags=flags, large_flags=flags, cold_flags=flags)
+        if env.get("MODELER_RUNTIME_CFLAGS") is not None:
+            chosen["runtime_flags"] = tuple(shlex.split(env["MODELER_RUNTIME_CFLAGS"]))
+        if env.get("MODELER_JOBS"):
+            try:
+                chosen["jobs"] = max(1, int(env["MODELER_JOBS"]))
+            except ValueError:
+                raise ValueError(f"MODELER_JOBS: expected a whole number, got "
+                                 f"{env['MODELER_JOBS']!r}") from None
+        return replace(cls(**chosen), **overrides)
+
+    def compiler(self) -> str:
+        if self.cc:
+            return self.cc
+        return "cc" if shutil.which("cc") else "gcc"
+
+    def flags(self, size: int = 0, cold: bool = False) -> tuple[str, ...]:
+        """Flags of a generated source of ``size`` bytes (``cold``: a cold kernel's file)."""
+        if cold:
+            return BASE_FLAGS + self.cold_flags
+        return BASE_FLAGS + (self.large_flags if size > self.large_source_bytes
+                             else self.kernel_flags)
+
+    def all_runtime_flags(self) -> tuple[str, ...]:
+        return BASE_FLAGS + self.runtime_flags
+
+    def parallel_jobs(self) -> int:
+        return self.jobs or max(1, os.cpu_count() or 1)
+
+    def fingerprint(self) -> dict:
+        """What of this configuration decides the generated and compiled bytes."""
+        out = asdict(self)
+        out.pop("jobs")
+        out["cc"] = self.compiler()
+        return out
