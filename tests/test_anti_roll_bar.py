@@ -74,8 +74,7 @@ def test_the_loads_have_no_net_force_or_moment():
     """The bar is internal to the vehicle: at arbitrary marker poses its four loads sum to
     zero force and zero moment about the world origin (each reaction sits at its P)."""
     model = bar_rig(50.0, 0.0, 0.0, free_frame=True)
-    model.validate()
-    elem = model.element("bar")
+    elem = model.validate().element("bar")
     rng = np.random.default_rng(3)
     Qs = []
     for _ in range(4):

@@ -94,8 +94,10 @@ def test_valid_model_passes_and_markers_resolve_from_strings():
     b.marker("o", (-0.1, 0, 0))
     m.ground.marker("o")
     m.revolute("hinge", "ground.o", "b.o", axis=(0, 1, 0))
-    assert m.validate() is m
-    assert m.element("hinge").markers[1] is b.markers["o"]
+    resolved = m.validate()
+    assert resolved.model is m
+    assert resolved.element("hinge").markers[1] is b.markers["o"]
+    assert m.element("hinge").markers == ("ground.o", "b.o")    # the declaration as written
 
 
 # ------------------------------------------------------------------ initial conditions

@@ -16,7 +16,7 @@ def add_parser(sub) -> None:
 
 
 def describe(model) -> dict:
-    model.validate()
+    model = model.validate()  # the resolved elements: their markers are Marker objects
     bodies = [{"name": b.name, "kind": "flexible" if hasattr(b, "sid") else "rigid",
                "mass": b.mass_kg, "cog": [float(v) for v in b.cog_world],
                "n_elastic": int(getattr(b, "nq", 0))} for b in model.rigid_bodies]

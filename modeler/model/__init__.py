@@ -8,10 +8,12 @@ from .errors import ModelError, Problem
 from .inertia import box_inertia, cylinder_inertia, sphere_inertia
 from .model import Model
 from .parameters import Input, Output, Parameter
+from .resolved import ResolvedModel
 
 __all__ = [
     "AppliedForce", "AppliedTorque", "Body", "Bushing", "ConnectionRod", "DriveTorque",
     "Element", "FlexibleBody", "Fixed", "ForceLaw", "Ground", "Input", "JointSpringDamper", "Marker", "Model", "ModelError",
-    "Output", "Parameter", "PointOnAxis", "Prismatic", "Problem", "Revolute", "RigidBody",
+    "Output", "Parameter", "PointOnAxis", "Prismatic", "Problem", "ResolvedModel", "Revolute",
+    "RigidBody",
     "Spherical", "SpringDamper", "Tire", "box_inertia", "cylinder_inertia", "sphere_inertia",
 ]

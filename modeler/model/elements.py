@@ -3,14 +3,17 @@
 Each element names the markers it connects and holds its numeric fields as
 :class:`~modeler.model.parameters.Parameter` objects (``params``), so every number is a
 symbolic input of the kernels. Marker arguments may be Marker objects or ``"body.marker"``
-strings; they are resolved and checked by :meth:`modeler.model.Model.validate`.
+strings; they are resolved and checked by :meth:`modeler.model.Model.validate`, which leaves
+the declared elements as they are and returns read-only resolved copies
+(:class:`~modeler.model.resolved.ResolvedModel`): Marker objects in ``markers`` and the
+derived fields (``init=False``, None in a declaration) filled in.
 
 Sign conventions: a force element acts on its first marker P with the force it computes and
 on its second marker Q with the reaction; "tension" is positive when it pulls P towards Q.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import FrozenInstanceError, dataclass, field
 from typing import Any, Callable, ClassVar
 
 import numpy as np
@@ -32,11 +35,19 @@ class Element:
     #: "full" Jacobian keeps them). For elements soft at the step size: h sqrt(k/m) and
     #: h c/m well below 2 for the bodies they connect (docs/method.md section 3).
     explicit: bool = False
+    #: True on the copies validation returns (then read-only); False in a declaration
+    resolved: bool = field(default=False, init=False, repr=False)
 
     kind: ClassVar[str] = "element"
     is_constraint: ClassVar[bool] = False
     #: number of scalar constraint equations (constraints only)
     n_equations: ClassVar[int] = 0
+
+    def __setattr__(self, name: str, value) -> None:
+        if self.__dict__.get("resolved", False):
+            raise FrozenInstanceError(f"cannot assign to field {name!r}: {self.name!r} is a "
+                                      "resolved element (change the model and validate again)")
+        object.__setattr__(self, name, value)
 
     def __repr__(self) -> str:
         refs = ", ".join(getattr(m, "path", repr(m)) for m in self.markers)
@@ -62,11 +73,17 @@ class ConnectionRod(Element):
 class PointOnAxis(Element):
     """McPherson constraint: point P stays on an axis through marker Q, fixed in Q's body.
 
-    axis_B: unit axis direction in the body frame of Q. Equations n_k^T A_WB^T (r_P - r_Q) = 0
-    with n_1, n_2 fixed in Q's body and orthogonal to the axis [m].
+    Equations n_k^T A_WB^T (r_P - r_Q) = 0 with n_1, n_2 fixed in Q's body and orthogonal
+    to the axis [m].
+
+    axis_W: the axis direction as declared: world components in the design pose, any
+    non-zero length [-].
+    axis_B (derived): the unit axis in the body axes of Q's body, A_WB^T axis_W / |axis_W|
+    at the design pose [-].
     """
 
-    axis_B: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, 1.0]))
+    axis_W: np.ndarray | None = None
+    axis_B: np.ndarray | None = field(default=None, init=False)
     kind: ClassVar[str] = "point_on_axis"
     is_constraint: ClassVar[bool] = True
     n_equations: ClassVar[int] = 2
@@ -76,12 +93,17 @@ class PointOnAxis(Element):
 class JointConstraint(Element):
     """Joints between the frames of two markers, aligned in the design pose.
 
-    frame_P, frame_Q: joint frame orientation in the bodies of P and Q (A_BJ); in the design
-    pose both give the same world frame J whose z axis is the joint axis.
+    axis_W: the joint axis as declared: world components in the design pose, any non-zero
+    length [-] (z for joints without an axis).
+    frame_P, frame_Q (derived): the joint frame J in the body axes of P's and of Q's body,
+    A_BJ = A_WB^T A_WJ with A_WJ = frame_with_z(axis_W) at the design pose (rotation
+    matrices, columns the J axes x, y, z); in the design pose both give the same world
+    frame J, whose z axis is the unit joint axis.
     """
 
-    frame_P: np.ndarray = field(default_factory=lambda: np.eye(3))
-    frame_Q: np.ndarray = field(default_factory=lambda: np.eye(3))
+    axis_W: np.ndarray | None = None
+    frame_P: np.ndarray | None = field(default=None, init=False)
+    frame_Q: np.ndarray | None = field(default=None, init=False)
     is_constraint: ClassVar[bool] = True
 
 
@@ -147,17 +169,22 @@ class ForceLaw(Element):
 class Bushing(Element):
     """3-D linear bushing between P (body i) and Q (body j) in the bushing frame K.
 
-    frame_Q: A_BK, the bushing frame in Q's body. With d_K = A_WK^T (r_P - r_Q) and
-    its rate, the force on P is F_K = -(k d_K + c d_K') (params kx, ky, kz [N/m],
-    cx, cy, cz [N s/m]). With ``rotational`` the small relative rotation angles
+    With d_K = A_WK^T (r_P - r_Q) and its rate, the force on P is
+    F_K = -(k d_K + c d_K') (params kx, ky, kz [N/m], cx, cy, cz [N s/m]). With ``rotational`` the small relative rotation angles
     theta_K and relative angular velocity give a torque -(kr theta + cr omega)
     (params krx.. [N m/rad], crx.. [N m s/rad]). The reaction acts on Q's body at
     the point of P, so the pair conserves angular momentum.
+
+    axes_W: the bushing frame K as declared, A_WK in the design pose (rotation matrix,
+    columns the K axes in world components; default the world axes).
+    frame_P, frame_Q (derived): K in the body axes of P's and of Q's body,
+    A_BK = A_WB^T A_WK at the design pose (rotation matrices).
     """
 
-    frame_P: np.ndarray = field(default_factory=lambda: np.eye(3))
-    frame_Q: np.ndarray = field(default_factory=lambda: np.eye(3))
     rotational: bool = False
+    axes_W: np.ndarray = field(default_factory=lambda: np.eye(3))
+    frame_P: np.ndarray | None = field(default=None, init=False)
+    frame_Q: np.ndarray | None = field(default=None, init=False)
     kind: ClassVar[str] = "bushing"
 
 
@@ -175,12 +202,16 @@ class AntiRollBar(Element):
     per metre of travel difference: a roll stiffness K_phi [N m/rad] at the wheels, with
     the P points at the wheel centres a track t apart, is k = K_phi / t^2.
     params: stiffness [N/m].
+
+    axis_W: the travel axis as declared, world components in the design pose [-].
+    axis_B (derived): the unit travel axis n in the body axes of Q_L's and of Q_R's body
+    (A_WB^T n for each, at the design pose) [-].
+    offset0 (derived): s_L0 - s_R0, the travel difference in the design pose [m].
     """
 
     axis_W: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, 1.0]))
-    #: set by validation: n in Q_L's and Q_R's body axes, and s_L0 - s_R0 [m]
-    axis_B: tuple = ()
-    offset0: float = 0.0
+    axis_B: tuple[np.ndarray, np.ndarray] | None = field(default=None, init=False)
+    offset0: float | None = field(default=None, init=False)
     kind: ClassVar[str] = "anti_roll_bar"
 
 
@@ -207,10 +238,13 @@ class DriveTorque(Element):
     """Torque ``torque(t, u, p)`` [N m] about a revolute joint's axis.
 
     Acts positively on the body of the joint's first marker and negatively on the second.
+    joint_element (derived): the resolved revolute named ``joint``; the resolved element's
+    markers are that joint's (P, Q).
     """
 
     joint: str = ""
     torque: Callable[..., Any] | None = None
+    joint_element: Revolute | None = field(default=None, init=False, repr=False)
     kind: ClassVar[str] = "drive_torque"
 
 
@@ -223,9 +257,12 @@ class JointSpringDamper(Element):
     phi' = a . (omega_P - omega_Q). The torque on the body of the first marker is
     -(stiffness (phi - angle0) + damping phi' + preload) a, the reaction on the second.
     params: stiffness [N m/rad], damping [N m s/rad], angle0 [rad], preload [N m].
+    joint_element (derived): the resolved revolute named ``joint``; the resolved element's
+    markers are that joint's (P, Q).
     """
 
     joint: str = ""
+    joint_element: Revolute | None = field(default=None, init=False, repr=False)
     kind: ClassVar[str] = "joint_spring_damper"
 
 

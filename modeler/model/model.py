@@ -11,6 +11,7 @@ from .bodies import Body, FlexibleBody, Ground, Marker, RigidBody
 from .errors import ModelError, Problem
 from .geometry import as_vector, frame_with_z, is_rotation, matmul, norm
 from .parameters import Controller, Input, Output, Parameter, Value
+from .resolved import ResolvedModel
 
 STEP_PARAMETER = "runtime.h"   # set by the runtime to the step size [s]
 
@@ -227,10 +228,7 @@ class Model:
         """McPherson constraint: marker ``point`` stays on the axis through ``axis_origin``
         with direction ``axis`` (world components in the design pose), fixed in the body of
         ``axis_origin``."""
-        axis_W = as_vector(axis)
-        elem = el.PointOnAxis(name, (point, axis_origin))
-        elem.axis_W = axis_W  # resolved to body axes in validate
-        return self._add(elem)
+        return self._add(el.PointOnAxis(name, (point, axis_origin), axis_W=as_vector(axis)))
 
     def mcpherson(self, name: str, point, axis_origin, axis) -> el.PointOnAxis:
         """Alias of :meth:`point_on_axis` with the vehicle-dynamics name."""
@@ -287,8 +285,8 @@ class Model:
         optional rotational stiffness [N m/rad] and damping [N m s/rad]. ``explicit``: left
         out of the approximate step Jacobians (:attr:`Element.explicit`)."""
         elem = el.Bushing(name, (P, Q), rotational=rotational_stiffness is not None,
-                          explicit=explicit)
-        elem.axes_W = np.eye(3) if axes is None else np.asarray(axes, dtype=float)
+                          explicit=explicit,
+                          axes_W=np.eye(3) if axes is None else np.asarray(axes, dtype=float))
         groups = [("k", stiffness, "N/m"), ("c", damping, "N s/m")]
         if elem.rotational:
             groups += [("kr", rotational_stiffness, "N m/rad"),
@@ -407,14 +405,16 @@ class Model:
                 return self.bodies[body].markers[marker]
         raise KeyError(ref)
 
-    def validate(self) -> "Model":
-        """Check the whole model; raise one :class:`ModelError` listing every problem."""
-        from .validate import collect_problems
+    def validate(self) -> ResolvedModel:
+        """Check the whole model; raise one :class:`ModelError` listing every problem. The
+        model is not changed: the result is a read-only :class:`ResolvedModel` with the
+        elements' markers resolved and their derived frames set (what derivation reads)."""
+        from .validate import check
 
-        problems = collect_problems(self)
+        problems, elements = check(self)
         if problems:
             raise ModelError(self.name, problems)
-        return self
+        return ResolvedModel(self, tuple(elements))
 
     def __repr__(self) -> str:
         return (f"Model({self.name!r}: {len(self.rigid_bodies)} bodies, "
@@ -468,11 +468,11 @@ def _as_signal(value):
     return lambda t, u, p: const
 
 
-def joint_frames(elem: el.JointConstraint, P: Marker, Q: Marker) -> None:
-    """Fix the joint frame of ``elem`` in both bodies from its world axis (design pose)."""
+def joint_frames(elem: el.JointConstraint, P: Marker, Q: Marker) -> tuple[np.ndarray, np.ndarray]:
+    """The joint frame of ``elem`` in the bodies of P and Q (A_BJ each) from its world axis
+    (design pose)."""
     frame_W = frame_with_z(elem.axis_W)
-    elem.frame_P = matmul(P.body.rotation.T, frame_W)
-    elem.frame_Q = matmul(Q.body.rotation.T, frame_W)
+    return matmul(P.body.rotation.T, frame_W), matmul(Q.body.rotation.T, frame_W)
 
 
-__all__ = ["Model", "ModelError", "Problem", "joint_frames"]
+__all__ = ["Model", "ModelError", "Problem", "ResolvedModel", "joint_frames"]

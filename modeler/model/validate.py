@@ -2,6 +2,8 @@
 from __future__ import annotations
 
 import re
+from dataclasses import replace
+from types import MappingProxyType
 
 import numpy as np
 
@@ -14,7 +16,13 @@ _MIN_LENGTH = 1e-9  # [m] below this a rod or axis counts as zero-length
 
 
 def collect_problems(model) -> list[Problem]:
-    """All problems of ``model``; resolves marker references and derived frames in place."""
+    """All problems of ``model`` (which is not changed)."""
+    return check(model)[0]
+
+
+def check(model) -> tuple[list[Problem], list[el.Element]]:
+    """All problems of ``model`` and, when there are none, its elements resolved: copies
+    with Marker objects and the derived fields set, read-only (the model is not changed)."""
     problems = list(model._early) + list(model._duplicates)
     if not _NAME.match(model.name or ""):
         problems.append(Problem("model", "name", f"expected an identifier, got {model.name!r}"))
@@ -28,11 +36,24 @@ def collect_problems(model) -> list[Problem]:
         where = (owner, fname) if owner else (prm.name, "default")
         if msg and where not in reported:  # a value already rejected is not reported twice
             problems.append(Problem(*where, msg))
+    copies = {}
     for elem in model.elements:
-        problems += _element_problems(model, elem)
+        found, copies[id(elem)] = _element_problems(model, elem)
+        problems += found
     if not model.rigid_bodies:
         problems.append(Problem("model", "bodies", "expected at least one body"))
-    return problems
+    if problems:
+        return problems, []
+    resolved = [copies[id(elem)] for elem in model.elements]
+    for elem in resolved:
+        if isinstance(elem, el.DriveTorque | el.JointSpringDamper):
+            # linked after all elements: the revolute may come later in the model
+            joint = copies[id(next(e for e in model.elements if e.name == elem.joint))]
+            elem.joint_element = joint
+            elem.markers = joint.markers
+    for elem in resolved:
+        elem.resolved = True
+    return problems, resolved
 
 
 def _body_problems(body) -> list[Problem]:
@@ -70,7 +91,8 @@ def _body_problems(body) -> list[Problem]:
     return out
 
 
-def _element_problems(model, elem: el.Element) -> list[Problem]:
+def _element_problems(model, elem: el.Element) -> tuple[list[Problem], el.Element | None]:
+    """The problems of ``elem`` and its resolved copy (None when a marker is unknown)."""
     out = []
     if not _NAME.match(elem.name):
         out.append(Problem(elem.name, "name", "expected an identifier (letters, digits, _)"))
@@ -97,16 +119,18 @@ def _element_problems(model, elem: el.Element) -> list[Problem]:
             continue
         resolved.append(mk)
     if len(resolved) != len(elem.markers):
-        return out
-    elem.markers = tuple(resolved)
+        return out, None
+    copy = replace(elem, markers=tuple(resolved))
+    copy.params = MappingProxyType(dict(elem.params))
     if len(resolved) == 2 and resolved[0].body is resolved[1].body:
         out.append(Problem(elem.name, "Q", f"connects body {resolved[0].body.name!r} to itself"))
-        return out
-    out += _geometry_problems(model, elem)
-    return out
+        return out, copy
+    out += _geometry_problems(model, copy)
+    return out, copy
 
 
 def _geometry_problems(model, elem) -> list[Problem]:
+    """Geometry problems of ``elem`` (a resolved copy); sets its derived fields."""
     from .model import joint_frames
 
     out = []
@@ -121,14 +145,14 @@ def _geometry_problems(model, elem) -> list[Problem]:
             out.append(Problem(elem.name, "Q", "markers coincide in the design pose; the line "
                                "of action of a point-to-point element is undefined"))
     if isinstance(elem, (el.PointOnAxis, el.JointConstraint)):
-        axis = getattr(elem, "axis_W", None)
+        axis = elem.axis_W
         if axis is None or not norm(axis) > _MIN_LENGTH:
             out.append(Problem(elem.name, "axis", f"expected a non-zero 3-vector, got {axis!r}"))
         elif isinstance(elem, el.PointOnAxis):
             Q = elem.markers[1]
             elem.axis_B = matmul(Q.body.rotation.T, axis / norm(axis))
         else:
-            joint_frames(elem, *elem.markers)
+            elem.frame_P, elem.frame_Q = joint_frames(elem, *elem.markers)
     if isinstance(elem, el.Bushing):
         if not is_rotation(elem.axes_W, 1e-6):
             out.append(Problem(elem.name, "axes", "expected a rotation matrix"))
@@ -146,9 +170,6 @@ def _geometry_problems(model, elem) -> list[Problem]:
         if not isinstance(joint, el.Revolute):
             out.append(Problem(elem.name, "joint", f"expected the name of a revolute joint, "
                                f"got {elem.joint!r}"))
-        else:
-            elem.joint_element = joint
-            elem.markers = joint.markers
     return out
 
 

@@ -112,7 +112,8 @@ def frame_part(S: ca.SX, n: int, columns: bool = True) -> ca.SX:
 
 
 class Assembler:
-    """Builds :class:`Equations` for a validated model."""
+    """Builds :class:`Equations` for a model (a :class:`~modeler.model.Model`, validated
+    here, or its :class:`~modeler.model.ResolvedModel`)."""
 
     def __init__(self, model, layout: Layout, sym: Symbols, jacobian: str = "full",
                  nodal: bool = False):
@@ -122,7 +123,9 @@ class Assembler:
         if nodal and jacobian != "modal":
             raise ValueError("nodal: the nodal form needs the modal Jacobian (the others "
                              "differentiate element loads with respect to q)")
-        self.model, self.layout, self.sym, self.jacobian = model, layout, sym, jacobian
+        # the elements as validation resolved them (a resolved model returns itself)
+        self.model = model.validate()
+        self.layout, self.sym, self.jacobian = layout, sym, jacobian
         self.nodal = nodal
         # nodal mode: the loads' and constraint rows' nodal components, (body, node, value)
         self._f_nodal: list[tuple[str, NodalCoordinates, ca.SX]] = []
