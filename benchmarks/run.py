@@ -281,7 +281,7 @@ def section_d(cache: Path, t_end: float = 2.0) -> str:
         dyn_ops = next(k.evaluation_ops for k in codegen.lower(built.derivation.kernel_set).kernels
                        if k.name == "dynamics")
         compile_txt = f"{built.compile_s:.0f}" if built.compiled else f"cached ({t_build:.0f})"
-        rows.append([name, str(meta["n_z"]), str(meta["n_g"]), str(dyn_ops), compile_txt,
+        rows.append([name, str(meta.n_z), str(meta.n_g), str(dyn_ops), compile_txt,
                      f"{timing['step'] / H:.3f}", *breakdown(timing)])
         print("d", rows[-1], flush=True)
     # the solve counts of the note: every variant runs the model's runtime defaults (one

@@ -23,6 +23,7 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 from .build.artifacts import artifact_key, cache_root, lookup, store
+from .kernel_meta import KernelMeta
 from .runtime import GeneratedNumpyKernels, RuntimeOptions, Result, simulate_reference
 from .runtime.results import log_arrays
 
@@ -35,7 +36,7 @@ __all__ = ["BuiltKernels", "RunPlan", "build", "cache_root", "plan_run", "run", 
 class BuiltKernels:
     """Kernels of one model for one backend, ready to run.
 
-    meta:       the kernel set's description (sizes, names, parameters, ...).
+    meta:       the kernel set's description (:class:`~modeler.kernel_meta.KernelMeta`).
     signatures: each kernel's argument sizes and output patterns.
     cached:     the generated sources were already in the cache.
     artifact_hit: found in the artifact cache: nothing was derived or rendered.
@@ -43,7 +44,7 @@ class BuiltKernels:
 
     backend: str
     directory: Path
-    meta: dict
+    meta: KernelMeta
     signatures: dict
     cached: bool
     kernels: object = None
@@ -177,7 +178,7 @@ def build(model, backend: str = "numpy", jacobian: str | None = None,
                               jacobian, root)
     if source is not None:
         artifact = built.library if backend == "c" else built.directory / (
-            built.meta["model"] + "_kernels.py")
+            built.meta.model + "_kernels.py")
         built.entry = store(root, source.name, backend, key, parts, source.reads, built.meta,
                             built.signatures, built.directory, Path(artifact).name,
                             built.generate_s).path
@@ -221,7 +222,7 @@ def simulate(built: BuiltKernels, params=None, options: RuntimeOptions | None = 
     algorithm evaluating the compiled kernels, then starts the C runtime from it.
     """
     if params is None or options is None:
-        plan = plan_run(built.defaults(), model_name=built.meta["model"])
+        plan = plan_run(built.defaults(), model_name=built.meta.model)
         params = built.parameters(plan.parameters) if params is None else params
         options = plan.options if options is None else options
     if built.backend == "c":

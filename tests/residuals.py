@@ -15,8 +15,8 @@ def worst_residuals(built, params, res, every: int = 1) -> tuple[float, float]:
     tie rods); the signal inputs come from the inputs kernel."""
     d, meta = built.derivation, built.meta
     ref = CasadiKernels(d.kernel_set)
-    n_g, n_u = meta["n_g"], meta["n_u"]
-    n_signals = meta.get("n_signals", n_u)
+    n_g, n_u = meta.n_g, meta.n_u
+    n_signals = meta.n_signals
     rows = np.arange(n_g)
     if n_signals < n_u:
         eq, sym = d.equations, d.symbols

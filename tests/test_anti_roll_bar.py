@@ -56,7 +56,7 @@ def test_the_bar_is_the_exact_two_mass_oscillator_in_the_difference_only():
     built = build(bar_rig(k, v_left, v_right), "numpy")
     res = simulate_reference(built.kernels, parameter_vector(built.meta),
                              RuntimeOptions(h=h, t_end=1.0))
-    names = [o["name"] for o in built.meta["outputs"]]
+    names = [o.name for o in built.meta.outputs]
     y = {n: res.y[:, i] for i, n in enumerate(names)}
     s0 = y["travel_left"][0], y["travel_right"][0]
     assert s0[0] == pytest.approx(0.2) and s0[1] == pytest.approx(0.2)   # n . (P - Q) in the design pose

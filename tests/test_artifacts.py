@@ -89,7 +89,7 @@ def test_a_hit_derives_nothing_and_runs_the_same(model_dir, tmp_path, monkeypatc
 def test_any_input_of_the_model_changes_the_key(model_dir, tmp_path, change):
     cache = tmp_path / "cache"
     first = build(load_model_file(str(model_dir)), "numpy", cache=cache)
-    assert first.meta["x0"][0] == pytest.approx(0.5)      # CoG at half the 1 m length
+    assert first.meta.x0[0] == pytest.approx(0.5)      # CoG at half the 1 m length
     args = {}
     if change == "args":
         args = {"scale": "1.5"}
@@ -102,7 +102,7 @@ def test_any_input_of_the_model_changes_the_key(model_dir, tmp_path, change):
     assert not built.artifact_hit
     # the new kernels are those of the changed model: 1.2 m from data.json, 1.5 m by scale
     cog = {"data.json": 0.6, "args": 0.75}.get(change, 0.5)
-    assert built.meta["x0"][0] == pytest.approx(cog)
+    assert built.meta.x0[0] == pytest.approx(cog)
 
 
 def test_a_damaged_library_or_source_is_rebuilt(model_dir, tmp_path, monkeypatch):

@@ -243,7 +243,7 @@ def test_first_newton_iterate_is_the_runtime_step():
     x1, z1, _, _ = converged_implicit_euler(rt, 0.0, x, z, u, du, max_iter=1)
     xs, zs, _, _ = rt.step(0.0, x, z, u, du)
     x1 = x1.copy()
-    for k in kernels.meta["quaternions"]:
+    for k in kernels.meta.quaternions:
         x1[k:k + 4] /= np.linalg.norm(x1[k:k + 4])
     np.testing.assert_allclose(x1, xs, atol=1e-14)
     np.testing.assert_allclose(z1, zs, atol=1e-12)

@@ -93,8 +93,8 @@ def test_c_kernels_equal_numpy_and_casadi(built, name):
     p0 = parameter_vector(meta)
     n_u = c_built.derivation.kernel_set.functions[0].size1_in(3)
     for _ in range(5):
-        x = np.array(meta["x0"]) + 0.05 * rng.standard_normal(meta["n_x"])
-        args = [np.array([rng.uniform(0, 2)]), x, rng.standard_normal(meta["n_z"]),
+        x = np.array(meta.x0) + 0.05 * rng.standard_normal(meta.n_x)
+        args = [np.array([rng.uniform(0, 2)]), x, rng.standard_normal(meta.n_z),
                 rng.standard_normal(n_u), rng.standard_normal(n_u),
                 p0 * (1 + 0.1 * rng.uniform(-1, 1, p0.size))]
         for fn in c_built.derivation.kernel_set.functions:   # every kernel the model has
@@ -324,7 +324,7 @@ def test_step_size_parameter_is_set_for_controllers(tmp_path):
     model = load_model(str(_model_file(tmp_path, CONTROLLED, "ctrl_test")))
     meta = build(model, "numpy").meta
     p = with_step_size(meta, parameter_vector(meta), 2e-3)
-    assert p[[q["name"] for q in meta["parameters"]].index("runtime.h")] == 2e-3
+    assert p[[q.name for q in meta.parameters].index("runtime.h")] == 2e-3
     assert KERNEL_ARGS[3] == "u"
 
 
@@ -453,7 +453,7 @@ def test_projection_forward_sweep_skips_only_rows_that_stay_zero():
     derivation = derive(model)
     meta = derivation.kernel_set.meta
     f = make_plan(meta, patterns_of_ir(lower(derivation.kernel_set))).proj
-    n_z = meta["n_z"]
+    n_z = meta.n_z
     rng = np.random.default_rng(3)
     val = rng.standard_normal(f.nnz)
     b = np.concatenate([np.zeros(n_z), rng.standard_normal(f.n - n_z)])
@@ -482,7 +482,7 @@ def test_plan_keeps_the_cheaper_of_the_two_orders():
 
     derivation = derive(load_model("chain", {"n": "8"}))
     meta = derivation.kernel_set.meta
-    n_z, n = meta["n_z"], meta["n_z"] + meta["n_g"]
+    n_z, n = meta.n_z, meta.n_z + meta.n_g
     patterns = patterns_of_ir(lower(derivation.kernel_set))
     plan = P.make_plan(meta, patterns)
     G = patterns["constraints"]["G"].entries()
@@ -512,13 +512,13 @@ def test_a_leaf_bodys_joint_rows_are_pivoted_after_its_own_coordinates():
     derivation = derive(load_model("camry2012", {"flexible": "false"}), "modal")
     meta = derivation.kernel_set.meta
     patterns = patterns_of_ir(lower(derivation.kernel_set))
-    n_z = meta["n_z"]
-    body = {b["name"]: b for b in meta["bodies"]}
-    element = {c["name"]: c for c in meta["constraints"]}
+    n_z = meta.n_z
+    body = {b.name: b for b in meta.bodies}
+    element = {c.name: c for c in meta.constraints}
     leaves = P.leaf_constraints(meta)
     expected = [(f"hub_{c}", f"wheel_{c}") for c in ("fl", "fr", "rl", "rr")]
     expected.append(("torque_rod", "engine"))
-    want = sorted(([n_z + r for r in range(*element[e]["rows"])], list(range(*body[b]["z"])))
+    want = sorted(([n_z + r for r in range(*element[e].rows)], list(range(*body[b].z)))
                   for e, b in expected)
     assert sorted(leaves) == want
 
@@ -530,9 +530,9 @@ def test_a_leaf_bodys_joint_rows_are_pivoted_after_its_own_coordinates():
     assert plan.proj.update_flops < strict.proj.update_flops
     rank = {v: k for k, v in enumerate(plan.step.perm)}
     for corner in ("fl", "fr", "rl", "rr"):
-        hub = [rank[n_z + r] for r in range(*element[f"hub_{corner}"]["rows"])]
-        wheel = [rank[j] for j in range(*body[f"wheel_{corner}"]["z"])]
-        carrier = [rank[j] for j in range(*body[f"carrier_{corner}"]["z"])]
+        hub = [rank[n_z + r] for r in range(*element[f"hub_{corner}"].rows)]
+        wheel = [rank[j] for j in range(*body[f"wheel_{corner}"].z)]
+        carrier = [rank[j] for j in range(*body[f"carrier_{corner}"].z)]
         assert max(wheel) < min(hub) and max(hub) < max(carrier)
 
 
@@ -550,7 +550,7 @@ def test_symmetric_factor_plan_solves_the_projection_matrix():
     f = P.make_plan(meta, patterns_of_ir(lower(derivation.kernel_set))).proj
     assert f.symmetric and f.update_flops < 0.7 * f.flops
     rng = np.random.default_rng(8)
-    n, n_z = f.n, meta["n_z"]
+    n, n_z = f.n, meta.n_z
     dense = np.zeros((n, n))
     for (i, j) in f.position:
         if i <= j and (i < n_z or j < n_z):            # the (2,2) block stays zero
@@ -599,7 +599,7 @@ def test_condensed_coordinates_are_eliminated_as_dense_blocks():
     derivation = derive(load_model("camry2012", {}), "modal")
     meta = derivation.kernel_set.meta
     plan = P.make_plan(meta, patterns_of_ir(lower(derivation.kernel_set)))
-    n_z, n = meta["n_z"], meta["n_z"] + meta["n_g"]
+    n_z, n = meta.n_z, meta.n_z + meta.n_g
     elastic = list(range(6, 46))          # car body: 6 frame velocities, then 40 elastic
     rng = np.random.default_rng(12)
     for f in (plan.step, plan.proj):

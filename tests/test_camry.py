@@ -88,14 +88,14 @@ def test_static_equilibrium(flexible):
     x0, _ = rt.initial_state()
     x, _, res = static_equilibrium(rt, 0.0, x0)
     u, du = rt.inputs(0.0)
-    y = built.kernels("outputs", 0.0, x, np.zeros(meta["n_z"]), u, du, rt.p)[0]
-    names = [o["name"] for o in meta["outputs"]]
+    y = built.kernels("outputs", 0.0, x, np.zeros(meta.n_z), u, du, rt.p)[0]
+    names = [o.name for o in meta.outputs]
     fz = sum(y[names.index(f"tire_Fz_{c}")] for c in ("fl", "fr", "rl", "rr"))
     weight = sum(m for m, _ in GIVEN.values()) * vd.G
     assert res <= 1e-9
     assert fz == pytest.approx(weight, rel=1e-3)
-    body = next(b for b in meta["bodies"] if b["name"] == "car_body")
-    assert x[body["x"][0] + 2] == pytest.approx(0.602, abs=2e-3)
+    body = next(b for b in meta.bodies if b.name == "car_body")
+    assert x[body.x[0] + 2] == pytest.approx(0.602, abs=2e-3)
     # the preloads were calibrated for equilibrium at the design pose, so the struts sit
     # near their design (free) length and carry about their preload
     for corner in ("fl", "fr", "rl", "rr"):
@@ -203,14 +203,14 @@ def test_bump_steer_of_the_front_suspension_equals_an_independent_kinematic_solv
     d = derive(load_model("camry2012", {"flexible": "false"}), "full")
     meta = d.kernel_set.meta
     rt = ReferenceRuntime(CasadiKernels(d.kernel_set), parameter_vector(meta), RuntimeOptions())
-    x_names, z_names = meta["x_names"], meta["z_names"]
+    x_names, z_names = meta.x_names, meta.z_names
     pinned = [i for i, n in enumerate(z_names) if n.startswith("car_body.")]
     pinned.append(z_names.index("carrier_fl.vz"))
-    W = np.eye(meta["n_z"])
+    W = np.eye(meta.n_z)
     W[pinned, pinned] = 1e12
     u, du = rt.inputs(0.0)
-    z0 = np.zeros(meta["n_z"])
-    x_design, _ = rt.project_positions(0.0, np.array(meta["x0"]), z0, u, du, np.eye(meta["n_z"]),
+    z0 = np.zeros(meta.n_z)
+    x_design, _ = rt.project_positions(0.0, np.array(meta.x0), z0, u, du, np.eye(meta.n_z),
                                        20, 1e-14)
     toe = {}
     for dz in (-0.005, 0.005):

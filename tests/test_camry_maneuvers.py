@@ -193,14 +193,14 @@ def test_c_runtime_equals_reference_on_flexible_dlc(variant):
     ck = CKernels(b.kernels, b.derivation.kernel_set)
     ref = simulate_reference(ck, params, opts)
     assert np.max(np.abs(c_res.x[:, :3] - ref.x[:, :3])) <= 1e-6
-    for body in b.meta["bodies"]:
-        i = body["x"][0]
-        assert np.max(np.abs(c_res.x[:, i:i + 3] - ref.x[:, i:i + 3])) <= 1e-6, body["name"]
+    for body in b.meta.bodies:
+        i = body.x[0]
+        assert np.max(np.abs(c_res.x[:, i:i + 3] - ref.x[:, i:i + 3])) <= 1e-6, body.name
     numpy_built = built(variant, "numpy")
     pv = params
     for k in (0, len(ref.t) // 2, len(ref.t) - 1):
         x, z = ref.x[k], ref.z[k]
-        u = np.zeros(b.meta["n_u"])
+        u = np.zeros(b.meta.n_u)
         for name in ("dynamics", "constraints"):
             a = ck(name, ref.t[k], x, z, u, u, pv)
             n = numpy_built.kernels(name, ref.t[k], x, z, u, u, pv)
@@ -249,7 +249,7 @@ def test_anti_roll_bars_follow_the_roll_and_reduce_it_on_the_dlc():
     res_b, s_b = run("modal_bars", "dlc")
     res, _ = run("modal", "dlc")
     assert s_b["cones_hit"] == 0, s_b
-    names = [o["name"] for o in built("modal_bars").meta["outputs"]]
+    names = [o.name for o in built("modal_bars").meta.outputs]
     y = {n: res_b.y[:, i] for i, n in enumerate(names)}
     k = np.argmax(np.abs(y["roll"]))
     phi = y["roll"][k]
@@ -260,7 +260,7 @@ def test_anti_roll_bars_follow_the_roll_and_reduce_it_on_the_dlc():
         np.testing.assert_allclose(y[f"anti_roll_bar_{axle}_force"],
                                    camry.vd.anti_roll_bar_stiffness(axle)
                                    * y[f"anti_roll_bar_{axle}_difference"], rtol=1e-12)
-    plain = [o["name"] for o in built("modal").meta["outputs"]].index("roll")
+    plain = [o.name for o in built("modal").meta.outputs].index("roll")
     assert np.max(np.abs(y["roll"])) < 0.9 * np.max(np.abs(res.y[:, plain]))
 
 

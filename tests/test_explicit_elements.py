@@ -24,8 +24,8 @@ def _dynamics(derivation, p, rng):
     """M, f, Z, A, K, D (dense) at a random state near the design pose."""
     meta = derivation.kernel_set.meta
     fn = derivation.kernel_set.function("dynamics")
-    x = np.array(meta["x0"]) + 1e-3 * rng.standard_normal(meta["n_x"])
-    z = 0.1 * rng.standard_normal(meta["n_z"])
+    x = np.array(meta.x0) + 1e-3 * rng.standard_normal(meta.n_x)
+    z = 0.1 * rng.standard_normal(meta.n_z)
     n_u = fn.sparsity_in(3).nnz()
     out = fn(0.0, x, z, np.zeros(n_u), np.zeros(n_u), p)
     return [np.array(v.full()) for v in out]
@@ -40,7 +40,7 @@ def test_an_explicit_element_leaves_exactly_its_own_terms_out_of_K_and_D(jacobia
     implicit, explicit = derive(_quarter_car(False), jacobian), derive(_quarter_car(True), jacobian)
     meta = implicit.kernel_set.meta
     p = parameter_vector(meta)
-    names = [q["name"] for q in meta["parameters"]]
+    names = [q.name for q in meta.parameters]
     p_zero = p.copy()
     for field in STRUT:
         p_zero[names.index(f"strut.{field}")] = 0.0
@@ -55,10 +55,10 @@ def test_an_explicit_element_leaves_exactly_its_own_terms_out_of_K_and_D(jacobia
         assert np.max(np.abs(strut)) > 1e2                     # the strut is stiff enough to show
         np.testing.assert_allclose(b[k] - b0[k], 0.0, atol=1e-9 * np.max(np.abs(a[k])))
         np.testing.assert_allclose(a[k] - b[k], strut, rtol=0, atol=1e-9 * np.max(np.abs(a[k])))
-    assert [f.get("explicit", False) for f in explicit.kernel_set.meta["forces"]] == \
-        [f["name"] == "strut" for f in meta["forces"]]
+    assert [f.explicit for f in explicit.kernel_set.meta.forces] == \
+        [f.name == "strut" for f in meta.forces]
     full_i, full_e = derive(_quarter_car(False), "full"), derive(_quarter_car(True), "full")
-    assert not any(f.get("explicit") for f in full_e.kernel_set.meta["forces"])
+    assert not any(f.explicit for f in full_e.kernel_set.meta.forces)
     for u, v in zip(_dynamics(full_i, p, np.random.default_rng(2)),
                     _dynamics(full_e, p, np.random.default_rng(2))):
         assert np.array_equal(u, v)
@@ -110,4 +110,4 @@ def test_every_force_constructor_takes_explicit():
     assert [e.explicit for e in m.elements if not e.is_constraint] == [True, True, True, False]
     for jacobian, left_out in (("simplified", {"law", "hub_spring", "tire"}), ("full", set())):
         meta = derive(m, jacobian=jacobian).kernel_set.meta
-        assert {f["name"] for f in meta["forces"] if f.get("explicit")} == left_out
+        assert {f.name for f in meta.forces if f.explicit} == left_out

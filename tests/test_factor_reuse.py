@@ -58,7 +58,7 @@ def wheel_run(h: float, every: int, t_end: float = 0.5, **options):
 def wheel_centre(h: float, every: int, **options) -> np.ndarray:
     """The wheel centre every 2 ms."""
     res = wheel_run(h, every, **options)
-    i = built().meta["x_names"].index("wheel.rx")
+    i = built().meta.x_names.index("wheel.rx")
     return res.x[::max(1, int(round(2e-3 / h))), i:i + 3]
 
 
@@ -106,11 +106,11 @@ def test_dynamics_f_kernel_is_the_dynamics_kernel_without_k_and_d():
     for b in (built("c"), camry):
         meta = b.meta
         for kernels in (CKernels(b.kernels, b.derivation.kernel_set), build(
-                b.derivation.model, "numpy", meta["jacobian"]).kernels):
+                b.derivation.model, "numpy", meta.jacobian).kernels):
             for _ in range(2):
-                x = np.array(meta["x0"]) + rng.uniform(-0.01, 0.01, meta["n_x"])
-                z = rng.uniform(-1.0, 1.0, meta["n_z"])
-                u = rng.uniform(-0.01, 0.01, len(meta["u_names"]))
+                x = np.array(meta.x0) + rng.uniform(-0.01, 0.01, meta.n_x)
+                z = rng.uniform(-1.0, 1.0, meta.n_z)
+                u = rng.uniform(-0.01, 0.01, len(meta.u_names))
                 args = (0.1, x, z, u, u, parameter_vector(meta))
                 full, part = kernels("dynamics", *args), kernels("dynamics_f", *args)
                 assert len(part) == 4

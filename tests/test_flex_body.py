@@ -35,9 +35,9 @@ def _module(name):
 
 
 def _random_state(meta, rng, q_scale=0.1):
-    x = rng.normal(size=meta["n_x"]) * q_scale
-    z = rng.normal(size=meta["n_z"])
-    for k in meta["quaternions"]:
+    x = rng.normal(size=meta.n_x) * q_scale
+    z = rng.normal(size=meta.n_z)
+    for k in meta.quaternions:
         x[k:k + 4] = rng.normal(size=4)
         x[k:k + 4] /= np.linalg.norm(x[k:k + 4])
     return x, z
@@ -229,7 +229,7 @@ def test_simplified_jacobian_drops_only_velocity_terms():
     meta = full.kernel_set.meta
     pv = parameter_vector(meta)
     xv, zv = _random_state(meta, np.random.default_rng(2), q_scale=0.05)
-    at_rest = [0.0, xv, np.zeros(meta["n_z"]), np.zeros(0), np.zeros(0), pv]
+    at_rest = [0.0, xv, np.zeros(meta.n_z), np.zeros(0), np.zeros(0), pv]
     moving = [0.0, xv, zv, np.zeros(0), np.zeros(0), pv]
     kf = [np.array(o) for o in full.function("dynamics")(*at_rest)]
     ksim = [np.array(o) for o in simple.function("dynamics")(*at_rest)]
@@ -246,11 +246,11 @@ def test_modal_jacobian_keeps_only_modal_terms_on_elastic_coordinates():
     model = flexible_assembly()
     simple, modal = derive(model, "simplified"), derive(flexible_assembly(), "modal")
     meta = simple.kernel_set.meta
-    beam = next(b for b in meta["bodies"] if b["name"] == "beam")
-    qx = np.arange(beam["x"][0] + 7, beam["x"][1])
-    qz = np.arange(beam["z"][0] + 6, beam["z"][1])
-    fx = np.setdiff1d(np.arange(meta["n_x"]), qx)
-    fz = np.setdiff1d(np.arange(meta["n_z"]), qz)
+    beam = next(b for b in meta.bodies if b.name == "beam")
+    qx = np.arange(beam.x[0] + 7, beam.x[1])
+    qz = np.arange(beam.z[0] + 6, beam.z[1])
+    fx = np.setdiff1d(np.arange(meta.n_x), qx)
+    fz = np.setdiff1d(np.arange(meta.n_z), qz)
     pv = parameter_vector(meta)
     sid = model.bodies["beam"].sid
     rng = np.random.default_rng(4)
@@ -303,7 +303,7 @@ def test_structured_jacobians_against_finite_differences():
     args = [0.1, xv, zv, np.zeros(0), np.zeros(0), pv]
     K, D = np.array(dyn(*args)[4]), np.array(dyn(*args)[5])
     fd_K = np.zeros_like(K)
-    for j in range(meta["n_x"]):
+    for j in range(meta.n_x):
         h = 1e-6 * max(1.0, abs(xv[j]))
         xp, xm = xv.copy(), xv.copy()
         xp[j] += h
@@ -311,7 +311,7 @@ def test_structured_jacobians_against_finite_differences():
         fd_K[:, j] = (np.array(dyn(0.1, xp, zv, [], [], pv)[1]) -
                       np.array(dyn(0.1, xm, zv, [], [], pv)[1]))[:, 0] / (2 * h)
     fd_D = np.zeros_like(D)
-    for j in range(meta["n_z"]):
+    for j in range(meta.n_z):
         h = 1e-6 * max(1.0, abs(zv[j]))
         zp, zm = zv.copy(), zv.copy()
         zp[j] += h
@@ -333,7 +333,7 @@ def test_cantilever_frequencies_and_tip_deflection():
     rt = ReferenceRuntime(k, pv, RuntimeOptions())
     x0, _ = rt.initial_state()
     x, _, res = static_equilibrium(rt, 0.0, x0)
-    z0, none = np.zeros(meta["n_z"]), np.zeros(0)
+    z0, none = np.zeros(meta.n_z), np.zeros(0)
     tip = k("outputs", 0.0, x, z0, none, none, pv)[0][0]
     assert res <= 1e-9
     assert tip == pytest.approx(P * L ** 3 / (3 * EI), rel=5e-3)

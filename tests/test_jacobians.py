@@ -192,16 +192,16 @@ def random_states(meta, seed: int, n: int = N_STATES):
     """Seeded random (t, x, z, u, du, p) with unit quaternions and perturbed parameters."""
     rng = np.random.default_rng(seed)
     for _ in range(n):
-        x = np.zeros(meta["n_x"])
-        for b in meta["bodies"]:
-            i = b["x"][0]
+        x = np.zeros(meta.n_x)
+        for b in meta.bodies:
+            i = b.x[0]
             x[i:i + 3] = rng.normal(0.0, 0.5, 3)
             q = rng.normal(size=4)
             x[i + 3:i + 7] = q / np.linalg.norm(q)
-        z = rng.normal(0.0, 2.0, meta["n_z"])
-        u = rng.normal(0.0, 0.3, meta["n_u"])
-        du = rng.normal(0.0, 1.0, meta["n_u"])
-        p = np.array([q["default"] for q in meta["parameters"]])
+        z = rng.normal(0.0, 2.0, meta.n_z)
+        u = rng.normal(0.0, 0.3, meta.n_u)
+        du = rng.normal(0.0, 1.0, meta.n_u)
+        p = np.array([q.default for q in meta.parameters])
         p = p * (1.0 + 0.2 * rng.uniform(-1, 1, p.size))
         yield float(rng.uniform(0.0, 2.0)), x, z, u, du, p
 
@@ -235,7 +235,7 @@ class Evaluator:
         self.d = derivation
         self.k = CasadiKernels(derivation.kernel_set)
         self.meta = derivation.kernel_set.meta
-        self.n_g = self.meta["n_g"]
+        self.n_g = self.meta.n_g
 
     def structured(self, t, x, z, u, du, p) -> dict[str, np.ndarray]:
         M, f, Z, A, K, D = self.k("dynamics", t, x, z, u, du, p)

@@ -19,13 +19,13 @@ MODELS = [("pendulum", {}), ("double_pendulum", {}), ("slider_crank", {}), ("fou
 def _states(meta, seed: int, n: int = 5):
     rng = np.random.default_rng(seed)
     for _ in range(n):
-        x = np.array(meta["x0"]) + rng.normal(0.0, 0.05, meta["n_x"])
-        for k in meta["quaternions"]:
+        x = np.array(meta.x0) + rng.normal(0.0, 0.05, meta.n_x)
+        for k in meta.quaternions:
             x[k:k + 4] /= np.linalg.norm(x[k:k + 4])
-        z = rng.normal(0.0, 1.0, meta["n_z"])
-        u = rng.normal(0.0, 0.02, meta["n_u"])
-        du = rng.normal(0.0, 0.5, meta["n_u"])
-        p = np.array([q["default"] for q in meta["parameters"]])
+        z = rng.normal(0.0, 1.0, meta.n_z)
+        u = rng.normal(0.0, 0.02, meta.n_u)
+        du = rng.normal(0.0, 0.5, meta.n_u)
+        p = np.array([q.default for q in meta.parameters])
         p = p * (1.0 + 0.1 * rng.uniform(-1, 1, p.size))
         yield float(rng.uniform(0.0, 2.0)), x, z, u, du, p
 
@@ -44,7 +44,7 @@ def test_generated_numpy_equals_casadi(kernels):
     worst = 0.0
     present = [fn.name() for fn in built.derivation.kernel_set.functions]
     assert set(REQUIRED) <= set(present), present
-    for i, state in enumerate(_states(meta, seed=len(meta["x_names"]) + meta["n_g"])):
+    for i, state in enumerate(_states(meta, seed=len(meta.x_names) + meta.n_g)):
         for kernel in present:
             outputs = KERNEL_OUTPUTS[kernel]
             got, want = gen(kernel, *state), reference(kernel, *state)
@@ -57,7 +57,7 @@ def test_generated_numpy_equals_casadi(kernels):
                     assert diff == 0.0, f"{kernel}.{out}: expected zeros"
                     continue
                 worst = max(worst, diff / scale)
-                assert diff <= TOL * scale, (f"{meta['model']} state {i}: {kernel}.{out} "
+                assert diff <= TOL * scale, (f"{meta.model} state {i}: {kernel}.{out} "
                                              f"rel err {diff / scale:.3g}")
     assert worst <= TOL
 
@@ -66,12 +66,12 @@ def test_generated_module_describes_the_model(kernels):
     built, _ = kernels
     module = built.kernels.module
     meta = built.derivation.kernel_set.meta
-    assert module.META["n_x"] == meta["n_x"] and module.META["n_z"] == meta["n_z"]
-    assert module.META["n_g"] == meta["n_g"]
-    assert [p["name"] for p in module.META["parameters"]] == [p["name"] for p in
-                                                               meta["parameters"]]
+    assert module.META["n_x"] == meta.n_x and module.META["n_z"] == meta.n_z
+    assert module.META["n_g"] == meta.n_g
+    assert [p["name"] for p in module.META["parameters"]] == [p.name for p in
+                                                               meta.parameters]
     assert set(REQUIRED) <= set(module.SPARSITY)
-    source = (built.directory / f"{meta['model']}_kernels.py").read_text()
+    source = (built.directory / f"{meta.model}_kernels.py").read_text()
     assert "do not edit" in source.lower()
 
 

@@ -69,8 +69,8 @@ def test_nodal_kernels_equal_the_plain_kernels(beam):
     rng = np.random.default_rng(5)
     for _ in range(3):
         args = [rng.uniform(0, 1, 1)] + [rng.uniform(-1, 1, n) for n in
-                                         (ks.meta["n_x"], ks.meta["n_z"], 0, 0)]
-        args.append(parameter_vector(ks.meta) * rng.uniform(0.9, 1.1, len(ks.meta["parameters"])))
+                                         (ks.meta.n_x, ks.meta.n_z, 0, 0)]
+        args.append(parameter_vector(ks.meta) * rng.uniform(0.9, 1.1, len(ks.meta.parameters)))
         for name in NODAL:
             want = ca_k(name, *args)
             for got in (c_k(name, *args), np_built.kernels(name, *args)):
@@ -151,7 +151,7 @@ def test_two_flexible_bodies_each_get_their_nodal_products():
     c_k, ca_k = CKernels(c_built.kernels, ks), CasadiKernels(ks)
     rng = np.random.default_rng(8)
     args = [rng.uniform(0, 1, 1)] + [rng.uniform(-1, 1, n) for n in
-                                     (ks.meta["n_x"], ks.meta["n_z"], 0, 0)]
+                                     (ks.meta.n_x, ks.meta.n_z, 0, 0)]
     args.append(parameter_vector(ks.meta))
     for name in NODAL:
         want = ca_k(name, *args)

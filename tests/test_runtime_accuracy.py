@@ -142,7 +142,7 @@ def test_constraint_residuals_after_projection(name, args):
     assert res.ok and res.steps == 2000 and res.t[-1] == pytest.approx(2.0)
     worst_g, worst_v = worst_residuals(built, params, res)
     for x in res.x:
-        for k in built.meta["quaternions"]:
+        for k in built.meta.quaternions:
             assert abs(np.linalg.norm(x[k:k + 4]) - 1.0) < 1e-14
     print(f"{name}: max |g| = {worst_g:.2e}, max |G z + g_t| = {worst_v:.2e}")
     assert worst_g <= 1e-10 and worst_v <= 1e-10
@@ -226,7 +226,7 @@ ENERGY_T = 1.0
 
 def energy(built, params, res) -> tuple[np.ndarray, np.ndarray]:
     """Total energy T + V and kinetic energy T along a result [J]."""
-    zeros = np.zeros(built.meta["n_u"])
+    zeros = np.zeros(built.meta.n_u)
     E, T = [], []
     for t, x, z in zip(res.t, res.x, res.z):
         kin, pot = built.kernels("energy", t, x, z, zeros, zeros, params)

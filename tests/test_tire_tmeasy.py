@@ -371,7 +371,7 @@ def test_tire_element_loads_and_jacobians_equal_tmeasy_and_full_ad():
     meta, pv = d.kernel_set.meta, parameter_vector(d.kernel_set.meta)
     rng = np.random.default_rng(5)
     for _ in range(4):
-        x = np.zeros(meta["n_x"])
+        x = np.zeros(meta.n_x)
         x[0:3] = [0.0, 0.0, 0.3 + 0.01 * rng.standard_normal()]
         quat = np.array([1.0, 0.05 * rng.standard_normal(), 0.0, 0.05 * rng.standard_normal()])
         x[3:7] = quat / np.linalg.norm(quat)

@@ -53,22 +53,22 @@ def sample_states(model, p: np.ndarray, options, kernels=None):
                 states.append(State(f"t={t:.3g}s", t, run.x[i].copy(), run.z[i].copy(), u, du))
     rng = np.random.default_rng(options.seed)
     base = list(states)
-    quats = meta["quaternions"]
-    n_x = meta["n_x"]
+    quats = meta.quaternions
+    n_x = meta.n_x
     is_q = np.zeros(n_x, bool)
     for k in quats:
         is_q[k:k + 4] = True
-    n_z = meta["n_z"]
+    n_z = meta.n_z
     is_w = np.zeros(n_z, bool)
-    for b in meta["bodies"]:
-        is_w[b["z"][0] + 3:b["z"][0] + 6] = True
+    for b in meta.bodies:
+        is_w[b.z[0] + 3:b.z[0] + 6] = True
     sig_x = np.where(is_q, options.sigma_p, options.sigma_r)
     sig_z = np.where(is_w, options.sigma_w, options.sigma_v)
     # other coordinates (elastic q, q' of flexible bodies, ...) have no common scale: a
     # uniform σ would excite stiff modes to unphysical forces (and FD round-off with
     # them); perturb them by half their largest magnitude over the sampled states instead
-    other_x = ~np.isin([n.rsplit(".", 1)[-1] for n in meta["x_names"]], list(X_UNITS))
-    other_z = ~np.isin([n.rsplit(".", 1)[-1] for n in meta["z_names"]], list(Z_UNITS))
+    other_x = ~np.isin([n.rsplit(".", 1)[-1] for n in meta.x_names], list(X_UNITS))
+    other_z = ~np.isin([n.rsplit(".", 1)[-1] for n in meta.z_names], list(Z_UNITS))
     sig_x[other_x] = 0.5 * np.max(np.abs([s.x[other_x] for s in base]), axis=0)
     sig_z[other_z] = 0.5 * np.max(np.abs([s.z[other_z] for s in base]), axis=0)
     for k in range(options.n_random):

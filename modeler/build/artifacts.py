@@ -29,6 +29,8 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from ..kernel_meta import KernelMeta
+
 FORMAT = 1
 ARTIFACTS = "artifacts"
 
@@ -115,8 +117,8 @@ class Entry:
     manifest: dict
 
     @property
-    def meta(self) -> dict:
-        return self.manifest["meta"]
+    def meta(self) -> KernelMeta:
+        return KernelMeta.from_dict(self.manifest["meta"])
 
     @property
     def kernel_dir(self) -> Path:
@@ -144,6 +146,10 @@ def lookup(root: Path, name: str, backend: str, key: str) -> tuple[Entry | None,
     if manifest.get("format") != FORMAT or manifest.get("key") != key:
         return None, f"entry {path} is of another format or key"
     entry = Entry(path, manifest)
+    try:
+        entry.meta
+    except (KeyError, TypeError, ValueError) as exc:   # written by an older modeler
+        return None, f"entry {path} has an unreadable meta: {exc!r}"
     for file, digest in {**manifest["reads"],
                          str(entry.artifact): manifest["artifact_sha256"]}.items():
         try:
@@ -154,7 +160,7 @@ def lookup(root: Path, name: str, backend: str, key: str) -> tuple[Entry | None,
     return entry, "hit"
 
 
-def store(root: Path, name: str, backend: str, key: str, parts: dict, reads, meta: dict,
+def store(root: Path, name: str, backend: str, key: str, parts: dict, reads, meta: KernelMeta,
           signatures: dict, kernel_dir: Path, artifact: str, generate_s: float) -> Entry:
     """Write the entry of ``key`` (atomically: a reader sees the old one or the new one)."""
     kernel_dir = Path(kernel_dir).resolve()
@@ -162,7 +168,7 @@ def store(root: Path, name: str, backend: str, key: str, parts: dict, reads, met
         "format": FORMAT, "key": key, "parts": parts,
         "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
         "reads": {str(p): file_digest(Path(p)) for p in sorted(map(str, reads))},
-        "meta": meta, "signatures": signatures,
+        "meta": meta.to_dict(), "signatures": signatures,
         "kernel_dir": str(kernel_dir), "artifact": artifact,
         "artifact_sha256": file_digest(kernel_dir / artifact),
         "generate_s": generate_s,

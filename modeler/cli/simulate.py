@@ -102,7 +102,7 @@ def run(args) -> int:
             params = built.parameters(plan.parameters)
         except ValueError as exc:
             raise UserError(str(exc).replace("parameter(s)", "--set", 1)) from None
-    name = built.meta["model"]
+    name = built.meta.model
     options, overrides = plan.options, plan.parameters
     out = args.out or Path("results") / name / "results.csv"
     summary_path = args.summary_json or out.with_name("summary.json")

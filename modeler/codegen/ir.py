@@ -27,6 +27,7 @@ import casadi as ca
 import numpy as np
 
 from modeler.codegen.errors import CodegenError
+from modeler.kernel_meta import KernelMeta
 from modeler.symbolic.kernelset import KERNEL_ARGS, KernelSet, NodalKernel
 
 #: Supported operation names and their arity.
@@ -223,7 +224,7 @@ class ModelIR:
     """All kernels of one model plus its description, ready for a backend."""
 
     model_name: str
-    meta: dict[str, Any]
+    meta: KernelMeta
     kernels: tuple[KernelIR, ...]
 
 

@@ -45,35 +45,40 @@ def check_value(value: float, unit: str = "", positive: bool = False,
     return None
 
 
-def parameter_vector(meta: dict, overrides: dict[str, float] | None = None):
+def parameter_vector(meta, overrides: dict[str, float] | None = None):
     """Parameter values in kernel order (a NumPy array): the defaults of ``meta`` (a kernel
-    set's description) with ``overrides`` by name applied and checked against each
-    parameter's bounds. Unknown names raise KeyError (with the closest known names), values
-    out of bounds ValueError; both name the parameter."""
+    set's :class:`~modeler.kernel_meta.KernelMeta`) with ``overrides`` by name applied and
+    checked against each parameter's bounds. Unknown names raise KeyError (with the closest
+    known names), values out of bounds ValueError; both name the parameter."""
+    return parameter_values(meta.model, meta.parameters, overrides)
+
+
+def parameter_values(model: str, parameters, overrides: dict[str, float] | None = None):
+    """:func:`parameter_vector` of model ``model`` with ``parameters`` (in kernel order, each
+    with ``name``, ``default``, ``unit``, ``positive`` and ``lower``)."""
     import difflib
 
     import numpy as np
 
     overrides = dict(overrides or {})
-    specs = {p["name"]: p for p in meta["parameters"]}
+    specs = {p.name: p for p in parameters}
     unknown = sorted(set(overrides) - set(specs))
     if unknown:
         hints = []
         for name in unknown:
             close = difflib.get_close_matches(name, specs, n=3)
             hints.append(name + (f" (did you mean {', '.join(close)}?)" if close else ""))
-        raise KeyError(f"unknown parameter(s) {'; '.join(hints)} of model {meta['model']!r}; "
+        raise KeyError(f"unknown parameter(s) {'; '.join(hints)} of model {model!r}; "
                        "modeler info MODEL lists them")
     problems = []
     for name, value in overrides.items():
         spec = specs[name]
-        msg = check_value(float(value), spec.get("unit", ""), spec.get("positive", False),
-                          spec.get("lower"))
+        msg = check_value(float(value), spec.unit, spec.positive, spec.lower)
         if msg:
             problems.append(f"{name}={value}: {msg}")
     if problems:
-        raise ValueError(f"parameter(s) of model {meta['model']!r}: " + "; ".join(problems))
-    return np.array([float(overrides.get(n, spec["default"])) for n, spec in specs.items()])
+        raise ValueError(f"parameter(s) of model {model!r}: " + "; ".join(problems))
+    return np.array([float(overrides.get(n, spec.default)) for n, spec in specs.items()])
 
 
 Value = Union[float, int, Parameter]

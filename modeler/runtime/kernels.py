@@ -14,6 +14,8 @@ from typing import Protocol
 
 import numpy as np
 
+from ..kernel_meta import KernelMeta
+
 _module_ids = itertools.count()
 
 
@@ -33,7 +35,7 @@ def load_numpy_kernels(path: Path) -> ModuleType:
 
 
 class KernelSource(Protocol):
-    meta: dict
+    meta: KernelMeta
 
     def __call__(self, name: str, t: float, x, z, u, du, p) -> list[np.ndarray]:
         ...
@@ -51,7 +53,7 @@ class GeneratedNumpyKernels:
 
     def __init__(self, module):
         self.module = module
-        self.meta = module.META
+        self.meta = KernelMeta.from_dict(module.META)
         self.names = tuple(module.SPARSITY)
         self._patterns = {}
         for kernel, outs in module.SPARSITY.items():

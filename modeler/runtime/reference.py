@@ -20,6 +20,7 @@ import logging
 
 import numpy as np
 
+from ..kernel_meta import KernelMeta
 from .errors import InitialConditionError
 from .options import RuntimeOptions
 from .state import SaddleFactor, normalize_quaternions, realign, rotations_since, saddle_solve
@@ -27,11 +28,11 @@ from .state import SaddleFactor, normalize_quaternions, realign, rotations_since
 log = logging.getLogger(__name__)
 
 
-def with_step_size(meta: dict, params: np.ndarray, h: float) -> np.ndarray:
+def with_step_size(meta: KernelMeta, params: np.ndarray, h: float) -> np.ndarray:
     """Parameters with the controllers' step-size parameter (if any) set to h."""
     p = np.array(params, dtype=float)
-    for k, prm in enumerate(meta["parameters"]):
-        if prm["name"] == "runtime.h":
+    for k, prm in enumerate(meta.parameters):
+        if prm.name == "runtime.h":
             p[k] = h
     return p
 
@@ -43,16 +44,16 @@ class ReferenceRuntime:
         options.check()
         self.k, self.meta, self.opt = kernels, kernels.meta, options
         self.p = with_step_size(self.meta, params, options.h)
-        self.quats = self.meta["quaternions"]
-        self.n_g = self.meta["n_g"]
-        self.n_s = self.meta.get("n_signals", self.meta["n_u"])
+        self.quats = self.meta.quaternions
+        self.n_g = self.meta.n_g
+        self.n_s = self.meta.n_signals
         # controller part of u: outputs then states; its rates over the current step
-        self.u_ctrl = np.array(self.meta.get("u0_controllers", []), dtype=float)
+        self.u_ctrl = np.array(self.meta.u0_controllers, dtype=float)
         self.du_ctrl = np.zeros_like(self.u_ctrl)
         self._pending = None
         # factorisations reused for refactor_every steps (see RuntimeOptions): steps since
         # the last one, and what the reusing steps need of it
-        self.omegas = self.meta["omegas"]
+        self.omegas = self.meta.omegas
         self.age = 0
         self.kept: dict = {}
         self.position_iterations = options.projection_iterations   # of the last projection
@@ -60,8 +61,8 @@ class ReferenceRuntime:
     # ------------------------------------------------------------------ helpers
     def inputs(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """u and du at time t: signals from the inputs kernel, then controller values."""
-        n_u = self.meta["n_u"]
-        sig, dsig = self.k("inputs", t, np.zeros(self.meta["n_x"]), np.zeros(self.meta["n_z"]),
+        n_u = self.meta.n_u
+        sig, dsig = self.k("inputs", t, np.zeros(self.meta.n_x), np.zeros(self.meta.n_z),
                            np.zeros(n_u), np.zeros(n_u), self.p)
         return (np.concatenate([np.atleast_1d(sig), self.u_ctrl]),
                 np.concatenate([np.atleast_1d(dsig), self.du_ctrl]))
@@ -90,7 +91,7 @@ class ReferenceRuntime:
 
     def constraints(self, t, x, z, u, du):
         g, G, gt, Z = self.k("constraints", t, x, z, u, du, self.p)
-        return np.atleast_1d(g), np.reshape(G, (self.n_g, self.meta["n_z"])), np.atleast_1d(gt), Z
+        return np.atleast_1d(g), np.reshape(G, (self.n_g, self.meta.n_z)), np.atleast_1d(gt), Z
 
     def mass_matrix(self, t, x, z, u, du) -> np.ndarray:
         return self.k("dynamics", t, x, z, u, du, self.p)[0]
@@ -179,12 +180,12 @@ class ReferenceRuntime:
     def initial_state(self, t0: float = 0.0, x0=None, z0=None):
         """Consistent x0, z0: Newton on g = 0 from the declared pose (least change, W = I),
         a rank check of G, then the velocity projection."""
-        x = np.array(self.meta["x0"] if x0 is None else x0, dtype=float)
-        z = np.array(self.meta["z0"] if z0 is None else z0, dtype=float)
+        x = np.array(self.meta.x0 if x0 is None else x0, dtype=float)
+        z = np.array(self.meta.z0 if z0 is None else z0, dtype=float)
         normalize_quaternions(x, self.quats)
         self.age, self.kept = 0, {}
         u, du = self.inputs(t0)
-        eye = np.eye(self.meta["n_z"])
+        eye = np.eye(self.meta.n_z)
         try:
             x, res = self.project_positions(t0, x, z, u, du, eye, self.opt.initial_iterations,
                                             self.opt.initial_tol)
@@ -233,7 +234,7 @@ class ReferenceRuntime:
         _, G, gt, _ = self.constraints(t, x, z, u, du)
         if self.opt.velocity_constraint == "linearised":
             (C,) = self.k("constraints_jac_x", t, x, z, u, du, self.p)
-            C = np.reshape(C, (self.n_g, self.meta["n_x"]))
+            C = np.reshape(C, (self.n_g, self.meta.n_x))
         SZ = np.linalg.solve(np.eye(A.shape[0]) - h * A, Z)
         top = M - h * D - h * h * K @ SZ
         rhs_top = h * f + h * h * K @ (SZ @ z)
@@ -272,16 +273,16 @@ class ReferenceRuntime:
         return x_new, z + dz, mu / h
 
 
-def describe_rows(meta: dict, rows, g) -> str:
+def describe_rows(meta: KernelMeta, rows, g) -> str:
     """Name constraint equations ``rows`` by element (with their residual g[row] if given);
     shared with the C runtime's error messages."""
     parts = {}
     for r in rows:
-        for c in meta["constraints"]:
-            a, b = c["rows"]
+        for c in meta.constraints:
+            a, b = c.rows
             if a <= r < b:
-                label = f"{c['name']} ({c['kind']}) eq {r - a}"
+                label = f"{c.name} ({c.kind}) eq {r - a}"
                 if g is not None:
                     label += f" = {g[r]:.3g}"
-                parts.setdefault(c["name"], []).append(label)
+                parts.setdefault(c.name, []).append(label)
     return "; ".join(", ".join(v) for v in parts.values())

@@ -8,14 +8,15 @@ from pathlib import Path
 
 import numpy as np
 
+from ..kernel_meta import KernelMeta
 
 #: the per-row arrays a runtime logs into, in the order of the C runtime's modeler_log
 LOG_FIELDS = ("t", "x", "z", "y", "lam", "pr", "vr")
 
 
-def log_arrays(meta: dict, rows: int) -> dict[str, np.ndarray]:
+def log_arrays(meta: KernelMeta, rows: int) -> dict[str, np.ndarray]:
     """Zeroed log buffers for ``rows`` rows of a model (see LOG_FIELDS)."""
-    width = {"x": meta["n_x"], "z": meta["n_z"], "y": meta["n_y"], "lam": meta["n_g"]}
+    width = {"x": meta.n_x, "z": meta.n_z, "y": meta.n_y, "lam": meta.n_g}
     return {k: np.zeros((rows, width[k])) if k in width else np.zeros(rows) for k in LOG_FIELDS}
 
 
@@ -33,7 +34,7 @@ class Result:
     velocity_residual (n,) max |g| and max |G z + g_t| after projection.
     """
 
-    meta: dict
+    meta: KernelMeta
     t: np.ndarray
     x: np.ndarray
     z: np.ndarray
@@ -48,7 +49,7 @@ class Result:
     extra: dict = field(default_factory=dict)
 
     @classmethod
-    def from_log(cls, meta: dict, arrays: dict, kept: int, wall_s: float, steps: int,
+    def from_log(cls, meta: KernelMeta, arrays: dict, kept: int, wall_s: float, steps: int,
                  backend: str, error: str | None = None) -> "Result":
         """The first ``kept`` rows of log buffers (see log_arrays) as a Result."""
         a = {k: arrays[k][:kept] for k in LOG_FIELDS}
@@ -62,14 +63,14 @@ class Result:
     def columns(self) -> dict[str, np.ndarray]:
         """Result columns: t, per body BODY.rx ry rz vx vy vz, then the declared outputs."""
         cols = {"t": self.t}
-        for b in self.meta["bodies"]:
-            x0, z0 = b["x"][0], b["z"][0]
+        for b in self.meta.bodies:
+            x0, z0 = b.x[0], b.z[0]
             for k, c in enumerate(("rx", "ry", "rz")):
-                cols[f"{b['name']}.{c}"] = self.x[:, x0 + k]
+                cols[f"{b.name}.{c}"] = self.x[:, x0 + k]
             for k, c in enumerate(("vx", "vy", "vz")):
-                cols[f"{b['name']}.{c}"] = self.z[:, z0 + k]
-        for k, out in enumerate(self.meta["outputs"]):
-            cols[out["name"]] = self.y[:, k]
+                cols[f"{b.name}.{c}"] = self.z[:, z0 + k]
+        for k, out in enumerate(self.meta.outputs):
+            cols[out.name] = self.y[:, k]
         return cols
 
     def column(self, name: str) -> np.ndarray:
@@ -92,7 +93,7 @@ class Result:
     def summary(self) -> dict:
         t_sim = float(self.t[-1] - self.t[0]) if len(self.t) > 1 else 0.0
         out = {
-            "model": self.meta["model"],
+            "model": self.meta.model,
             "backend": self.backend,
             "status": "ok" if self.ok else "failed",
             "error": self.error,

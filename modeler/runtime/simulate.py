@@ -31,7 +31,7 @@ def simulate_reference(kernels, params: np.ndarray, options: RuntimeOptions,
     def log_row(t, x, z, u, du, lam, pr, vr):
         nonlocal kept
         arrays["t"][kept], arrays["x"][kept], arrays["z"][kept] = t, x, z
-        if meta["n_y"]:
+        if meta.n_y:
             arrays["y"][kept] = kernels("outputs", t, x, z, u, du, params)[0]
         arrays["lam"][kept], arrays["pr"][kept], arrays["vr"][kept] = lam, pr, vr
         kept += 1
@@ -48,7 +48,7 @@ def simulate_reference(kernels, params: np.ndarray, options: RuntimeOptions,
         raise
     u, du = rt.inputs(t)
     g, G, gt, _ = rt.constraints(t, x, z, u, du)
-    log_row(t, x, z, u, du, np.zeros(meta["n_g"]), np.max(np.abs(g), initial=0.0),
+    log_row(t, x, z, u, du, np.zeros(meta.n_g), np.max(np.abs(g), initial=0.0),
             np.max(np.abs(G @ z + gt), initial=0.0))
     for n in range(1, n_steps + 1):
         t_new = n * h

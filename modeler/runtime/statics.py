@@ -3,7 +3,7 @@
 Newton-type iteration on the positions (x <- x + Z ds) and multipliers with the structured
 stiffness K Z; the constraint-curvature term d(G^T lambda)/dx is not in the kernels, so the
 iteration converges linearly where constraint forces turn with the geometry. Where the step
-Jacobian leaves explicit force elements out (``meta["forces"][k]["explicit"]``), K lacks
+Jacobian leaves explicit force elements out (``meta.forces[k].explicit``), K lacks
 their stiffness, and the iteration takes -d f/d s by central differences of f along the
 columns of Z instead (2 n_z evaluations of the dynamics kernel per iteration). A small
 Levenberg-Marquardt term (mu W) makes directions without stiffness (a free rolling wheel,
@@ -26,11 +26,11 @@ def static_equilibrium(rt, t0: float, x: np.ndarray, max_iterations: int = 200,
     not converge.
     """
     meta = rt.meta
-    n_z = meta["n_z"]
-    explicit = any(f.get("explicit") for f in meta.get("forces", ()))
+    n_z = meta.n_z
+    explicit = any(f.explicit for f in meta.forces)
     z = np.zeros(n_z)
     u, du = rt.inputs(t0)
-    lam = np.zeros(meta["n_g"])
+    lam = np.zeros(meta.n_g)
     scale = None
     for it in range(max_iterations):
         M, f, Z, _, K, _ = rt.k("dynamics", t0, x, z, u, du, rt.p)

@@ -8,6 +8,8 @@ import casadi as ca
 import numpy as np
 
 from .assemble import Assembler, Equations, Symbols, full_ad, leaves_out
+from ..kernel_meta import (BodyMeta, ConstraintMeta, ControllerMeta, ForceMeta, KernelMeta,
+                           ParameterMeta, SignalMeta)
 from .kernelset import KERNEL_ARGS, NODAL_ARGS, KernelSet, NodalKernel
 from .layout import Layout
 from .namespaces import Namespace
@@ -163,43 +165,30 @@ def controller_expressions(model, ctx, sym) -> tuple[ca.SX, ca.SX]:
             ca.vertcat(*state_vec) if state_vec else ca.SX(0, 1))
 
 
-def model_meta(model, layout: Layout, eq: Equations, jacobian: str) -> dict:
-    """JSON-serialisable description of the model embedded in every generated file."""
+def model_meta(model, layout: Layout, eq: Equations, jacobian: str) -> KernelMeta:
+    """The description of the model embedded in every generated file."""
     x0, z0 = layout.initial_state(model)
-    n_g = sum(c.n_equations for c in model.constraints)
-    n_elastic = sum(int(getattr(b, "nq", 0)) for b in model.rigid_bodies)
-    return {
-        "model": model.name,
-        "jacobian": jacobian,
-        "n_x": layout.n_x, "n_z": layout.n_z, "n_g": n_g,
-        "n_u": len(model.input_names()), "n_p": len(model.parameters),
-        "n_y": len(model.outputs),
-        "n_elastic": n_elastic,
-        "bodies": [{"name": b.name, "kind": "flexible" if hasattr(b, "sid") else "rigid",
-                    "mass": b.mass_kg, "cog": [float(v) for v in b.cog_world],
-                    "n_elastic": int(getattr(b, "nq", 0)),
-                    "x": [layout.slot(b.name).x.start, layout.slot(b.name).x.stop],
-                    "z": [layout.slot(b.name).z.start, layout.slot(b.name).z.stop]}
-                   for b in model.rigid_bodies],
-        "quaternions": layout.quaternion_offsets(),
-        "omegas": layout.omega_offsets(),
-        "x_names": layout.x_names(), "z_names": layout.z_names(),
-        "x0": [float(v) for v in x0], "z0": [float(v) for v in z0],
-        "parameters": [{"name": p.name, "default": p.default, "unit": p.unit,
-                        "positive": p.positive, "lower": p.lower}
-                       for p in model.parameters.values()],
-        "inputs": [{"name": i.name, "unit": i.unit} for i in model.inputs.values()],
-        "n_signals": len(model.inputs),
-        "u_names": model.input_names(),
-        "controllers": [{"name": c.name, "outputs": list(c.outputs), "states": list(c.states)}
-                        for c in model.controllers.values()],
-        "u0_controllers": [float(v) for c in model.controllers.values()
-                           for v in c.outputs.values()]
-                          + [float(v) for c in model.controllers.values()
-                             for v in c.states.values()],
-        "outputs": [{"name": o.name, "unit": o.unit} for o in model.outputs.values()],
-        "constraints": eq.constraint_rows,
-        "forces": [{"name": e.name, "kind": e.kind,
-                    **({"explicit": True} if leaves_out(e, jacobian) else {})}
-                   for e in model.forces],
-    }
+    ctrl = model.controllers.values()
+    return KernelMeta(
+        model=model.name, jacobian=jacobian,
+        bodies=tuple(BodyMeta(b.name, "flexible" if hasattr(b, "sid") else "rigid",
+                              b.mass_kg, tuple(float(v) for v in b.cog_world),
+                              int(getattr(b, "nq", 0)),
+                              (layout.slot(b.name).x.start, layout.slot(b.name).x.stop),
+                              (layout.slot(b.name).z.start, layout.slot(b.name).z.stop))
+                     for b in model.rigid_bodies),
+        quaternions=tuple(layout.quaternion_offsets()), omegas=tuple(layout.omega_offsets()),
+        x_names=tuple(layout.x_names()), z_names=tuple(layout.z_names()),
+        x0=tuple(float(v) for v in x0), z0=tuple(float(v) for v in z0),
+        parameters=tuple(ParameterMeta(p.name, p.default, p.unit, p.positive, p.lower)
+                         for p in model.parameters.values()),
+        inputs=tuple(SignalMeta(i.name, i.unit) for i in model.inputs.values()),
+        u_names=tuple(model.input_names()),
+        controllers=tuple(ControllerMeta(c.name, tuple(c.outputs), tuple(c.states))
+                          for c in ctrl),
+        u0_controllers=tuple([float(v) for c in ctrl for v in c.outputs.values()]
+                             + [float(v) for c in ctrl for v in c.states.values()]),
+        outputs=tuple(SignalMeta(o.name, o.unit) for o in model.outputs.values()),
+        constraints=tuple(ConstraintMeta.from_dict(c) for c in eq.constraint_rows),
+        forces=tuple(ForceMeta(e.name, e.kind, leaves_out(e, jacobian)) for e in model.forces),
+    )

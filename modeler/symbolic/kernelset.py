@@ -10,7 +10,7 @@ Kernel argument convention (every kernel, in this order, all dense column vector
     x   (n_x x 1)   position coordinates: per body r_W_B (3) and unit quaternion p_WB (4),
                     then elastic coordinates of flexible bodies
     z   (n_z x 1)   velocity coordinates: per body v_W_B (3, world) and omega_B (3, body)
-    u   (n_u x 1)   input values (signals and controller outputs)
+    u   (n_u x 1)   input values (signals, then controller outputs, then controller states)
     du  (n_u x 1)   their time derivatives
     p   (n_p x 1)   parameter values
 
@@ -20,9 +20,10 @@ nonzeros in CasADi's column-compressed order together with the pattern.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
 
 import casadi as ca
+
+from ..kernel_meta import KernelMeta
 
 KERNEL_ARGS: tuple[str, ...] = ("t", "x", "z", "u", "du", "p")
 #: The extra inputs of a nodal kernel's core (:class:`NodalKernel`).
@@ -63,16 +64,16 @@ class KernelSet:
 
     model_name: identifier used in file and symbol names (``[a-z][a-z0-9_]*``).
     functions:  CasADi SX functions with inputs named exactly ``KERNEL_ARGS``.
-    meta:       JSON-serialisable model description (sizes ``n_x``, ``n_z``, ``n_g``,
-                ``n_u``, ``n_p``, ``n_y``; names of coordinates, parameters with defaults,
-                inputs, outputs; constraint rows per element; body table).
+    meta:       the model's description (:class:`~modeler.kernel_meta.KernelMeta`: sizes,
+                names of coordinates, parameters with defaults, inputs, outputs, constraint
+                rows per element, body table); backends embed its ``to_dict()``.
     nodal:      kernels that code generation evaluates in nodal form (:class:`NodalKernel`);
                 ``functions`` stays the plain definition of each.
     """
 
     model_name: str
     functions: tuple[ca.Function, ...]
-    meta: dict[str, Any] = field(default_factory=dict)
+    meta: KernelMeta
     #: kernel name -> its nodal form (code generation evaluates the kernel that way)
     nodal: dict[str, NodalKernel] = field(default_factory=dict)
 

@@ -36,22 +36,22 @@ def main() -> int:
     rt = ReferenceRuntime(built.kernels, parameter_vector(meta), RuntimeOptions())
     x0, _ = rt.initial_state()
     x, lam, res = static_equilibrium(rt, 0.0, x0)
-    rows = {c["name"]: c["rows"] for c in meta["constraints"]}
+    rows = {c.name: c.rows for c in meta.constraints}
     print(f"static equilibrium residual {res:.2e}")
     for corner in ("fl", "fr", "rl", "rr"):
         a, _ = rows[f"strut_{corner}"]
         # rod g = (|d|^2 - l^2)/(2 l): the force on the dome is -lambda e, so lambda is the
         # rod tension [N], the spring-damper's preload convention (compression < 0)
         print(f"  strut_{corner}: preload (tension) {lam[a]:+.1f} N")
-    zeros = np.zeros(meta["n_z"])
+    zeros = np.zeros(meta.n_z)
     u, du = rt.inputs(0.0)
     y = built.kernels("outputs", 0.0, x, zeros, u, du, rt.p)[0]
-    names = [o["name"] for o in meta["outputs"]]
+    names = [o.name for o in meta.outputs]
     fz = sum(y[names.index(f"tire_Fz_{c}")] for c in ("fl", "fr", "rl", "rr"))
-    weight = sum(b["mass"] for b in meta["bodies"]) * 9.81
-    body = next(b for b in meta["bodies"] if b["name"] == "car_body")
+    weight = sum(b.mass for b in meta.bodies) * 9.81
+    body = next(b for b in meta.bodies if b.name == "car_body")
     print(f"  tire loads sum {fz:.1f} N vs weight {weight:.1f} N; car body CoG z "
-          f"{x[body['x'][0] + 2]:.4f} m")
+          f"{x[body.x[0] + 2]:.4f} m")
     return 0
 
 

@@ -185,7 +185,7 @@ def plot(result, maneuver: str, out_dir: Path) -> list[Path]:
     if maneuver == "circle":
         paths.append(_plot_circle(result, out_dir, plt))
 
-    names = result.meta["x_names"]
+    names = result.meta.x_names
     q_idx = [i for i, n in enumerate(names) if n.startswith("car_body.q")]
     if q_idx:
         fig, ax = plt.subplots(figsize=(9, 3.6))

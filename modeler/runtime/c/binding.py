@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ...kernel_meta import KernelMeta
 from ..errors import InitialConditionError, SimulationError
 from ..options import RuntimeOptions
 from ..reference import describe_rows, with_step_size
@@ -104,11 +105,11 @@ def check_abi(lib: ctypes.CDLL, path) -> None:
 class CModel:
     """A loaded model library: ``lib<model>_<key>.so`` with ``<model>_model()``."""
 
-    def __init__(self, path: Path, meta: dict):
+    def __init__(self, path: Path, meta: KernelMeta):
         self.path, self.meta = Path(path), meta
         self.lib = ctypes.CDLL(str(self.path))
         check_abi(self.lib, self.path)
-        getter = getattr(self.lib, f"{meta['model']}_model")
+        getter = getattr(self.lib, f"{meta.model}_model")
         getter.restype = ctypes.c_void_p
         self.model = ctypes.c_void_p(getter())
         self.lib.modeler_simulate.restype = ctypes.c_int
@@ -121,13 +122,13 @@ def _ptr(a: np.ndarray | None):
     return None if a is None else a.ctypes.data_as(_dp)
 
 
-def _error(meta: dict, options: RuntimeOptions, st: Status, diag: np.ndarray) -> SimulationError:
+def _error(meta: KernelMeta, options: RuntimeOptions, st: Status, diag: np.ndarray) -> SimulationError:
     """The reference runtime's exception for a C status."""
     code, t, step = st.code, st.t, st.step
     if code == REDUNDANT:
         rows = np.where(diag > 0.5)[0]
         return InitialConditionError(
-            f"redundant constraints at the initial pose: rank(G) = {st.rank} < {meta['n_g']} "
+            f"redundant constraints at the initial pose: rank(G) = {st.rank} < {meta.n_g} "
             "equations; dependent equations in " + describe_rows(meta, rows, None), t, 0)
     if code == INCONSISTENT:
         return InitialConditionError(
@@ -181,11 +182,11 @@ def simulate_c(cmodel: CModel, params: np.ndarray, options: RuntimeOptions,
                    int(options.projection == "newton"), options.velocity_iterations,
                    options.refactor_every)
     p = np.ascontiguousarray(with_step_size(meta, params, options.h), dtype=float)
-    if p.shape != (meta["n_p"],):
-        raise ValueError(f"params: expected {meta['n_p']} values, got shape {p.shape}")
+    if p.shape != (meta.n_p,):
+        raise ValueError(f"params: expected {meta.n_p} values, got shape {p.shape}")
     x0 = None if x0 is None else np.ascontiguousarray(x0, dtype=float)
     z0 = None if z0 is None else np.ascontiguousarray(z0, dtype=float)
-    diag = np.zeros(max(meta["n_g"], 1))
+    diag = np.zeros(max(meta.n_g, 1))
     st = Status()
     start = time.perf_counter()
     cmodel.lib.modeler_simulate(cmodel.model, ctypes.byref(opts), _ptr(p), _ptr(x0), _ptr(z0),
@@ -200,7 +201,7 @@ def simulate_c(cmodel: CModel, params: np.ndarray, options: RuntimeOptions,
         return out
 
     if st.code != OK:
-        err = _error(meta, options, st, diag[:meta["n_g"]])
+        err = _error(meta, options, st, diag[:meta.n_g])
         err.result = result(str(err))
         raise err
     return result()

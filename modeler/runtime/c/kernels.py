@@ -23,7 +23,7 @@ class CKernels:
         self.meta = cmodel.meta
         self._lib = cmodel.lib
         self._fns = {}
-        model = self.meta["model"]
+        model = self.meta.model
         for name, sig in signatures.items():
             c_fn = getattr(self._lib, f"{model}_{name}")
             c_fn.restype = ctypes.c_int

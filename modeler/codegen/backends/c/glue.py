@@ -42,6 +42,9 @@ def render_glue(model_ir) -> dict[str, str]:
     missing = [k for k in RUNTIME_KERNELS if k not in names]
     if missing:
         raise CodegenError(f"model {prefix!r}: the C runtime needs kernels {', '.join(missing)}")
+    n_u = model_ir.kernels[0].inputs[3].sparsity.nrow
+    if n_u != meta.n_u:     # the runtime sizes its u buffers from meta.n_u
+        raise CodegenError(f"model {prefix!r}: the kernels' u has {n_u} rows, meta.n_u = {meta.n_u}")
     plan = make_plan(meta, patterns_of_ir(model_ir))
     arrays: list[tuple[str, str, list[str]]] = []
 
@@ -121,23 +124,20 @@ def render_glue(model_ir) -> dict[str, str]:
         "kernels_header": f"{prefix}_kernels.h",
         "guard": f"{prefix.upper()}_MODEL_H",
         "prefix": prefix,
-        # n_u: the kernels' u (signals, then controller outputs and states), which is
-        # longer than meta["n_u"] (signals only) when the model has controllers
-        "sizes": {**{k: meta[k] for k in ("n_x", "n_z", "n_g", "n_p", "n_y")},
-                  "n_u": model_ir.kernels[0].inputs[3].sparsity.nrow},
-        "n_quat": len(meta["quaternions"]),
-        "quat": array("quat", meta["quaternions"]),
-        "omega": array("omega", meta["omegas"]),
-        "x0": array("x0", meta["x0"], "double"),
-        "z0": array("z0", meta["z0"], "double"),
+        "sizes": {k: getattr(meta, k) for k in ("n_x", "n_z", "n_g", "n_u", "n_p", "n_y")},
+        "n_quat": len(meta.quaternions),
+        "quat": array("quat", meta.quaternions),
+        "omega": array("omega", meta.omegas),
+        "x0": array("x0", meta.x0, "double"),
+        "z0": array("z0", meta.z0, "double"),
         "kernel_index": {k: names.index(k) for k in RUNTIME_KERNELS},
         "runtime_kernels": RUNTIME_KERNELS,
         "controllers": names.index("controllers") if "controllers" in names else None,
         "constraints_gt": names.index("constraints_gt") if "constraints_gt" in names else None,
-        "n_signals": meta.get("n_signals", meta["n_u"]),
-        "n_ctrl_out": sum(len(c["outputs"]) for c in meta.get("controllers", [])),
-        "n_ctrl_states": sum(len(c["states"]) for c in meta.get("controllers", [])),
-        "u0_ctrl": array("u0_ctrl", meta.get("u0_controllers", []), "double"),
+        "n_signals": meta.n_signals,
+        "n_ctrl_out": meta.n_controller_outputs,
+        "n_ctrl_states": meta.n_controller_states,
+        "u0_ctrl": array("u0_ctrl", meta.u0_controllers, "double"),
         "n_blk": len(plan.blk_ptr) - 1, "n_sz": plan.n_sz, "n_ablk": plan.n_ablk,
         "blk": {k: array(k, getattr(plan, k)) for k in (
             "blk_ptr", "blk_rows", "blk_cols_ptr", "blk_cols", "blk_sz", "blk_a", "a_dest",

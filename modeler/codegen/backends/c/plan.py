@@ -29,6 +29,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from modeler.codegen.ir import Sparsity
+from modeler.kernel_meta import ConstraintMeta, KernelMeta
 
 
 #: column-compressed (CSC) pattern of a kernel output, CasADi's order (the code generator's)
@@ -496,29 +497,29 @@ def _fill(n: int, entries: set[tuple[int, int]], order: list[int], n_zero: int,
                   symmetric=symmetric)
 
 
-def leaf_constraints(meta: dict) -> list[tuple[list[int], list[int]]]:
+def leaf_constraints(meta: KernelMeta) -> list[tuple[list[int], list[int]]]:
     """(rows, coordinates) for :func:`order_and_fill`'s leaves: each body that exactly one
     constraint element touches, with that element's rows (unknown indices n_z + row) and
     the body's velocity coordinates, where the rows are no more than the coordinates."""
-    n_z = meta["n_z"]
-    bodies = {b["name"]: b for b in meta.get("bodies", ())}
-    touching: dict[str, list[dict]] = {}
-    for c in meta.get("constraints", ()):
-        for name in dict.fromkeys(c.get("bodies", ())):
+    n_z = meta.n_z
+    bodies = {b.name: b for b in meta.bodies}
+    touching: dict[str, list[ConstraintMeta]] = {}
+    for c in meta.constraints:
+        for name in dict.fromkeys(c.bodies):
             if name in bodies:
                 touching.setdefault(name, []).append(c)
     leaves = []
     for name, (c,) in ((n, cs) for n, cs in touching.items() if len(cs) == 1):
-        z0, z1 = bodies[name]["z"]
-        r0, r1 = c["rows"]
+        z0, z1 = bodies[name].z
+        r0, r1 = c.rows
         if 0 < r1 - r0 <= z1 - z0:
             leaves.append(([n_z + r for r in range(r0, r1)], list(range(z0, z1))))
     return leaves
 
 
-def make_plan(meta: dict, sparsity: dict[str, dict[str, Pattern]]) -> Plan:
+def make_plan(meta: KernelMeta, sparsity: dict[str, dict[str, Pattern]]) -> Plan:
     """The plan of a model from its size description and kernel output patterns."""
-    n_x, n_z, n_g = meta["n_x"], meta["n_z"], meta["n_g"]
+    n_x, n_z, n_g = meta.n_x, meta.n_z, meta.n_g
     dyn, con = sparsity["dynamics"], sparsity["constraints"]
     A, Z, M, D, K = dyn["A"], dyn["Z"], dyn["M"], dyn["D"], dyn["K"]
     G, C = con["G"], sparsity["constraints_jac_x"]["C"]

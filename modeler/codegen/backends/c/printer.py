@@ -145,15 +145,8 @@ def c_float(value: float) -> str:
 
 
 def _size_defines(model: ModelIR) -> list[tuple[str, int]]:
-    defines = []
-    for key in META_SIZES:
-        if key not in model.meta:
-            continue
-        value = model.meta[key]
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise CodegenError(f"model {model.model_name!r}: meta[{key!r}] = {value!r} is not an integer")
-        defines.append((f"{model.model_name.upper()}_{key.upper()}", value))
-    return defines
+    return [(f"{model.model_name.upper()}_{key.upper()}", getattr(model.meta, key))
+            for key in META_SIZES]
 
 
 def _kernel(prefix: str, kernel: KernelIR) -> dict[str, Any]:

@@ -1,0 +1,281 @@
+"""The description of one model's kernel set (:class:`KernelMeta`), shared by every layer.
+
+Symbolic derivation builds it, code generation embeds :meth:`KernelMeta.to_dict` in the
+generated sources (the NumPy module's ``META``, the C glue's sizes and tables), the artifact
+cache stores that dict as JSON and the runtimes read it back with :meth:`KernelMeta.from_dict`.
+It imports nothing of modeler, so the runtime can use it without the symbolic layers.
+
+Every count is defined once, as a property over the tables it counts; the dict form also
+carries the counts (``n_x``, ``n_u``, ...), and :meth:`KernelMeta.from_dict` checks them.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Optional
+
+
+def _span(value) -> tuple[int, int]:
+    start, stop = value
+    return int(start), int(stop)
+
+
+@dataclass(frozen=True)
+class BodyMeta:
+    """One body. ``mass`` [kg]; ``cog`` [m]: its centre of mass in the world frame at the
+    model's initial pose; ``kind`` "rigid" or "flexible"; ``n_elastic``: its elastic (modal)
+    coordinates; ``x`` / ``z``: (start, stop) of its slots in the kernels' x and z."""
+
+    name: str
+    kind: str
+    mass: float
+    cog: tuple[float, float, float]
+    n_elastic: int
+    x: tuple[int, int]
+    z: tuple[int, int]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"name": self.name, "kind": self.kind, "mass": self.mass, "cog": list(self.cog),
+                "n_elastic": self.n_elastic, "x": list(self.x), "z": list(self.z)}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "BodyMeta":
+        return cls(d["name"], d["kind"], d["mass"], tuple(d["cog"]), d["n_elastic"],
+                   _span(d["x"]), _span(d["z"]))
+
+
+@dataclass(frozen=True)
+class ParameterMeta:
+    """One parameter, in kernel order: its ``default`` value in ``unit``; ``positive``: it
+    must be > 0; ``lower``: its lower bound (None: none)."""
+
+    name: str
+    default: float
+    unit: str = ""
+    positive: bool = False
+    lower: Optional[float] = None
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"name": self.name, "default": self.default, "unit": self.unit,
+                "positive": self.positive, "lower": self.lower}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "ParameterMeta":
+        return cls(d["name"], d["default"], d["unit"], d["positive"], d["lower"])
+
+
+@dataclass(frozen=True)
+class SignalMeta:
+    """One input signal (the ``inputs`` kernel computes it from t) or one logged output."""
+
+    name: str
+    unit: str = ""
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"name": self.name, "unit": self.unit}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "SignalMeta":
+        return cls(d["name"], d["unit"])
+
+
+@dataclass(frozen=True)
+class ControllerMeta:
+    """One discrete controller: the names of its outputs and of its states (both in u)."""
+
+    name: str
+    outputs: tuple[str, ...]
+    states: tuple[str, ...]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"name": self.name, "outputs": list(self.outputs), "states": list(self.states)}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "ControllerMeta":
+        return cls(d["name"], tuple(d["outputs"]), tuple(d["states"]))
+
+
+@dataclass(frozen=True)
+class ConstraintMeta:
+    """One constraint element: ``rows`` (start, stop) of its equations in g, and the
+    ``bodies`` it connects (by name, "ground" included)."""
+
+    name: str
+    kind: str
+    rows: tuple[int, int]
+    bodies: tuple[str, ...]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"name": self.name, "kind": self.kind, "rows": list(self.rows),
+                "bodies": list(self.bodies)}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "ConstraintMeta":
+        return cls(d["name"], d["kind"], _span(d["rows"]), tuple(d["bodies"]))
+
+
+@dataclass(frozen=True)
+class ForceMeta:
+    """One force element; ``explicit``: the step Jacobian leaves it out (its K and D are
+    not in the kernels, so statics and the step treat it explicitly)."""
+
+    name: str
+    kind: str
+    explicit: bool = False
+
+    def to_dict(self) -> dict[str, Any]:
+        # the key is present only when set, as the generated files have always had it
+        return {"name": self.name, "kind": self.kind, **({"explicit": True} if self.explicit else {})}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "ForceMeta":
+        return cls(d["name"], d["kind"], bool(d.get("explicit", False)))
+
+
+@dataclass(frozen=True)
+class KernelMeta:
+    """What the kernels of one model compute on, and the model's tables.
+
+    Kernel arguments: t [s]; x (n_x): per body r_W_B [m] (world) and the unit quaternion
+    p_WB, then the elastic coordinates of flexible bodies; z (n_z): per body v_W_B [m/s]
+    (world) and omega_B [rad/s] (body frame), then elastic rates; u (n_u) and du (n_u);
+    p (n_p).
+
+    Counts (properties, each defined once here):
+
+    - ``n_x``, ``n_z``: len(x_names), len(z_names);
+    - ``n_g``: constraint equations, the rows of all ``constraints``;
+    - ``n_signals``: input signals (``inputs``), the head of u;
+    - ``n_u``: the length of the kernels' u = signals, then every controller's outputs,
+      then every controller's states (``u_names``); n_u = n_signals + len(u0_controllers);
+    - ``n_controller_outputs``, ``n_controller_states``: the two controller parts of u;
+    - ``n_p``: parameters; ``n_y``: logged outputs; ``n_elastic``: the bodies' elastic
+      coordinates.
+
+    Tables: ``model`` (its name), ``jacobian`` (the step Jacobian variant), ``bodies``,
+    ``quaternions`` (the offset in x of each body's p_WB), ``omegas`` (the offset in z of each
+    body's omega_B), ``x0`` / ``z0`` (the initial state), ``parameters`` (kernel order),
+    ``u0_controllers`` (the initial controller outputs, then states), ``controllers``,
+    ``outputs``, ``constraints``, ``forces``.
+    """
+
+    model: str
+    jacobian: str
+    bodies: tuple[BodyMeta, ...]
+    quaternions: tuple[int, ...]
+    omegas: tuple[int, ...]
+    x_names: tuple[str, ...]
+    z_names: tuple[str, ...]
+    x0: tuple[float, ...]
+    z0: tuple[float, ...]
+    parameters: tuple[ParameterMeta, ...]
+    inputs: tuple[SignalMeta, ...]
+    u_names: tuple[str, ...]
+    controllers: tuple[ControllerMeta, ...]
+    u0_controllers: tuple[float, ...]
+    outputs: tuple[SignalMeta, ...]
+    constraints: tuple[ConstraintMeta, ...]
+    forces: tuple[ForceMeta, ...]
+
+    def __post_init__(self) -> None:
+        n_ctrl = self.n_controller_outputs + self.n_controller_states
+        problems = [what for what, ok in (
+            ("len(x0) != len(x_names)", len(self.x0) == len(self.x_names)),
+            ("len(z0) != len(z_names)", len(self.z0) == len(self.z_names)),
+            ("len(u_names) != signals + controller outputs and states",
+             len(self.u_names) == self.n_signals + n_ctrl),
+            ("len(u0_controllers) != controller outputs and states",
+             len(self.u0_controllers) == n_ctrl)) if not ok]
+        if problems:
+            raise ValueError(f"kernel meta of {self.model!r}: " + "; ".join(problems))
+
+    # ------------------------------------------------------------ counts
+    @property
+    def n_x(self) -> int:
+        return len(self.x_names)
+
+    @property
+    def n_z(self) -> int:
+        return len(self.z_names)
+
+    @property
+    def n_g(self) -> int:
+        return sum(c.rows[1] - c.rows[0] for c in self.constraints)
+
+    @property
+    def n_signals(self) -> int:
+        return len(self.inputs)
+
+    @property
+    def n_controller_outputs(self) -> int:
+        return sum(len(c.outputs) for c in self.controllers)
+
+    @property
+    def n_controller_states(self) -> int:
+        return sum(len(c.states) for c in self.controllers)
+
+    @property
+    def n_u(self) -> int:
+        return len(self.u_names)
+
+    @property
+    def n_p(self) -> int:
+        return len(self.parameters)
+
+    @property
+    def n_y(self) -> int:
+        return len(self.outputs)
+
+    @property
+    def n_elastic(self) -> int:
+        return sum(b.n_elastic for b in self.bodies)
+
+    # ------------------------------------------------------------ dict form
+    def to_dict(self) -> dict[str, Any]:
+        """Plain JSON types, in the key order the generated files embed."""
+        return {
+            "model": self.model, "jacobian": self.jacobian,
+            "n_x": self.n_x, "n_z": self.n_z, "n_g": self.n_g, "n_u": self.n_u,
+            "n_p": self.n_p, "n_y": self.n_y, "n_elastic": self.n_elastic,
+            "bodies": [b.to_dict() for b in self.bodies],
+            "quaternions": list(self.quaternions), "omegas": list(self.omegas),
+            "x_names": list(self.x_names), "z_names": list(self.z_names),
+            "x0": list(self.x0), "z0": list(self.z0),
+            "parameters": [p.to_dict() for p in self.parameters],
+            "inputs": [i.to_dict() for i in self.inputs],
+            "n_signals": self.n_signals,
+            "u_names": list(self.u_names),
+            "controllers": [c.to_dict() for c in self.controllers],
+            "u0_controllers": list(self.u0_controllers),
+            "outputs": [o.to_dict() for o in self.outputs],
+            "constraints": [c.to_dict() for c in self.constraints],
+            "forces": [f.to_dict() for f in self.forces],
+        }
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "KernelMeta":
+        """The inverse of :meth:`to_dict`; a stored count that disagrees with its table
+        raises ValueError (a stale or hand-edited description)."""
+        meta = cls(
+            model=d["model"], jacobian=d["jacobian"],
+            bodies=tuple(BodyMeta.from_dict(b) for b in d["bodies"]),
+            quaternions=tuple(d["quaternions"]), omegas=tuple(d["omegas"]),
+            x_names=tuple(d["x_names"]), z_names=tuple(d["z_names"]),
+            x0=tuple(d["x0"]), z0=tuple(d["z0"]),
+            parameters=tuple(ParameterMeta.from_dict(p) for p in d["parameters"]),
+            inputs=tuple(SignalMeta.from_dict(i) for i in d["inputs"]),
+            u_names=tuple(d["u_names"]),
+            controllers=tuple(ControllerMeta.from_dict(c) for c in d["controllers"]),
+            u0_controllers=tuple(d["u0_controllers"]),
+            outputs=tuple(SignalMeta.from_dict(o) for o in d["outputs"]),
+            constraints=tuple(ConstraintMeta.from_dict(c) for c in d["constraints"]),
+            forces=tuple(ForceMeta.from_dict(f) for f in d["forces"]),
+        )
+        wrong = [f"{k} = {d[k]!r}, its table gives {getattr(meta, k)!r}"
+                 for k in COUNTS if k in d and d[k] != getattr(meta, k)]
+        if wrong:
+            raise ValueError(f"kernel meta of {meta.model!r}: " + "; ".join(wrong))
+        return meta
+
+
+#: the counts :meth:`KernelMeta.to_dict` carries (properties of :class:`KernelMeta`)
+COUNTS: tuple[str, ...] = ("n_x", "n_z", "n_g", "n_u", "n_p", "n_y", "n_elastic", "n_signals")
