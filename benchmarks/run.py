@@ -6,7 +6,13 @@
 (c) peer: the same 3-D chain in Exudyn (optional ``bench`` extra) with its index-2
     trapezoidal solver (generalized-alpha, Newmark, spectral radius 1) and sparse solver;
 (d) issue 5: the Camry (flexible with full, simplified and modal Jacobian, rigid) on the DLC in
-    the C runtime: real-time factor at h = 1 ms and the time per step by phase.
+    the C runtime: real-time factor at h = 1 ms and the time per step by phase;
+(e) issue 19: the whole process ``modeler simulate camry2012 --maneuver dlc --no-plot``,
+    cold (empty cache: derive, render, compile) and cached (artifact cache hit), as wall time
+    and as a ratio to the 8 s simulated.
+
+``python benchmarks/run.py e`` runs only the sections named (letters) and writes their tables
+to ``benchmarks/results/bench-e.md`` instead (bench.md stays the full run's).
 
 Times are wall-clock seconds, the best of a few repeats (the machine may be shared); per-step
 times of the C runtime are differences of two run lengths, so the one-off initial
@@ -314,6 +320,44 @@ def chain_breakdown() -> str:
     return table(["model", *BREAKDOWN], rows)
 
 
+#: repeats of the cached whole-process run in section (e)
+REPEATS_PROCESS = 5
+
+
+def process_wall(argv: list[str], env: dict) -> tuple[float, dict]:
+    """Wall time [s] of one ``modeler`` process and the summary JSON it wrote."""
+    import json
+
+    out = Path(tempfile.mkdtemp(prefix="modeler-bench-run-")) / "results.csv"
+    start = time.perf_counter()
+    subprocess.run([sys.executable, "-m", "modeler", *argv, "--out", str(out)], env=env,
+                   check=True, capture_output=True, text=True)
+    wall = time.perf_counter() - start
+    return wall, json.loads(out.with_name("summary.json").read_text())
+
+
+def section_e() -> str:
+    argv = ["simulate", "camry2012", "--maneuver", "dlc", "--no-plot"]
+    env = dict(os.environ, MODELER_CACHE=tempfile.mkdtemp(prefix="modeler-bench-e-"))
+    cold, cold_summary = process_wall(argv, env)
+    cached = []
+    for _ in range(REPEATS_PROCESS):
+        wall, summary = process_wall(argv, env)
+        assert summary["artifact_cached"], "the second run missed the artifact cache"
+        cached.append((wall, summary))
+    wall, summary = min(cached, key=lambda c: c[0])
+    simulated = summary["t_end"]
+    rows = [["cold (empty cache)", f"{cold:.1f}", f"{cold / simulated:.2f}",
+             f"{cold_summary['compile_s']:.1f}", f"{cold_summary['wall_s']:.2f}"],
+            [f"cached (best of {REPEATS_PROCESS})", f"{wall:.2f}", f"{wall / simulated:.3f}",
+             "0", f"{summary['wall_s']:.2f}"]]
+    return (table(["run", "process wall [s]", "wall / simulated", "compile [s]",
+                   "simulation [s]"], rows)
+            + f"\n\nSimulated {simulated:g} s (8000 steps of 1 ms, static start, results CSV "
+            "written every step). Targets: cached under a quarter of the simulated time, "
+            "cold under 20 s on 2 cores.")
+
+
 def machine() -> str:
     cc = compiler()
     version = subprocess.run([cc, "--version"], capture_output=True, text=True).stdout
@@ -324,27 +368,35 @@ def machine() -> str:
             f"`{' '.join(cflags())}`\n- Python {sys.version.split()[0]}, h = 1 ms")
 
 
-def main() -> int:
+def main(argv: list[str] | None = None) -> int:
+    wanted = set("".join(sys.argv[1:] if argv is None else argv)) or set("abcde")
+    out = OUT if wanted == set("abcde") else OUT.with_name(f"bench-{''.join(sorted(wanted))}.md")
     # (d) builds into MODELER_BENCH_CACHE or the caller's kernel cache (the Camry's long
     # compiles paid once); (a)-(c) into a fresh one (cold against cached builds)
     camry_cache = Path(os.environ.get("MODELER_BENCH_CACHE") or cache_root())
     os.environ["MODELER_CACHE"] = tempfile.mkdtemp(prefix="modeler-bench-")
-    head = machine()
-    a = section_a()
-    b_steps, b_builds, _ = section_b()
-    b_phases = chain_breakdown()
-    c = section_c()
-    d = section_d(camry_cache)
-    text = (f"# Benchmarks\n\n{head}\n\n## (a) Issue 2 baseline: derivation, generation, "
-            f"NumPy runtime\n\n{a}\n\n## (b) C runtime vs NumPy runtime (same run)\n\n"
-            f"{b_steps}\n\n### Time per step by phase (C runtime profile) [us]\n\n"
-            f"{b_phases}\n\n### Generation and compile time, cold vs cached\n\n{b_builds}\n\n"
-            f"## (c) Peer: Exudyn on the same chain\n\n{c}\n\n"
-            f"## (d) Camry 2012 (issue 5), C runtime, h = 1 ms\n\n{d}\n")
-    OUT.parent.mkdir(parents=True, exist_ok=True)
-    OUT.write_text(text)
+    text = f"# Benchmarks\n\n{machine()}\n"
+    if "a" in wanted:
+        text += (f"\n## (a) Issue 2 baseline: derivation, generation, NumPy runtime\n\n"
+                 f"{section_a()}\n")
+    if "b" in wanted:
+        b_steps, b_builds, _ = section_b()
+        text += (f"\n## (b) C runtime vs NumPy runtime (same run)\n\n{b_steps}\n\n"
+                 f"### Time per step by phase (C runtime profile) [us]\n\n"
+                 f"{chain_breakdown()}\n\n### Generation and compile time, cold vs cached"
+                 f"\n\n{b_builds}\n")
+    if "c" in wanted:
+        text += f"\n## (c) Peer: Exudyn on the same chain\n\n{section_c()}\n"
+    if "d" in wanted:
+        text += (f"\n## (d) Camry 2012 (issue 5), C runtime, h = 1 ms\n\n"
+                 f"{section_d(camry_cache)}\n")
+    if "e" in wanted:
+        text += (f"\n## (e) The whole CLI process, cold and cached (issue 19)\n\n"
+                 f"{section_e()}\n")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(text)
     print(text)
-    print(f"wrote {OUT}")
+    print(f"wrote {out}")
     return 0
 
 

@@ -23,6 +23,7 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 from .build.artifacts import artifact_key, cache_root, lookup, store
+from .build.config import BuildConfig
 from .kernel_meta import KernelMeta
 from .runtime import GeneratedNumpyKernels, RuntimeOptions, Result, simulate_reference
 from .runtime.results import log_arrays
@@ -152,18 +153,20 @@ def _model_jacobian(model_or_source, jacobian: str | None) -> str:
 
 
 def build(model, backend: str = "numpy", jacobian: str | None = None,
-          cache: Path | None = None) -> BuiltKernels:
+          cache: Path | None = None, config: BuildConfig | None = None) -> BuiltKernels:
     """The kernels of ``model`` for ``backend`` ("numpy" or "c") with the step ``jacobian``
     (None: the model file's default, else "full"), from the artifact cache when they are
     there. ``model`` is a :class:`~modeler.model.Model` or a
-    :class:`~modeler.loader.ModelFile` (then a cache hit builds no model at all)."""
+    :class:`~modeler.loader.ModelFile` (then a cache hit builds no model at all).
+    ``config``: code layout, compiler and flags (default: from the environment)."""
     if backend not in ("numpy", "c"):
         raise ValueError(f"backend: expected 'numpy' or 'c', got {backend!r}")
+    config = config if config is not None else BuildConfig.from_environment()
     jacobian = _model_jacobian(model, jacobian)
     root = Path(cache) if cache is not None else cache_root()
     source = getattr(model, "source", None) if not hasattr(model, "defaults") else model
     if source is not None:
-        key, parts = artifact_key(source, backend, jacobian)
+        key, parts = artifact_key(source, backend, jacobian, config)
         entry, why = lookup(root, source.name, backend, key)
         if entry is not None:
             log.info("kernels of %s (%s) from the artifact cache: %s", source.name, backend,
@@ -175,7 +178,7 @@ def build(model, backend: str = "numpy", jacobian: str | None = None,
             return _load(built, entry.artifact)
         log.info("artifact cache of %s (%s): %s", source.name, backend, why)
     built = _derive_and_build(model if source is not model else source.model(), backend,
-                              jacobian, root)
+                              jacobian, root, config)
     if source is not None:
         artifact = built.library if backend == "c" else built.directory / (
             built.meta.model + "_kernels.py")
@@ -186,14 +189,15 @@ def build(model, backend: str = "numpy", jacobian: str | None = None,
     return built
 
 
-def _derive_and_build(model, backend: str, jacobian: str, root: Path) -> BuiltKernels:
+def _derive_and_build(model, backend: str, jacobian: str, root: Path,
+                      config: BuildConfig) -> BuiltKernels:
     from . import codegen
     from .symbolic import derive
 
     start = time.perf_counter()
     derivation = derive(model, jacobian)
     kernel_set = derivation.kernel_set
-    files = codegen.render(kernel_set, backend)
+    files = codegen.render(kernel_set, backend, config.codegen)
     generate_s = time.perf_counter() - start
     directory = root / f"{model.name}-{backend}-{source_digest(files)[:16]}"
     wrote = write_sources(files, directory)
@@ -206,7 +210,7 @@ def _derive_and_build(model, backend: str, jacobian: str, root: Path) -> BuiltKe
         return _load(built, directory / f"{model.name}_kernels.py")
     from .build import build_library
 
-    lib = build_library(directory, model.name, files)
+    lib = build_library(directory, model.name, files, config)
     built.compiled, built.compile_s = lib.compiled, lib.seconds
     return _load(built, lib.path)
 

@@ -3,13 +3,17 @@ from __future__ import annotations
 
 import ctypes
 import json
+import os
+import shlex
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from modeler.cli import main
-from modeler.build import CompileError
+from modeler.build import BuildConfig, CompileError
+from modeler.codegen.options import CodegenOptions
 from modeler.loader import load_model
 from modeler.resources import models_dir
 from modeler.pipeline import build, simulate
@@ -65,6 +69,25 @@ def built():
         model = load_model(name)
         out[name] = (build(model, "c"), build(model, "numpy"))
     return out
+
+
+def _without_contraction(monkeypatch) -> None:
+    """Builds from here on compile without multiply-add contraction, for bit-for-bit
+    comparisons of two differently written (or compiled) versions of the same operations:
+    with -ffp-contract=fast (the default) the compiler fuses a*b+c into an FMA in one code
+    shape and not in another, depending on the CPU (-march=native), which changes the last
+    bit; with -ffp-contract=off every operation rounds as written, so the same operations in
+    the same order give the same bits on any machine. The flags in effect are kept otherwise."""
+    for var, default in (("MODELER_CFLAGS", BuildConfig().kernel_flags),
+                         ("MODELER_RUNTIME_CFLAGS", BuildConfig().runtime_flags)):
+        flags = os.environ.get(var)
+        flags = shlex.split(flags) if flags is not None else list(default)
+        monkeypatch.setenv(var, shlex.join(flags + ["-ffp-contract=off"]))
+
+
+def _layout(**codegen) -> BuildConfig:
+    """The environment's build configuration with other code-layout options."""
+    return BuildConfig.from_environment(codegen=CodegenOptions(**codegen))
 
 
 def _model_file(tmp_path: Path, text: str, name: str) -> Path:
@@ -161,18 +184,17 @@ def test_c_runs_are_bitwise_deterministic(built):
 @pytest.mark.parametrize("name", ["chain", "quarter_car", "four_bar", "free_flex"])
 def test_written_out_loops_equal_the_runtime_loops(built, name, monkeypatch):
     """The solves' sweeps, G z and the step's K S Z (C S Z) products written out per model
-    (modeler/runtime/c/unrolled.py) keep the runtime loops' operations and order: against a
+    (modeler/codegen/backends/c/unrolled.py) keep the runtime loops' operations and order: against a
     build of the same model without them (size limit 0: null pointers, the loops run) the
     trajectories are the same to the last bit, in both velocity-constraint forms. free_flex
     has no constraints (its sweeps never read b)."""
-    from modeler.codegen.backends.c import unrolled
 
-    written, _ = built[name]
+    _without_contraction(monkeypatch)                     # both builds: see its docstring
+    written = build(load_model(name), "c")
     source = (written.directory / f"{name}_model.c").read_text()
     for function in ("_step_sweeps(", "_proj_sweeps(", "_ksz_add("):
         assert function in source, function
-    monkeypatch.setattr(unrolled, "MAX_TERMS", 0)
-    loops = build(load_model(name), "c")
+    loops = build(load_model(name), "c", config=_layout(max_unrolled_terms=0))
     assert "_sweeps(" not in (loops.directory / f"{name}_model.c").read_text()
     params = parameter_vector(written.meta)
     for constraint in ("tangent", "linearised"):      # the latter adds C S Z (csz)
@@ -215,7 +237,9 @@ def test_projection_failure_with_huge_step(built, projection, step):
 
 def test_nan_parameter_gives_non_finite_solution(built):
     c_built, np_built = built["pendulum"]
-    params = parameter_vector(c_built.meta, {"gravity.z": float("nan")})
+    # (parameter_vector refuses a NaN: set past its check, as a corrupted input would be)
+    params = parameter_vector(c_built.meta)
+    params[[q.name for q in c_built.meta.parameters].index("gravity.z")] = float("nan")
     ec, en = _both_fail(c_built, np_built, params, RuntimeOptions(h=1e-3, t_end=0.1))
     _same_error(ec, en)
     assert "non-finite solution" in str(ec) and "(step 1)" in str(ec)
@@ -248,7 +272,8 @@ def test_singular_step_matrix(tmp_path):
 
 def test_singular_initial_velocity_projection(built):
     c_built, np_built = built["pendulum"]
-    params = parameter_vector(c_built.meta, {"link.mass": float("nan")})
+    params = parameter_vector(c_built.meta)        # a NaN mass past parameter_vector's check
+    params[[q.name for q in c_built.meta.parameters].index("link.mass")] = float("nan")
     ec, en = _both_fail(c_built, np_built, params, RuntimeOptions(h=1e-3, t_end=0.1))
     _same_error(ec, en)
     assert isinstance(ec, InitialConditionError) and "initial velocity projection" in str(ec)
@@ -278,17 +303,16 @@ def test_second_build_hits_the_cache(tmp_path, monkeypatch):
 
 
 def test_large_sources_compile_with_their_own_flags(tmp_path, monkeypatch):
-    """A generated source above LARGE_SOURCE_BYTES gets LARGE_CFLAGS (the kernels of the
+    """A generated source above large_source_bytes gets large_flags (the kernels of the
     Camry's full Jacobian at -O1); shown by a flag only the large-source set has."""
-    from modeler.build import compiler as B
-
     monkeypatch.setenv("MODELER_CACHE", str(tmp_path / "cache"))
     monkeypatch.delenv("MODELER_CFLAGS", raising=False)
-    assert B.cflags(B.LARGE_SOURCE_BYTES + 1) != B.cflags(B.LARGE_SOURCE_BYTES)
-    monkeypatch.setattr(B, "LARGE_SOURCE_BYTES", 1000)
-    monkeypatch.setattr(B, "LARGE_CFLAGS", ("-O1", "-fno-such-large-flag"))
+    shipped = BuildConfig.from_environment()
+    assert shipped.flags(shipped.large_source_bytes + 1) != shipped.flags(shipped.large_source_bytes)
+    config = BuildConfig.from_environment(large_source_bytes=1000,
+                                          large_flags=("-O1", "-fno-such-large-flag"))
     with pytest.raises(CompileError) as exc:
-        build(load_model("pendulum"), "c")
+        build(load_model("pendulum"), "c", config=config)
     assert "-fno-such-large-flag" in str(exc.value) and "pendulum_kernels.c" in str(exc.value)
 
 
@@ -328,29 +352,16 @@ def test_step_size_parameter_is_set_for_controllers(tmp_path):
     assert KERNEL_ARGS[3] == "u"
 
 
-def test_kernels_split_into_parts_give_the_same_trajectory(built, monkeypatch):
-    """PART_INSTRUCTIONS: one kernel in several translation units, values shared through v."""
-    import modeler.codegen.backends.c.printer as printer
-    monkeypatch.setattr(printer, "PART_INSTRUCTIONS", 150)
-    split = build(load_model("double_pendulum"), "c")
-    assert any("_kernels_dynamics_" in p.name for p in split.directory.iterdir())
-    params, options = parameter_vector(split.meta), RuntimeOptions(h=1e-3, t_end=0.3)
-    a = simulate(split, params, options)
-    b = simulate(built["double_pendulum"][0], params, options)
-    assert np.array_equal(a.x, b.x) and np.array_equal(a.z, b.z)
-
-
 def test_kernels_in_files_of_their_own_give_the_same_trajectory(monkeypatch):
-    """OWN_FILE_INSTRUCTIONS: a long kernel's evaluation code compiles in a translation
+    """own_file_instructions: a long kernel's evaluation code compiles in a translation
     unit of its own; the trajectory is the same to the last bit as with one kernels.c. The
     shipped Camry has its nodal dynamics core and constraints_jac_x so (its golden files),
     which the Camry's C = NumPy tests run."""
-    import modeler.codegen.backends.c.printer as printer
     name = "double_pendulum"
+    _without_contraction(monkeypatch)                     # both builds: see its docstring
     plain = build(load_model(name), "c")
     assert not any(p.name.startswith(f"{name}_kernels_") for p in plain.directory.iterdir())
-    monkeypatch.setattr(printer, "OWN_FILE_INSTRUCTIONS", 50)
-    own = build(load_model(name), "c")
+    own = build(load_model(name), "c", config=_layout(own_file_instructions=50))
     files = sorted(p.name for p in own.directory.iterdir() if p.name.startswith(f"{name}_kernels_"))
     assert f"{name}_kernels_dynamics.c" in files and f"{name}_kernels_constraints.c" in files
     params, options = parameter_vector(own.meta), RuntimeOptions(h=1e-3, t_end=0.3)
@@ -362,25 +373,27 @@ def test_kernels_in_files_of_their_own_give_the_same_trajectory(monkeypatch):
 
 
 def test_cold_kernels_compile_at_their_own_flags_with_the_same_arithmetic(tmp_path, monkeypatch):
-    """COLD_KERNELS (constraints_jac_x, only velocity_constraint="linearised" calls it) in a
-    file of their own compile with COLD_CFLAGS (-O0: a quicker first build) and nothing
+    """cold_kernels (constraints_jac_x, only velocity_constraint="linearised" calls it) in a
+    file of their own compile with cold_flags (-O0: a quicker first build) and nothing
     else does (a flag only that set has breaks that file alone); the linearised trajectory
     is the same to the last bit as with the kernel optimised in kernels.c."""
-    import modeler.codegen.backends.c.printer as printer
-    from modeler.build import compiler as B
-
     monkeypatch.setenv("MODELER_CACHE", str(tmp_path / "cache"))
     monkeypatch.delenv("MODELER_CFLAGS", raising=False)
+    # the same contraction semantics for -O0 (never fuses) and the optimised flags (see
+    # _without_contraction), the flag sets otherwise as shipped
+    c = BuildConfig()
+    off = BuildConfig.from_environment(**{f: getattr(c, f) + ("-ffp-contract=off",)
+                                          for f in ("kernel_flags", "large_flags", "cold_flags")})
     name = "double_pendulum"
-    plain = build(load_model(name), "c")
-    monkeypatch.setattr(printer, "OWN_FILE_INSTRUCTIONS", 50)
-    monkeypatch.setattr(B, "COLD_CFLAGS", ("-O0", "-fno-such-cold-flag"))
+    plain = build(load_model(name), "c", config=off)
+    own_files = replace(off.codegen, own_file_instructions=50)
+    broken = replace(off, codegen=own_files,
+                     cold_flags=("-O0", "-ffp-contract=off", "-fno-such-cold-flag"))
     with pytest.raises(CompileError) as exc:
-        build(load_model(name), "c")
+        build(load_model(name), "c", config=broken)
     failed = [line for line in str(exc.value).splitlines() if line.startswith("compilation failed")]
     assert len(failed) == 1 and f"{name}_kernels_constraints_jac_x.c" in failed[0]
-    monkeypatch.setattr(B, "COLD_CFLAGS", ("-O0",))
-    own = build(load_model(name), "c")
+    own = build(load_model(name), "c", config=replace(off, codegen=own_files))
     params = parameter_vector(own.meta)
     options = RuntimeOptions(h=1e-3, t_end=0.3, velocity_constraint="linearised")
     a, b = simulate(own, params, options), simulate(plain, params, options)
@@ -654,7 +667,6 @@ def test_condensed_coordinates_of_a_small_flexible_body(pinned, monkeypatch):
     from modeler.model import Model
     from modeler.runtime import simulate_reference
     from modeler.codegen.backends.c import plan as P
-    from modeler.codegen.backends.c import unrolled
     from modeler.codegen.backends.c.glue import patterns_of_ir
     from modeler.runtime.c.kernels import CKernels
 
@@ -669,6 +681,7 @@ def test_condensed_coordinates_of_a_small_flexible_body(pinned, monkeypatch):
     if pinned:
         m.spherical("pin", m.ground.marker("pin", tuple(np.array([0.0, 0.0, 1.0])
                                                         + sid.node(1).origin0)), root)
+    _without_contraction(monkeypatch)                     # both builds: see its docstring
     built_beam = build(m, "c", "modal")
     plan = P.make_plan(built_beam.meta, patterns_of_ir(lower(built_beam.derivation.kernel_set)))
     for f in (plan.step, plan.proj):
@@ -683,8 +696,8 @@ def test_condensed_coordinates_of_a_small_flexible_body(pinned, monkeypatch):
     assert np.max(np.abs(c_res.x - ref.x)) <= 1e-9
     assert np.max(np.abs(c_res.z - ref.z)) <= 1e-9
     assert c_res.position_residual.max() < 1e-13 and c_res.velocity_residual.max() < 1e-13
-    monkeypatch.setattr(unrolled, "MAX_TERMS", 0)       # the loops: the condensed back
-    loops = simulate(build(m, "c", "modal"), params, opts)  # substitution after either sweeps
+    # the loops: the condensed back substitution after either sweeps
+    loops = simulate(build(m, "c", "modal", config=_layout(max_unrolled_terms=0)), params, opts)
     np.testing.assert_array_equal(c_res.x, loops.x)
     np.testing.assert_array_equal(c_res.z, loops.z)
 
@@ -756,7 +769,9 @@ def test_written_out_products_keep_the_loops_order_of_additions(tmp_path):
     ])
     src, lib = tmp_path / "products.c", tmp_path / "libproducts.so"
     src.write_text(source)
-    subprocess.run([compiler(), *cflags(), "-shared", str(src), "-o", str(lib)], check=True)
+    # both versions without multiply-add contraction, which could fuse one and not the other
+    subprocess.run([compiler(), *cflags(), "-ffp-contract=off", "-shared", str(src), "-o", str(lib)],
+                   check=True)
     so = ctypes.CDLL(str(lib))
     dp, alpha = ctypes.POINTER(ctypes.c_double), ctypes.c_double(-0.37)
 

@@ -6,7 +6,8 @@ An entry is keyed *before* derivation, by a hash of
 - the versions of modeler, CasADi, SymPy, jinja2, NumPy and Python, and a hash of modeler's
   own sources and templates (so an edited checkout never reuses stale kernels),
 - the backend and the step Jacobian variant,
-- for C: the compiler's identity and every flag set (and the CPU with ``-march=native``).
+- the build configuration (:class:`~modeler.build.config.BuildConfig`: code layout, and for
+  C the compiler's identity, every flag set and the CPU with ``-march=native``).
 
 Each entry also lists the model's own files read while the model was built (local modules,
 data files such as a SID) with their hashes: a changed file misses. The entry holds the
@@ -88,9 +89,10 @@ def _canonical(value):
     return repr(value)
 
 
-def artifact_key(source, backend: str, jacobian: str) -> tuple[str, dict]:
+def artifact_key(source, backend: str, jacobian: str, config) -> tuple[str, dict]:
     """The key of ``source`` (a :class:`~modeler.loader.ModelFile`) built for ``backend``
-    with ``jacobian``, and the parts it hashes."""
+    with ``jacobian`` and the :class:`~modeler.build.config.BuildConfig` ``config``, and the
+    parts it hashes."""
     parts = {
         "format": FORMAT,
         "model": source.name,
@@ -100,11 +102,12 @@ def artifact_key(source, backend: str, jacobian: str) -> tuple[str, dict]:
         "modeler_sources": modeler_fingerprint(),
         "backend": backend,
         "jacobian": jacobian,
+        "codegen": config.codegen.as_dict(),
     }
     if backend == "c":
-        from .compiler import toolchain_identity
+        from .library import toolchain_identity
 
-        parts["toolchain"] = hashlib.sha256(toolchain_identity().encode()).hexdigest()
+        parts["toolchain"] = hashlib.sha256(toolchain_identity(config).encode()).hexdigest()
     key = hashlib.sha256(json.dumps(parts, sort_keys=True).encode()).hexdigest()
     return key, parts
 

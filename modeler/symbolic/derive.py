@@ -5,7 +5,6 @@ import logging
 from dataclasses import dataclass
 
 import casadi as ca
-import numpy as np
 
 from .assemble import Assembler, Equations, Symbols, full_ad, leaves_out
 from ..kernel_meta import (BodyMeta, ConstraintMeta, ControllerMeta, ForceMeta, KernelMeta,

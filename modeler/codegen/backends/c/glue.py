@@ -10,16 +10,15 @@ from __future__ import annotations
 from typing import Any
 
 from modeler.codegen.errors import CodegenError
+from modeler.codegen.options import CodegenOptions
 from modeler.codegen.templating import render_template
 from modeler.codegen.text import pack
 
 from .plan import Factor, Pattern, Plan, Products, Rows, make_plan
 from .unrolled import matvec_body, products_body, sweep_body, sweep_terms
 
-#: Row-wise products written out (unrolled.py): G z, 3-4 times per step (every velocity
-#: residual). Measured on the flexible Camry: the projection's solves 6.9 -> 5.5 us; with K v
-#: (once per step), Z ds and C v written out as well, one interleaved set showed nothing
-#: more (the first phase ~0.5 us slower instead), so they stay loops.
+#: Row-wise products written out (unrolled.py): G z only, formed at every velocity
+#: residual; the products formed once a step gained nothing written out (benchmarks/README.md).
 WRITTEN_PRODUCTS: tuple[str, ...] = ("g",)
 
 #: Kernels the runtime calls, each the modeler_model field of its name (designated initialisers).
@@ -33,7 +32,7 @@ def patterns_of_ir(model_ir) -> dict[str, dict[str, Pattern]]:
     return {k.name: {p.name: p.sparsity for p in k.outputs} for k in model_ir.kernels}
 
 
-def render_glue(model_ir) -> dict[str, str]:
+def render_glue(model_ir, options: CodegenOptions = CodegenOptions()) -> dict[str, str]:
     """The glue files of ``model_ir`` (file name -> text)."""
     from modeler.codegen.backends.c.printer import c_float
 
@@ -77,7 +76,8 @@ def render_glue(model_ir) -> dict[str, str]:
             f"A solve's two sweeps with the {what} factors v written out "
             f"({sweep_terms(f, zero_top)} multiply-adds): y = L^-1 P b"
             + (" (b zero in the velocity rows)" if zero_top else "")
-            + ", then y = U^-1 y, x = P^T y.", sweep_body(f, zero_top))
+            + ", then y = U^-1 y, x = P^T y.",
+            sweep_body(f, zero_top, options.max_unrolled_terms))
         return {"n": f.n, "size": f.size, "nnz": f.nnz, "flops": f.update_flops,
                 "perm": array(f"{name}_perm", f.perm),
                 "rowptr": array(f"{name}_rowptr", f.rowptr), "col": array(f"{name}_col", f.col),
@@ -102,7 +102,7 @@ def render_glue(model_ir) -> dict[str, str]:
         add = function(
             f"{name}_add", "const double* restrict a, const double* restrict b, double alpha,\n"
             "double* restrict y", f"The {len(pr.pairs)} products of {name} written out.",
-            products_body(pr))
+            products_body(pr, options.max_unrolled_terms))
         return {"n": len(pr.dest), "add": add,
                 "ptr": array(f"{name}_ptr", pr.ptr if pr.dest else []),
                 "dest": array(f"{name}_dest", pr.dest),
@@ -114,7 +114,7 @@ def render_glue(model_ir) -> dict[str, str]:
             "const double* restrict v, double* restrict y",
             f"y += alpha {name.upper()} v with {name.upper()}'s {len(rows.pos)} nonzeros nz, "
             "row by row in four partial sums, written out.",
-            matvec_body(rows) if name in WRITTEN_PRODUCTS else None)
+            matvec_body(rows, options.max_unrolled_terms) if name in WRITTEN_PRODUCTS else None)
         return {"n": len(rows.ptr) - 1, "ptr": array(f"{name}_rows_ptr", rows.ptr),
                 "pos": array(f"{name}_rows_pos", rows.pos),
                 "col": array(f"{name}_rows_col", rows.col), "matvec": matvec}

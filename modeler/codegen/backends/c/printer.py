@@ -20,39 +20,20 @@ from collections import Counter
 from typing import Any
 
 from modeler.codegen.errors import CodegenError
+from modeler.codegen.options import CodegenOptions
 from modeler.codegen.ir import Apply, KernelIR, ModelIR, Port, ReadInput, SetConst, WriteOutput
 from modeler.codegen.templating import render_template
 from modeler.codegen.text import pack
 
 HEADER_TEMPLATE = "c/kernels.h.jinja"
 SOURCE_TEMPLATE = "c/kernels.c.jinja"
-PART_TEMPLATE = "c/kernels_part.c.jinja"
 FILE_TEMPLATE = "c/kernel_file.c.jinja"
 
-#: A kernel with more instructions than this is split into parts of about this size, each
-#: a function in a translation unit of its own (``<model>_kernels_<kernel>_<k>.c``), so the
-#: parts compile in parallel; None: never split (the default). Measured with gcc 12 -O1
-#: (benchmarks/README.md): splitting does not pay: the flexible Camry takes 84 s of compiler
-#: CPU time unsplit and 153 s in 77 parts of 8000 instructions (chain N=20: 13 s vs 20 s in
-#: parts of 12000), so on 2 cores the wall time is about the same. Kept for many-core hosts.
-PART_INSTRUCTIONS: int | None = None
-
-#: A kernel whose evaluation code (a nodal kernel's core) has more instructions than this
-#: gets a translation unit of its own (``<model>_kernels_<kernel>.c``), compiled in
-#: parallel with the rest: the compile of one such function grows faster than its length
-#: (register allocation), so the flexible Camry's kernels.c took 24.9 s, of which the
-#: dynamics core 16.5 s and constraints_jac_x 8.5 s; in three files on 2 cores the build
-#: waits for the largest (benchmarks/README.md, eighth round). The function keeps its
-#: code; only its linkage changes (a nodal core is no longer static).
-OWN_FILE_INSTRUCTIONS = 20000
 
 #: Functions of at most this many instructions read their input and output pointers into
-#: locals once (``a1 = arg[1]``, ``r0 = res[0]``). Without strict aliasing (gcc -O1) a
-#: store through an output may alias the pointer arrays, so the pointers are otherwise
-#: reloaded after every store. Measured on the flexible Camry (benchmarks/README.md): the
-#: constraints kernels run ~12 % faster (projection kernels 8.6 -> 7.5 us per step) for
-#: +2.6 s of compile; for the 45k-instruction dynamics kernel the same gains ~0.5 us but
-#: triples the compile (10 -> 31 s in all), so large functions keep the reloads.
+#: locals once (``a1 = arg[1]``): a store through an output may alias the pointer arrays,
+#: so they are otherwise reloaded after every store; longer functions keep the reloads,
+#: which there cost less than the compile time the locals add (benchmarks/README.md).
 POINTER_LOCALS_MAX_INSTRUCTIONS = 20000
 
 #: Integer sizes taken from the model description into ``#define <MODEL>_N_X`` etc.
@@ -95,11 +76,11 @@ _C_OPS: dict[str, str] = {
 SUPPORTED_OPS: frozenset[str] = frozenset(_C_OPS)
 
 
-def render(model: ModelIR) -> dict[str, str]:
+def render(model: ModelIR, options: CodegenOptions = CodegenOptions()) -> dict[str, str]:
     """The C header and source of ``model``."""
     prefix = model.model_name
     upper = prefix.upper()
-    kernels = [_kernel(prefix, k) for k in model.kernels]
+    kernels = [_kernel(prefix, k, options) for k in model.kernels]
     defines = _size_defines(model)
     _check_unique_identifiers(model, kernels, defines)
     header = f"{prefix}_kernels.h"
@@ -119,9 +100,6 @@ def render(model: ModelIR) -> dict[str, str]:
         f"{prefix}_kernels.c": render_template(SOURCE_TEMPLATE, prefix, **context),
     }
     for k in kernels:
-        for part in k["parts"]:
-            files[part["file"]] = render_template(PART_TEMPLATE, prefix, prefix=prefix, kernel=k["name"],
-                                                  symbol=k["symbol"], part=part)
         if k["file"]:
             files[k["file"]] = render_template(
                 FILE_TEMPLATE, prefix, prefix=prefix, kernel=k["name"],
@@ -131,7 +109,7 @@ def render(model: ModelIR) -> dict[str, str]:
 
     if set(RUNTIME_KERNELS) <= {k.name for k in model.kernels}:
         # a simulation model: also the glue of the shared C runtime (<model>_model.{h,c})
-        files.update(render_glue(model))
+        files.update(render_glue(model, options))
     return files
 
 
@@ -149,10 +127,9 @@ def _size_defines(model: ModelIR) -> list[tuple[str, int]]:
             for key in META_SIZES]
 
 
-def _kernel(prefix: str, kernel: KernelIR) -> dict[str, Any]:
+def _kernel(prefix: str, kernel: KernelIR, options: CodegenOptions) -> dict[str, Any]:
     """Template context of one kernel."""
     symbol = f"{prefix}_{kernel.name}"
-    parts = _parts(prefix, kernel)
     context = {
         "name": kernel.name,
         "symbol": symbol,
@@ -167,26 +144,25 @@ def _kernel(prefix: str, kernel: KernelIR) -> dict[str, Any]:
         "nnz_out": [p.sparsity.nnz for p in kernel.outputs],
         "sparsity_in": [(f"{symbol}_sp_in{i}", _int_array(p)) for i, p in enumerate(kernel.inputs)],
         "sparsity_out": [(f"{symbol}_sp_out{i}", _int_array(p)) for i, p in enumerate(kernel.outputs)],
-        "body": _split_body(kernel, parts) if parts else _body(kernel),
-        "parts": parts,
+        "body": _body(kernel),
         "core_body": None,
         "arrays": [],
         **(_nodal(prefix, symbol, kernel) if kernel.nodal is not None else {}),
     }
     evaluated = kernel.core() if kernel.nodal is not None else kernel
-    own = not parts and len(evaluated.instructions) > OWN_FILE_INSTRUCTIONS
+    own = len(evaluated.instructions) > options.own_file_instructions
     context["file"] = own_file(prefix, kernel.name) if own else None
     return context
 
 
 def own_file(prefix: str, kernel: str) -> str:
-    """The translation unit of a kernel in a file of its own (OWN_FILE_INSTRUCTIONS)."""
+    """The translation unit of a kernel in a file of its own
+    (:attr:`~modeler.codegen.options.CodegenOptions.own_file_instructions`)."""
     return f"{prefix}_kernels_{kernel}.c"
 
 
-#: Vector width (doubles) of the nodal form's axpys: rows padded to a multiple of it.
-#: 4 (one AVX2 register); 8 (AVX-512) made the flexible Camry's step 1-3 us slower, though
-#: its projection kernels ~0.2 us faster (benchmarks/README.md, fifth round).
+#: Vector width (doubles) of the nodal form's axpys: rows padded to a multiple of it; one
+#: AVX2 register, the fastest width measured (benchmarks/README.md, fifth round).
 NODAL_LANES = 4
 
 
@@ -312,87 +288,6 @@ def _body(kernel: KernelIR) -> list[str]:
     return lines
 
 
-def _parts(prefix: str, kernel: KernelIR) -> list[dict[str, Any]]:
-    """Parts of a kernel longer than PART_INSTRUCTIONS (else none): consecutive slices of
-    its instructions. A slot read in a part before the part writes it carries a value from
-    an earlier part: such slots are shared through the array v, loaded into the part's
-    locals at its start and stored back at its end where the part writes them (so the
-    computation itself stays on locals, which the compiler needs not alias with res)."""
-    instructions = kernel.instructions
-    n = len(instructions)
-    if PART_INSTRUCTIONS is None or n <= PART_INSTRUCTIONS:
-        return []
-    count = -(-n // PART_INSTRUCTIONS)
-    bounds = [round(i * n / count) for i in range(count + 1)]
-    slices = [instructions[bounds[i]:bounds[i + 1]] for i in range(count)]
-    shared: dict[int, int] = {}
-    exposed: list[list[int]] = []
-    for chunk in slices:
-        written: set[int] = set()
-        exposed.append([])
-        for ins in chunk:
-            for a in _reads(ins):
-                if a not in written and a not in exposed[-1]:
-                    exposed[-1].append(a)
-                    shared.setdefault(a, len(shared))
-            if not isinstance(ins, WriteOutput):
-                written.add(ins.slot)
-    parts = []
-    for i, chunk in enumerate(slices):
-        written = {ins.slot for ins in chunk if not isinstance(ins, WriteOutput)}
-        read = {a for ins in chunk for a in _reads(ins)}
-        local = sorted(written | read)
-        lines = [f"double {', '.join(f'w{s}' for s in local[j:j + 16])};"
-                 for j in range(0, len(local), 16)]
-        if not any(isinstance(ins, ReadInput) for ins in chunk):
-            lines.append("(void)arg;")
-        if not any(isinstance(ins, WriteOutput) for ins in chunk):
-            lines.append("(void)res;")
-        pointers = _pointer_locals(chunk)
-        lines += pointers
-        # load a shared slot just before its first read, store it just after its last
-        # write: short live ranges keep the register allocator fast
-        last_write = {ins.slot: j for j, ins in enumerate(chunk)
-                      if not isinstance(ins, WriteOutput)}
-        loaded: set[int] = set()
-        pending = set(exposed[i])
-        for j, ins in enumerate(chunk):
-            for a in _reads(ins):
-                if a in pending and a not in loaded:
-                    lines.append(f"w{a} = v[{shared[a]}];")
-                    loaded.add(a)
-            lines.append(_statement(kernel, ins, bool(pointers)))
-            if not isinstance(ins, WriteOutput):
-                pending.discard(ins.slot)
-                if ins.slot in shared and last_write[ins.slot] == j:
-                    lines.append(f"v[{shared[ins.slot]}] = w{ins.slot};")
-        stored = [s for s in written if s in shared]
-        lines += [f"(void)w{s};" for s in local if s not in read and s not in shared]
-        if not exposed[i] and not stored:
-            lines.append("(void)v;")
-        parts.append({"index": i, "count": count, "first": bounds[i], "last": bounds[i + 1] - 1,
-                      "symbol": f"{prefix}_{kernel.name}_part{i}",
-                      "file": f"{prefix}_kernels_{kernel.name}_{i}.c",
-                      "n_shared": max(len(shared), 1), "body": lines})
-    return parts
-
-
-def _reads(instruction) -> tuple[int, ...]:
-    if isinstance(instruction, Apply):
-        return tuple(instruction.args)
-    if isinstance(instruction, WriteOutput):
-        return (instruction.slot,)
-    return ()
-
-
-def _split_body(kernel: KernelIR, parts: list[dict[str, Any]]) -> list[str]:
-    """The evaluation function of a split kernel: the parts in order, sharing v."""
-    lines = [f"double v[{parts[0]['n_shared']}];", "(void)w;"]
-    lines += [f"{p['symbol']}(arg, res, v);" for p in parts]
-    lines.append("return 0;")
-    return lines
-
-
 def _statement(kernel: KernelIR, instruction: ReadInput | SetConst | Apply | WriteOutput,
                pointer_locals: bool = False) -> str:
     if isinstance(instruction, ReadInput):
@@ -423,7 +318,6 @@ def _check_unique_identifiers(
         names = [k["symbol"], *(k["symbol"] + s for s in _KERNEL_SUFFIXES)]
         names += [n for n, _ in k["sparsity_in"] + k["sparsity_out"]]
         names += [k["symbol"] + s for s in ("_names_out", "_nnz", "_sp_in", "_sp_out")]
-        names += [p["symbol"] for p in k["parts"]]
         owners += [(n, f"kernel {k['name']!r}") for n in names]
     counts = Counter(name for name, _ in owners)
     clashes = sorted(name for name, n in counts.items() if n > 1)
