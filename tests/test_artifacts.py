@@ -174,7 +174,8 @@ def test_a_cached_cli_run_imports_no_derivation_and_no_plotting(model_dir, tmp_p
         from modeler.cli import main
         code = main({argv!r})
         heavy = sorted(m for m in ("sympy", "matplotlib", "jinja2", "modeler.symbolic",
-                                   "modeler.codegen") if m in sys.modules)
+                                   "modeler.codegen.ir", "modeler.codegen.backends")
+                       if m in sys.modules)
         print("HEAVY", ",".join(heavy))
         sys.exit(code)
     """)

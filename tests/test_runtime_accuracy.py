@@ -17,7 +17,7 @@ from scipy.special import ellipk
 from modeler.loader import load_model
 from modeler.model import Model
 from modeler.pipeline import build, simulate
-from modeler.runtime import CasadiKernels, RuntimeOptions, simulate_reference
+from modeler.runtime import RuntimeOptions, simulate_reference
 from modeler.symbolic import parameter_vector
 from residuals import worst_residuals
 

@@ -9,20 +9,33 @@ from __future__ import annotations
 
 import difflib
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from modeler.codegen.backends import BACKENDS, get_backend
 from modeler.codegen.errors import CodegenError
-from modeler.codegen.ir import lower
 from modeler.codegen.options import CodegenOptions
-from modeler.symbolic.kernelset import KernelSet
+
+if TYPE_CHECKING:
+    from modeler.symbolic.kernelset import KernelSet
 
 __all__ = ["BACKENDS", "CodegenError", "CodegenOptions", "check", "generate", "render"]
+
+
+def __getattr__(name: str):
+    # the backends import CasADi and jinja2: loaded on first use, so that importing
+    # CodegenOptions (every build's configuration) costs nothing on a cache hit
+    if name == "BACKENDS":
+        from modeler.codegen.backends import BACKENDS
+        return BACKENDS
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def render(kernel_set: KernelSet, backend: str,
            options: CodegenOptions | None = None) -> dict[str, str]:
     """The generated files of ``kernel_set`` for ``backend`` ("numpy" or "c"): name -> text,
     laid out by ``options`` (default :class:`CodegenOptions`)."""
+    from modeler.codegen.backends import get_backend
+    from modeler.codegen.ir import lower
+
     renderer = get_backend(backend)
     return renderer(lower(kernel_set), options or CodegenOptions())
 
