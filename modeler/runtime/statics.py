@@ -58,12 +58,17 @@ def _stiffness_by_differences(rt, t0, x, z, u, du, Z, step: float = 1e-6):
     differences, the quaternions renormalised after each displacement."""
     # dynamics_f has the same f without K and D: a fraction of the cost per evaluation
     kernel = "dynamics_f" if "dynamics_f" in getattr(rt.k, "names", ()) else "dynamics"
+    output = getattr(rt.k, "output", None)      # one output, not all of them densified
+
+    def f_of(*args):
+        return output(args[0], 1, *args[1:]) if output else rt.k(*args)[1]
+
     cols = []
     for j in range(Z.shape[1]):
         fs = []
         for sign in (1.0, -1.0):
             xj = x + sign * step * Z[:, j]
             normalize_quaternions(xj, rt.quats)
-            fs.append(rt.k(kernel, t0, xj, z, u, du, rt.p)[1])
+            fs.append(f_of(kernel, t0, xj, z, u, du, rt.p))
         cols.append((fs[0] - fs[1]) / (2.0 * step))
     return np.column_stack(cols)

@@ -35,7 +35,7 @@ class CKernels:
             self._fns[name] = (c_fn, outs, list(sig["inputs"]))
         self.names = tuple(self._fns)
 
-    def __call__(self, name, t, x, z, u, du, p):
+    def _evaluate(self, name, t, x, z, u, du, p):
         c_fn, outs, sizes = self._fns[name]
         args = [np.ascontiguousarray(np.resize(np.atleast_1d(np.asarray(a, dtype=float)), n))
                 for a, n in zip((t, x, z, u, du, p), sizes)]
@@ -43,9 +43,18 @@ class CKernels:
         res = (_dp * len(outs))(*[o[4].ctypes.data_as(_dp) for o in outs])
         if c_fn(arg, res, None) != 0:
             raise RuntimeError(f"C kernel {name} failed")
-        dense = []
-        for nrow, ncol, rows, cols, nz in outs:
-            out = np.zeros((nrow, ncol))
-            out[rows, cols] = nz
-            dense.append(out[:, 0] if ncol == 1 else out)
-        return dense
+        return outs
+
+    @staticmethod
+    def _dense(nrow, ncol, rows, cols, nz):
+        out = np.zeros((nrow, ncol))
+        out[rows, cols] = nz
+        return out[:, 0] if ncol == 1 else out
+
+    def __call__(self, name, t, x, z, u, du, p):
+        return [self._dense(*o) for o in self._evaluate(name, t, x, z, u, du, p)]
+
+    def output(self, name, index, t, x, z, u, du, p):
+        """Output ``index`` of kernel ``name`` alone (the others are computed, not scattered):
+        what a finite difference of one output needs."""
+        return self._dense(*self._evaluate(name, t, x, z, u, du, p)[index])
