@@ -17,7 +17,7 @@ from modeler.codegen.options import CodegenOptions
 if TYPE_CHECKING:
     from modeler.symbolic.kernelset import KernelSet
 
-__all__ = ["BACKENDS", "CodegenError", "CodegenOptions", "check", "generate", "render"]
+__all__ = ["BACKENDS", "CodegenError", "CodegenOptions", "check", "generate", "lower", "render"]
 
 
 def __getattr__(name: str):
@@ -26,6 +26,9 @@ def __getattr__(name: str):
     if name == "BACKENDS":
         from modeler.codegen.backends import BACKENDS
         return BACKENDS
+    if name == "lower":
+        from modeler.codegen.ir import lower
+        return lower
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
