@@ -114,15 +114,12 @@ def toolchain_identity(config: BuildConfig | None = None) -> str:
     return ident
 
 
-def build_key(files: dict[str, str], cc: str, flags: tuple[str, ...]) -> str:
+def build_key(files: dict[str, str], config: BuildConfig) -> str:
     h = hashlib.sha256()
     for group in (files, runtime_sources()):
         for name in sorted(group):
             h.update(name.encode() + b"\0" + group[name].encode() + b"\0")
-    ident = compiler_identity(cc) + "\0" + "\0".join(flags)
-    if any("native" in f for f in flags):
-        ident += "\0" + _cpu()
-    h.update(ident.encode())
+    h.update(toolchain_identity(config).encode())
     return h.hexdigest()
 
 
@@ -166,7 +163,7 @@ def build_library(directory: Path, model_name: str, files: dict[str, str],
     """The shared library of ``model_name`` whose generated ``files`` are in ``directory``."""
     config = _config(config)
     cc, flags, rt_flags = config.compiler(), config.flags(), config.all_runtime_flags()
-    key = build_key(files, cc, all_flags(config))
+    key = build_key(files, config)
     lib = Path(directory) / f"lib{model_name}_{key[:16]}.so"
     checksum = lib.with_name(lib.name + ".sha256")
     if lib.is_file():
