@@ -147,9 +147,15 @@ def _load(built: BuiltKernels, artifact: Path) -> BuiltKernels:
 def _model_jacobian(model_or_source, jacobian: str | None) -> str:
     if jacobian is not None:
         return jacobian
-    source = getattr(model_or_source, "source", model_or_source)
-    defaults = source.defaults() if hasattr(source, "defaults") else {}
-    return defaults.get("jacobian", "full")
+    source = _source_of(model_or_source)
+    return (source.defaults() if source is not None else {}).get("jacobian", "full")
+
+
+def _source_of(model):
+    """The model file behind ``model`` (a ModelFile, or a Model loaded from one), or None."""
+    from .loader import ModelFile
+
+    return model if isinstance(model, ModelFile) else getattr(model, "source", None)
 
 
 def build(model, backend: str = "numpy", jacobian: str | None = None,
@@ -164,7 +170,7 @@ def build(model, backend: str = "numpy", jacobian: str | None = None,
     config = config if config is not None else BuildConfig.from_environment()
     jacobian = _model_jacobian(model, jacobian)
     root = Path(cache) if cache is not None else cache_root()
-    source = getattr(model, "source", None) if not hasattr(model, "defaults") else model
+    source = _source_of(model)
     if source is not None:
         key, parts = artifact_key(source, backend, jacobian, config)
         entry, why = lookup(root, source.name, backend, key)
