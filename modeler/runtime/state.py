@@ -4,7 +4,6 @@ from __future__ import annotations
 import warnings
 
 import numpy as np
-import scipy.linalg as sla
 
 
 def normalize_quaternions(x: np.ndarray, offsets) -> None:
@@ -33,6 +32,15 @@ def realign(v: np.ndarray, rotations, omegas, to_ref: bool) -> np.ndarray:
     return out
 
 
+def _saddle_matrix(W: np.ndarray, G: np.ndarray, Gt: np.ndarray | None) -> np.ndarray:
+    n, m = W.shape[0], G.shape[0]
+    mat = np.zeros((n + m, n + m))
+    mat[:n, :n] = W
+    mat[:n, n:] = G.T
+    mat[n:, :n] = G if Gt is None else Gt
+    return mat
+
+
 class SaddleFactor:
     """LU factors (partial pivoting) of the saddle matrix [[W, G^T], [Gt, 0]] (Gt defaults
     to G), for one or several right-hand sides.
@@ -43,12 +51,9 @@ class SaddleFactor:
     """
 
     def __init__(self, W: np.ndarray, G: np.ndarray, Gt: np.ndarray | None = None):
-        n, m = W.shape[0], G.shape[0]
-        mat = np.zeros((n + m, n + m))
-        mat[:n, :n] = W
-        mat[:n, n:] = G.T
-        mat[n:, :n] = G if Gt is None else Gt
-        self.n = n
+        mat, self.n = _saddle_matrix(W, G, Gt), W.shape[0]
+        import scipy.linalg as sla     # here: a C run's start needs only saddle_solve
+        self._lu_solve = sla.lu_solve
         with warnings.catch_warnings():  # an exact zero pivot is reported below
             warnings.simplefilter("ignore", sla.LinAlgWarning)
             self.lu, self.piv = sla.lu_factor(mat, check_finite=False)
@@ -56,8 +61,8 @@ class SaddleFactor:
             raise np.linalg.LinAlgError("Singular matrix")
 
     def solve(self, rhs_top: np.ndarray, rhs_bottom: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        sol = sla.lu_solve((self.lu, self.piv), np.concatenate([rhs_top, rhs_bottom]),
-                           check_finite=False)
+        sol = self._lu_solve((self.lu, self.piv), np.concatenate([rhs_top, rhs_bottom]),
+                             check_finite=False)
         if not np.all(np.isfinite(sol)):
             raise np.linalg.LinAlgError("non-finite solution")
         return sol[:self.n], sol[self.n:]
@@ -65,5 +70,10 @@ class SaddleFactor:
 
 def saddle_solve(W: np.ndarray, G: np.ndarray, rhs_top: np.ndarray, rhs_bottom: np.ndarray,
                  Gt: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Solve [[W, G^T], [Gt, 0]] [a; b] = [rhs_top; rhs_bottom] once (see SaddleFactor)."""
-    return SaddleFactor(W, G, Gt).solve(rhs_top, rhs_bottom)
+    """Solve [[W, G^T], [Gt, 0]] [a; b] = [rhs_top; rhs_bottom] once: the same LAPACK LU
+    with partial pivoting as :class:`SaddleFactor`, and the same errors."""
+    n = W.shape[0]
+    sol = np.linalg.solve(_saddle_matrix(W, G, Gt), np.concatenate([rhs_top, rhs_bottom]))
+    if not np.all(np.isfinite(sol)):
+        raise np.linalg.LinAlgError("non-finite solution")
+    return sol[:n], sol[n:]

@@ -5,7 +5,9 @@ stiffness K Z; the constraint-curvature term d(G^T lambda)/dx is not in the kern
 iteration converges linearly where constraint forces turn with the geometry. Where the step
 Jacobian leaves explicit force elements out (``meta.forces[k].explicit``), K lacks
 their stiffness, and the iteration takes -d f/d s by central differences of f along the
-columns of Z instead (2 n_z evaluations of the dynamics kernel per iteration). A small
+columns of Z instead (2 n_z evaluations of the dynamics kernel) and keeps that matrix for
+the following iterations while each still cuts the residual by :data:`CHORD_RATE` (a chord
+iteration: one evaluation per iteration instead of 2 n_z + 1). A small
 Levenberg-Marquardt term (mu W) makes directions without stiffness (a free rolling wheel,
 a free-floating body) take minimal steps instead of making the matrix singular.
 """
@@ -15,6 +17,9 @@ import numpy as np
 
 from .errors import InitialConditionError
 from .state import normalize_quaternions, saddle_solve
+
+#: A difference stiffness is reused while each iteration cuts the residual at least this much.
+CHORD_RATE = 0.25
 
 
 def static_equilibrium(rt, t0: float, x: np.ndarray, max_iterations: int = 200,
@@ -32,6 +37,7 @@ def static_equilibrium(rt, t0: float, x: np.ndarray, max_iterations: int = 200,
     u, du = rt.inputs(t0)
     lam = np.zeros(meta.n_g)
     scale = None
+    kept, previous = None, np.inf      # the difference stiffness in use, the last residual
     for it in range(max_iterations):
         M, f, Z, _, K, _ = rt.k("dynamics", t0, x, z, u, du, rt.p)
         g, G, _, _ = rt.constraints(t0, x, z, u, du)
@@ -42,7 +48,13 @@ def static_equilibrium(rt, t0: float, x: np.ndarray, max_iterations: int = 200,
                   float(np.max(np.abs(g), initial=0.0)))
         if res <= tol:
             return x, lam, res
-        stiffness = -(K @ Z if not explicit else _stiffness_by_differences(rt, t0, x, z, u, du, Z))
+        if not explicit:
+            stiffness = -(K @ Z)
+        else:
+            if kept is None or res > CHORD_RATE * previous:
+                kept = -_stiffness_by_differences(rt, t0, x, z, u, du, Z)
+            stiffness = kept
+        previous = res
         mu = regularisation * max(1.0, float(np.max(np.abs(np.diag(stiffness)))))
         ds, dlam = saddle_solve(stiffness + mu * np.diag(np.diag(M)), G, r_force, -g, Gt=G)
         # linearised: -K Z ds + G^T dlam = f - G^T lam,  G ds = -g
