@@ -200,6 +200,11 @@ def _derive_and_build(model, backend: str, jacobian: str, root: Path,
     from . import codegen
     from .symbolic import derive
 
+    runtime = None
+    if backend == "c":           # the shared runtime compiles on a spare core meanwhile
+        from .build import runtime_objects
+
+        runtime = runtime_objects.start(root, config)
     start = time.perf_counter()
     derivation = derive(model, jacobian)
     kernel_set = derivation.kernel_set
@@ -216,7 +221,7 @@ def _derive_and_build(model, backend: str, jacobian: str, root: Path,
         return _load(built, directory / f"{model.name}_kernels.py")
     from .build import build_library
 
-    lib = build_library(directory, model.name, files, config)
+    lib = build_library(directory, model.name, files, config, runtime)
     built.compiled, built.compile_s = lib.compiled, lib.seconds
     return _load(built, lib.path)
 

@@ -1,6 +1,7 @@
 """The artifact cache: keyed before derivation, a hit derives and renders nothing and builds
-no model; a changed model file, local module or data file misses; a damaged library or
-source is rebuilt; the model's defaults apply through the Python API as through the CLI."""
+no model; a changed model file, local module or data file misses; a damaged library,
+source or runtime object is rebuilt; the shared runtime compiles once; the model's
+defaults apply through the Python API as through the CLI."""
 from __future__ import annotations
 
 import json
@@ -186,3 +187,32 @@ def test_a_cached_cli_run_imports_no_derivation_and_no_plotting(model_dir, tmp_p
                           text=True, check=True)
     assert "HEAVY \n" in warm.stdout, warm.stdout
     assert '"artifact_cached": true' in (tmp_path / "summary.json").read_text()
+
+
+def test_the_shared_runtime_compiles_once_and_a_damaged_object_is_rebuilt(model_dir, tmp_path):
+    from modeler.build import BuildConfig, runtime_objects
+    from modeler.build.artifacts import entries
+
+    cache, config = tmp_path / "cache", BuildConfig.from_environment()
+    first = build(load_model_file(str(model_dir)), "c", cache=cache)
+    ref = simulate(first, options=RuntimeOptions(t_end=0.05))
+    folder = runtime_objects.start(cache, config)
+    assert not folder.compiled                     # the build above left them in the cache
+    objects = folder.objects()
+    assert sorted(o.name for o in objects) == ["modeler_linalg.o", "modeler_runtime.o"]
+    # a second model links the same objects: nothing of the runtime is compiled again
+    stamp = {o: o.stat().st_mtime_ns for o in objects}
+    other = build(load_model_file(str(model_dir), {"scale": "1.5"}), "c", cache=cache)
+    assert other.compiled and {o: o.stat().st_mtime_ns for o in objects} == stamp
+    # a truncated object fails its checksum: compiled again, and the library still works
+    objects[0].write_bytes(objects[0].read_bytes()[:100])
+    again = runtime_objects.start(cache, config)
+    assert again.compiled and again.objects()[0].stat().st_size > 100
+    for entry in (cache / "artifacts").glob("*.json"):
+        entry.unlink()
+    for lib in cache.glob("*/lib*.so"):
+        lib.unlink()
+    rebuilt = build(load_model_file(str(model_dir)), "c", cache=cache)
+    np.testing.assert_array_equal(simulate(rebuilt, options=RuntimeOptions(t_end=0.05)).x,
+                                  ref.x)
+    assert {i["kind"] for i in entries(cache)} == {"entry", "kernels", "runtime"}

@@ -214,6 +214,14 @@ def entries(root: Path) -> list[dict]:
                         "when": time.strftime("%Y-%m-%dT%H:%M:%S%z",
                                               time.localtime(path.stat().st_mtime)),
                         "detail": ", ".join(sorted(p.name for p in path.glob("*.so")))})
+    runtime = root / "runtime"            # build.runtime_objects.FOLDER: shared by all models
+    for path in sorted(runtime.iterdir()) if runtime.is_dir() else ():
+        if path.is_dir() and not path.name.startswith("."):
+            out.append({"kind": "runtime", "model": "", "backend": "c", "path": str(path),
+                        "size": _size(path),
+                        "when": time.strftime("%Y-%m-%dT%H:%M:%S%z",
+                                              time.localtime(path.stat().st_mtime)),
+                        "detail": ", ".join(sorted(p.name for p in path.glob("*.o")))})
     return out
 
 

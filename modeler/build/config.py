@@ -28,8 +28,10 @@ class BuildConfig:
         as full -O2 at under half its compile time); -march=native (the key then holds the
         CPU); -ffp-contract=fast fuses multiply-adds (round-off changes only; nothing
         reassociates: no -ffast-math).
-    large_flags, large_source_bytes: sources above that size (the Camry's full Jacobian)
-        compile at -O1, which runs as fast there and compiles in half the time.
+    large_flags, large_source_bytes: sources above that size (the Camry's full Jacobian),
+        and the files of kernels too long to share one (the flexible car body's dynamics
+        core, :attr:`CodegenOptions.own_file_instructions`), compile at -O1: there it runs
+        within a few per cent of -O2's speed at under half its compile time.
     cold_flags, cold_kernels: kernels only non-default options call, in files of their own,
         compile at -O0 (the same arithmetic; a quicker first build).
     runtime_flags: the shared runtime: -O3 vectorises the sparse LU's update loops.
@@ -73,11 +75,12 @@ class BuildConfig:
             return self.cc
         return "cc" if shutil.which("cc") else "gcc"
 
-    def flags(self, size: int = 0, cold: bool = False) -> tuple[str, ...]:
-        """Flags of a generated source of ``size`` bytes (``cold``: a cold kernel's file)."""
+    def flags(self, size: int = 0, cold: bool = False, own: bool = False) -> tuple[str, ...]:
+        """Flags of a generated source of ``size`` bytes (``cold``: a cold kernel's file;
+        ``own``: the file of one long kernel)."""
         if cold:
             return BASE_FLAGS + self.cold_flags
-        return BASE_FLAGS + (self.large_flags if size > self.large_source_bytes
+        return BASE_FLAGS + (self.large_flags if own or size > self.large_source_bytes
                              else self.kernel_flags)
 
     def all_runtime_flags(self) -> tuple[str, ...]:

@@ -54,10 +54,11 @@ def compiler(config: BuildConfig | None = None) -> str:
     return _config(config).compiler()
 
 
-def cflags(size: int = 0, cold: bool = False, config: BuildConfig | None = None
-           ) -> tuple[str, ...]:
-    """Flags of a generated source of ``size`` bytes (``cold``: a cold kernel's own file)."""
-    return _config(config).flags(size, cold)
+def cflags(size: int = 0, cold: bool = False, config: BuildConfig | None = None,
+           own: bool = False) -> tuple[str, ...]:
+    """Flags of a generated source of ``size`` bytes (``cold``: a cold kernel's own file;
+    ``own``: the file of one long kernel)."""
+    return _config(config).flags(size, cold, own)
 
 
 def is_cold(file_name: str, model_name: str, config: BuildConfig | None = None) -> bool:
@@ -108,10 +109,12 @@ def toolchain_identity(config: BuildConfig | None = None) -> str:
     """What besides the sources decides the library's bytes: the compiler's ``--version``,
     the flags and, with -march=native, the CPU model."""
     cc, flags = compiler(config), all_flags(config)
-    ident = compiler_identity(cc) + "\0" + "\0".join(flags)
-    if any("native" in f for f in flags):
-        ident += "\0" + _cpu()
-    return ident
+    return compiler_identity(cc) + "\0" + "\0".join(flags) + "\0" + cpu_if_native(flags)
+
+
+def cpu_if_native(flags) -> str:
+    """The CPU model if ``flags`` tune for the build machine (-march=native), else ""."""
+    return _cpu() if any("native" in f for f in flags) else ""
 
 
 def build_key(files: dict[str, str], config: BuildConfig) -> str:
@@ -123,7 +126,7 @@ def build_key(files: dict[str, str], config: BuildConfig) -> str:
     return h.hexdigest()
 
 
-def _run_all(commands: list[list[str]], limit: int) -> None:
+def run_all(commands: list[list[str]], limit: int) -> None:
     """Run compiler commands, at most ``limit`` at a time (the next starts when any finishes);
     raise CompileError listing every failure with its command and output."""
     pending, running, failures = list(commands), [], []
@@ -159,10 +162,12 @@ def _digest(path: Path) -> str:
 
 
 def build_library(directory: Path, model_name: str, files: dict[str, str],
-                  config: BuildConfig | None = None) -> Library:
-    """The shared library of ``model_name`` whose generated ``files`` are in ``directory``."""
+                  config: BuildConfig | None = None, runtime=None) -> Library:
+    """The shared library of ``model_name`` whose generated ``files`` are in ``directory``.
+    ``runtime``: the shared runtime's objects (:func:`runtime_objects.start`, begun early
+    by the caller), else they are taken from the cache or compiled here."""
     config = _config(config)
-    cc, flags, rt_flags = config.compiler(), config.flags(), config.all_runtime_flags()
+    cc, flags = config.compiler(), config.flags()
     key = build_key(files, config)
     lib = Path(directory) / f"lib{model_name}_{key[:16]}.so"
     checksum = lib.with_name(lib.name + ".sha256")
@@ -172,25 +177,27 @@ def build_library(directory: Path, model_name: str, files: dict[str, str],
             return Library(lib, False, 0.0, key)
         # a truncated or replaced library would crash the process that loads it
         log.warning("cached C library %s does not match its checksum: rebuilding", lib)
+    if runtime is None:
+        from modeler.build import runtime_objects
+        from modeler.build.artifacts import cache_root
+
+        runtime = runtime_objects.start(cache_root(), config)
     start = time.perf_counter()
     tmp = Path(tempfile.mkdtemp(dir=directory, prefix=".build-"))
     try:
-        for name, text in runtime_sources().items():
-            (tmp / name).write_text(text)
-        sources = sorted(Path(directory) / n for n in files if n.endswith(".c"))
-        rt_sources = sorted(tmp / n for n in runtime_sources() if n.endswith(".c"))
+        for name, text in runtime_sources().items():     # the headers the kernels include
+            if name.endswith(".h"):
+                (tmp / name).write_text(text)
         include = ["-I", str(directory), "-I", str(tmp)]
-        # largest first, so the long compiles start early on the cores
-        sources.sort(key=lambda s: -len(files[s.name]))
-        objects = [tmp / (s.stem + ".o") for s in sources + rt_sources]
-        _run_all([[cc, *(rt_flags if s in rt_sources
-                         else config.flags(len(files[s.name]),
-                                           is_cold(s.name, model_name, config))),
-                   *include, "-c", str(s), "-o", str(o)]
-                  for s, o in zip(sources + rt_sources, objects)], config.parallel_jobs())
+        commands = [[cc, *config.flags(len(files[name]), is_cold(name, model_name, config),
+                                       is_own_file(name, model_name)),
+                     *include, "-c", str(Path(directory) / name), "-o", str(tmp / (name[:-2] + ".o"))]
+                    for name in _compile_order(files, model_name, config)]
+        run_all(commands, config.parallel_jobs())
+        objects = [Path(c[-1]) for c in commands] + runtime.objects()
         out = tmp / lib.name
-        _run_all([[cc, *flags, "-shared", *(str(o) for o in objects), "-o", str(out), "-lm"]],
-                 1)
+        run_all([[cc, *flags, "-shared", *(str(o) for o in objects), "-o", str(out), "-lm"]],
+                1)
         (tmp / checksum.name).write_text(_digest(out) + "\n")
         os.replace(out, lib)
         os.replace(tmp / checksum.name, checksum)
@@ -199,6 +206,18 @@ def build_library(directory: Path, model_name: str, files: dict[str, str],
     seconds = time.perf_counter() - start
     log.info("compiled %s in %.1f s: %s", model_name, seconds, lib)
     return Library(lib, True, seconds, key)
+
+
+def _compile_order(files: dict[str, str], model_name: str, config: BuildConfig) -> list[str]:
+    """The C sources, the longest compiles first (so that they do not end up last on one
+    core): by size, cold (-O0) files after the rest, in name order among equals."""
+    sources = [n for n in files if n.endswith(".c")]
+    return sorted(sources, key=lambda n: (is_cold(n, model_name, config), -len(files[n]), n))
+
+
+def is_own_file(file_name: str, model_name: str) -> bool:
+    """Is ``file_name`` the translation unit of one kernel (``<model>_kernels_<kernel>.c``)?"""
+    return file_name.startswith(f"{model_name}_kernels_") and file_name.endswith(".c")
 
 
 #: Strict flags the generated C must pass, plus what a loadable shared library needs.
@@ -211,6 +230,6 @@ def compile_shared(sources, out_path: Path, flags=STRICT_SHARED_FLAGS,
                    cc: str | None = None) -> Path:
     """Compile ``sources`` in one command into the shared library ``out_path`` (with libm);
     for tests and quick experiments, uncached."""
-    _run_all([[cc or compiler(), *flags, *(str(s) for s in sources), "-o", str(out_path), "-lm"]],
+    run_all([[cc or compiler(), *flags, *(str(s) for s in sources), "-o", str(out_path), "-lm"]],
              1)
     return Path(out_path)
