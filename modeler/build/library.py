@@ -209,10 +209,17 @@ def build_library(directory: Path, model_name: str, files: dict[str, str],
 
 
 def _compile_order(files: dict[str, str], model_name: str, config: BuildConfig) -> list[str]:
-    """The C sources, the longest compiles first (so that they do not end up last on one
-    core): by size, cold (-O0) files after the rest, in name order among equals."""
-    sources = [n for n in files if n.endswith(".c")]
-    return sorted(sources, key=lambda n: (is_cold(n, model_name, config), -len(files[n]), n))
+    """The C sources, the longest compiles first, so that none ends up alone on one core:
+    a byte at -O2 compiles slower than at -O1 or -O0, so by flag set (kernel, then large
+    and own-file, then cold flags), then by size, then by name."""
+    def order(name: str) -> tuple:
+        size = len(files[name])
+        if is_cold(name, model_name, config):
+            rank = 2
+        else:
+            rank = int(is_own_file(name, model_name) or size > config.large_source_bytes)
+        return rank, -size, name
+    return sorted((n for n in files if n.endswith(".c")), key=order)
 
 
 def is_own_file(file_name: str, model_name: str) -> bool:
