@@ -16,3 +16,15 @@ class SimulationError(RuntimeError):
 class InitialConditionError(SimulationError):
     """Consistent initial conditions could not be found (redundant or inconsistent
     constraints at the initial pose); the message names the elements involved."""
+
+
+class Interrupted(SimulationError):
+    """The run was stopped by a signal (SIGINT: Ctrl-C, or SIGTERM) at a step boundary.
+    ``result`` holds every step done; ``exit_code`` is the shell's for that signal
+    (130 for SIGINT, 143 for SIGTERM)."""
+
+    def __init__(self, signal_name: str, t: float | None = None, step: int | None = None,
+                 result=None):
+        self.signal_name = signal_name
+        self.exit_code = 143 if signal_name == "SIGTERM" else 130
+        super().__init__(f"interrupted by {signal_name}", t, step, result)
