@@ -1,9 +1,9 @@
 """The shared runtime: fixed-step linearly implicit Euler with projection (NumPy reference)."""
-from .errors import InitialConditionError, SimulationError
+from .errors import InitialConditionError, Interrupted, SimulationError
 from .kernels import CasadiKernels, GeneratedNumpyKernels
 from .options import RuntimeOptions
 from .results import Result
 from .simulate import simulate_reference
 
-__all__ = ["CasadiKernels", "GeneratedNumpyKernels", "InitialConditionError", "Result",
+__all__ = ["CasadiKernels", "GeneratedNumpyKernels", "InitialConditionError", "Interrupted", "Result",
            "RuntimeOptions", "SimulationError", "simulate_reference"]
