@@ -2,11 +2,12 @@
 from __future__ import annotations
 
 import argparse
-import sys
+import os
+import tempfile
 from contextlib import contextmanager
+from pathlib import Path
 
-from ..loader import ModelLoadError, load_model, load_model_file, parse_model_args
-from ..model.errors import ModelError
+from ..loader import load_model, load_model_file, parse_model_args, user_code_error
 
 
 def add_model_arguments(p: argparse.ArgumentParser) -> None:
@@ -42,10 +43,8 @@ def model_defaults(model) -> dict:
     """The model file's ``simulation_defaults(args)`` (t_end, static_start, jacobian,
     parameters, runtime: RuntimeOptions fields such as velocity_iterations), or {} without
     that hook."""
-    hooks = getattr(model, "source_module", None)
-    if hooks is None or not hasattr(hooks, "simulation_defaults"):
-        return {}
-    return hooks.simulation_defaults(model.source_args)
+    source = getattr(model, "source", None)
+    return source.defaults() if source is not None else {}
 
 
 def load(args):
@@ -59,10 +58,52 @@ def load_source(args):
 
 @contextmanager
 def reported_errors():
-    """Turn expected failures into a message on stderr and exit code 2."""
+    """Turn a KeyError (an unknown name: a parameter, a body, an element) into a
+    :class:`UserError`, or, raised in the user's model file, into the loader's error naming
+    the file and line. :func:`modeler.cli.main` prints every failure (exit code 2 for these)."""
     try:
         yield
-    except (UserError, ModelLoadError, ModelError, KeyError) as exc:
-        msg = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
-        print(f"modeler: error: {msg}", file=sys.stderr)
-        raise SystemExit(2) from None
+    except KeyError as exc:
+        user = user_code_error(exc)
+        if user is not None:
+            raise user from exc
+        raise UserError(exc.args[0] if exc.args else repr(exc)) from exc
+
+
+def _nearest_existing(path: Path) -> Path:
+    for folder in (path, *path.parents):
+        if folder.exists():
+            return folder
+    return Path.cwd()
+
+
+def output_dir(path: Path, option: str) -> Path:
+    """The folder ``path`` (given as ``option``), created if missing and checked writable
+    before any work, so a long run never ends unable to write; a :class:`UserError` naming
+    the option and the path otherwise."""
+    path = Path(path)
+    base = _nearest_existing(path)
+    if not base.is_dir():
+        where = "is a file" if base == path else f"is under the file {base}"
+        raise UserError(f"{option} {path}: {where}, expected a folder; choose another path")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=path):   # the probe the real writes would fail
+            pass
+    except OSError as exc:
+        raise UserError(f"{option} {path}: cannot write there ({exc.strerror or exc}); "
+                        "choose a writable folder") from None
+    return path
+
+
+def output_file(path: Path, option: str) -> Path:
+    """The file ``path`` (given as ``option``) checked before any work: not a folder, its
+    folder created and writable, an existing file writable; else a :class:`UserError`."""
+    path = Path(path)
+    if path.is_dir():
+        raise UserError(f"{option} {path}: is a folder, expected a file name; add a file "
+                        "name or choose another path")
+    output_dir(path.parent, option)
+    if path.exists() and not os.access(path, os.W_OK):
+        raise UserError(f"{option} {path}: the file is not writable; choose another path")
+    return path
