@@ -13,6 +13,7 @@ import inspect
 import os
 import sys
 import sysconfig
+import traceback
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import ModuleType
@@ -22,7 +23,60 @@ from .model import Model
 
 
 class ModelLoadError(ValueError):
-    pass
+    """A model file cannot be found, imported or run. ``path``, ``line`` and ``function``
+    name where in the user's file it failed (None when not known)."""
+
+    def __init__(self, message: str, path: Path | None = None, line: int | None = None,
+                 function: str | None = None):
+        super().__init__(message)
+        self.path, self.line, self.function = path, line, function
+
+
+#: Resolved paths of the model files loaded in this process and of their own modules: a
+#: traceback frame in one of them is the user's code (:func:`user_code_error`).
+_USER_FILES: set[str] = set()
+
+
+def _shown(path: str | Path) -> str:
+    """``path`` relative to the current directory when it is under it, else as it is."""
+    try:
+        return str(Path(path).resolve().relative_to(Path.cwd().resolve()))
+    except ValueError:
+        return str(path)
+
+
+def _describe(exc: BaseException) -> str:
+    """The exception as a user reads it: modeler's own errors by their message, others
+    (the user's code, Python's) with their type."""
+    if isinstance(exc, SyntaxError):
+        return f"SyntaxError: {exc.msg}"
+    if type(exc).__module__.startswith("modeler"):
+        return str(exc)
+    text = str(exc)
+    return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
+
+
+def user_code_error(exc: BaseException, fallback: Path | None = None,
+                    function: str | None = None) -> ModelLoadError | None:
+    """``exc`` as a :class:`ModelLoadError` naming the file, line and function of the last
+    traceback frame in a loaded model file (or its own modules); at ``fallback`` (with
+    ``function``) when no frame is; None when neither."""
+    if isinstance(exc, ModelLoadError):
+        return exc
+    frames = [f for f in traceback.extract_tb(exc.__traceback__)
+              if os.path.realpath(f.filename) in _USER_FILES]
+    if isinstance(exc, SyntaxError) and exc.filename and exc.lineno:
+        path, line, name = Path(exc.filename), exc.lineno, None
+    elif frames:
+        path, line, name = Path(frames[-1].filename), frames[-1].lineno, frames[-1].name
+    elif fallback is not None:
+        path, line, name = fallback, None, function
+    else:
+        return None
+    where = _shown(path) + (f" line {line}" if line else "")
+    if name:
+        where += f" in {name}" + ("" if name.startswith("<") else "()")
+    return ModelLoadError(f"{where}: {_describe(exc)}", path, line, name)
 
 
 def model_dirs() -> list[Path]:
@@ -178,7 +232,17 @@ class ModelFile:
         """The file's ``simulation_defaults(args)`` (t_end, static_start, jacobian,
         parameters, runtime), or {} without that hook."""
         fn = getattr(self.module, "simulation_defaults", None)
-        return dict(fn(self.kwargs)) if callable(fn) else {}
+        if not callable(fn):
+            return {}
+        try:
+            out = fn(self.kwargs)
+        except Exception as exc:
+            raise user_code_error(exc, self.path, "simulation_defaults") from exc
+        if not isinstance(out, dict):
+            raise ModelLoadError(f"{_shown(self.path)}: simulation_defaults() returned "
+                                 f"{type(out).__name__}, expected a dict (t_end, parameters, "
+                                 "runtime, ...)", self.path, None, "simulation_defaults")
+        return dict(out)
 
     def model(self) -> Model:
         """Call the file's ``model(**kwargs)``; the Model keeps this file as ``source``."""
@@ -186,13 +250,15 @@ class ModelFile:
         with _reads() as reads:
             try:
                 model = self.module.model(**self.kwargs)
-            except (ValueError, TypeError) as exc:
-                raise ModelLoadError(f"{self.path.stem}: {exc}") from exc
+            except Exception as exc:   # the user's code: any exception is a bad input
+                raise user_code_error(exc, self.path, "model") from exc
         if not isinstance(model, Model):
-            raise ModelLoadError(f"{self.path}: model() returned {type(model).__name__}, "
-                                 "expected Model")
+            raise ModelLoadError(f"{_shown(self.path)}: model() returned "
+                                 f"{type(model).__name__}, expected a Model", self.path,
+                                 None, "model")
         self.reads = tuple(sorted(set(self.reads)
                                   | set(_own_files(reads, before, self.module))))
+        _USER_FILES.update(str(p) for p in self.reads if p.suffix == ".py")
         # optional hooks of the model file, used by the CLI: simulation_defaults(args) -> dict,
         # summarize(result, args) -> dict, plot(result, args, out_dir) -> list of paths
         model.source_module = self.module
@@ -209,15 +275,18 @@ def load_model_file(ref: str, model_args: dict[str, str] | None = None) -> Model
     spec = importlib.util.spec_from_file_location(f"modeler_model_{path.stem}_{digest}", path)
     module = importlib.util.module_from_spec(spec)
     before = set(sys.modules)
+    _USER_FILES.add(os.path.realpath(path))
     with _reads() as reads:
         try:
             spec.loader.exec_module(module)
         except Exception as exc:
-            raise ModelLoadError(f"{path}: could not import the model file: "
-                                 f"{type(exc).__name__}: {exc}") from exc
+            err = user_code_error(exc, path, None)
+            raise ModelLoadError(f"could not import the model file: {err}", err.path,
+                                 err.line, err.function) from exc
     fn = getattr(module, "model", None)
     if not callable(fn):
-        raise ModelLoadError(f"{path}: expected a function model(...) returning a Model")
+        raise ModelLoadError(f"{_shown(path)}: expected a function model(...) returning a "
+                             "Model", path)
     sig = inspect.signature(fn)
     kwargs = {}
     for key, raw in (model_args or {}).items():
@@ -230,6 +299,7 @@ def load_model_file(ref: str, model_args: dict[str, str] | None = None) -> Model
         except ValueError as exc:
             raise ModelLoadError(f"--model-arg {key}={raw}: {exc}") from None
     reads = tuple(sorted({path, *_own_files(reads, before, module)}))
+    _USER_FILES.update(str(p) for p in reads if p.suffix == ".py")
     return ModelFile(path, module, kwargs, reads)
 
 
