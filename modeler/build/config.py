@@ -20,6 +20,31 @@ from modeler.codegen.options import CodegenOptions
 BASE_FLAGS: tuple[str, ...] = ("-std=c99", "-fPIC")
 
 
+class ConfigError(ValueError):
+    """An environment variable has a value modeler cannot use; the message names the
+    variable, its value and what is expected."""
+
+
+def _flags(env, name: str) -> tuple[str, ...]:
+    try:
+        return tuple(shlex.split(env[name]))
+    except ValueError as exc:     # shlex: "No closing quotation", "No escaped character"
+        raise ConfigError(f"{name}={env[name]!r}: {str(exc).lower()}; expected compiler "
+                          "flags split like shell words (quote or escape as in a shell), "
+                          "for example -O2 -march=native") from None
+
+
+def _jobs(value: str) -> int:
+    try:
+        jobs = int(value)
+    except ValueError:
+        jobs = 0
+    if jobs < 1:
+        raise ConfigError(f"MODELER_JOBS={value!r}: expected a whole number of compiler "
+                          "processes >= 1, for example 4; unset it for one per CPU")
+    return jobs
+
+
 @dataclass(frozen=True)
 class BuildConfig:
     """cc: the C compiler (None: ``cc``, else ``gcc``).
@@ -58,22 +83,30 @@ class BuildConfig:
         if env.get("CC"):
             chosen["cc"] = env["CC"]
         if env.get("MODELER_CFLAGS") is not None:
-            flags = tuple(shlex.split(env["MODELER_CFLAGS"]))
+            flags = _flags(env, "MODELER_CFLAGS")
             chosen.update(kernel_flags=flags, large_flags=flags, cold_flags=flags)
         if env.get("MODELER_RUNTIME_CFLAGS") is not None:
-            chosen["runtime_flags"] = tuple(shlex.split(env["MODELER_RUNTIME_CFLAGS"]))
+            chosen["runtime_flags"] = _flags(env, "MODELER_RUNTIME_CFLAGS")
         if env.get("MODELER_JOBS"):
-            try:
-                chosen["jobs"] = max(1, int(env["MODELER_JOBS"]))
-            except ValueError:
-                raise ValueError(f"MODELER_JOBS: expected a whole number, got "
-                                 f"{env['MODELER_JOBS']!r}") from None
+            chosen["jobs"] = _jobs(env["MODELER_JOBS"])
         return replace(cls(**chosen), **overrides)
 
     def compiler(self) -> str:
+        """The C compiler to run: ``CC``, else ``cc``, else ``gcc``; a
+        :class:`ConfigError` when it is not on PATH (checked here, before any work: the
+        NumPy backend never asks)."""
         if self.cc:
+            if shutil.which(self.cc) is None:
+                raise ConfigError(f"CC={self.cc!r}: no such program on PATH; expected a C99 "
+                                  "compiler (a name on PATH or a path, such as gcc or clang "
+                                  "and no arguments); fix CC, or unset it, or use "
+                                  "--backend numpy")
             return self.cc
-        return "cc" if shutil.which("cc") else "gcc"
+        for name in ("cc", "gcc"):
+            if shutil.which(name):
+                return name
+        raise ConfigError("no C compiler: neither cc nor gcc is on PATH; install one, set CC "
+                          "to a C99 compiler, or use --backend numpy")
 
     def flags(self, size: int = 0, cold: bool = False, own: bool = False) -> tuple[str, ...]:
         """Flags of a generated source of ``size`` bytes (``cold``: a cold kernel's file;
