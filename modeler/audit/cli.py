@@ -42,16 +42,23 @@ def add_parser(sub) -> None:
 
 
 def run(args) -> int:
-    from ..cli.common import UserError, load, parse_sets, reported_errors
+    from ..cli.common import (UserError, load, output_dir, output_file, parse_sets,
+                              reported_errors)
     from ..runtime import SimulationError
     from .checker import AuditOptions, audit
     from .report import write_report
 
     with reported_errors():
+        if args.out is not None:       # checked before the audit, which takes a while
+            output_dir(args.out, "--out")
+        if args.json is not None:
+            output_file(args.json, "--json")
         model = load(args)
         overrides = parse_sets(args.set)
-        if not (args.t_end > 0 and args.h > 0):
-            raise UserError("--t-end and --h: expected positive times [s]")
+        if not (0 < args.t_end < float("inf") and 0 < args.h <= args.t_end):
+            raise UserError(f"--t-end {args.t_end:g} and --h {args.h:g}: expected finite "
+                            "positive times [s] with h <= t_end")
+        out = output_dir(args.out or Path("results") / model.name / "audit", "--out")
         options = AuditOptions(t_end=args.t_end, h=args.h,
                                n_trajectory=max(0, args.trajectory_states),
                                n_random=max(0, args.random_states), seed=args.seed,
@@ -61,7 +68,6 @@ def run(args) -> int:
             result = audit(model, options, params=overrides, model_args=model_args)
         except SimulationError as exc:
             raise UserError(f"no consistent initial state to audit at: {exc}") from None
-    out = args.out or Path("results") / model.name / "audit"
     written = write_report(result, out, args.json)
     print(result.summary())
     worst = {}

@@ -5,7 +5,7 @@ import re
 import sys
 from pathlib import Path
 
-from .common import add_model_arguments, load, model_defaults, reported_errors
+from .common import add_model_arguments, load, model_defaults, output_dir, reported_errors
 
 BACKEND_CHOICES = ("numpy", "c")
 
@@ -78,15 +78,22 @@ def run(args) -> int:
     from .. import codegen
     from ..symbolic import derive
 
+    backends = BACKEND_CHOICES if args.backend == "all" else (args.backend,)
     with reported_errors():
+        if args.out is not None and not args.check:   # before the derivation, which is long
+            output_dir(args.out, "--out")
         model = load(args)
         jacobian = args.jacobian or model_defaults(model).get("jacobian", "full")
+        outs = {b: args.out if args.out is not None and len(backends) == 1 else (
+                    (args.out / b) if args.out is not None else default_dir(model.name, b))
+                for b in backends}
+        if not args.check:
+            for backend, out in outs.items():
+                output_dir(out, "--out" if args.out is not None else "the output folder")
         kernel_set = derive(model, jacobian).kernel_set
-    backends = BACKEND_CHOICES if args.backend == "all" else (args.backend,)
     status = 0
     for backend in backends:
-        out = args.out if args.out is not None and len(backends) == 1 else (
-            (args.out / backend) if args.out is not None else default_dir(model.name, backend))
+        out = outs[backend]
         if args.check:
             diff = codegen.check(kernel_set, backend, out)
             if diff:
