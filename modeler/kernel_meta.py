@@ -45,22 +45,37 @@ class BodyMeta:
 
 @dataclass(frozen=True)
 class ParameterMeta:
-    """One parameter, in kernel order: its ``default`` value in ``unit``; ``positive``: it
-    must be > 0; ``lower``: its lower bound (None: none)."""
+    """One parameter, in kernel order: its ``default`` value in ``unit``; ``rule``: what
+    every value must satisfy, "finite", "nonnegative" (>= 0) or "positive" (> 0);
+    ``lower``: its lower bound (None: none); ``element``: the element(s) whose fields it
+    fills ("" for none); ``group`` / ``group_rule``: the joint rule it is a member of (""
+    for none), checked over all members after every value is set: "spd" for a body's
+    inertia "<body>.inertia", whose members are Ixx, Iyy, Izz, Ixy, Iyz, Ixz in kernel
+    order (symmetric positive definite, principal moments with I1 + I2 >= I3)."""
 
     name: str
     default: float
     unit: str = ""
-    positive: bool = False
+    rule: str = "finite"
     lower: Optional[float] = None
+    element: str = ""
+    group: str = ""
+    group_rule: str = ""
+
+    @property
+    def positive(self) -> bool:
+        """Whether the value must be > 0."""
+        return self.rule == "positive"
 
     def to_dict(self) -> dict[str, Any]:
         return {"name": self.name, "default": self.default, "unit": self.unit,
-                "positive": self.positive, "lower": self.lower}
+                "rule": self.rule, "lower": self.lower, "element": self.element,
+                "group": self.group, "group_rule": self.group_rule}
 
     @classmethod
     def from_dict(cls, d: dict) -> "ParameterMeta":
-        return cls(d["name"], d["default"], d["unit"], d["positive"], d["lower"])
+        return cls(d["name"], d["default"], d["unit"], d["rule"], d["lower"], d["element"],
+                   d["group"], d["group_rule"])
 
 
 @dataclass(frozen=True)
@@ -184,9 +199,24 @@ class KernelMeta:
             ("len(u_names) != signals + controller outputs and states",
              len(self.u_names) == self.n_signals + n_ctrl),
             ("len(u0_controllers) != controller outputs and states",
-             len(self.u0_controllers) == n_ctrl)) if not ok]
+             len(self.u0_controllers) == n_ctrl),
+            ("a parameter has an unknown rule", all(p.rule in PARAMETER_RULES
+                                                     for p in self.parameters)),
+            ("an spd parameter group has not 6 members",
+             all(len(m) == 6 for rule, m in self.parameter_groups.values() if rule == "spd")))
+            if not ok]
         if problems:
             raise ValueError(f"kernel meta of {self.model!r}: " + "; ".join(problems))
+
+    @property
+    def parameter_groups(self) -> dict[str, tuple[str, tuple[int, ...]]]:
+        """group name -> (its joint rule, the kernel indices of its members in order)."""
+        out: dict[str, tuple[str, tuple[int, ...]]] = {}
+        for k, p in enumerate(self.parameters):
+            if p.group:
+                rule, members = out.get(p.group, (p.group_rule, ()))
+                out[p.group] = (rule, members + (k,))
+        return out
 
     # ------------------------------------------------------------ counts
     @property
@@ -276,6 +306,9 @@ class KernelMeta:
             raise ValueError(f"kernel meta of {meta.model!r}: " + "; ".join(wrong))
         return meta
 
+
+#: the scalar rules of :attr:`ParameterMeta.rule`, weakest first
+PARAMETER_RULES: tuple[str, ...] = ("finite", "nonnegative", "positive")
 
 #: the counts :meth:`KernelMeta.to_dict` carries (properties of :class:`KernelMeta`)
 COUNTS: tuple[str, ...] = ("n_x", "n_z", "n_g", "n_u", "n_p", "n_y", "n_elastic", "n_signals")

@@ -12,6 +12,8 @@ from .errors import ModelError, Problem
 from .geometry import as_vector, frame_with_z, is_rotation, matmul, norm
 from .parameters import Controller, Input, Output, Parameter, Value
 from .resolved import ResolvedModel
+from .rules import (FINITE, INERTIA_KEYS, NONNEGATIVE, POSITIVE, RULES, SPD, TIRE_RULES,
+                    ParameterRule, stricter)
 
 STEP_PARAMETER = "runtime.h"   # set by the runtime to the step size [s]
 
@@ -38,6 +40,10 @@ class Model:
         self._duplicates: list[Problem] = []
         self._shadowed: list = []      # objects whose name was taken already
         self._early: list[Problem] = []
+        # parameter name -> the (element, field, rule) of each field it fills
+        self._uses: dict[str, list[tuple[str, str, str]]] = {}
+        # joint rules: (group name, rule, element, member parameter names in rule order)
+        self._groups: list[tuple[str, str, str, tuple[str, ...]]] = []
         g = as_vector(gravity)
         if g is None:
             self._early.append(Problem("model", "gravity", f"expected a 3-vector, got {gravity!r}"))
@@ -47,27 +53,68 @@ class Model:
 
     # ------------------------------------------------------------ parameters & signals
     def parameter(self, name: str, default: float, unit: str = "", lower: float | None = None,
-                  positive: bool = False, description: str = "") -> Parameter:
-        """Declare a named parameter (a symbolic input of every kernel)."""
-        prm = Parameter(name, float(default), unit, lower, positive, description)
+                  positive: bool = False, description: str = "", rule: str = FINITE,
+                  signed: bool = False) -> Parameter:
+        """Declare a named parameter (a symbolic input of every kernel). ``rule``: its own
+        rule (``"finite"``, ``"nonnegative"``, ``"positive"``; ``positive=True`` is the
+        last); ``signed``: it may fill a field that asks for a non-negative value with a
+        negative one (:mod:`modeler.model.rules`)."""
+        number = self._number(name, "default", default)
+        if rule not in RULES:
+            self._early.append(Problem(name, "rule", f"expected one of {', '.join(RULES)}, "
+                                       f"got {rule!r}"))
+            rule = FINITE
+        if signed and (positive or rule != FINITE):
+            self._early.append(Problem(name, "signed", f"a signed parameter has rule "
+                                       f"{FINITE}, got rule {POSITIVE if positive else rule}"))
+        prm = Parameter(name, number, unit, lower, positive, description, rule, bool(signed))
         self._register(self.parameters, name, prm, "parameter")
         return prm
 
+    def _number(self, owner: str, field: str, value) -> float:
+        """``value`` as a float; NaN (and a problem recorded) if it is not a number."""
+        try:
+            return float(value)
+        except (TypeError, ValueError):
+            self._early.append(Problem(owner, field, f"expected a number, got {value!r}"))
+            return float("nan")
+
     def _param(self, owner: str, field: str, value: Value, unit: str = "",
-               positive: bool = False) -> Parameter:
+               rule: str = FINITE) -> Parameter:
+        """The parameter filling ``owner.field``: ``value`` if it is a Parameter, else an
+        automatic one named ``owner.field``; ``rule`` is the field's (recorded as a use)."""
         if isinstance(value, Parameter):
             if value.name not in self.parameters:
                 self._register(self.parameters, value.name, value, "parameter")
+            self._uses.setdefault(value.name, []).append((owner, field, rule))
             return value
-        try:
-            number = float(value)
-        except (TypeError, ValueError):
-            self._early.append(Problem(owner, field, f"expected a number, got {value!r}"))
-            number = float("nan")
+        number = self._number(owner, field, value)
+        prm = Parameter(f"{owner}.{field}", number, unit, rule=rule)
+        existing = self.parameters.setdefault(prm.name, prm)
+        if existing is not prm and prm.name not in self._uses:
+            # a declared parameter took the automatic name; the field would silently use it
+            self._early.append(Problem(owner, field, f"parameter name {prm.name!r} is taken by "
+                                       "a declared parameter; rename that parameter"))
         # automatic parameters of a duplicate element are not reported again
-        prm = Parameter(f"{owner}.{field}", number, unit, positive=positive)
-        self.parameters.setdefault(prm.name, prm)
+        self._uses.setdefault(prm.name, []).append((owner, field, rule))
         return prm
+
+    def parameter_rules(self) -> dict[str, ParameterRule]:
+        """The rule of every parameter (by name, in declaration order): the strictest of its
+        own and of the fields it fills (a ``signed`` parameter drops their ``nonnegative``),
+        the elements it serves and the group rule it is in."""
+        groups = {name: (group, rule) for group, rule, _, members in self._groups
+                  for name in members}
+        out = {}
+        for name, prm in self.parameters.items():
+            rule = prm.rule if prm.rule in RULES else FINITE
+            for _, _, field_rule in self._uses.get(name, ()):
+                if not (prm.signed and field_rule == NONNEGATIVE):
+                    rule = stricter(rule, field_rule)
+            owners = dict.fromkeys(owner for owner, _, _ in self._uses.get(name, ()))
+            group, group_rule = groups.get(name, ("", ""))
+            out[name] = ParameterRule(rule, ", ".join(owners), group, group_rule)
+        return out
 
     def input(self, name: str, signal: Callable[[Any, Any], Any], unit: str = "",
               description: str = "") -> Input:
@@ -83,8 +130,9 @@ class Model:
         if STEP_PARAMETER not in self.parameters:
             self.parameter(STEP_PARAMETER, 1e-3, "s", positive=True,
                            description="step size seen by controllers; the runtime sets it")
-        ctrl = Controller(name, {k: float(v) for k, v in states.items()},
-                          {k: float(v) for k, v in outputs.items()}, law, description)
+        ctrl = Controller(name, {k: self._finite(name, k, v) for k, v in states.items()},
+                          {k: self._finite(name, k, v) for k, v in outputs.items()}, law,
+                          description)
         self._register(self.controllers, name, ctrl, "controller")
         for key in list(ctrl.outputs) + list(ctrl.states):
             if key in self.inputs or any(key in c.outputs or key in c.states
@@ -93,6 +141,16 @@ class Model:
         if not callable(law):
             self._early.append(Problem(name, "law", "expected a callable law(s, c, p, h)"))
         return ctrl
+
+    def _finite(self, owner: str, field: str, value) -> float:
+        """``value`` as a float, a problem recorded unless it is a finite number."""
+        try:
+            number = float(value)
+        except (TypeError, ValueError):
+            number = float("nan")
+        if not np.isfinite(number):
+            self._early.append(Problem(owner, field, f"expected a finite number, got {value!r}"))
+        return number
 
     def input_names(self) -> list[str]:
         """The kernel input vector u: signals, then controller outputs, then states."""
@@ -139,10 +197,14 @@ class Model:
         body = RigidBody(name, vectors["position"], rot, mass=0.0, inertia=tensor,
                          velocity=vectors["velocity"],
                          angular_velocity=vectors["angular_velocity"])
-        body.mass = self._param(name, "mass", mass, "kg", positive=True)
+        body.mass = self._param(name, "mass", mass, "kg", rule=POSITIVE)
         body.inertia_params = {
-            key: self._param(name, key, tensor[i, j], "kg m^2")
+            key: self._param(name, key, tensor[i, j], "kg m^2",
+                             rule=POSITIVE if i == j else FINITE)
             for key, (i, j) in _INERTIA_KEYS.items()}
+        if name not in self.bodies:  # a duplicate body has no parameters of its own
+            self._groups.append((f"{name}.inertia", SPD, name,
+                                 tuple(body.inertia_params[k].name for k in INERTIA_KEYS)))
         self._register(self.bodies, name, body, "body")
         return body
 
@@ -221,7 +283,7 @@ class Model:
         if length is None:
             length = _design_distance(P, Q)
         elem = el.ConnectionRod(name, (P, Q), driven_length=driven_length)
-        elem.params["length"] = self._param(name, "length", length, "m")
+        elem.params["length"] = self._param(name, "length", length, "m", rule=POSITIVE)
         return self._add(elem)
 
     def point_on_axis(self, name: str, point, axis_origin, axis) -> el.PointOnAxis:
@@ -262,9 +324,11 @@ class Model:
         if free_length is None:
             free_length = _design_distance(P, Q)
         elem = el.SpringDamper(name, (P, Q), explicit=explicit)
-        for fname, value, unit in (("stiffness", stiffness, "N/m"), ("damping", damping, "N s/m"),
-                                   ("free_length", free_length, "m"), ("preload", preload, "N")):
-            elem.params[fname] = self._param(name, fname, value, unit)
+        for fname, value, unit, rule in (
+                ("stiffness", stiffness, "N/m", NONNEGATIVE),
+                ("damping", damping, "N s/m", NONNEGATIVE),
+                ("free_length", free_length, "m", NONNEGATIVE), ("preload", preload, "N", FINITE)):
+            elem.params[fname] = self._param(name, fname, value, unit, rule)
         return self._add(elem)
 
     def force_law(self, name: str, between, law: Callable[..., Any],
@@ -287,6 +351,7 @@ class Model:
         elem = el.Bushing(name, (P, Q), rotational=rotational_stiffness is not None,
                           explicit=explicit,
                           axes_W=np.eye(3) if axes is None else np.asarray(axes, dtype=float))
+        # every group is a stiffness or a damping: non-negative
         groups = [("k", stiffness, "N/m"), ("c", damping, "N s/m")]
         if elem.rotational:
             groups += [("kr", rotational_stiffness, "N m/rad"),
@@ -298,7 +363,8 @@ class Model:
                 self._early.append(Problem(name, prefix, f"expected 3 values, got {values!r}"))
                 vec = [float("nan")] * 3
             for axis, v in zip("xyz", vec):
-                elem.params[prefix + axis] = self._param(name, prefix + axis, v, unit)
+                elem.params[prefix + axis] = self._param(name, prefix + axis, v, unit,
+                                                         NONNEGATIVE)
         return self._add(elem)
 
     def anti_roll_bar(self, name: str, left, right, stiffness: Value,
@@ -319,7 +385,7 @@ class Model:
             pairs += [P, Q]
         elem = el.AntiRollBar(name, tuple(pairs), explicit=explicit,
                               axis_W=np.asarray(axis, dtype=float))
-        elem.params["stiffness"] = self._param(name, "stiffness", stiffness, "N/m")
+        elem.params["stiffness"] = self._param(name, "stiffness", stiffness, "N/m", NONNEGATIVE)
         return self._add(elem)
 
     def applied_force(self, name: str, P, force, frame: str = "world") -> el.AppliedForce:
@@ -342,10 +408,11 @@ class Model:
         marker, phi [rad] its rotation relative to the second (0 at the design pose);
         ``explicit`` as for :meth:`spring_damper`."""
         elem = el.JointSpringDamper(name, (), joint=joint, explicit=explicit)
-        for fname, value, unit in (("stiffness", stiffness, "N m/rad"),
-                                   ("damping", damping, "N m s/rad"), ("angle0", angle0, "rad"),
-                                   ("preload", preload, "N m")):
-            elem.params[fname] = self._param(name, fname, value, unit)
+        for fname, value, unit, rule in (
+                ("stiffness", stiffness, "N m/rad", NONNEGATIVE),
+                ("damping", damping, "N m s/rad", NONNEGATIVE), ("angle0", angle0, "rad", FINITE),
+                ("preload", preload, "N m", FINITE)):
+            elem.params[fname] = self._param(name, fname, value, unit, rule)
         return self._add(elem)
 
     def tire(self, name: str, wheel_centre, parameters: dict[str, Value] | None = None,
@@ -366,7 +433,8 @@ class Model:
                 continue
             values[key] = value
         for key, value in values.items():
-            elem.params[key] = self._param(name, key, value, PARAMETER_UNITS.get(key, ""))
+            elem.params[key] = self._param(name, key, value, PARAMETER_UNITS.get(key, ""),
+                                           TIRE_RULES.get(key, FINITE))
         elem.params["road_height"] = self._param(name, "road_height", road_height, "m")
         return self._add(elem)
 

@@ -9,16 +9,22 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, Callable, Union
 
+from .rules import FINITE, POSITIVE, RULES, group_problem, rule_problem, stricter
+
 
 @dataclass(frozen=True)
 class Parameter:
     """A named scalar parameter.
 
-    name:    unique name in the model, used with ``--set NAME=VALUE``.
-    default: value used when none is given.
-    unit:    SI unit, for documentation and reports.
-    lower:   smallest admissible value (inclusive) or None; checked when values are set.
-    positive: if True the value must be > 0.
+    name:     unique name in the model, used with ``--set NAME=VALUE``.
+    default:  value used when none is given.
+    unit:     SI unit, for documentation and reports.
+    lower:    smallest admissible value (inclusive) or None; checked when values are set.
+    positive: if True the value must be > 0 (the same as ``rule="positive"``).
+    rule:     its own rule, ``"finite"``, ``"nonnegative"`` or ``"positive"``
+              (:mod:`modeler.model.rules`); the fields it fills may add a stricter one.
+    signed:   it may be negative where a field asks for a non-negative value (a negative
+              stiffness on purpose); never where a field asks for a positive one.
     """
 
     name: str
@@ -27,35 +33,42 @@ class Parameter:
     lower: float | None = None
     positive: bool = False
     description: str = ""
+    rule: str = FINITE
+    signed: bool = False
+
+    def __post_init__(self) -> None:
+        # the two spellings of "must be > 0" agree, so either can be read
+        if self.positive and self.rule in RULES:
+            object.__setattr__(self, "rule", stricter(self.rule, POSITIVE))
+        object.__setattr__(self, "positive", self.rule == POSITIVE)
 
     def check(self, value: float) -> str | None:
-        """Return a message if ``value`` is not admissible, else None."""
-        return check_value(value, self.unit, self.positive, self.lower)
+        """Return a message if ``value`` breaks this parameter's own rule, else None."""
+        return check_value(value, self.rule, self.unit, self.lower)
 
 
-def check_value(value: float, unit: str = "", positive: bool = False,
+def check_value(value: float, rule: str = FINITE, unit: str = "",
                 lower: float | None = None) -> str | None:
-    """A message if ``value`` is not admissible for a parameter with these bounds, else None."""
-    if value != value or value in (float("inf"), float("-inf")):
-        return f"expected a finite number, got {value!r}"
-    if positive and not value > 0:
-        return f"expected a positive value [{unit}], got {value!r}"
-    if lower is not None and value < lower:
-        return f"expected a value >= {lower} [{unit}], got {value!r}"
-    return None
+    """A message if ``value`` breaks ``rule`` (:data:`~modeler.model.rules.RULES`) or the
+    bound ``lower``, else None."""
+    return rule_problem(value, rule, unit, lower)
 
 
 def parameter_vector(meta, overrides: dict[str, float] | None = None):
     """Parameter values in kernel order (a NumPy array): the defaults of ``meta`` (a kernel
     set's :class:`~modeler.kernel_meta.KernelMeta`) with ``overrides`` by name applied and
-    checked against each parameter's bounds. Unknown names raise KeyError (with the closest
-    known names), values out of bounds ValueError; both name the parameter."""
+    checked against each parameter's rule, then every group rule (an inertia tensor's
+    ``spd``) over the values as set. Unknown names raise KeyError (with the closest known
+    names), values the rules refuse ValueError naming the parameter, the value, the rule
+    and the element."""
     return parameter_values(meta.model, meta.parameters, overrides)
 
 
 def parameter_values(model: str, parameters, overrides: dict[str, float] | None = None):
     """:func:`parameter_vector` of model ``model`` with ``parameters`` (in kernel order, each
-    with ``name``, ``default``, ``unit``, ``positive`` and ``lower``)."""
+    with ``name``, ``default``, ``unit`` and ``lower``, and optionally ``rule``,
+    ``element``, ``group`` and ``group_rule`` as :class:`~modeler.kernel_meta.ParameterMeta`
+    has them)."""
     import difflib
 
     import numpy as np
@@ -70,15 +83,53 @@ def parameter_values(model: str, parameters, overrides: dict[str, float] | None 
             hints.append(name + (f" (did you mean {', '.join(close)}?)" if close else ""))
         raise KeyError(f"unknown parameter(s) {'; '.join(hints)} of model {model!r}; "
                        "modeler info MODEL lists them")
-    problems = []
-    for name, value in overrides.items():
+    values = {name: float(spec.default) for name, spec in specs.items()}
+    problems, refused = [], set()
+    for name, raw in overrides.items():
         spec = specs[name]
-        msg = check_value(float(value), spec.unit, spec.positive, spec.lower)
+        try:
+            value = float(raw)
+        except (TypeError, ValueError):
+            problems.append(f"{name} = {raw!r}{_where(spec)}: expected a number")
+            refused.add(name)
+            continue
+        msg = rule_problem(value, getattr(spec, "rule", FINITE), spec.unit, spec.lower,
+                           show_value=False)
         if msg:
-            problems.append(f"{name}={value}: {msg}")
+            problems.append(f"{name} = {value!r}{_where(spec)}: {msg}")
+            refused.add(name)
+        values[name] = value
+    problems += _group_problems(specs, values, overrides, refused)
     if problems:
-        raise ValueError(f"parameter(s) of model {model!r}: " + "; ".join(problems))
-    return np.array([float(overrides.get(n, spec.default)) for n, spec in specs.items()])
+        names = ", ".join(overrides) if overrides else "defaults"
+        raise ValueError(f"parameter(s) {names} refused for model {model!r}: "
+                         + "; ".join(problems) + "; give values the rules allow")
+    return np.array([values[n] for n in specs])
+
+
+def _where(spec) -> str:
+    element = getattr(spec, "element", "")
+    return f" (element {element})" if element else ""
+
+
+def _group_problems(specs, values, overrides, refused) -> list[str]:
+    """The joint rules broken by ``values``; a group with a member already refused on its
+    own is not checked again."""
+    groups: dict[str, list] = {}
+    for name, spec in specs.items():
+        if getattr(spec, "group", ""):
+            groups.setdefault(spec.group, []).append(spec)
+    out = []
+    for group, members in groups.items():
+        names = [m.name for m in members]
+        if refused.intersection(names):
+            continue
+        msg = group_problem(members[0].group_rule, [values[n] for n in names])
+        if msg:
+            changed = [f"{n} = {values[n]!r}" for n in names if n in overrides]
+            out.append(f"{group}{_where(members[0])}, the tensor of {', '.join(names)}"
+                       + (f" with {', '.join(changed)}" if changed else "") + f": {msg}")
+    return out
 
 
 Value = Union[float, int, Parameter]

@@ -19,6 +19,7 @@ import numpy as np
 from .bodies import Body, Ground, Marker, RigidBody
 from .elements import Element
 from .parameters import Controller, Input, Output, Parameter
+from .rules import ParameterRule
 
 
 @dataclass(frozen=True, eq=False)
@@ -76,6 +77,10 @@ class ResolvedModel:
 
     def input_names(self) -> list[str]:
         return self.model.input_names()
+
+    def parameter_rules(self) -> Mapping[str, ParameterRule]:
+        """The rule of every parameter (:meth:`Model.parameter_rules`)."""
+        return MappingProxyType(self.model.parameter_rules())
 
     def resolve(self, ref) -> Marker:
         return self.model.resolve(ref)

@@ -10,6 +10,7 @@ import numpy as np
 from . import elements as el
 from .errors import Problem
 from .geometry import dot, is_rotation, matmul, norm
+from .rules import NONNEGATIVE, inertia_problem, rule_problem
 
 _NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 _MIN_LENGTH = 1e-9  # [m] below this a rod or axis counts as zero-length
@@ -29,17 +30,11 @@ def check(model) -> tuple[list[Problem], list[el.Element]]:
     shadowed_bodies = [b for b in model._shadowed if hasattr(b, "markers")]
     for body in list(model.bodies.values()) + shadowed_bodies:
         problems += _body_problems(body)
-    reported = {(pr.element, pr.field) for pr in problems}
-    for prm in model.parameters.values():
-        msg = prm.check(prm.default)
-        owner, _, fname = prm.name.rpartition(".")
-        where = (owner, fname) if owner else (prm.name, "default")
-        if msg and where not in reported:  # a value already rejected is not reported twice
-            problems.append(Problem(*where, msg))
     copies = {}
     for elem in model.elements:
         found, copies[id(elem)] = _element_problems(model, elem)
         problems += found
+    problems += _parameter_problems(model, {(pr.element, pr.field) for pr in problems})
     if not model.rigid_bodies:
         problems.append(Problem("model", "bodies", "expected at least one body"))
     if problems:
@@ -54,6 +49,41 @@ def check(model) -> tuple[list[Problem], list[el.Element]]:
     for elem in resolved:
         elem.resolved = True
     return problems, resolved
+
+
+def _parameter_problems(model, reported: set) -> list[Problem]:
+    """Every parameter default against its own rule and the rule of each field it fills;
+    a field already reported (say a zero-length rod) is not reported again. Inertia
+    entries are left to the body's tensor check, which covers their joint rule."""
+    grouped = {name for *_, members in model._groups for name in members}
+    out = []
+
+    def add(where, msg):
+        if where not in reported:
+            reported.add(where)
+            out.append(Problem(*where, msg))
+
+    for name, prm in model.parameters.items():
+        if name in grouped:
+            continue
+        owner, _, fname = name.rpartition(".")
+        msg = prm.check(prm.default)
+        if msg:
+            add((owner, fname) if owner else (name, "default"), msg)
+            continue
+        for elem, field, rule in model._uses.get(name, ()):
+            if prm.signed and rule == NONNEGATIVE:
+                continue
+            msg = rule_problem(prm.default, rule, prm.unit)
+            if not msg:
+                continue
+            if name != f"{elem}.{field}":
+                msg = f"parameter {name!r}: {msg}"
+            if rule == NONNEGATIVE:
+                msg += (f"; a negative value on purpose needs a parameter declared with "
+                        f"signed=True, e.g. m.parameter({name!r}, {prm.default!r}, signed=True)")
+            add((elem, field), msg)
+    return out
 
 
 def _body_problems(body) -> list[Problem]:
@@ -80,14 +110,9 @@ def _body_problems(body) -> list[Problem]:
                            f"{', '.join(str(n.id) for n in body.sid.nodes)}"))
     if getattr(body, "sid", None) is not None:
         return out  # SID data is validated when it is built or loaded
-    J = body.inertia
-    if not np.all(np.isfinite(J)):
-        out.append(Problem(body.name, "inertia", "expected finite values"))
-    elif not np.allclose(J, J.T, rtol=1e-12, atol=1e-12 * max(1.0, np.abs(J).max())):
-        out.append(Problem(body.name, "inertia", f"expected a symmetric tensor, got {J.tolist()}"))
-    elif np.linalg.eigvalsh(J).min() <= 0:
-        out.append(Problem(body.name, "inertia", "expected a positive definite tensor, "
-                           f"eigenvalues {np.linalg.eigvalsh(J).tolist()}"))
+    msg = inertia_problem(body.inertia)
+    if msg:
+        out.append(Problem(body.name, "inertia", msg + " [kg m^2]"))
     return out
 
 

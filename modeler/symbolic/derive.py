@@ -164,6 +164,15 @@ def controller_expressions(model, ctx, sym) -> tuple[ca.SX, ca.SX]:
             ca.vertcat(*state_vec) if state_vec else ca.SX(0, 1))
 
 
+def _parameter_metas(model) -> tuple[ParameterMeta, ...]:
+    """Every parameter with the rule the model gives it (:meth:`Model.parameter_rules`)."""
+    rules = model.parameter_rules()
+    return tuple(ParameterMeta(p.name, p.default, p.unit, rules[p.name].rule, p.lower,
+                               rules[p.name].element, rules[p.name].group,
+                               rules[p.name].group_rule)
+                 for p in model.parameters.values())
+
+
 def model_meta(model, layout: Layout, eq: Equations, jacobian: str) -> KernelMeta:
     """The description of the model embedded in every generated file."""
     x0, z0 = layout.initial_state(model)
@@ -179,8 +188,7 @@ def model_meta(model, layout: Layout, eq: Equations, jacobian: str) -> KernelMet
         quaternions=tuple(layout.quaternion_offsets()), omegas=tuple(layout.omega_offsets()),
         x_names=tuple(layout.x_names()), z_names=tuple(layout.z_names()),
         x0=tuple(float(v) for v in x0), z0=tuple(float(v) for v in z0),
-        parameters=tuple(ParameterMeta(p.name, p.default, p.unit, p.positive, p.lower)
-                         for p in model.parameters.values()),
+        parameters=_parameter_metas(model),
         inputs=tuple(SignalMeta(i.name, i.unit) for i in model.inputs.values()),
         u_names=tuple(model.input_names()),
         controllers=tuple(ControllerMeta(c.name, tuple(c.outputs), tuple(c.states))
