@@ -6,6 +6,7 @@ Row ``r`` of ``nodes.csv`` owns matrix DOFs ``r * dofs_per_node + (0..dofs_per_n
 from __future__ import annotations
 
 import csv
+import os
 from pathlib import Path
 
 import numpy as np
@@ -57,8 +58,33 @@ def write_nodes(nodes: NodeTable, path: str | Path) -> None:
             writer.writerow([int(i), repr(float(x)), repr(float(y)), repr(float(z))])
 
 
-def read_matrix(path: str | Path) -> sparse.csr_matrix:
-    """Read a real Matrix Market matrix as CSR."""
+def _check_header(path: str | Path, shape: tuple[int, int] | None) -> None:
+    """Refuse a Matrix Market header that does not fit the file or ``shape``, before the
+    matrix is read (a header claiming a huge size would otherwise be allocated)."""
+    try:
+        rows, cols, entries, layout, kind, _ = scipy.io.mminfo(str(path))
+        size = os.path.getsize(path)
+    except OSError as exc:
+        raise FEFileError(f"{path}: cannot read matrix file ({exc.strerror or exc})") from None
+    except (ValueError, IndexError, TypeError) as exc:
+        raise FEFileError(f"{path}: not a valid Matrix Market file ({exc})") from None
+    if kind not in ("real", "integer"):
+        raise FEFileError(f"{path}: expected a real matrix, the header says {kind!r}")
+    stored = rows * cols if layout == "array" else entries
+    least = 2 if layout == "array" else 6           # bytes of "0\n" and "1 1 0\n"
+    if stored * least > size:
+        raise FEFileError(f"{path}: the header claims {rows} x {cols} with {stored} values, "
+                          f"more than the file's {size} bytes can hold; the file is truncated "
+                          "or its size line is wrong")
+    if shape is not None and (rows, cols) != tuple(shape):
+        raise FEFileError(f"{path}: expected shape {tuple(shape)} (the node file's nodes "
+                          f"times DOFs per node), the header says ({rows}, {cols}); check "
+                          "that the matrix and the node file belong together")
+
+
+def read_matrix(path: str | Path, shape: tuple[int, int] | None = None) -> sparse.csr_matrix:
+    """Read a real Matrix Market matrix as CSR (``shape``: the one it must have)."""
+    _check_header(path, shape)
     try:
         mat = scipy.io.mmread(str(path))
     except OSError as exc:
@@ -80,7 +106,8 @@ def read_fe_model(mass: str | Path, stiffness: str | Path, nodes: str | Path,
                   dofs_per_node: int = 6) -> FEModel:
     """Read M, K and the node table and check that they fit together."""
     table = read_nodes(nodes, dofs_per_node)
-    M, K = read_matrix(mass), read_matrix(stiffness)
+    n = table.n_dofs
+    M, K = read_matrix(mass, (n, n)), read_matrix(stiffness, (n, n))
     try:
         return FEModel(M=M, K=K, nodes=table)
     except ValueError as exc:

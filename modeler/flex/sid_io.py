@@ -2,6 +2,8 @@
 from __future__ import annotations
 
 import json
+import math
+import os
 import zipfile
 from pathlib import Path
 from typing import Any
@@ -61,27 +63,94 @@ def load_sid(path: str | Path) -> SID:
         raise SIDError(exc.problems, f"{path}: invalid SID file") from None
 
 
-def _read_npz(path: str | Path) -> dict[str, np.ndarray]:
-    def fail(expected: str, got: str, what: str = "cannot read SID file") -> SIDError:
-        return SIDError([("file", expected, got)], f"{path}: {what}")
+#: Largest expansion of a deflated zip member (deflate's limit is about 1032:1): bounds what
+#: a member may claim to hold by the bytes the file really has.
+_MAX_DEFLATE_RATIO = 1100
 
+
+def _fail(path, expected: str, got: str, what: str = "cannot read SID file") -> SIDError:
+    return SIDError([("file", expected, got)], f"{path}: {what}")
+
+
+def _read_npz(path: str | Path) -> dict[str, np.ndarray]:
+    """The arrays of the archive, each read only after its header passed
+    :func:`_check_headers` (so a header claiming a huge shape allocates nothing)."""
     try:
         with open(path, "rb") as fh:
             magic = fh.read(6)
+        size = os.path.getsize(path)
     except OSError as exc:
-        raise fail("a readable file", exc.strerror or str(exc)) from None
+        raise _fail(path, "a readable file", exc.strerror or str(exc)) from None
     if magic.startswith(b"\x93NUMPY"):
-        raise fail("an .npz archive", "a single .npy array", "not an SID file")
+        raise _fail(path, "an .npz archive", "a single .npy array", "not an SID file")
     if magic.startswith(b"\x80"):
-        raise fail("an .npz archive of plain numeric arrays", "pickled data (refused)")
+        raise _fail(path, "an .npz archive of plain numeric arrays", "pickled data (refused)")
     if not magic.startswith(b"PK"):
-        raise fail("an .npz archive", "neither a zip archive nor NumPy data", "not an SID file")
+        raise _fail(path, "an .npz archive", "neither a zip archive nor NumPy data",
+                    "not an SID file")
     try:
-        with np.load(path, allow_pickle=False) as npz:
-            return {key: npz[key] for key in npz.files}
-    except (ValueError, zipfile.BadZipFile, EOFError, OSError) as exc:
-        what = "pickled object arrays (refused)" if "pickle" in str(exc).lower() else str(exc)
-        raise fail("an .npz archive of plain numeric arrays", what) from None
+        with zipfile.ZipFile(path) as zf:
+            headers = _check_headers(path, zf, size)
+            return {key: _read_member(zf, info) for key, (info, _) in headers.items()}
+    except (ValueError, zipfile.BadZipFile, EOFError, OSError, NotImplementedError) as exc:
+        if isinstance(exc, SIDError):
+            raise
+        raise _fail(path, "an .npz archive of plain numeric arrays", str(exc)) from None
+
+
+def _read_member(zf: zipfile.ZipFile, info: zipfile.ZipInfo) -> np.ndarray:
+    with zf.open(info) as fh:
+        return np.lib.format.read_array(fh, allow_pickle=False)
+
+
+def _npy_header(zf: zipfile.ZipFile, info: zipfile.ZipInfo):
+    """(shape, dtype, header bytes) of a member, from its first bytes only."""
+    with zf.open(info) as fh:
+        version = np.lib.format.read_magic(fh)
+        if version == (1, 0):
+            shape, _, dtype = np.lib.format.read_array_header_1_0(fh)
+        else:
+            shape, _, dtype = np.lib.format.read_array_header_2_0(fh)
+        return shape, dtype, fh.tell()
+
+
+def _check_headers(path, zf: zipfile.ZipFile, size: int) -> dict[str, tuple]:
+    """Every member's ``(ZipInfo, (shape, dtype))`` by key, or an :class:`SIDError` naming
+    each field whose header is unreadable, not plain numbers, or claims more data than the
+    file holds."""
+    problems: list[Problem] = []
+    out: dict[str, tuple] = {}
+    for info in zf.infolist():
+        key = info.filename[:-4] if info.filename.endswith(".npy") else info.filename
+        if not info.filename.endswith(".npy"):
+            problems.append((key, "an .npy array member", "another file in the archive"))
+            continue
+        limit = info.compress_size * (1 if info.compress_type == zipfile.ZIP_STORED
+                                      else _MAX_DEFLATE_RATIO)
+        if info.compress_size > size or info.file_size > limit:
+            problems.append((key, f"at most the {size} bytes the file holds",
+                             f"a member claiming {info.file_size} bytes"))
+            continue
+        try:
+            shape, dtype, header = _npy_header(zf, info)
+        except (ValueError, EOFError, zipfile.BadZipFile) as exc:
+            problems.append((key, "a readable .npy header", str(exc)))
+            continue
+        if dtype.hasobject:
+            problems.append((key, "plain numbers or text", "pickled object arrays (refused)"))
+            continue
+        if dtype.kind not in "biufU":
+            problems.append((key, "plain numbers or text", f"dtype {dtype} (refused)"))
+            continue
+        need = math.prod(shape) * dtype.itemsize
+        if need > info.file_size - header:
+            problems.append((key, f"data for its shape within the file ({size} bytes)",
+                             f"shape {shape} of {dtype}, {need} bytes"))
+            continue
+        out[key] = (info, (tuple(shape), dtype))
+    if problems:
+        raise SIDError(problems, f"{path}: invalid SID file")
+    return out
 
 
 def _header(value: np.ndarray | None, problems: list[Problem]) -> dict[str, Any]:
