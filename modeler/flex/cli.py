@@ -1,14 +1,18 @@
 """``sid`` command group: ``sid build`` (FE files -> SID file) and ``sid info`` (summary).
 
-The main CLI calls :func:`add_parser` on its subparsers and :func:`run` with the parsed
-arguments; :func:`main` runs the group standalone (``python -m modeler.flex.cli sid ...``).
-Exit codes: 0 success, 2 bad input (message on stderr, no traceback).
+The main CLI calls :func:`add_parser` on its subparsers and :func:`dispatch` with the parsed
+arguments (its errors reach ``modeler``'s one report: "modeler: error: ..."); :func:`run`
+catches them itself, for :func:`main`, which runs the group standalone (``python -m
+modeler.flex.cli sid ...``). Exit codes: 0 success, 2 bad input (message on stderr, no
+traceback).
 """
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
+from pathlib import Path
 from typing import Sequence
 
 from .cms import CMSError, sid_from_fe
@@ -32,7 +36,7 @@ def node_list(text: str) -> list[int]:
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     """Register the ``sid`` command group on an argparse subparsers object."""
     sid = subparsers.add_parser("sid", help="flexible-body SID files (build from FE, inspect)")
-    sid.set_defaults(func=run)
+    sid.set_defaults(func=run, run=dispatch)
     cmds = sid.add_subparsers(dest="sid_command", metavar="{build,info}", required=True)
 
     build = cmds.add_parser("build", help="reduce an FE model (M, K, nodes) to an SID file")
@@ -67,12 +71,18 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     return sid
 
 
+def dispatch(args: argparse.Namespace) -> int:
+    """Execute a parsed ``sid`` command; its errors propagate (``modeler`` reports them)."""
+    if args.sid_command == "build":
+        return _build(args)
+    return _info(args)
+
+
 def run(args: argparse.Namespace) -> int:
-    """Execute a parsed ``sid`` command; returns the exit code."""
+    """Execute a parsed ``sid`` command; returns the exit code (2 with the message on a bad
+    input)."""
     try:
-        if args.sid_command == "build":
-            return _build(args)
-        return _info(args)
+        return dispatch(args)
     except (FEFileError, SIDError, CMSError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -82,6 +92,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _build(args: argparse.Namespace) -> int:
+    _writable(args.out)
     fe = read_fe_model(args.mass, args.stiffness, args.nodes, args.dofs_per_node)
     sid = sid_from_fe(fe.M, fe.K, fe.nodes, mode=args.mode, boundary_nodes=args.boundary,
                       n_inner=args.inner_modes, interface_nodes=args.interface,
@@ -93,6 +104,17 @@ def _build(args: argparse.Namespace) -> int:
     print(f"wrote {args.out}: {sid.nq} modes, mass {sid.m:.6g} kg, "
           f"first frequencies [Hz] {freqs}, Buckens residual {rep['buckens_residual']:.2e}")
     return 0
+
+
+def _writable(path: str) -> None:
+    """Refuse an --out the SID cannot be written to, before the reduction runs."""
+    target = Path(path)
+    if target.is_dir():
+        raise FEFileError(f"--out {path}: is a folder, expected an SID file name (.npz)")
+    folder = target.parent if str(target.parent) else Path(".")
+    if not folder.is_dir() or not os.access(folder, os.W_OK | os.X_OK):
+        raise FEFileError(f"--out {path}: the folder {folder} does not exist or is not "
+                          "writable; choose another path")
 
 
 def _info(args: argparse.Namespace) -> int:
