@@ -67,11 +67,12 @@ def _parameter_problems(model, reported: set) -> list[Problem]:
         if name in grouped:
             continue
         owner, _, fname = name.rpartition(".")
+        uses = model._uses.get(name, ())
         msg = prm.check(prm.default)
-        if msg:
+        if msg and not any(f"{elem}.{field}" == name for elem, field, _ in uses):
             add((owner, fname) if owner else (name, "default"), msg)
             continue
-        for elem, field, rule in model._uses.get(name, ()):
+        for elem, field, rule in uses:  # an automatic parameter's own rule is its field's
             if prm.signed and rule == NONNEGATIVE:
                 continue
             msg = rule_problem(prm.default, rule, prm.unit)
@@ -161,7 +162,10 @@ def _geometry_problems(model, elem) -> list[Problem]:
     out = []
     if isinstance(elem, el.ConnectionRod):
         length = elem.params["length"].default
-        if not length > _MIN_LENGTH:
+        if not np.isfinite(length) or length < -_MIN_LENGTH:
+            out.append(Problem(elem.name, "length", "expected a finite length > 0 [m] "
+                               f"(rule positive), got {length!r}"))
+        elif not length > _MIN_LENGTH:
             out.append(Problem(elem.name, "length", f"zero-length rod (length {length!r} m); "
                                "expected markers at distinct points or a positive length"))
     if isinstance(elem, (el.SpringDamper, el.ForceLaw)):
