@@ -10,6 +10,7 @@ from __future__ import annotations
 import hashlib
 import importlib.util
 import inspect
+import numbers
 import os
 import sys
 import sysconfig
@@ -50,10 +51,27 @@ def _describe(exc: BaseException) -> str:
     (the user's code, Python's) with their type."""
     if isinstance(exc, SyntaxError):
         return f"SyntaxError: {exc.msg}"
+    if isinstance(exc, SystemExit):
+        return f"the model file called sys.exit({exc.code!r})"
     if type(exc).__module__.startswith("modeler"):
         return str(exc)
     text = str(exc)
     return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
+
+
+def _user_frames(exc: BaseException) -> list:
+    """The traceback frames in the user's files of ``exc``, else of the exception it was
+    raised from (modeler's errors wrap the user's: a force law's KeyError in a LawError)."""
+    seen: set[int] = set()
+    while exc is not None and id(exc) not in seen:
+        seen.add(id(exc))
+        frames = [f for f in traceback.extract_tb(exc.__traceback__)
+                  if os.path.realpath(f.filename) in _USER_FILES]
+        if frames:
+            return frames
+        exc = exc.__cause__ if exc.__cause__ is not None else (
+            None if exc.__suppress_context__ else exc.__context__)
+    return []
 
 
 def user_code_error(exc: BaseException, fallback: Path | None = None,
@@ -63,8 +81,7 @@ def user_code_error(exc: BaseException, fallback: Path | None = None,
     ``function``) when no frame is; None when neither."""
     if isinstance(exc, ModelLoadError):
         return exc
-    frames = [f for f in traceback.extract_tb(exc.__traceback__)
-              if os.path.realpath(f.filename) in _USER_FILES]
+    frames = _user_frames(exc)
     if isinstance(exc, SyntaxError) and exc.filename and exc.lineno:
         path, line, name = Path(exc.filename), exc.lineno, None
     elif frames:
@@ -208,6 +225,34 @@ def _own_files(paths, modules_before: set[str], module: ModuleType | None = None
     return tuple(sorted({Path(f).resolve() for f in found if _is_own(Path(f).resolve(), roots)}))
 
 
+#: What ``simulation_defaults`` may return: key -> (accepted types, what is expected).
+_DEFAULTS = {"t_end": ((numbers.Real,), "a time [s]"),
+             "static_start": ((bool,), "true or false"),
+             "jacobian": ((str,), "'full', 'simplified' or 'modal'"),
+             "parameters": ((dict,), "a dict of parameter name -> number"),
+             "runtime": ((dict,), "a dict of RuntimeOptions fields")}
+
+
+def _defaults_problem(out) -> str | None:
+    """What is wrong with a ``simulation_defaults`` result (None: nothing); the values
+    themselves (times, parameters, runtime fields) are checked where they are used."""
+    if not isinstance(out, dict):
+        return f"{type(out).__name__}, expected a dict with some of {', '.join(_DEFAULTS)}"
+    for key, value in out.items():
+        if key not in _DEFAULTS:
+            return f"the unknown key {key!r}; expected some of {', '.join(_DEFAULTS)}"
+        kinds, expected = _DEFAULTS[key]
+        if not isinstance(value, kinds) or (bool not in kinds and isinstance(value, bool)):
+            return f"{key} = {value!r}, expected {expected}"
+    if out.get("jacobian", "full") not in ("full", "simplified", "modal"):
+        return f"jacobian = {out['jacobian']!r}, expected {_DEFAULTS['jacobian'][1]}"
+    bad = [k for k, v in out.get("parameters", {}).items()
+           if not isinstance(k, str) or isinstance(v, bool) or not isinstance(v, numbers.Real)]
+    if bad:
+        return f"parameters {bad[0]!r} = {out['parameters'][bad[0]]!r}, expected a number"
+    return None
+
+
 @dataclass
 class ModelFile:
     """An imported model file, before its ``model`` function runs.
@@ -236,12 +281,13 @@ class ModelFile:
             return {}
         try:
             out = fn(self.kwargs)
-        except Exception as exc:
+        except (Exception, SystemExit) as exc:
             raise user_code_error(exc, self.path, "simulation_defaults") from exc
-        if not isinstance(out, dict):
+        problem = _defaults_problem(out)
+        if problem:
             raise ModelLoadError(f"{_shown(self.path)}: simulation_defaults() returned "
-                                 f"{type(out).__name__}, expected a dict (t_end, parameters, "
-                                 "runtime, ...)", self.path, None, "simulation_defaults")
+                                 f"{problem}; fix the model file", self.path, None,
+                                 "simulation_defaults")
         return dict(out)
 
     def model(self) -> Model:
@@ -250,7 +296,7 @@ class ModelFile:
         with _reads() as reads:
             try:
                 model = self.module.model(**self.kwargs)
-            except Exception as exc:   # the user's code: any exception is a bad input
+            except (Exception, SystemExit) as exc:   # the user's code: any is a bad input
                 raise user_code_error(exc, self.path, "model") from exc
         if not isinstance(model, Model):
             raise ModelLoadError(f"{_shown(self.path)}: model() returned "
@@ -279,7 +325,7 @@ def load_model_file(ref: str, model_args: dict[str, str] | None = None) -> Model
     with _reads() as reads:
         try:
             spec.loader.exec_module(module)
-        except Exception as exc:
+        except (Exception, SystemExit) as exc:
             err = user_code_error(exc, path, None)
             raise ModelLoadError(f"could not import the model file: {err}", err.path,
                                  err.line, err.function) from exc
