@@ -38,9 +38,11 @@ def _loaded(*names: str) -> tuple[type, ...]:
 BAD_INPUT_TYPES = ("modeler.cli.common:UserError", "modeler.model.errors:ModelError",
                    "modeler.loader:ModelLoadError", "modeler.build.config:ConfigError",
                    "modeler.flex.sid:SIDError", "modeler.flex.fe_io:FEFileError",
-                   "modeler.flex.cms:CMSError")
+                   "modeler.flex.cms:CMSError", "modeler.symbolic.laws:LawError",
+                   "modeler.build.errors:CacheError")
 RUN_FAILED_TYPES = ("modeler.runtime.errors:SimulationError",
-                    "modeler.build.errors:CompileError")
+                    "modeler.build.errors:CompileError", "modeler.codegen.errors:CodegenError",
+                    "modeler.runtime.c.binding:AbiMismatchError")
 
 
 def _interrupted(exc) -> tuple[int, str]:
@@ -68,21 +70,22 @@ def classify(exc: BaseException) -> tuple[int, str | None]:
         return _interrupted(exc)
     if isinstance(exc, KeyboardInterrupt):
         return SIGINT_EXIT, "modeler: interrupted by SIGINT"
-    if isinstance(exc, _loaded(*BAD_INPUT_TYPES)):
-        hint = USER_CODE_HINT if getattr(exc, "line", None) is not None else ""
-        return BAD_INPUT, f"modeler: error: {exc}{hint}"
     if isinstance(exc, _loaded(*RUN_FAILED_TYPES)):
         return RUN_FAILED, f"modeler: error: {exc}"
     loader = sys.modules.get("modeler.loader")
     user = loader.user_code_error(exc) if loader is not None else None
-    if user is not None:    # raised in the user's model file (a force law, an output, ...)
-        return BAD_INPUT, f"modeler: error: {user}{USER_CODE_HINT}"
+    if user is not None:    # raised in the user's model file (model(), a force law, ...)
+        hint = USER_CODE_HINT if user.line is not None else ""
+        return BAD_INPUT, f"modeler: error: {user}{hint}"
+    if isinstance(exc, _loaded(*BAD_INPUT_TYPES)):
+        return BAD_INPUT, f"modeler: error: {exc}"
     if isinstance(exc, OSError):
         return RUN_FAILED, _os_error(exc)
     if isinstance(exc, MemoryError):
         return RUN_FAILED, ("modeler: error: out of memory; shorten the run (--t-end) or "
                             "keep fewer steps (--log-every)")
-    text = str(exc)
+    lines = [line.strip() for line in str(exc).splitlines() if line.strip()]
+    text = lines[0][:300] if lines else ""      # one line: the traceback has the rest
     return RUN_FAILED, (f"modeler: internal error: {type(exc).__name__}"
                         f"{': ' + text if text else ''} (run with --debug for the traceback)")
 
