@@ -325,6 +325,13 @@ def test_joint_rule_is_checked_after_every_value_is_set(meta):
     assert p[names.index("b.Iyy")] == p[names.index("b.Izz")] == 0.3
 
 
+def test_only_the_values_at_fault_are_blamed(meta):
+    with pytest.raises(ValueError) as info:
+        parameter_vector(meta, {"gravity.z": -5.0, "b.Izz": 0.3, "spring.damping": 2.0})
+    assert str(info.value).startswith("parameter(s) b.Izz refused for model 'springy': "
+                                      "b.inertia (element b)"), str(info.value)
+
+
 def test_signed_values_are_accepted_at_parameter_time(meta):
     p = parameter_vector(meta, {"anti.k": -500.0, "spring.preload": -30.0, "gravity.z": 9.81})
     names = [q.name for q in meta.parameters]

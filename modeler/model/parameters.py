@@ -84,24 +84,24 @@ def parameter_values(model: str, parameters, overrides: dict[str, float] | None 
         raise KeyError(f"unknown parameter(s) {'; '.join(hints)} of model {model!r}; "
                        "modeler info MODEL lists them")
     values = {name: float(spec.default) for name, spec in specs.items()}
-    problems, refused = [], set()
+    problems, refused = [], {}      # refused: the names to blame, in order (a dict as a set)
     for name, raw in overrides.items():
         spec = specs[name]
         try:
             value = float(raw)
         except (TypeError, ValueError):
             problems.append(f"{name} = {raw!r}{_where(spec)}: expected a number")
-            refused.add(name)
+            refused[name] = None
             continue
         msg = rule_problem(value, getattr(spec, "rule", FINITE), spec.unit, spec.lower,
                            show_value=False)
         if msg:
             problems.append(f"{name} = {value!r}{_where(spec)}: {msg}")
-            refused.add(name)
+            refused[name] = None
         values[name] = value
     problems += _group_problems(specs, values, overrides, refused)
     if problems:
-        names = ", ".join(overrides) if overrides else "defaults"
+        names = ", ".join(refused) or "defaults"
         raise ValueError(f"parameter(s) {names} refused for model {model!r}: "
                          + "; ".join(problems) + "; give values the rules allow")
     return np.array([values[n] for n in specs])
@@ -112,9 +112,9 @@ def _where(spec) -> str:
     return f" (element {element})" if element else ""
 
 
-def _group_problems(specs, values, overrides, refused) -> list[str]:
+def _group_problems(specs, values, overrides, refused: dict) -> list[str]:
     """The joint rules broken by ``values``; a group with a member already refused on its
-    own is not checked again."""
+    own is not checked again. The overridden members of a broken group join ``refused``."""
     groups: dict[str, list] = {}
     for name, spec in specs.items():
         if getattr(spec, "group", ""):
@@ -122,11 +122,12 @@ def _group_problems(specs, values, overrides, refused) -> list[str]:
     out = []
     for group, members in groups.items():
         names = [m.name for m in members]
-        if refused.intersection(names):
+        if refused.keys() & set(names):
             continue
         msg = group_problem(members[0].group_rule, [values[n] for n in names])
         if msg:
             changed = [f"{n} = {values[n]!r}" for n in names if n in overrides]
+            refused.update(dict.fromkeys(n for n in names if n in overrides))
             out.append(f"{group}{_where(members[0])}, the tensor of {', '.join(names)}"
                        + (f" with {', '.join(changed)}" if changed else "") + f": {msg}")
     return out
