@@ -123,6 +123,20 @@ def _declared(**kw):
     return build
 
 
+def _loads(**kw):
+    def build():
+        m, b = _base()
+        if "force" in kw:
+            m.applied_force("push", b.marker("f"), kw["force"])
+        if "drive" in kw:
+            m.drive_torque("motor", "hinge", kw["drive"])
+        if "axis" in kw:
+            m.prismatic("slide", b.marker("s"), m.ground.marker("s", (1.0, 0.0, 0.0)),
+                        axis=kw["axis"])
+        return m
+    return build
+
+
 def _name_taken():
     m = Model("faulty")
     m.parameter("c.mass", 2.0, "kg")
@@ -174,6 +188,11 @@ DECLARATIONS = [  # (id, build, element, field, words in the message)
      "a signed parameter has rule finite"),
     ("below the lower bound", _declared(default=0.5, lower=1.0), "p", "default",
      "expected a value >= 1.0"),
+    ("nan constant force", _loads(force=(NAN, 0.0, 0.0)), "push", "force",
+     "expected a callable (t, u, p) or a finite 3-vector"),
+    ("infinite drive torque", _loads(drive=INF), "motor", "torque", "or a finite number"),
+    ("nan joint axis", _loads(axis=(0.0, NAN, 1.0)), "slide", "axis",
+     "expected a finite non-zero 3-vector, got (0.0, nan, 1.0)"),
     ("automatic name taken", _name_taken, "c", "mass", "is taken by a declared parameter"),
 ]
 

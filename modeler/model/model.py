@@ -290,7 +290,8 @@ class Model:
         """McPherson constraint: marker ``point`` stays on the axis through ``axis_origin``
         with direction ``axis`` (world components in the design pose), fixed in the body of
         ``axis_origin``."""
-        return self._add(el.PointOnAxis(name, (point, axis_origin), axis_W=as_vector(axis)))
+        return self._add(el.PointOnAxis(name, (point, axis_origin),
+                                        axis_W=self._axis(name, axis)))
 
     def mcpherson(self, name: str, point, axis_origin, axis) -> el.PointOnAxis:
         """Alias of :meth:`point_on_axis` with the vehicle-dynamics name."""
@@ -311,8 +312,30 @@ class Model:
         return self._joint(el.Fixed(name, (P, Q)), (0.0, 0.0, 1.0))
 
     def _joint(self, elem: el.JointConstraint, axis) -> Any:
-        elem.axis_W = as_vector(axis)
+        elem.axis_W = self._axis(elem.name, axis)
         return self._add(elem)
+
+    def _axis(self, owner: str, axis) -> np.ndarray | None:
+        """``axis`` as a 3-vector; None (and a problem naming the value) if it is not a
+        finite one. A zero vector is left to validation."""
+        vec = as_vector(axis)
+        if vec is None:
+            self._early.append(Problem(owner, "axis", f"expected a finite non-zero 3-vector, "
+                                       f"got {axis!r}"))
+        return vec
+
+    def _signal(self, owner: str, field: str, value, size: int):
+        """A callable (t, u, p) from a callable or a constant: a finite number (``size``
+        1) or a finite 3-vector (``size`` 3), else a problem is recorded."""
+        if not callable(value):
+            ok = (as_vector(value, size) is not None if size > 1 else
+                  isinstance(value, (int, float, np.integer, np.floating))
+                  and bool(np.isfinite(value)))
+            if not ok:
+                what = "a finite number" if size == 1 else f"a finite {size}-vector"
+                self._early.append(Problem(owner, field, f"expected a callable (t, u, p) or "
+                                           f"{what}, got {value!r}"))
+        return _as_signal(value)
 
     # ------------------------------------------------------------ force elements
     def spring_damper(self, name: str, P, Q, stiffness: Value, damping: Value = 0.0,
@@ -390,15 +413,18 @@ class Model:
 
     def applied_force(self, name: str, P, force, frame: str = "world") -> el.AppliedForce:
         """Force ``force(t, u, p)`` [N] (or a constant 3-vector) on marker P."""
-        return self._add(el.AppliedForce(name, (P,), force=_as_signal(force), frame=frame))
+        return self._add(el.AppliedForce(name, (P,), force=self._signal(name, "force", force, 3),
+                                         frame=frame))
 
     def applied_torque(self, name: str, P, torque, frame: str = "world") -> el.AppliedTorque:
         """Torque ``torque(t, u, p)`` [N m] (or a constant 3-vector) on the body of P."""
-        return self._add(el.AppliedTorque(name, (P,), torque=_as_signal(torque), frame=frame))
+        return self._add(el.AppliedTorque(name, (P,), torque=self._signal(name, "torque", torque, 3),
+                                          frame=frame))
 
     def drive_torque(self, name: str, joint: str, torque) -> el.DriveTorque:
         """Torque ``torque(t, u, p)`` [N m] (or a number) about revolute ``joint``'s axis."""
-        return self._add(el.DriveTorque(name, (), joint=joint, torque=_as_signal(torque)))
+        return self._add(el.DriveTorque(name, (), joint=joint,
+                                        torque=self._signal(name, "torque", torque, 1)))
 
     def joint_spring_damper(self, name: str, joint: str, stiffness: Value = 0.0,
                             damping: Value = 0.0, angle0: Value = 0.0,

@@ -175,7 +175,9 @@ def _geometry_problems(model, elem) -> list[Problem]:
                                "of action of a point-to-point element is undefined"))
     if isinstance(elem, (el.PointOnAxis, el.JointConstraint)):
         axis = elem.axis_W
-        if axis is None or not norm(axis) > _MIN_LENGTH:
+        if axis is None:
+            pass  # not a finite 3-vector: reported when declared
+        elif not norm(axis) > _MIN_LENGTH:
             out.append(Problem(elem.name, "axis", f"expected a non-zero 3-vector, got {axis!r}"))
         elif isinstance(elem, el.PointOnAxis):
             Q = elem.markers[1]
