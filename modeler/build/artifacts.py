@@ -12,33 +12,45 @@ An entry is keyed *before* derivation, by a hash of
 Each entry also lists the model's own files read while the model was built (local modules,
 data files such as a SID) with their hashes: a changed file misses. The entry holds the
 kernel description (``meta``), the kernels' signatures, the folder of the generated sources
-and the library or module, and checksums of those; a truncated or replaced library misses
-too. Entries are JSON manifests under ``<cache root>/artifacts/``; the generated sources and
-libraries stay in content-addressed folders beside them (``<model>-<backend>-<digest>``),
+and the library or module, and the SHA-256 of each generated source and of the library or
+module. Entries are JSON manifests under ``<cache root>/artifacts/``; the generated sources
+and libraries stay in content-addressed folders beside them (``<model>-<backend>-<digest>``),
 so two keys with the same kernels (say, two manoeuvres of one model) share one library.
+
+A hit is verified before anything in it is loaded: the folders are the user's own and
+writable by no one else (:mod:`modeler.build.safety`, else CacheError), and every recorded
+file matches its checksum. A truncated, emptied, replaced or missing file makes the entry a
+miss with one warning; its kernel folder is removed, so the rebuild starts from fresh
+sources and never links or loads the damaged ones.
 """
 from __future__ import annotations
 
 import functools
 import hashlib
 import json
+import logging
 import os
 import shutil
 import sys
-import tempfile
 import time
+import uuid
 from dataclasses import dataclass
 from pathlib import Path
 
 from ..kernel_meta import KernelMeta
+from .safety import check_private, prepare_root, private_folder, write_atomic
 
-FORMAT = 1
+log = logging.getLogger(__name__)
+
+#: 2: entries record the SHA-256 of every generated source
+FORMAT = 2
 ARTIFACTS = "artifacts"
 
 
 def cache_root() -> Path:
-    """``$MODELER_CACHE``, default ``~/.cache/modeler``."""
-    return Path(os.environ.get("MODELER_CACHE", Path.home() / ".cache" / "modeler"))
+    """``$MODELER_CACHE`` (unset or empty: ``~/.cache/modeler``); neither created nor
+    checked here (:func:`modeler.build.safety.prepare_root` does both)."""
+    return Path(os.environ.get("MODELER_CACHE") or Path.home() / ".cache" / "modeler")
 
 
 def file_digest(path: Path) -> str:
@@ -125,7 +137,9 @@ class Entry:
 
     @property
     def kernel_dir(self) -> Path:
-        return Path(self.manifest["kernel_dir"])
+        """The folder of the sources and the library: beside ``artifacts/``, so a moved
+        cache still finds its kernels."""
+        return self.path.parent.parent / self.manifest["kernel_dir"]
 
     @property
     def artifact(self) -> Path:
@@ -138,50 +152,109 @@ def entry_path(root: Path, name: str, backend: str, key: str) -> Path:
 
 
 def lookup(root: Path, name: str, backend: str, key: str) -> tuple[Entry | None, str]:
-    """The valid entry of ``key``, or None and why not (for the log)."""
+    """The verified entry of ``key``, or None and why not (for the log). The root is created
+    (mode 0700) if missing; raises CacheError if it, ``artifacts/`` or the entry's kernel
+    folder is another user's or writable by group or others."""
+    root = prepare_root(root)
+    check_private(root / ARTIFACTS)
     path = entry_path(root, name, backend, key)
     try:
         manifest = json.loads(path.read_text())
+        if not isinstance(manifest, dict):
+            raise ValueError(f"a JSON {type(manifest).__name__}, not an object")
     except FileNotFoundError:
         return None, "no entry"
     except (OSError, ValueError) as exc:
+        log.warning("cached entry %s is unreadable (%s): rebuilding", path, exc)
         return None, f"unreadable entry {path}: {exc}"
     if manifest.get("format") != FORMAT or manifest.get("key") != key:
         return None, f"entry {path} is of another format or key"
     entry = Entry(path, manifest)
     try:
-        entry.meta
-    except (KeyError, TypeError, ValueError) as exc:   # written by an older modeler
-        return None, f"entry {path} has an unreadable meta: {exc!r}"
-    for file, digest in {**manifest["reads"],
-                         str(entry.artifact): manifest["artifact_sha256"]}.items():
+        entry.meta  # noqa: B018  (parsed here so that a hit never fails on it later)
+        kernel_dir, artifact = entry.kernel_dir, entry.artifact
+        reads, sources = dict(manifest["reads"]), dict(manifest["sources"])
+        recorded = {**sources, manifest["artifact"]: manifest["artifact_sha256"]}
+        if any(Path(f).name != f or f in ("", ".", "..")
+               for f in [*recorded, manifest["kernel_dir"]]):
+            raise ValueError("a recorded file or folder name that is a path")
+    except (KeyError, TypeError, ValueError) as exc:
+        log.warning("cached entry %s is damaged (%r): rebuilding", path, exc)
+        return None, f"entry {path} is damaged: {exc!r}"
+    for file, digest in reads.items():       # the model's own files: a change is no damage
         try:
             if file_digest(Path(file)) != digest:
                 return None, f"{file} changed since the entry was written"
         except OSError:
             return None, f"{file} is gone"
+    if not kernel_dir.is_dir():
+        log.warning("cached kernel folder %s is missing: rebuilding", kernel_dir)
+        return None, f"{kernel_dir} is gone"
+    check_private(kernel_dir, "kernel folder")
+    for file, digest in sorted(recorded.items()):
+        bad = _damage(kernel_dir / file, digest)
+        if bad:
+            log.warning("cached %s %s: rebuilding", kernel_dir / file, bad)
+            discard(root, kernel_dir)
+            return None, f"{kernel_dir / file} {bad}"
     return entry, "hit"
+
+
+def _damage(path: Path, digest: str) -> str | None:
+    """Why ``path`` is not the file of SHA-256 ``digest`` (None if it is)."""
+    try:
+        if file_digest(path) == digest:
+            return None
+    except FileNotFoundError:
+        return "is missing"
+    except OSError as exc:
+        return f"cannot be read ({exc.strerror})"
+    return "does not match its checksum"
+
+
+def discard(root: Path, folder: Path) -> None:
+    """Remove a damaged kernel folder: renamed away first, so that no run sees half of it,
+    then deleted (a process that has its library loaded keeps its mapping)."""
+    trash = Path(root) / f".damaged_{uuid.uuid4().hex}"
+    try:
+        os.rename(folder, trash)
+    except OSError:              # already discarded by another run
+        return
+    shutil.rmtree(trash, ignore_errors=True)
+
+
+def source_digests(kernel_dir: Path, artifact: str) -> dict[str, str]:
+    """SHA-256 of every generated file in ``kernel_dir`` but ``artifact`` and the compiled
+    libraries (other builds of the same sources) and their checksums."""
+    return {p.name: file_digest(p) for p in sorted(Path(kernel_dir).iterdir())
+            if p.is_file() and p.name != artifact and not p.name.startswith(".")
+            and not p.name.endswith((".so", ".sha256"))}
 
 
 def store(root: Path, name: str, backend: str, key: str, parts: dict, reads, meta: KernelMeta,
           signatures: dict, kernel_dir: Path, artifact: str, generate_s: float) -> Entry:
-    """Write the entry of ``key`` (atomically: a reader sees the old one or the new one)."""
-    kernel_dir = Path(kernel_dir).resolve()
-    manifest = {
-        "format": FORMAT, "key": key, "parts": parts,
-        "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
-        "reads": {str(p): file_digest(Path(p)) for p in sorted(map(str, reads))},
-        "meta": meta.to_dict(), "signatures": signatures,
-        "kernel_dir": str(kernel_dir), "artifact": artifact,
-        "artifact_sha256": file_digest(kernel_dir / artifact),
-        "generate_s": generate_s,
-    }
-    path = entry_path(root, name, backend, key)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-", suffix=".json")
-    with os.fdopen(fd, "w") as f:
-        json.dump(manifest, f, sort_keys=True)
-    os.replace(tmp, path)
+    """Write the entry of ``key`` (atomically: a reader sees the old one or the new one).
+    A failed write only costs the next run a rebuild: logged, never raised."""
+    kernel_dir = Path(kernel_dir)
+    path = entry_path(Path(root), name, backend, key)
+    try:
+        if kernel_dir.resolve().parent != Path(root).resolve():
+            raise OSError(f"the kernel folder {kernel_dir} is not in the cache {root}")
+        manifest = {
+            "format": FORMAT, "key": key, "parts": parts,
+            "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+            "reads": {str(p): file_digest(Path(p)) for p in sorted(map(str, reads))},
+            "meta": meta.to_dict(), "signatures": signatures,
+            "kernel_dir": kernel_dir.name, "artifact": artifact,
+            "artifact_sha256": file_digest(kernel_dir / artifact),
+            "sources": source_digests(kernel_dir, artifact),
+            "generate_s": generate_s,
+        }
+        private_folder(path.parent)
+        write_atomic(path, json.dumps(manifest, sort_keys=True).encode())
+    except OSError as exc:
+        log.warning("cannot write the cache entry %s (%s): the next run rebuilds", path, exc)
+        return Entry(path, {})
     return Entry(path, manifest)
 
 
@@ -207,7 +280,7 @@ def entries(root: Path) -> list[dict]:
         out.append({"kind": "entry", "model": model, "backend": backend, "path": str(path),
                     "size": _size(path), "when": when, "detail": detail})
     for path in sorted(root.glob("*-*-*")) if root.is_dir() else ():
-        if path.is_dir():
+        if path.is_dir() and not path.name.startswith("."):
             model, backend, _ = path.name.rsplit("-", 2)
             out.append({"kind": "kernels", "model": model, "backend": backend,
                         "path": str(path), "size": _size(path),

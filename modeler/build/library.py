@@ -10,8 +10,13 @@ sources (the kernels may be split into several files) compile in parallel.
 The library is cached next to the generated sources under a key hashing the generated
 files, the runtime sources, the compiler identity (``$CC --version``), the flags and, for
 ``-march=native``, the CPU model, and is checked against its checksum before reuse: an
-unchanged model never recompiles, a damaged library is rebuilt. Compiler failures raise
-:class:`~modeler.build.errors.CompileError` with the command and output.
+unchanged model never recompiles, a damaged library is rebuilt. Before a compile the
+sources in the folder are compared with the generated ones, and a damaged one (emptied,
+edited) is written again, so no library is ever linked from them. The folder must be the
+user's own and writable by no one else (:mod:`modeler.build.safety`, else CacheError);
+the library and its checksum are written to temporary files and renamed into place.
+Compiler failures raise :class:`~modeler.build.errors.CompileError` with the command and
+output.
 """
 from __future__ import annotations
 
@@ -31,9 +36,9 @@ from pathlib import Path
 from modeler import resources
 from modeler.build.config import BuildConfig
 from modeler.build.errors import CompileError
+from modeler.build.safety import check_private, write_atomic
 
 log = logging.getLogger(__name__)
-
 
 
 @dataclass(frozen=True)
@@ -161,22 +166,60 @@ def _digest(path: Path) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
+def _intact(lib: Path, checksum: Path) -> bool | None:
+    """Does ``lib`` match its checksum file? None if there is no library at all."""
+    try:
+        digest = _digest(lib)
+    except FileNotFoundError:
+        return None
+    except OSError:
+        return False
+    try:
+        return checksum.read_text().strip() == digest
+    except OSError:
+        return False
+
+
+def restore_sources(directory: Path, files: dict[str, str]) -> list[str]:
+    """Write again every file of ``files`` that ``directory`` lacks or holds otherwise (an
+    emptied or edited cached source), atomically; returns their names."""
+    stale = []
+    for name, text in sorted(files.items()):
+        data = text.encode("utf-8")
+        try:
+            if (Path(directory) / name).read_bytes() == data:
+                continue
+        except OSError:
+            pass
+        log.warning("cached source %s does not match the generated one: rewriting",
+                    Path(directory) / name)
+        write_atomic(Path(directory) / name, data)
+        stale.append(name)
+    return stale
+
+
 def build_library(directory: Path, model_name: str, files: dict[str, str],
                   config: BuildConfig | None = None, runtime=None) -> Library:
     """The shared library of ``model_name`` whose generated ``files`` are in ``directory``.
     ``runtime``: the shared runtime's objects (:func:`runtime_objects.start`, begun early
-    by the caller), else they are taken from the cache or compiled here."""
+    by the caller), else they are taken from the cache or compiled here. Raises CacheError
+    if ``directory`` or its parent (the cache root) is another user's or writable by group
+    or others."""
     config = _config(config)
+    directory = Path(directory)
+    check_private(directory.parent)
+    check_private(directory, "kernel folder")
     cc, flags = config.compiler(), config.flags()
     key = build_key(files, config)
-    lib = Path(directory) / f"lib{model_name}_{key[:16]}.so"
+    lib = directory / f"lib{model_name}_{key[:16]}.so"
     checksum = lib.with_name(lib.name + ".sha256")
-    if lib.is_file():
-        if checksum.is_file() and checksum.read_text().strip() == _digest(lib):
-            log.info("C library of %s cached: %s", model_name, lib)
-            return Library(lib, False, 0.0, key)
-        # a truncated or replaced library would crash the process that loads it
+    intact = _intact(lib, checksum)
+    if intact:
+        log.info("C library of %s cached: %s", model_name, lib)
+        return Library(lib, False, 0.0, key)
+    if intact is False:   # a truncated or replaced library would crash the process loading it
         log.warning("cached C library %s does not match its checksum: rebuilding", lib)
+    restore_sources(directory, files)
     if runtime is None:
         from modeler.build import runtime_objects
         from modeler.build.artifacts import cache_root
@@ -191,7 +234,7 @@ def build_library(directory: Path, model_name: str, files: dict[str, str],
         include = ["-I", str(directory), "-I", str(tmp)]
         commands = [[cc, *config.flags(len(files[name]), is_cold(name, model_name, config),
                                        is_own_file(name, model_name)),
-                     *include, "-c", str(Path(directory) / name), "-o", str(tmp / (name[:-2] + ".o"))]
+                     *include, "-c", str(directory / name), "-o", str(tmp / (name[:-2] + ".o"))]
                     for name in _compile_order(files, model_name, config)]
         run_all(commands, config.parallel_jobs())
         objects = [Path(c[-1]) for c in commands] + runtime.objects()

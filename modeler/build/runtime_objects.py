@@ -5,11 +5,14 @@ built once per compiler, runtime flags and CPU (with ``-march=native``) into
 ``<cache>/runtime/<key>/`` and reused by every later model. :func:`start` begins that
 compile in a background thread, one compiler process at a time, so that it runs on a
 spare core while the model is derived; :meth:`RuntimeBuild.objects` waits for it. Each
-object is checked against its checksum before reuse, as the libraries are.
+object is checked against its checksum before reuse, as the libraries are (a damaged one
+is compiled again, with a warning), and ``runtime/`` and its folders must be the user's own
+and writable by no one else (:mod:`modeler.build.safety`, else CacheError).
 """
 from __future__ import annotations
 
 import hashlib
+import logging
 import os
 import shutil
 import tempfile
@@ -19,6 +22,9 @@ from pathlib import Path
 from modeler import resources
 from modeler.build.config import BuildConfig
 from modeler.build.errors import CompileError
+from modeler.build.safety import check_private, prepare_root, private_folder
+
+log = logging.getLogger(__name__)
 
 #: Folder of the runtime objects under the cache root.
 FOLDER = "runtime"
@@ -45,25 +51,41 @@ def _names() -> list[str]:
     return sorted(n[:-2] + ".o" for n in resources.runtime_sources() if n.endswith(".c"))
 
 
-def _intact(folder: Path) -> bool:
-    """Are all objects there and equal to their checksums?"""
+def _damaged(folder: Path) -> str | None:
+    """The first object of ``folder`` that is missing or differs from its checksum (None if
+    all are intact)."""
     for name in _names():
         obj, sums = folder / name, folder / (name + ".sha256")
-        if not (obj.is_file() and sums.is_file()
-                and sums.read_text().strip() == _digest(obj)):
-            return False
-    return True
+        try:
+            if sums.read_text().strip() == _digest(obj):
+                continue
+        except OSError:
+            pass
+        return name
+    return None
+
+
+def _intact(folder: Path) -> bool:
+    """Are all objects there and equal to their checksums?"""
+    return _damaged(folder) is None
 
 
 class RuntimeBuild:
     """The runtime objects of one configuration: cached, or being compiled."""
 
     def __init__(self, root: Path, config: BuildConfig):
-        self.folder = Path(root) / FOLDER / runtime_key(config)[:16]
+        root = prepare_root(root)
+        check_private(root / FOLDER)
+        self.folder = root / FOLDER / runtime_key(config)[:16]
+        check_private(self.folder)
         self.compiled = False
         self._error: BaseException | None = None
         self._thread: threading.Thread | None = None
-        if not _intact(self.folder):
+        damaged = _damaged(self.folder)
+        if damaged is not None:
+            if self.folder.exists():
+                log.warning("cached runtime object %s does not match its checksum: "
+                            "rebuilding", self.folder / damaged)
             self.compiled = True
             self._thread = threading.Thread(target=self._compile, args=(config,), daemon=True)
             self._thread.start()
@@ -72,7 +94,7 @@ class RuntimeBuild:
         from modeler.build.library import run_all
 
         try:
-            self.folder.parent.mkdir(parents=True, exist_ok=True)
+            private_folder(self.folder.parent)
             tmp = Path(tempfile.mkdtemp(dir=self.folder.parent, prefix=".build-"))
             try:
                 for name, text in resources.runtime_sources().items():

@@ -10,7 +10,9 @@ def add_parser(sub) -> None:
                        description="The cache (under $MODELER_CACHE, default "
                        "~/.cache/modeler) holds artifact entries, keyed before derivation, "
                        "and the generated sources and libraries they point to. A cached run "
-                       "of an unchanged model loads them without deriving anything.")
+                       "of an unchanged model loads them without deriving anything, after "
+                       "checking their checksums; the cache must be your own folder, "
+                       "writable by no one else.")
     cmds = p.add_subparsers(dest="cache_command", metavar="{list,clean}", required=True)
     ls = cmds.add_parser("list", help="list entries and kernel folders with their sizes")
     ls.add_argument("--json", action="store_true", help="print JSON")
@@ -26,8 +28,10 @@ def _mb(n: int) -> str:
 
 def run(args) -> int:
     from ..build.artifacts import cache_root, clean, entries
+    from ..build.safety import check_private
 
     root = cache_root()
+    check_private(root, "cache root")     # never list or delete in another user's folder
     if args.cache_command == "list":
         items = entries(root)
         if args.json:
