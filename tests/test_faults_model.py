@@ -13,7 +13,7 @@ from modeler.cli import main
 from modeler.kernel_meta import KernelMeta, ParameterMeta
 from modeler.loader import load_model
 from modeler.model import Model, ModelError, box_inertia, cylinder_inertia, sphere_inertia
-from modeler.model.parameters import parameter_values, parameter_vector
+from modeler.model.parameters import parameter_metas, parameter_values, parameter_vector
 from modeler.model.rules import TIRE_RULES, inertia_problem, tensor_of
 from modeler.symbolic import derive
 from modeler.tires import TMEASY_215_55_R17
@@ -436,10 +436,8 @@ SHIPPED = ["pendulum", "double_pendulum", "slider_crank", "quarter_car", "four_b
 def test_shipped_model_defaults_pass_their_rules(name):
     model = load_model(name)
     resolved = model.validate()
-    rules = resolved.parameter_rules()
-    specs = [ParameterMeta(n, p.default, p.unit, rules[n].rule, p.lower, rules[n].element,
-                           rules[n].group, rules[n].group_rule)
-             for n, p in resolved.parameters.items()]
+    specs = parameter_metas(resolved)
+    assert [s.name for s in specs] == list(model.parameters)
     values = parameter_values(name, specs)     # the joint rules too
     assert len(values) == len(specs) and all(math.isfinite(v) for v in values)
 

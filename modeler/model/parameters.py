@@ -107,6 +107,20 @@ def parameter_values(model: str, parameters, overrides: dict[str, float] | None 
     return np.array([values[n] for n in specs])
 
 
+def parameter_metas(model):
+    """Every parameter of ``model`` (a Model or ResolvedModel) as a
+    :class:`~modeler.kernel_meta.ParameterMeta` in kernel order, with the rule the model
+    gives it (:meth:`~modeler.model.Model.parameter_rules`): what the kernel meta carries
+    and :func:`parameter_values` checks against."""
+    from ..kernel_meta import ParameterMeta
+
+    rules = model.parameter_rules()
+    return tuple(ParameterMeta(p.name, p.default, p.unit, rules[p.name].rule, p.lower,
+                               rules[p.name].element, rules[p.name].group,
+                               rules[p.name].group_rule)
+                 for p in model.parameters.values())
+
+
 def _where(spec) -> str:
     element = getattr(spec, "element", "")
     return f" (element {element})" if element else ""
@@ -116,7 +130,7 @@ def _group_problems(specs, values, overrides, refused: dict) -> list[str]:
     """The joint rules broken by ``values``; a group with a member already refused on its
     own is not checked again. The overridden members of a broken group join ``refused``."""
     groups: dict[str, list] = {}
-    for name, spec in specs.items():
+    for spec in specs.values():
         if getattr(spec, "group", ""):
             groups.setdefault(spec.group, []).append(spec)
     out = []

@@ -8,12 +8,12 @@ import casadi as ca
 
 from .assemble import Assembler, Equations, Symbols, full_ad, leaves_out
 from ..kernel_meta import (BodyMeta, ConstraintMeta, ControllerMeta, ForceMeta, KernelMeta,
-                           ParameterMeta, SignalMeta)
+                           SignalMeta)
 from .kernelset import KERNEL_ARGS, NODAL_ARGS, KernelSet, NodalKernel
 from .layout import Layout
 from .namespaces import Namespace
 from .outputs import OutputContext
-from ..model.parameters import parameter_vector  # noqa: F401  (its old home)
+from ..model.parameters import parameter_metas, parameter_vector  # noqa: F401  (its old home)
 
 log = logging.getLogger(__name__)
 
@@ -164,15 +164,6 @@ def controller_expressions(model, ctx, sym) -> tuple[ca.SX, ca.SX]:
             ca.vertcat(*state_vec) if state_vec else ca.SX(0, 1))
 
 
-def _parameter_metas(model) -> tuple[ParameterMeta, ...]:
-    """Every parameter with the rule the model gives it (:meth:`Model.parameter_rules`)."""
-    rules = model.parameter_rules()
-    return tuple(ParameterMeta(p.name, p.default, p.unit, rules[p.name].rule, p.lower,
-                               rules[p.name].element, rules[p.name].group,
-                               rules[p.name].group_rule)
-                 for p in model.parameters.values())
-
-
 def model_meta(model, layout: Layout, eq: Equations, jacobian: str) -> KernelMeta:
     """The description of the model embedded in every generated file."""
     x0, z0 = layout.initial_state(model)
@@ -188,7 +179,7 @@ def model_meta(model, layout: Layout, eq: Equations, jacobian: str) -> KernelMet
         quaternions=tuple(layout.quaternion_offsets()), omegas=tuple(layout.omega_offsets()),
         x_names=tuple(layout.x_names()), z_names=tuple(layout.z_names()),
         x0=tuple(float(v) for v in x0), z0=tuple(float(v) for v in z0),
-        parameters=_parameter_metas(model),
+        parameters=parameter_metas(model),
         inputs=tuple(SignalMeta(i.name, i.unit) for i in model.inputs.values()),
         u_names=tuple(model.input_names()),
         controllers=tuple(ControllerMeta(c.name, tuple(c.outputs), tuple(c.states))
