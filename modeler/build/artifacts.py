@@ -172,7 +172,7 @@ def lookup(root: Path, name: str, backend: str, key: str) -> tuple[Entry | None,
     entry = Entry(path, manifest)
     try:
         entry.meta  # noqa: B018  (parsed here so that a hit never fails on it later)
-        kernel_dir, artifact = entry.kernel_dir, entry.artifact
+        kernel_dir = entry.kernel_dir
         reads, sources = dict(manifest["reads"]), dict(manifest["sources"])
         recorded = {**sources, manifest["artifact"]: manifest["artifact_sha256"]}
         if any(Path(f).name != f or f in ("", ".", "..")
