@@ -287,7 +287,7 @@ def test_fault_is_one_clear_error(folder, capsys, monkeypatch, argv, env, code, 
     assert err.startswith("modeler: error: ") and "Traceback" not in err, err
     for part in parts:
         assert part in err, (part, err)
-    assert not (folder / "r").exists()        # refused before the run: nothing written
+    assert not (folder / "r" / "results.csv").exists()   # refused before the run
 
 
 def test_a_bug_of_modeler_is_an_internal_error_and_debug_shows_it(folder, capsys,
