@@ -1,12 +1,18 @@
 """Options of the shared runtime (the same in the NumPy and the C implementation)."""
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+
+#: t_end / h within this relative distance of a whole number counts as that number of steps
+STEP_COUNT_SLACK = 1e-9
 
 
 @dataclass(frozen=True)
 class RuntimeOptions:
-    """h [s]: fixed step; t_end [s]: end time.
+    """h [s]: fixed step; t_end [s]: end time. The run takes n_steps steps of exactly h: t_end
+        / h rounded up to a whole number (within STEP_COUNT_SLACK of one it is that one), so
+        it ends at t_final = n_steps h >= t_end (the summary's t_end reports it).
 
     projection_weight: the metric of the position corrections, "mass" (W = M, the change
         of least kinetic-energy norm) or "identity" (W = I). The velocity corrections
@@ -25,8 +31,10 @@ class RuntimeOptions:
         "simplified" each one shrinks the residual by the relative change of G over the
         position corrections, about 1e-5 to 1e-4 at h = 1 ms on the shipped models, so
         three reach round-off; fast motion needs more, see docs/method.md §5).
-    projection_fail_tol [m]: a step whose residual stays above this after the iterations
-        stops the simulation.
+    projection_fail_tol [m]: a step whose residual max |g| stays above this after the
+        iterations stops the simulation.
+    velocity_fail_tol [m/s]: the same for the velocity residual max |G z + g_t| after the
+        velocity corrections (rad/s for the rows of angular constraints).
     initial_iterations, initial_tol [m]: Newton on g = 0 for the initial conditions stops
         at max|g| <= initial_tol or after initial_iterations.
     log_every: keep every n-th step in the results (the last step is always kept).
@@ -54,6 +62,7 @@ class RuntimeOptions:
     projection_iterations: int = 2
     velocity_iterations: int = 3
     projection_fail_tol: float = 1e-8
+    velocity_fail_tol: float = 1e-6
     initial_iterations: int = 50
     initial_tol: float = 1e-12
     log_every: int = 1
@@ -63,20 +72,38 @@ class RuntimeOptions:
 
     def check(self) -> None:
         problems = []
-        if not self.h > 0:
-            problems.append(f"h: expected a positive step [s], got {self.h!r}")
-        if not self.t_end > 0:
-            problems.append(f"t_end: expected a positive end time [s], got {self.t_end!r}")
+        h_ok = _finite_positive(self.h)
+        if not h_ok:
+            problems.append(f"h: expected a finite positive step [s], got {self.h!r}")
+        if not _finite_positive(self.t_end):
+            problems.append(f"t_end: expected a finite positive end time [s], got "
+                            f"{self.t_end!r}")
+        elif h_ok and self.h > self.t_end:
+            problems.append(f"h = {self.h!r} s is longer than t_end = {self.t_end!r} s: "
+                            "expected h <= t_end (a smaller --h, or a longer --t-end)")
+        for name in ("projection_fail_tol", "velocity_fail_tol", "initial_tol"):
+            if not _finite_positive(getattr(self, name)):
+                problems.append(f"{name}: expected a finite positive tolerance, got "
+                                f"{getattr(self, name)!r}")
+        for name in ("projection_iterations", "velocity_iterations", "initial_iterations",
+                     "log_every"):
+            if not isinstance(getattr(self, name), int) or isinstance(getattr(self, name), bool):
+                problems.append(f"{name}: expected a whole number, got {getattr(self, name)!r}")
         if self.projection_weight not in ("mass", "identity"):
             problems.append("projection_weight: expected 'mass' or 'identity', got "
                             f"{self.projection_weight!r}")
         if self.projection not in ("simplified", "newton"):
             problems.append("projection: expected 'simplified' or 'newton', got "
                             f"{self.projection!r}")
-        if self.projection_iterations < 1:
-            problems.append("projection_iterations: expected >= 1")
-        if self.velocity_iterations < 1:
-            problems.append("velocity_iterations: expected >= 1")
+        if isinstance(self.projection_iterations, int) and self.projection_iterations < 1:
+            problems.append(f"projection_iterations: expected >= 1, got "
+                            f"{self.projection_iterations!r}")
+        if isinstance(self.velocity_iterations, int) and self.velocity_iterations < 1:
+            problems.append(f"velocity_iterations: expected >= 1, got "
+                            f"{self.velocity_iterations!r}")
+        if isinstance(self.initial_iterations, int) and self.initial_iterations < 0:
+            problems.append(f"initial_iterations: expected >= 0, got "
+                            f"{self.initial_iterations!r}")
         if self.velocity_constraint not in ("tangent", "linearised"):
             problems.append("velocity_constraint: expected 'tangent' or 'linearised', got "
                             f"{self.velocity_constraint!r}")
@@ -93,11 +120,28 @@ class RuntimeOptions:
                                 "factorisations) needs projection='simplified', "
                                 "projection_weight='mass' and velocity_constraint='tangent', "
                                 f"got {', '.join(clash)}; use refactor_every=1 with those")
-        if self.log_every < 1:
-            problems.append("log_every: expected >= 1")
+        if isinstance(self.log_every, int) and self.log_every < 1:
+            problems.append(f"log_every: expected >= 1, got {self.log_every!r}")
         if problems:
             raise ValueError("invalid runtime options: " + "; ".join(problems))
 
     @property
     def n_steps(self) -> int:
-        return int(round(self.t_end / self.h))
+        """Steps of the run (see the class docstring): at least 1, 64-bit in the C runtime."""
+        k = self.t_end / self.h
+        whole = round(k)
+        if abs(k - whole) <= STEP_COUNT_SLACK * max(1.0, k):
+            return max(1, int(whole))
+        return max(1, math.ceil(k))
+
+    @property
+    def t_final(self) -> float:
+        """End time of the run [s]: n_steps h."""
+        return self.n_steps * self.h
+
+
+def _finite_positive(value) -> bool:
+    try:
+        return math.isfinite(value) and value > 0
+    except TypeError:
+        return False

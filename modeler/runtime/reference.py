@@ -189,16 +189,13 @@ class ReferenceRuntime:
         try:
             x, res = self.project_positions(t0, x, z, u, du, eye, self.opt.initial_iterations,
                                             self.opt.initial_tol)
-        except np.linalg.LinAlgError:
-            res = np.inf
+        except np.linalg.LinAlgError:   # singular on the way: judged at the declared pose
+            res = float(np.max(np.abs(self.constraints(t0, x, z, u, du)[0]), initial=0.0))
+        # an impossible closure first: its residuals say more than the rank of G there
+        if res > self.opt.projection_fail_tol:
+            self.inconsistent(t0, x, z, u, du, res)
         if self.n_g:
             self.check_rank(t0, x, z, u, du)
-        if res > self.opt.projection_fail_tol:
-            g = self.constraints(t0, x, z, u, du)[0]
-            raise InitialConditionError(
-                "inconsistent constraints at the initial pose: no assembly found "
-                f"(max |g| = {res:.3g}); largest residuals in "
-                + self.describe_rows(np.argsort(-np.abs(g))[:3], g), t0, 0)
         if self.opt.static_start:
             from .statics import static_equilibrium
             x, _, _ = static_equilibrium(self, t0, x)
@@ -209,6 +206,21 @@ class ReferenceRuntime:
             raise InitialConditionError(
                 f"singular matrix in the initial velocity projection ({exc})", t0, 0) from None
         return x, z
+
+    def inconsistent(self, t0, x, z, u, du, res: float):
+        g, G, _, _ = self.constraints(t0, x, z, u, du)
+        rank = self.rank_of(G)
+        raise InitialConditionError(
+            "inconsistent constraints at the initial pose: no assembly found "
+            f"(max |g| = {res:.3g}); largest residuals in "
+            + self.describe_rows(np.argsort(-np.abs(g))[:3], g)
+            + inconsistent_rank_note(rank, self.n_g), t0, 0)
+
+    @staticmethod
+    def rank_of(G: np.ndarray) -> int:
+        s = np.linalg.svd(G, compute_uv=False)
+        tol = max(G.shape) * np.finfo(float).eps * (s[0] if s.size else 1.0) * 1e3
+        return int(np.sum(s > tol))
 
     def check_rank(self, t, x, z, u, du) -> None:
         _, G, _, _ = self.constraints(t, x, z, u, du)
@@ -271,6 +283,24 @@ class ReferenceRuntime:
         x_new = x + h * SZ @ (z + dz)
         normalize_quaternions(x_new, self.quats)
         return x_new, z + dz, mu / h
+
+
+def inconsistent_rank_note(rank: int, n_g: int) -> str:
+    """What an inconsistent closure's message adds when G is also rank-deficient there
+    (both runtimes): a mechanism that cannot close is often at a singular pose."""
+    if rank < 0 or rank >= n_g:
+        return ""
+    return (f"; at that pose G has rank {rank} < {n_g} equations (the elements pull along "
+            "the same line): check the element lengths and marker positions")
+
+
+def velocity_failure(value: float, options) -> str:
+    """The message of a step whose velocity residual stays above velocity_fail_tol (both
+    runtimes), with the remedies."""
+    return (f"velocity projection did not converge: max |G z + g_t| = {value:.3g} after "
+            f"{options.velocity_iterations} corrections (velocity_fail_tol "
+            f"{options.velocity_fail_tol:.3g}); try a smaller --h, more "
+            "--velocity-iterations or --projection newton")
 
 
 def describe_rows(meta: KernelMeta, rows, g) -> str:

@@ -1,6 +1,10 @@
-"""ctypes binding of the shared C runtime: one call per simulation.
+"""ctypes binding of the shared C runtime: a simulation in chunks of steps.
 
-:func:`simulate_c` mirrors :func:`modeler.runtime.simulate.simulate_reference`: the same
+:func:`simulate_c` opens a simulation (``modeler_open``), runs it in chunks of about
+:data:`CHUNK_SECONDS` of wall time each (``modeler_run``, the GIL released meanwhile), hands
+each chunk's rows to a row log (:mod:`modeler.runtime.rows`) and, between chunks, stops on
+SIGINT or SIGTERM (:mod:`modeler.runtime.interrupts`). It mirrors
+:func:`modeler.runtime.simulate.simulate_reference`: the same
 :class:`~modeler.runtime.results.Result` (``backend="c"``) and, on failure, the same
 :class:`SimulationError` / :class:`InitialConditionError` message with ``.result`` holding
 the rows up to the last good step. Messages are formatted here, from the status code and
@@ -20,24 +24,29 @@ import numpy as np
 from ...kernel_meta import KernelMeta
 from ..errors import InitialConditionError, SimulationError
 from ..options import RuntimeOptions
-from ..reference import describe_rows, with_step_size
-from ..results import LOG_FIELDS, Result, log_arrays, logged_rows
+from ..errors import Interrupted
+from ..interrupts import stop_requests
+from ..reference import (describe_rows, inconsistent_rank_note, velocity_failure,
+                         with_step_size)
+from ..results import Result
+from ..rows import LOG_FIELDS, MemoryLog, log_arrays, logged_rows
 
 #: ABI of the C runtime this module declares: MODELER_ABI_VERSION in modeler_runtime.h.
 #: Rule: bump both whenever a struct below (Options, Status, Log) or the signature of a
 #: function called here changes, in the same commit.
-ABI_VERSION = 8
+ABI_VERSION = 9
 _dp = ctypes.POINTER(ctypes.c_double)
 
 # status codes (modeler_runtime.h)
 OK, SINGULAR, NONFINITE_SOLUTION, PROJECTION, NONFINITE_STATE = 0, 1, 2, 3, 4
-INCONSISTENT, REDUNDANT, BAD_ARGUMENT, NO_MEMORY = 5, 6, 7, 8
+INCONSISTENT, REDUNDANT, BAD_ARGUMENT, NO_MEMORY, VELOCITY_PROJECTION = 5, 6, 7, 8, 9
 
 
 class Options(ctypes.Structure):
-    _fields_ = [("h", ctypes.c_double), ("n_steps", ctypes.c_int),
+    _fields_ = [("h", ctypes.c_double), ("n_steps", ctypes.c_longlong),
                 ("weight_identity", ctypes.c_int), ("projection_iterations", ctypes.c_int),
-                ("projection_fail_tol", ctypes.c_double), ("initial_iterations", ctypes.c_int),
+                ("projection_fail_tol", ctypes.c_double), ("velocity_fail_tol", ctypes.c_double),
+                ("initial_iterations", ctypes.c_int),
                 ("initial_tol", ctypes.c_double), ("log_every", ctypes.c_int),
                 ("velocity_linearised", ctypes.c_int), ("profile", ctypes.c_int),
                 ("projection_newton", ctypes.c_int), ("velocity_iterations", ctypes.c_int),
@@ -49,15 +58,15 @@ TIMERS = ("controllers", "kernels", "assembly", "factor", "solve", "projection_k
 
 
 class Status(ctypes.Structure):
-    _fields_ = [("code", ctypes.c_int), ("step", ctypes.c_int), ("phase", ctypes.c_int),
-                ("t", ctypes.c_double), ("steps_done", ctypes.c_int),
-                ("n_logged", ctypes.c_int), ("index", ctypes.c_int), ("rank", ctypes.c_int),
+    _fields_ = [("code", ctypes.c_int), ("step", ctypes.c_longlong), ("phase", ctypes.c_int),
+                ("t", ctypes.c_double), ("steps_done", ctypes.c_longlong),
+                ("n_logged", ctypes.c_longlong), ("index", ctypes.c_int), ("rank", ctypes.c_int),
                 ("value", ctypes.c_double), ("message", ctypes.c_char * 256),
                 ("timing", ctypes.c_double * len(TIMERS))]
 
 
 class Log(ctypes.Structure):
-    _fields_ = [("capacity", ctypes.c_int)] + [(n, _dp) for n in
+    _fields_ = [("capacity", ctypes.c_longlong)] + [(n, _dp) for n in
                                                ("t", "x", "z", "y", "lam", "pr", "vr")]
 
 
@@ -112,10 +121,15 @@ class CModel:
         getter = getattr(self.lib, f"{meta.model}_model")
         getter.restype = ctypes.c_void_p
         self.model = ctypes.c_void_p(getter())
-        self.lib.modeler_simulate.restype = ctypes.c_int
-        self.lib.modeler_simulate.argtypes = [ctypes.c_void_p, ctypes.POINTER(Options), _dp, _dp,
-                                              _dp, ctypes.POINTER(Log), _dp,
-                                              ctypes.POINTER(Status)]
+        lib = self.lib
+        lib.modeler_open.restype = ctypes.c_void_p
+        lib.modeler_open.argtypes = [ctypes.c_void_p, ctypes.POINTER(Options), _dp, _dp, _dp,
+                                     _dp, ctypes.POINTER(Status)]
+        lib.modeler_run.restype = ctypes.c_int
+        lib.modeler_run.argtypes = [ctypes.c_void_p, ctypes.c_longlong, ctypes.POINTER(Log),
+                                    ctypes.POINTER(Status)]
+        lib.modeler_close.restype = None
+        lib.modeler_close.argtypes = [ctypes.c_void_p]
 
 
 def _ptr(a: np.ndarray | None):
@@ -134,7 +148,8 @@ def _error(meta: KernelMeta, options: RuntimeOptions, st: Status, diag: np.ndarr
         return InitialConditionError(
             "inconsistent constraints at the initial pose: no assembly found "
             f"(max |g| = {st.value:.3g}); largest residuals in "
-            + describe_rows(meta, np.argsort(-np.abs(diag))[:3], diag), t, 0)
+            + describe_rows(meta, np.argsort(-np.abs(diag))[:3], diag)
+            + inconsistent_rank_note(st.rank, meta.n_g), t, 0)
     if code in (SINGULAR, NONFINITE_SOLUTION):
         why = "Singular matrix" if code == SINGULAR else "non-finite solution"
         if st.phase == 0:
@@ -147,6 +162,8 @@ def _error(meta: KernelMeta, options: RuntimeOptions, st: Status, diag: np.ndarr
                                "iterations", t, step)
     if code == NONFINITE_STATE:
         return SimulationError("non-finite state (NaN or inf)", t, step)
+    if code == VELOCITY_PROJECTION:
+        return SimulationError(velocity_failure(st.value, options), t, step)
     raise RuntimeError(f"C runtime: {st.message.decode(errors='replace')} (code {code})")
 
 
@@ -160,27 +177,36 @@ def timing_of(st: Status) -> dict:
     return out
 
 
+#: Wall time a chunk of steps aims at [s]: a stop signal waits at most about this long.
+CHUNK_SECONDS = 0.05
+
+
+def c_options(options: RuntimeOptions, profile: bool) -> Options:
+    """The C runtime's options struct for ``options``."""
+    return Options(options.h, options.n_steps, int(options.projection_weight == "identity"),
+                   options.projection_iterations, options.projection_fail_tol,
+                   options.velocity_fail_tol, options.initial_iterations, options.initial_tol,
+                   options.log_every, int(options.velocity_constraint == "linearised"),
+                   int(bool(profile)), int(options.projection == "newton"),
+                   options.velocity_iterations, options.refactor_every)
+
+
 def simulate_c(cmodel: CModel, params: np.ndarray, options: RuntimeOptions,
-               x0=None, z0=None, profile: bool | None = None) -> Result:
-    """Simulate with the C runtime (one call); same contract as ``simulate_reference``.
+               x0=None, z0=None, profile: bool | None = None, rows=None) -> Result:
+    """Simulate with the C runtime; same contract as ``simulate_reference``.
 
     ``profile`` (default: environment variable ``MODELER_PROFILE`` set to 1) times the phases
     of every step in C (clock_gettime, a few tens of ns per phase) and puts the mean
-    seconds per step into ``Result.extra["timing"]`` (see :func:`timing_of`).
+    seconds per step into ``Result.extra["timing"]`` (see :func:`timing_of`). ``rows``: the
+    row log (:mod:`modeler.runtime.rows`; default all rows in memory). SIGINT or SIGTERM
+    stops the run between chunks: :class:`Interrupted` with the rows so far.
     """
     options.check()
     if profile is None:
         profile = os.environ.get("MODELER_PROFILE", "") not in ("", "0")
-    meta, n_steps = cmodel.meta, options.n_steps
-    n_log = logged_rows(n_steps, options.log_every)
-    arrays = log_arrays(meta, n_log)
-    log = Log(n_log, *(_ptr(arrays[k]) for k in LOG_FIELDS))
-    opts = Options(options.h, n_steps, int(options.projection_weight == "identity"),
-                   options.projection_iterations, options.projection_fail_tol,
-                   options.initial_iterations, options.initial_tol, options.log_every,
-                   int(options.velocity_constraint == "linearised"), int(bool(profile)),
-                   int(options.projection == "newton"), options.velocity_iterations,
-                   options.refactor_every)
+    meta, n_steps, every = cmodel.meta, options.n_steps, options.log_every
+    rows = rows if rows is not None else MemoryLog(meta, logged_rows(n_steps, every))
+    opts = c_options(options, profile)
     p = np.ascontiguousarray(with_step_size(meta, params, options.h), dtype=float)
     if p.shape != (meta.n_p,):
         raise ValueError(f"params: expected {meta.n_p} values, got shape {p.shape}")
@@ -188,19 +214,47 @@ def simulate_c(cmodel: CModel, params: np.ndarray, options: RuntimeOptions,
     z0 = None if z0 is None else np.ascontiguousarray(z0, dtype=float)
     diag = np.zeros(max(meta.n_g, 1))
     st = Status()
+    lib = cmodel.lib
     start = time.perf_counter()
-    cmodel.lib.modeler_simulate(cmodel.model, ctypes.byref(opts), _ptr(p), _ptr(x0), _ptr(z0),
-                                ctypes.byref(log), _ptr(diag), ctypes.byref(st))
-    wall = time.perf_counter() - start
-    kept = st.n_logged
 
     def result(error=None) -> Result:
-        out = Result.from_log(meta, arrays, kept, wall, st.steps_done, "c", error)
+        rows.close()
+        out = Result.from_log(meta, rows.arrays, rows.kept, time.perf_counter() - start,
+                              st.steps_done, "c", error)
         if profile:
             out.extra["timing"] = timing_of(st)
         return out
 
-    if st.code != OK:
+    sim = lib.modeler_open(cmodel.model, ctypes.byref(opts), _ptr(p), _ptr(x0), _ptr(z0),
+                           _ptr(diag), ctypes.byref(st))
+    if not sim:
+        err = _error(meta, options, st, diag[:meta.n_g])
+        err.result = result(str(err))
+        raise err
+    try:
+        with stop_requests() as stop:
+            chunk, code, done = 16, OK, 0
+            while True:
+                # rows of steps done+1 .. done+chunk, plus the initial state's on the first
+                buffers = log_arrays(meta, chunk // every + 2)
+                log = Log(len(buffers["t"]), *(_ptr(buffers[k]) for k in LOG_FIELDS))
+                began = time.perf_counter()
+                code = lib.modeler_run(sim, done + chunk, ctypes.byref(log), ctypes.byref(st))
+                spent = time.perf_counter() - began
+                rows.add(buffers, st.n_logged)
+                done = st.steps_done
+                if code != OK or done >= n_steps:
+                    break
+                if stop.signal_name is not None:
+                    err = Interrupted(stop.signal_name, done * options.h, done)
+                    err.result = result(str(err))
+                    err.result.interrupted = True
+                    raise err
+                chunk = int(min(max(chunk * CHUNK_SECONDS / max(spent, 1e-6), 16),
+                                4 * chunk, 1 << 20))
+    finally:
+        lib.modeler_close(sim)
+    if code != OK:
         err = _error(meta, options, st, diag[:meta.n_g])
         err.result = result(str(err))
         raise err

@@ -290,7 +290,7 @@ static void update_controllers(modeler_sim* s) {
     load_controller_values(s);
 }
 
-static int fail(modeler_status* st, int code, int phase, int step, double t, int index,
+static int fail(modeler_status* st, int code, int phase, long long step, double t, int index,
                 double value, const char* what) {
     st->code = code;
     st->phase = phase;
@@ -298,7 +298,7 @@ static int fail(modeler_status* st, int code, int phase, int step, double t, int
     st->t = t;
     st->index = index;
     st->value = value;
-    snprintf(st->message, sizeof st->message, "simulation stopped at t = %.6g s (step %d): %s",
+    snprintf(st->message, sizeof st->message, "simulation stopped at t = %.6g s (step %lld): %s",
              t, step, what);
     return code;
 }
@@ -386,6 +386,7 @@ int modeler_init(modeler_sim* s, const modeler_model* m, const modeler_options* 
         return fail(st, MODELER_BAD_ARGUMENT, 0, 0, 0.0, -1, 0.0, "work buffer too small");
     }
     if (!(opt->h > 0.0) || opt->n_steps < 0 || opt->projection_iterations < 1
+        || !(opt->projection_fail_tol > 0.0) || !(opt->velocity_fail_tol > 0.0)
         || opt->velocity_iterations < 1 || opt->log_every < 1 || opt->initial_iterations < 0
         || opt->refactor_every < 1
         || (opt->refactor_every > 1 && (opt->projection_newton || opt->weight_identity
@@ -710,8 +711,8 @@ static int correct_velocities(modeler_sim* s, int refactor, int n_vel, int* inde
 }
 
 /* A failed stage's status, in the wording the binding maps onto the reference's errors. */
-static int step_failed(const modeler_sim* s, modeler_status* st, int code, int step,
-                       double t_new, int index, int n_pos) {
+static int step_failed(const modeler_sim* s, modeler_status* st, int code, long long step,
+                       double t_new, int index, int n_pos, int n_vel) {
     char what[160];
     switch (code) {
     case MODELER_SINGULAR:
@@ -724,18 +725,23 @@ static int step_failed(const modeler_sim* s, modeler_status* st, int code, int s
         snprintf(what, sizeof what, "position projection did not converge: max |g| = %.3g "
                  "after %d iterations", s->pr, n_pos);
         return fail(st, code, 1, step, t_new, -1, s->pr, what);
+    case MODELER_VELOCITY_PROJECTION:
+        snprintf(what, sizeof what, "velocity projection did not converge: max |G z + g_t| = "
+                 "%.3g after %d corrections", s->vr, n_vel);
+        return fail(st, code, 1, step, t_new, -1, s->vr, what);
     default:   /* MODELER_NONFINITE_STATE */
         return fail(st, code, 1, step, t_new, -1, 0.0, "non-finite state (NaN or inf)");
     }
 }
 
 /* The new state into s only after every check: a failed step leaves the last good one. */
-static int commit(modeler_sim* s, int step, double t_new, double t_start) {
+static int commit(modeler_sim* s, long long step, double t_new, double t_start) {
     const modeler_model* m = s->m;
     const int n_x = m->n_x, n_z = m->n_z, n_g = m->n_g;
     velocity_residual(s, s->zs);
     s->vr = max_abs(s->vg, n_g);
     if (!(all_finite(s->xs, n_x) && all_finite(s->zs, n_z))) return MODELER_NONFINITE_STATE;
+    if (!(s->vr <= s->opt.velocity_fail_tol)) return MODELER_VELOCITY_PROJECTION;
     memcpy(s->x, s->xs, sizeof(double) * (size_t)n_x);
     memcpy(s->z, s->zs, sizeof(double) * (size_t)n_z);
     if (n_g) memcpy(s->lam, s->lam_new, sizeof(double) * (size_t)n_g);
@@ -751,8 +757,8 @@ static int commit(modeler_sim* s, int step, double t_new, double t_start) {
 }
 
 int modeler_step(modeler_sim* s, modeler_status* st) {
-    const int step = s->n + 1;
-    const double t_new = step * s->opt.h;
+    const long long step = s->n + 1;
+    const double t_new = (double)step * s->opt.h;
     const int gz_current = s->constraints_current;
     /* the step and projection matrices are factored every refactor_every-th step and
      * reused, realigned to the bodies' axes of their poses, in between (a W-method) */
@@ -767,12 +773,12 @@ int modeler_step(modeler_sim* s, modeler_status* st) {
     if (s->opt.profile) s->t_mark = t_start = clock_s();
     start_kernels(s, refactor);
     code = factor_and_solve(s, gz_current, refactor, &index);
-    if (code != MODELER_OK) return step_failed(s, st, code, step, t_new, index, n_pos);
+    if (code != MODELER_OK) return step_failed(s, st, code, step, t_new, index, n_pos, n_vel);
     predict(s);
     code = project_positions(s, t_new, refactor, n_pos, &index);
     if (code == MODELER_OK) code = correct_velocities(s, refactor, n_vel, &index);
     if (code == MODELER_OK) code = commit(s, step, t_new, t_start);
-    if (code != MODELER_OK) return step_failed(s, st, code, step, t_new, index, n_pos);
+    if (code != MODELER_OK) return step_failed(s, st, code, step, t_new, index, n_pos, n_vel);
     return MODELER_OK;
 }
 
@@ -819,35 +825,39 @@ static int initial_state(modeler_sim* s, double t0, const double* x0, const doub
         scatter(s->sp_g, s->g, s->vg, n_g);
         res = max_abs(s->vg, n_g);
     }
-    if (code != MODELER_OK) {  /* a failed solve leaves the declared pose */
-        res = INFINITY;
+    if (code != MODELER_OK) {  /* a failed solve: judged at the declared pose */
         memcpy(s->x, s->xs, sizeof(double) * (size_t)n_x);
+        eval_constraints(s, t0, s->x, s->z);
+        scatter(s->sp_g, s->g, s->vg, n_g);
+        res = max_abs(s->vg, n_g);
     }
     eval_constraints(s, t0, s->x, s->z);
+    /* the rank of G at the pose: QR with column pivoting of G^T (n_z x n_g) */
+    st->rank = n_g;
     if (n_g) {
-        /* rank of G at the pose: QR with column pivoting of G^T (n_z x n_g) */
         const int* colind = sp_colind(s->sp_G);
         const int* row = sp_row(s->sp_G);
-        int j, rank;
+        int j;
         for (k = 0; k < n_z * n_g; ++k) s->dense_g[k] = 0.0;
         for (j = 0; j < n_z; ++j) {
             for (k = colind[j]; k < colind[j + 1]; ++k) s->dense_g[row[k] * n_z + j] = s->G[k];
         }
-        rank = modeler_rank(n_z, n_g, s->dense_g, s->iw, s->vg);
-        if (rank < n_g) {
-            char what[160];
-            st->rank = rank;
-            snprintf(what, sizeof what, "redundant constraints at the initial pose: rank(G) = "
-                     "%d < %d equations", rank, n_g);
-            return fail(st, MODELER_REDUNDANT, 0, 0, t0, -1, 0.0, what);
-        }
+        st->rank = modeler_rank(n_z, n_g, s->dense_g, s->iw, s->vg);
     }
+    /* an impossible closure first (with the rank for its message): its residuals say more
+     * than a rank-deficient G there */
     if (res > s->opt.projection_fail_tol) {
         char what[160];
         scatter(s->sp_g, s->g, s->vg, n_g);
         snprintf(what, sizeof what, "inconsistent constraints at the initial pose: no assembly "
                  "found (max |g| = %.3g)", res);
         return fail(st, MODELER_INCONSISTENT, 0, 0, t0, -1, res, what);
+    }
+    if (st->rank < n_g) {
+        char what[160];
+        snprintf(what, sizeof what, "redundant constraints at the initial pose: rank(G) = "
+                 "%d < %d equations", st->rank, n_g);
+        return fail(st, MODELER_REDUNDANT, 0, 0, t0, -1, 0.0, what);
     }
     /* velocities: projection with W = M at the assembled pose (whatever the positions' W) */
     eval_dynamics(s, t0, s->x, s->z);
@@ -871,6 +881,7 @@ static int initial_state(modeler_sim* s, double t0, const double* x0, const doub
     for (k = 0; k < n_g; ++k) s->lam[k] = 0.0;
     s->t = t0;
     s->n = 0;
+    s->start_logged = 0;
     s->constraints_current = 1;
     s->age = 0;
     return MODELER_OK;
@@ -899,38 +910,70 @@ static void log_row(modeler_sim* s, modeler_log* log, modeler_status* st) {
     st->n_logged += 1;
 }
 
+modeler_sim* modeler_open(const modeler_model* m, const modeler_options* opt, const double* p,
+                          const double* x0, const double* z0, double* diag,
+                          modeler_status* st) {
+    const size_t bytes = modeler_work_size(m);
+    /* one block: the sim, then its work (aligned for doubles) */
+    const size_t head = (sizeof(modeler_sim) + sizeof(double) - 1) / sizeof(double) * sizeof(double);
+    char* block = malloc(head + (bytes > 0 ? bytes : 1));
+    modeler_sim* s = (modeler_sim*)block;
+    int code;
+    if (block == 0) {
+        memset(st, 0, sizeof *st);
+        fail(st, MODELER_NO_MEMORY, 0, 0, 0.0, -1, 0.0, "out of memory");
+        return 0;
+    }
+    code = modeler_init(s, m, opt, p, block + head, bytes, st);
+    if (code == MODELER_OK) code = modeler_initial_state(s, 0.0, x0, z0, st);
+    if (code == MODELER_REDUNDANT || code == MODELER_INCONSISTENT) {
+        if (diag && m->n_g) memcpy(diag, s->vg, sizeof(double) * (size_t)m->n_g);
+    }
+    if (code != MODELER_OK) {
+        free(block);
+        return 0;
+    }
+    return s;
+}
+
+int modeler_run(modeler_sim* s, long long n_until, modeler_log* log, modeler_status* st) {
+    const long long n_steps = s->opt.n_steps;
+    const int log_every = s->opt.log_every;
+    int code = MODELER_OK;
+    st->code = MODELER_OK;
+    st->n_logged = 0;
+    if (n_until > n_steps) n_until = n_steps;
+    if (!s->start_logged) {
+        log_row(s, log, st);
+        s->start_logged = 1;
+    }
+    while (s->n < n_until) {
+        const long long n = s->n + 1;
+        code = modeler_step(s, st);
+        if (code != MODELER_OK) break;
+        if (n % log_every == 0 || n == n_steps) log_row(s, log, st);
+    }
+    st->steps_done = s->n;
+    memcpy(st->timing, s->timing, sizeof st->timing);
+    if (code == MODELER_OK) {
+        st->t = s->t;
+        st->step = s->n;
+        snprintf(st->message, sizeof st->message, "ok: %lld steps to t = %.6g s", s->n, s->t);
+    }
+    return code;
+}
+
+void modeler_close(modeler_sim* s) {
+    free(s);
+}
+
 int modeler_simulate(const modeler_model* m, const modeler_options* opt, const double* p,
                      const double* x0, const double* z0, modeler_log* log, double* diag,
                      modeler_status* st) {
-    modeler_sim s;
-    const size_t bytes = modeler_work_size(m);
-    void* work = malloc(bytes > 0 ? bytes : 1);
-    int n, code;
-    if (work == 0) {
-        memset(st, 0, sizeof *st);
-        return fail(st, MODELER_NO_MEMORY, 0, 0, 0.0, -1, 0.0, "out of memory");
-    }
-    code = modeler_init(&s, m, opt, p, work, bytes, st);
-    if (code == MODELER_OK) code = modeler_initial_state(&s, 0.0, x0, z0, st);
-    if (code == MODELER_REDUNDANT || code == MODELER_INCONSISTENT) {
-        if (diag && m->n_g) memcpy(diag, s.vg, sizeof(double) * (size_t)m->n_g);
-    }
-    if (code == MODELER_OK) {
-        log_row(&s, log, st);
-        for (n = 1; n <= opt->n_steps; ++n) {
-            code = modeler_step(&s, st);
-            if (code != MODELER_OK) break;
-            if (n % opt->log_every == 0 || n == opt->n_steps) log_row(&s, log, st);
-        }
-    }
-    st->steps_done = s.n;
-    memcpy(st->timing, s.timing, sizeof st->timing);
-    if (code == MODELER_OK) {
-        st->code = MODELER_OK;
-        st->t = s.t;
-        st->step = s.n;
-        snprintf(st->message, sizeof st->message, "ok: %d steps to t = %.6g s", s.n, s.t);
-    }
-    free(work);
+    modeler_sim* s = modeler_open(m, opt, p, x0, z0, diag, st);
+    int code;
+    if (s == 0) return st->code;
+    code = modeler_run(s, opt->n_steps, log, st);
+    modeler_close(s);
     return code;
 }

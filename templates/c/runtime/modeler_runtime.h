@@ -42,7 +42,7 @@ extern "C" {
 /* Version of the interface the Python binding declares in ctypes: modeler_options,
  * modeler_status, modeler_log and the signatures it calls. Rule: bump it, and ABI_VERSION
  * in modeler/runtime/c/binding.py, whenever one of those structs or signatures changes. */
-#define MODELER_ABI_VERSION 8
+#define MODELER_ABI_VERSION 9
 
 #ifndef MODELER_KERNEL_ABI
 /* Same definition as in every generated <model>_kernels.h (whichever comes first). */
@@ -195,10 +195,11 @@ typedef struct modeler_model {
 /* Runtime options; the meaning is that of modeler.runtime.RuntimeOptions. */
 typedef struct modeler_options {
     double h;                    /* step [s] */
-    int n_steps;                 /* number of steps */
+    long long n_steps;           /* number of steps */
     int weight_identity;         /* position corrections: 0 W = M, 1 W = I (velocities: M) */
     int projection_iterations;
-    double projection_fail_tol;
+    double projection_fail_tol;  /* [m]: a step whose max |g| stays above stops the run */
+    double velocity_fail_tol;    /* [m/s]: the same for max |G z + g_t| after the corrections */
     int initial_iterations;
     double initial_tol;
     int log_every;
@@ -234,17 +235,18 @@ enum {
     MODELER_INCONSISTENT = 5,        /* initial conditions: no assembly (value: max |g|) */
     MODELER_REDUNDANT = 6,           /* initial conditions: rank(G) = rank < n_g */
     MODELER_BAD_ARGUMENT = 7,        /* sizes or options do not fit the model */
-    MODELER_NO_MEMORY = 8
+    MODELER_NO_MEMORY = 8,
+    MODELER_VELOCITY_PROJECTION = 9  /* max |G z + g_t| above velocity_fail_tol (value) */
 };
 
 /* Where and why a simulation stopped. message is a readable summary for C callers. */
 typedef struct modeler_status {
     int code;
-    int step;          /* step that failed (0: initial conditions) */
+    long long step;    /* step that failed (0: initial conditions) */
     int phase;         /* 0: initial conditions, 1: a step */
     double t;          /* its time [s] */
-    int steps_done;    /* completed steps */
-    int n_logged;      /* rows written to the log */
+    long long steps_done;  /* completed steps */
+    long long n_logged;    /* rows written to the log (by this call of modeler_run) */
     int index;         /* pivot unknown (SINGULAR): 0..n_z-1 velocity, n_z.. constraint */
     int rank;          /* REDUNDANT: rank of G */
     double value;      /* residual of PROJECTION / INCONSISTENT */
@@ -254,7 +256,7 @@ typedef struct modeler_status {
 
 /* Caller-owned result rows (row-major), capacity rows each; y may be NULL when n_y = 0. */
 typedef struct modeler_log {
-    int capacity;
+    long long capacity;
     double* t;     /* [capacity] */
     double* x;     /* [capacity][n_x] */
     double* z;     /* [capacity][n_z] */
@@ -269,7 +271,8 @@ typedef struct modeler_sim {
     const modeler_model* m;
     modeler_options opt;
     const double* p;
-    int n;                 /* steps done */
+    long long n;           /* steps done */
+    int start_logged;      /* modeler_run has logged the initial state's row */
     double t;
     double *x, *z, *u, *du, *un, *lam, *lam_new, *xs, *zs, *y, *yn;
     double *u_ctrl, *du_ctrl, *ctrl_new;   /* controller values, ramp rates, targets */
@@ -317,6 +320,24 @@ void modeler_outputs(modeler_sim* s, double* y);
 int modeler_simulate(const modeler_model* m, const modeler_options* opt, const double* p,
                      const double* x0, const double* z0, modeler_log* log, double* diag,
                      modeler_status* st);
+
+/* A simulation in steps, for callers that stop, stream or interrupt it between calls
+ * (the Python binding runs in chunks this way): modeler_open allocates the work,
+ * binds the options and parameters (p: kept by pointer until modeler_close) and finds
+ * consistent initial conditions at t = 0 as modeler_simulate does (diag as there); it
+ * returns NULL with st filled when either fails (nothing to close then). */
+modeler_sim* modeler_open(const modeler_model* m, const modeler_options* opt, const double* p,
+                          const double* x0, const double* z0, double* diag,
+                          modeler_status* st);
+
+/* Steps until s->n == n_until (at most opt->n_steps) or a failure, writing into log from
+ * row 0: first the initial state's row on the first call, then every step n with
+ * n % log_every == 0 or n == n_steps (st->n_logged: rows written by this call; rows
+ * beyond log->capacity are not kept). Returns st->code. */
+int modeler_run(modeler_sim* s, long long n_until, modeler_log* log, modeler_status* st);
+
+/* Frees what modeler_open allocated (NULL: nothing). */
+void modeler_close(modeler_sim* s);
 
 /* MODELER_ABI_VERSION of the compiled runtime, checked by the binding after loading. */
 int modeler_abi_version(void);
