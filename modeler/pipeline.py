@@ -169,7 +169,10 @@ def build(model, backend: str = "numpy", jacobian: str | None = None,
         raise ValueError(f"backend: expected 'numpy' or 'c', got {backend!r}")
     config = config if config is not None else BuildConfig.from_environment()
     jacobian = _model_jacobian(model, jacobian)
-    root = Path(cache) if cache is not None else cache_root()
+    from .build.safety import prepare_root
+
+    # created private (0700) and checked: code is loaded from here
+    root = prepare_root(Path(cache) if cache is not None else cache_root())
     source = _source_of(model)
     if source is not None:
         key, parts = artifact_key(source, backend, jacobian, config)
@@ -227,11 +230,16 @@ def _derive_and_build(model, backend: str, jacobian: str, root: Path,
 
 
 def simulate(built: BuiltKernels, params=None, options: RuntimeOptions | None = None,
-             x0=None, z0=None) -> Result:
+             x0=None, z0=None, rows=None) -> Result:
     """Run ``built`` with its backend's runtime (NumPy reference or C). ``params``: the
     parameter vector (default: the model file's default parameters, such as its manoeuvre);
     ``options``: default the model file's (its t_end, static start and runtime options,
     :func:`plan_run`), else RuntimeOptions().
+
+    ``rows``: where the logged rows go (:mod:`modeler.runtime.rows`: a
+    :class:`~modeler.runtime.rows.StreamLog` writes them to a file as they come; default
+    all in memory). SIGINT or SIGTERM stops the run at a step boundary with
+    :class:`~modeler.runtime.errors.Interrupted` (its ``result``: the rows so far).
 
     With ``options.static_start`` the C path finds the static equilibrium with the reference
     algorithm evaluating the compiled kernels, then starts the C runtime from it.
@@ -254,8 +262,8 @@ def simulate(built: BuiltKernels, params=None, options: RuntimeOptions | None = 
                 exc.result = Result.from_log(built.meta, log_arrays(built.meta, 0), 0, 0.0, 0,
                                              "c", str(exc))
                 raise
-        return simulate_c(built.kernels, params, options, x0, z0)
-    return simulate_reference(built.kernels, params, options, x0, z0)
+        return simulate_c(built.kernels, params, options, x0, z0, rows=rows)
+    return simulate_reference(built.kernels, params, options, x0, z0, rows=rows)
 
 
 @dataclass(frozen=True)

@@ -9,20 +9,9 @@ from pathlib import Path
 import numpy as np
 
 from ..kernel_meta import KernelMeta
+from .rows import LOG_FIELDS, csv_block, csv_columns, log_arrays, logged_rows
 
-#: the per-row arrays a runtime logs into, in the order of the C runtime's modeler_log
-LOG_FIELDS = ("t", "x", "z", "y", "lam", "pr", "vr")
-
-
-def log_arrays(meta: KernelMeta, rows: int) -> dict[str, np.ndarray]:
-    """Zeroed log buffers for ``rows`` rows of a model (see LOG_FIELDS)."""
-    width = {"x": meta.n_x, "z": meta.n_z, "y": meta.n_y, "lam": meta.n_g}
-    return {k: np.zeros((rows, width[k])) if k in width else np.zeros(rows) for k in LOG_FIELDS}
-
-
-def logged_rows(n_steps: int, log_every: int) -> int:
-    """Rows a run of n_steps logs: the initial state, every log_every-th step and the last."""
-    return len([k for k in range(n_steps + 1) if k % log_every == 0 or k == n_steps])
+__all__ = ["LOG_FIELDS", "Result", "log_arrays", "logged_rows"]
 
 
 @dataclass
@@ -47,6 +36,7 @@ class Result:
     backend: str = "numpy"
     error: str | None = None
     extra: dict = field(default_factory=dict)
+    interrupted: bool = False
 
     @classmethod
     def from_log(cls, meta: KernelMeta, arrays: dict, kept: int, wall_s: float, steps: int,
@@ -60,18 +50,17 @@ class Result:
     def ok(self) -> bool:
         return self.error is None
 
+    @property
+    def status(self) -> str:
+        """One of ok, failed or interrupted (by a signal; the rows up to then are kept)."""
+        return "interrupted" if self.interrupted else ("ok" if self.ok else "failed")
+
     def columns(self) -> dict[str, np.ndarray]:
-        """Result columns: t, per body BODY.rx ry rz vx vy vz, then the declared outputs."""
-        cols = {"t": self.t}
-        for b in self.meta.bodies:
-            x0, z0 = b.x[0], b.z[0]
-            for k, c in enumerate(("rx", "ry", "rz")):
-                cols[f"{b.name}.{c}"] = self.x[:, x0 + k]
-            for k, c in enumerate(("vx", "vy", "vz")):
-                cols[f"{b.name}.{c}"] = self.z[:, z0 + k]
-        for k, out in enumerate(self.meta.outputs):
-            cols[out.name] = self.y[:, k]
-        return cols
+        """Result columns: t, per body BODY.rx ry rz vx vy vz, then the declared outputs
+        (the results file's, :func:`~modeler.runtime.rows.csv_columns`)."""
+        fields = {"t": self.t, "x": self.x, "z": self.z, "y": self.y}
+        return {name: fields[f] if i is None else fields[f][:, i]
+                for name, f, i in csv_columns(self.meta)}
 
     def column(self, name: str) -> np.ndarray:
         cols = self.columns()
@@ -83,10 +72,11 @@ class Result:
         cols = self.columns()
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
+        fields = {"t": self.t, "x": self.x, "z": self.z, "y": self.y}
         with path.open("w", newline="") as fh:
             csv.writer(fh).writerow(cols)
+            rows = csv_block(self.meta, fields, len(self.t))
             # %.17g reads back as the same double; one format per row runs in C
-            rows = np.column_stack([np.asarray(c, dtype=float) for c in cols.values()])
             fmt = ",".join(["%.17g"] * rows.shape[1]) + "\n"
             fh.writelines(fmt % tuple(row) for row in rows.tolist())
 
@@ -95,7 +85,7 @@ class Result:
         out = {
             "model": self.meta.model,
             "backend": self.backend,
-            "status": "ok" if self.ok else "failed",
+            "status": self.status,
             "error": self.error,
             "steps": int(self.steps),
             "t_end": float(self.t[-1]) if len(self.t) else 0.0,

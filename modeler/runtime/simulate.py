@@ -6,72 +6,99 @@ import time
 
 import numpy as np
 
-from .errors import SimulationError
+from .errors import Interrupted, SimulationError
+from .interrupts import stop_requests
 from .options import RuntimeOptions
-from .reference import ReferenceRuntime
-from .results import Result, log_arrays, logged_rows
+from .reference import ReferenceRuntime, velocity_failure
+from .results import Result
+from .rows import MemoryLog, log_arrays, logged_rows
 
 log = logging.getLogger(__name__)
 
 
+#: Rows the NumPy runtime gathers before it hands them to the row log.
+CHUNK_ROWS = 64
+
+
 def simulate_reference(kernels, params: np.ndarray, options: RuntimeOptions,
-                       x0=None, z0=None) -> Result:
+                       x0=None, z0=None, rows=None) -> Result:
     """Simulate with the NumPy reference runtime.
 
     Returns a :class:`Result`. On failure raises :class:`SimulationError` whose ``result``
-    holds everything up to the last good step (and whose message names time, step, cause).
+    holds everything up to the last good step (and whose message names time, step, cause);
+    SIGINT or SIGTERM stops it after the current step (:class:`Interrupted`, the same).
+    ``rows``: the row log (:mod:`modeler.runtime.rows`; default all rows in memory).
     """
+    options.check()
     rt = ReferenceRuntime(kernels, params, options)
     params = rt.p
     meta, h, n_steps = kernels.meta, options.h, options.n_steps
-    arrays = log_arrays(meta, logged_rows(n_steps, options.log_every))
-    kept = 0
+    rows = rows if rows is not None else MemoryLog(meta, logged_rows(n_steps, options.log_every))
+    chunk = log_arrays(meta, CHUNK_ROWS)
+    pending = 0
     start = time.perf_counter()
 
     def log_row(t, x, z, u, du, lam, pr, vr):
-        nonlocal kept
-        arrays["t"][kept], arrays["x"][kept], arrays["z"][kept] = t, x, z
+        nonlocal pending
+        chunk["t"][pending], chunk["x"][pending], chunk["z"][pending] = t, x, z
         if meta.n_y:
-            arrays["y"][kept] = kernels("outputs", t, x, z, u, du, params)[0]
-        arrays["lam"][kept], arrays["pr"][kept], arrays["vr"][kept] = lam, pr, vr
-        kept += 1
+            chunk["y"][pending] = kernels("outputs", t, x, z, u, du, params)[0]
+        chunk["lam"][pending], chunk["pr"][pending], chunk["vr"][pending] = lam, pr, vr
+        pending += 1
+        if pending == CHUNK_ROWS:
+            flush()
+
+    def flush():
+        nonlocal pending
+        rows.add(chunk, pending)
+        pending = 0
 
     def result(error=None, steps=0) -> Result:
-        return Result.from_log(meta, arrays, kept, time.perf_counter() - start, steps,
-                               "numpy", error)
+        flush()
+        rows.close()
+        return Result.from_log(meta, rows.arrays, rows.kept, time.perf_counter() - start,
+                               steps, "numpy", error)
 
     t = 0.0
-    try:
-        x, z = rt.initial_state(t, x0, z0)
-    except SimulationError as exc:
-        exc.result = result(str(exc))
-        raise
-    u, du = rt.inputs(t)
-    g, G, gt, _ = rt.constraints(t, x, z, u, du)
-    log_row(t, x, z, u, du, np.zeros(meta.n_g), np.max(np.abs(g), initial=0.0),
-            np.max(np.abs(G @ z + gt), initial=0.0))
-    for n in range(1, n_steps + 1):
-        t_new = n * h
+    with stop_requests() as stop:
         try:
-            u, du = rt.update_controllers(t, x, z)
-            x_new, z_new, lam, M = rt.step(t, x, z, u, du)
-            rt.commit_controllers()
-            u, du = rt.inputs(t_new)
-            x_new, z_new, pr, vr = rt.project(t_new, x_new, z_new, u, du, M)
-            if not pr <= options.projection_fail_tol:
-                raise SimulationError(f"position projection did not converge: max |g| = "
-                                      f"{pr:.3g} after {rt.position_iterations} "
-                                      "iterations", t_new, n)
-            if not (np.all(np.isfinite(x_new)) and np.all(np.isfinite(z_new))):
-                raise SimulationError("non-finite state (NaN or inf)", t_new, n)
-        except np.linalg.LinAlgError as exc:
-            err = SimulationError(f"singular matrix in the step ({exc})", t_new, n)
-            err.result = result(str(err), n - 1)
-            raise err from None
+            x, z = rt.initial_state(t, x0, z0)
         except SimulationError as exc:
-            exc.result = result(str(exc), n - 1)
+            exc.result = result(str(exc))
             raise
-        t, x, z = t_new, x_new, z_new
-        if n % options.log_every == 0 or n == n_steps:
-            log_row(t, x, z, u, du, lam, pr, vr)
+        u, du = rt.inputs(t)
+        g, G, gt, _ = rt.constraints(t, x, z, u, du)
+        log_row(t, x, z, u, du, np.zeros(meta.n_g), np.max(np.abs(g), initial=0.0),
+                np.max(np.abs(G @ z + gt), initial=0.0))
+        for n in range(1, n_steps + 1):
+            if stop.signal_name is not None:
+                err = Interrupted(stop.signal_name, t, n - 1)
+                err.result = result(str(err), n - 1)
+                err.result.interrupted = True
+                raise err
+            t_new = n * h
+            try:
+                u, du = rt.update_controllers(t, x, z)
+                x_new, z_new, lam, M = rt.step(t, x, z, u, du)
+                rt.commit_controllers()
+                u, du = rt.inputs(t_new)
+                x_new, z_new, pr, vr = rt.project(t_new, x_new, z_new, u, du, M)
+                if not pr <= options.projection_fail_tol:
+                    raise SimulationError(f"position projection did not converge: max |g| = "
+                                          f"{pr:.3g} after {rt.position_iterations} "
+                                          "iterations", t_new, n)
+                if not (np.all(np.isfinite(x_new)) and np.all(np.isfinite(z_new))):
+                    raise SimulationError("non-finite state (NaN or inf)", t_new, n)
+                if not vr <= options.velocity_fail_tol:
+                    raise SimulationError(velocity_failure(vr, options), t_new, n)
+            except np.linalg.LinAlgError as exc:
+                err = SimulationError(f"singular matrix in the step ({exc})", t_new, n)
+                err.result = result(str(err), n - 1)
+                raise err from None
+            except SimulationError as exc:
+                exc.result = result(str(exc), n - 1)
+                raise
+            t, x, z = t_new, x_new, z_new
+            if n % options.log_every == 0 or n == n_steps:
+                log_row(t, x, z, u, du, lam, pr, vr)
     return result(None, n_steps)

@@ -1,0 +1,155 @@
+"""Where a run's logged rows go: kept in memory, streamed to a CSV file, or both.
+
+Both runtimes log in chunks of rows (the C runtime per ``modeler_run`` call, the NumPy
+one every few steps) and hand each chunk to a :class:`RowLog`: :class:`MemoryLog` keeps
+all rows for the :class:`~modeler.runtime.results.Result`; :class:`StreamLog` writes every
+row to a CSV file as it comes (a writer thread formats it while the C runtime computes the
+next chunk, flushed after each chunk, so a killed run leaves every row written up to its
+last flush) and keeps only every ``keep_every``-th row in memory, so that memory does not
+grow with the simulated time.
+"""
+from __future__ import annotations
+
+import csv
+import queue
+import threading
+from pathlib import Path
+
+import numpy as np
+
+from ..kernel_meta import KernelMeta
+
+#: the per-row arrays a runtime logs into, in the order of the C runtime's modeler_log
+LOG_FIELDS = ("t", "x", "z", "y", "lam", "pr", "vr")
+
+
+def row_widths(meta: KernelMeta) -> dict[str, int]:
+    """Values per row of each field (0: a scalar per row)."""
+    return {"t": 0, "x": meta.n_x, "z": meta.n_z, "y": meta.n_y, "lam": meta.n_g,
+            "pr": 0, "vr": 0}
+
+
+def log_arrays(meta: KernelMeta, rows: int) -> dict[str, np.ndarray]:
+    """Zeroed log buffers for ``rows`` rows of a model (see LOG_FIELDS)."""
+    return {k: np.zeros((rows, w)) if w or k in ("x", "z", "y", "lam") else np.zeros(rows)
+            for k, w in row_widths(meta).items()}
+
+
+def logged_rows(n_steps: int, log_every: int) -> int:
+    """Rows a run of n_steps logs: the initial state, every log_every-th step and the last."""
+    return 1 + n_steps // log_every + (1 if n_steps % log_every else 0)
+
+
+def row_bytes(meta: KernelMeta) -> int:
+    """Bytes of one logged row in memory."""
+    return 8 * (3 + meta.n_x + meta.n_z + meta.n_y + meta.n_g)
+
+
+def csv_columns(meta: KernelMeta) -> list[tuple[str, str, int | None]]:
+    """(column name, log field, index in it) of the results file: t, per body BODY.rx ry rz
+    vx vy vz (CoG position and velocity in the world frame [m, m/s]), then the outputs."""
+    cols: list[tuple[str, str, int | None]] = [("t", "t", None)]
+    for b in meta.bodies:
+        cols += [(f"{b.name}.{c}", "x", b.x[0] + k) for k, c in enumerate(("rx", "ry", "rz"))]
+        cols += [(f"{b.name}.{c}", "z", b.z[0] + k) for k, c in enumerate(("vx", "vy", "vz"))]
+    cols += [(out.name, "y", k) for k, out in enumerate(meta.outputs)]
+    return cols
+
+
+def csv_block(meta: KernelMeta, arrays: dict, n: int, columns=None) -> np.ndarray:
+    """The first ``n`` rows of log buffers as the results file's columns (n x columns)."""
+    columns = columns or csv_columns(meta)
+    return np.column_stack([arrays[f][:n] if i is None else arrays[f][:n, i]
+                            for _, f, i in columns]) if n else np.zeros((0, len(columns)))
+
+
+class MemoryLog:
+    """Every row in memory, in buffers that grow by doubling."""
+
+    def __init__(self, meta: KernelMeta, expected_rows: int = 1024):
+        self.meta, self.kept = meta, 0
+        self.arrays = log_arrays(meta, max(1, expected_rows))
+
+    def add(self, arrays: dict, n: int) -> None:
+        """Copy the first ``n`` rows of the chunk buffers ``arrays``."""
+        self._store(arrays, 0, n, 1)
+
+    def _store(self, arrays: dict, first: int, n: int, every: int) -> None:
+        rows = list(range(first, n, every))
+        if not rows:
+            return
+        need = self.kept + len(rows)
+        if need > len(self.arrays["t"]):
+            grown = log_arrays(self.meta, max(need, 2 * len(self.arrays["t"])))
+            for k in LOG_FIELDS:
+                grown[k][:self.kept] = self.arrays[k][:self.kept]
+            self.arrays = grown
+        for k in LOG_FIELDS:
+            self.arrays[k][self.kept:need] = arrays[k][first:n:every]
+        self.kept = need
+
+    def close(self) -> None:
+        """Nothing to finish in memory."""
+
+
+class StreamLog(MemoryLog):
+    """Every row to a CSV file as it comes; every ``keep_every``-th row (and the last) in
+    memory for the Result (plots, summaries). ``path`` is created or truncated on open."""
+
+    def __init__(self, meta: KernelMeta, path: Path, keep_every: int = 1,
+                 expected_rows: int = 1024):
+        super().__init__(meta, expected_rows)
+        self.path, self.keep_every = Path(path), max(1, int(keep_every))
+        self.written = 0              # rows streamed to the file
+        self._last: dict | None = None   # the last row seen, kept at close if skipped
+        self._columns = csv_columns(meta)
+        self._fh = self.path.open("w", newline="")
+        csv.writer(self._fh).writerow([c for c, _, _ in self._columns])
+        self._fh.flush()
+        self._fmt = ",".join(["%.17g"] * len(self._columns)) + "\n"
+        # bounded: a slow disk makes the run wait instead of filling the memory
+        self._queue: queue.Queue = queue.Queue(maxsize=4)
+        self._error: BaseException | None = None
+        self._thread = threading.Thread(target=self._write_loop, daemon=True)
+        self._thread.start()
+
+    def add(self, arrays: dict, n: int) -> None:
+        if self._error is not None:
+            raise OSError(f"writing {self.path}: {self._error}") from self._error
+        if n == 0:
+            return
+        self._queue.put(csv_block(self.meta, arrays, n, self._columns))
+        self.written += n
+        # rows kept by their global index, so the stride does not restart each chunk
+        first = (-(self.written - n)) % self.keep_every
+        self._store(arrays, first, n, self.keep_every)
+        last_kept = first + ((n - 1 - first) // self.keep_every) * self.keep_every
+        self._last = None if last_kept == n - 1 else {k: arrays[k][n - 1:n].copy()
+                                                       for k in LOG_FIELDS}
+
+    def _write_loop(self) -> None:
+        while True:
+            block = self._queue.get()
+            if block is None:
+                return
+            if self._error is not None:
+                continue
+            try:
+                # %.17g reads back as the same double; one format per row runs in C
+                self._fh.writelines(self._fmt % tuple(row) for row in block.tolist())
+                self._fh.flush()
+            except BaseException as exc:    # reported by add() or close()
+                self._error = exc
+
+    def close(self) -> None:
+        """Write what is queued, close the file, keep the last row in memory (once)."""
+        if self._fh.closed:
+            return
+        if self._last is not None:
+            self._store(self._last, 0, 1, 1)
+            self._last = None
+        self._queue.put(None)
+        self._thread.join()
+        self._fh.close()
+        if self._error is not None:
+            raise OSError(f"writing {self.path}: {self._error}") from self._error
