@@ -252,7 +252,8 @@ from modeler.model import Model
 def model():
     m = Model("anti_spring", gravity=(0.0, 0.0, 0.0))
     b = m.rigid_body("block", 2.0, np.eye(3) * 0.01)
-    m.spring_damper("spring", m.ground.marker("wall", (-1.0, 0, 0)), b.marker("o"), 1.0)
+    m.spring_damper("spring", m.ground.marker("wall", (-1.0, 0, 0)), b.marker("o"),
+                    m.parameter("spring.stiffness", 1.0, "N/m", signed=True))
     return m
 '''
 

@@ -127,7 +127,8 @@ def test_set_changes_result_without_regeneration(tmp_path, monkeypatch):
     code, out1, sum1 = simulate(tmp_path, "pendulum", "--t-end", "0.2", name="default")
     assert code == 0
     code, out2, sum2 = simulate(tmp_path, "pendulum", "--t-end", "0.2", "--set",
-                                "link.Iyy=0.3", "--set", "gravity.z=-5", name="changed")
+                                "link.Iyy=0.3", "--set", "link.Izz=0.3", "--set", "gravity.z=-5",
+                                name="changed")
     assert code == 0
     s1, s2 = json.loads(sum1.read_text()), json.loads(sum2.read_text())
     assert s1["kernels_cached"] is False and s2["kernels_cached"] is True
@@ -135,12 +136,13 @@ def test_set_changes_result_without_regeneration(tmp_path, monkeypatch):
     assert s1["kernel_dir"] == s2["kernel_dir"]
     assert sorted(p.name for p in (tmp_path / "cache").iterdir()) == \
         sorted(["artifacts", Path(s1["kernel_dir"]).name])
-    assert s2["parameters_set"] == {"link.Iyy": 0.3, "gravity.z": -5.0}
+    assert s2["parameters_set"] == {"link.Iyy": 0.3, "link.Izz": 0.3, "gravity.z": -5.0}
     (_, a), (_, b) = read_csv(out1), read_csv(out2)
     assert np.max(np.abs(a[-1, 1:] - b[-1, 1:])) > 1e-2        # slower fall: it changed
     # and it changed to exactly what a direct run with those values gives
     built = build(load_model("pendulum"), "numpy")
-    params = parameter_vector(built.meta, {"link.Iyy": 0.3, "gravity.z": -5.0})
+    # Izz with Iyy: the inertia must stay physically possible (I1 + I2 >= I3)
+    params = parameter_vector(built.meta, {"link.Iyy": 0.3, "link.Izz": 0.3, "gravity.z": -5.0})
     ref = simulate_reference(built.kernels, params, RuntimeOptions(h=1e-3, t_end=0.2))
     np.testing.assert_allclose(b[:, 1:4], ref.x[:, :3], rtol=0, atol=1e-15)
 
@@ -206,7 +208,7 @@ BAD = [
     (["simulate", "chain", "--model-arg", "n=three"], "--model-arg n=three"),
     (["simulate", "chain", "--model-arg", "links=3"], "--model-arg links"),
     (["info", "chain", "--model-arg", "n"], "expected KEY=VALUE"),
-    (["simulate", "pendulum", "--h", "-1"], "h: expected a positive step"),
+    (["simulate", "pendulum", "--h", "-1"], "h: expected a finite positive step"),
     (["simulate", "pendulum", "--velocity-iterations", "0"], "velocity_iterations: expected >= 1"),
     (["simulate", "pendulum", "--refactor-every", "0"], "refactor_every: expected an integer"),
     (["simulate", "pendulum", "--refactor-every", "2", "--projection", "newton"],

@@ -131,7 +131,8 @@ def test_without_realignment_the_reuse_is_wrong(monkeypatch):
     monkeypatch.setattr(reference_module, "realign", lambda v, *args, **kw: np.array(v))
     with pytest.raises(SimulationError, match="position projection did not converge"):
         wheel_run(1e-3, 3)
-    wrong = np.max(np.abs(wheel_centre(1e-3, 3, projection_fail_tol=1.0) - every))
+    wrong = np.max(np.abs(wheel_centre(1e-3, 3, projection_fail_tol=1.0, velocity_fail_tol=1.0)
+                          - every))
     print(f"without realignment: {wrong:.3e} m against the method's own {own:.3e} m")
     assert wrong > own
 

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
@@ -13,15 +14,18 @@ def add_parser(sub) -> None:
     p = sub.add_parser("simulate", help="simulate a model and write results and plots",
                        description="Simulate with the fixed-step linearly implicit Euler "
                        "runtime. Writes a CSV of results (t, per body BODY.rx ... BODY.vz, "
-                       "outputs), a summary JSON and a PNG plot beside the CSV. A failed run "
-                       "still writes what it computed and reports where and why it stopped.")
+                       "outputs), a summary JSON and a PNG plot beside the CSV. The rows stream "
+                       "to the CSV as they are computed: a failed or interrupted run "
+                       "(Ctrl-C, SIGTERM: it stops at the next step boundary) keeps every "
+                       "row and says where and why it stopped.")
     add_model_arguments(p)
     add_set_argument(p)
     p.add_argument("--maneuver", default=None, metavar="NAME",
                    help="manoeuvre of models that have them (sets --model-arg maneuver=NAME), "
                    "e.g. camry2012: straight, dlc, step_steer, circle")
     p.add_argument("--t-end", type=float, default=None,
-                   help="end time [s] (default: the model's, else 2)")
+                   help="end time [s] (default: the model's, else 2); not a multiple of --h: "
+                   "rounded up to the next one (the summary's t_end is the time reached)")
     p.add_argument("--h", type=float, default=1e-3, help="step size [s] (default 1e-3)")
     p.add_argument("--backend", choices=("c", "numpy"), default="c",
                    help="c: generated C kernels and the shared C runtime, compiled with $CC "
@@ -57,6 +61,9 @@ def add_parser(sub) -> None:
     p.add_argument("--projection-fail-tol", type=float, default=None, metavar="TOL",
                    help="stop when max |g| stays above TOL [m] after the position "
                    "corrections (default: the model's, else 1e-8)")
+    p.add_argument("--velocity-fail-tol", type=float, default=None, metavar="TOL",
+                   help="stop when max |G z + g_t| stays above TOL [m/s] after the velocity "
+                   "corrections (default 1e-6)")
     p.add_argument("--log-every", type=int, default=None,
                    help="keep every n-th step (default 1)")
     p.add_argument("--out", type=Path, default=None,
@@ -73,14 +80,20 @@ def add_parser(sub) -> None:
 #: RuntimeOptions fields that have a flag of the same name (--projection-weight ...)
 RUNTIME_FLAGS = ("projection_weight", "projection", "projection_iterations",
                  "velocity_iterations", "velocity_constraint", "refactor_every",
-                 "projection_fail_tol", "log_every")
+                 "projection_fail_tol", "velocity_fail_tol", "log_every")
+
+
+#: Bytes of logged rows a CLI run keeps in memory for its plots and summary; the results
+#: file gets every row, memory every k-th (the summary says which k) beyond this.
+MEMORY_BUDGET = 64 * 2**20
 
 
 def run(args) -> int:
     # imported here: ``modeler --help`` and the other commands need none of it
     from ..build import CompileError
     from ..pipeline import build, plan_run, simulate
-    from ..runtime import SimulationError
+    from ..runtime import Interrupted, SimulationError
+    from ..runtime.rows import StreamLog, logged_rows, row_bytes
 
     with reported_errors():
         if args.maneuver is not None:
@@ -92,8 +105,13 @@ def run(args) -> int:
                             static_start=args.static_start, jacobian=args.jacobian,
                             parameters=parse_sets(args.set), model_name=source.name,
                             **{k: getattr(args, k) for k in RUNTIME_FLAGS})
+            plan.options.check()
         except ValueError as exc:
             raise UserError(str(exc)) from None
+        out = args.out or Path("results") / source.name / "results.csv"
+        summary_path = args.summary_json or out.with_name("summary.json")
+        for path, flag in ((out, "--out"), (summary_path, "--summary-json")):
+            writable_file(path, flag)
         try:
             built = build(source, args.backend, plan.jacobian)
         except CompileError as exc:
@@ -102,28 +120,37 @@ def run(args) -> int:
             params = built.parameters(plan.parameters)
         except ValueError as exc:
             raise UserError(str(exc).replace("parameter(s)", "--set", 1)) from None
-    name = built.meta.model
-    options, overrides = plan.options, plan.parameters
-    out = args.out or Path("results") / name / "results.csv"
-    summary_path = args.summary_json or out.with_name("summary.json")
-    status = 0
+        name, options, overrides = built.meta.model, plan.options, plan.parameters
+        n_rows = logged_rows(options.n_steps, options.log_every)
+        keep = max(1, -(-n_rows * row_bytes(built.meta) // MEMORY_BUDGET))
+        try:
+            out.parent.mkdir(parents=True, exist_ok=True)
+            summary_path.parent.mkdir(parents=True, exist_ok=True)
+            rows = StreamLog(built.meta, out, keep_every=keep,
+                             expected_rows=min(n_rows // keep + 2, 1 << 16))
+        except OSError as exc:
+            raise UserError(f"--out {out}: cannot write the results there ({exc.strerror or exc})"
+                            "; choose another path") from None
+    status, stopped = 0, None
     try:
-        result = simulate(built, params, options)
+        result = simulate(built, params, options, rows=rows)
     except SimulationError as exc:
-        result = exc.result
-        print(f"modeler: {exc}", file=sys.stderr)
-        status = 1
-    result.extra.update({"h": args.h, "kernels_cached": built.cached,
-                         "artifact_cached": built.artifact_hit,
+        result, stopped = exc.result, exc
+        status = exc.exit_code if isinstance(exc, Interrupted) else 1
+    finally:
+        rows.close()
+    result.extra.update({"h": args.h, "t_end_requested": options.t_end,
+                         "kernels_cached": built.cached, "artifact_cached": built.artifact_hit,
                          "kernel_dir": str(built.directory), "jacobian": plan.jacobian,
-                         "parameters_set": overrides})
+                         "parameters_set": overrides, "rows_written": rows.written})
+    if keep > 1:
+        result.extra["rows_in_memory_every"] = keep   # the plots and summary's rows
     if built.backend == "c":
         result.extra.update({"compiled": built.compiled, "compile_s": built.compile_s,
                              "library": str(built.library)})
     result.extra["static_start"] = options.static_start
-    if hasattr(hooks, "summarize"):
+    if hasattr(hooks, "summarize") and len(result.t):
         result.extra.update(hooks.summarize(result, source.kwargs))
-    result.write_csv(out)
     result.write_summary(summary_path)
     written = [out, summary_path]
     if not args.no_plot and len(result.t) > 1:
@@ -133,9 +160,34 @@ def run(args) -> int:
             from ..plots import plot_result
             written.append(plot_result(result, out.with_suffix(".png")))
     s = result.summary()
+    if stopped is not None:
+        print(f"modeler: {stopped}; the {rows.written} rows up to then are in {out}",
+              file=sys.stderr)
     print(f"{name}: {s['status']}, {s['steps']} steps to t = {s['t_end']:.4g} s, "
           f"wall {s['wall_s']:.3g} s (rtf {s['rtf'] or float('nan'):.3g}), max residuals "
           f"position {s['max_position_residual']:.2e}, velocity {s['max_velocity_residual']:.2e}")
     for path in written:
         print(f"  wrote {path}")
     return status
+
+
+def writable_file(path: Path, flag: str) -> None:
+    """Refuse, before any work, an output path that is a folder, under a file, or not
+    writable (its missing folders are created only when the run starts writing)."""
+    path = Path(path)
+    if path.is_dir():
+        raise UserError(f"{flag} {path}: is a folder; give a file name (e.g. {path}/results.csv)")
+    if path.exists():
+        if not os.access(path, os.W_OK):
+            raise UserError(f"{flag} {path}: not writable; choose another path or fix its "
+                            "permissions")
+        return
+    parent = path.parent
+    while not parent.exists() and parent != parent.parent:
+        parent = parent.parent
+    if not parent.is_dir():
+        raise UserError(f"{flag} {path}: {parent} is a file, not a folder; choose another "
+                        "path")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise UserError(f"{flag} {path}: {parent} is not writable; choose another path or "
+                        "fix its permissions")
