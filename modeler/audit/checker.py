@@ -25,8 +25,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from ..kernel_meta import ParameterMeta
-from ..model.parameters import parameter_values
+from ..model.parameters import parameter_metas, parameter_values
 from ..symbolic.assemble import Assembler
 from .instrument import ElementRecord, Instrumentation, instrument
 from .sympy_laws import reference_for
@@ -467,9 +466,8 @@ def audit(model, options: AuditOptions | None = None, *, assembler: type | None 
     options = options or AuditOptions()
     assembler = assembler or Assembler  # looked up at call time (tests substitute it)
     inst = instrument(model, "full", assembler)
-    # names and defaults only: the audit's overrides have never been bounds-checked
-    p = parameter_values(model.name, [ParameterMeta(n, prm.default)
-                                      for n, prm in model.parameters.items()], params)
+    # the same rules as --set and the API (positive mass, SPD inertia, ...)
+    p = parameter_values(model.name, parameter_metas(model), params)
     param_values = dict(zip(model.parameters, p))
     run = None
     if states is None:
