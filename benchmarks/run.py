@@ -358,6 +358,55 @@ def section_e() -> str:
             "cold under 20 s on 2 cores.")
 
 
+def process_peak(argv: list[str], env: dict) -> tuple[float, float, int, dict]:
+    """Wall time [s], peak RSS [MB] of one ``modeler`` process (a child of its own, so
+    that ru_maxrss is its alone), its results file's size [bytes] and its summary."""
+    import json
+
+    code = ("import resource, subprocess, sys; subprocess.run(sys.argv[1:], check=True, "
+            "stdout=subprocess.DEVNULL); "
+            "print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)")
+    out = Path(tempfile.mkdtemp(prefix="modeler-bench-run-")) / "results.csv"
+    start = time.perf_counter()
+    done = subprocess.run([sys.executable, "-c", code, sys.executable, "-m", "modeler", *argv,
+                           "--out", str(out)], env=env, check=True, capture_output=True,
+                          text=True)
+    wall = time.perf_counter() - start
+    summary = json.loads(out.with_name("summary.json").read_text())
+    size = out.stat().st_size
+    out.unlink()
+    return wall, int(done.stdout.split()[-1]) / 1024.0, size, summary
+
+
+#: (label, simulated seconds, log every n-th step) of section (f)
+SOAK_RUNS = [("straight, 600 s, every step logged", 600.0, 1),
+             ("straight, 1 h (soak), every 10th step logged", 3600.0, 10)]
+
+
+def section_f(cache: Path) -> str:
+    """Long Camry runs (issue 20): peak memory, results size and residuals; the rows stream
+    to the file, so memory must not grow with the simulated time."""
+    env = dict(os.environ, MODELER_CACHE=str(cache))
+    base = ["simulate", "camry2012", "--maneuver", "straight", "--no-plot"]
+    subprocess.run([sys.executable, "-m", "modeler", *base, "--t-end", "0.01", "--out",
+                    str(Path(tempfile.mkdtemp()) / "r.csv")], env=env, check=True,
+                   capture_output=True)       # built once, outside the measured runs
+    rows = []
+    for label, t_end, every in [("straight, 10 s, every step logged", 10.0, 1)] + SOAK_RUNS:
+        wall, peak, size, s = process_peak(base + ["--t-end", str(t_end), "--log-every",
+                                                   str(every)], env)
+        rows.append([label, f"{peak:.0f}", f"{size / 1e6:.0f}", f"{wall:.0f}",
+                     f"{s['wall_s'] / t_end:.3f}", f"{s['max_position_residual']:.1e}",
+                     f"{s['max_velocity_residual']:.1e}", str(s.get("rows_in_memory_every", 1))])
+        print("f", rows[-1], flush=True)
+    return (table(["run", "peak RSS [MB]", "results [MB]", "process wall [s]",
+                   "simulation RTF", "max abs(g) [m]", "max abs(G z + g_t) [m/s]",
+                   "rows kept in memory: every"], rows)
+            + "\n\nCached kernels; the rows stream to the CSV as they are computed and at most "
+            "64 MB of them stay in memory for the summary. Target (issue 20): the 600 s run "
+            "under 300 MB peak RSS; the 10 s row shows the same process on a short run.")
+
+
 def machine() -> str:
     cc = compiler()
     version = subprocess.run([cc, "--version"], capture_output=True, text=True).stdout
@@ -369,8 +418,8 @@ def machine() -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    wanted = set("".join(sys.argv[1:] if argv is None else argv)) or set("abcde")
-    out = OUT if wanted == set("abcde") else OUT.with_name(f"bench-{''.join(sorted(wanted))}.md")
+    wanted = set("".join(sys.argv[1:] if argv is None else argv)) or set("abcdef")
+    out = OUT if wanted == set("abcdef") else OUT.with_name(f"bench-{''.join(sorted(wanted))}.md")
     # (d) builds into MODELER_BENCH_CACHE or the caller's kernel cache (the Camry's long
     # compiles paid once); (a)-(c) into a fresh one (cold against cached builds)
     camry_cache = Path(os.environ.get("MODELER_BENCH_CACHE") or cache_root())
@@ -393,6 +442,9 @@ def main(argv: list[str] | None = None) -> int:
     if "e" in wanted:
         text += (f"\n## (e) The whole CLI process, cold and cached (issue 19)\n\n"
                  f"{section_e()}\n")
+    if "f" in wanted:
+        text += (f"\n## (f) Long runs: memory, results size, residuals (issue 20)\n\n"
+                 f"{section_f(camry_cache)}\n")
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(text)
     print(text)
