@@ -69,8 +69,8 @@ def main(argv: list[str] | None = None) -> int:
     """Run the command line; returns the exit code of a finished command and raises
     SystemExit with the code of a failed one (the error printed, docs/cli.md)."""
     words = sys.argv[1:] if argv is None else list(argv)
-    debug = "--debug" in words[:words.index(_command(words))] if _command(words) else (
-        "--debug" in words)
+    command = _command(words)      # --debug is a global flag: before the command
+    debug = "--debug" in (words[:words.index(command)] if command else words)
     try:
         parser = build_parser(words)
         args = parser.parse_args(words)

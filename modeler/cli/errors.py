@@ -105,8 +105,11 @@ def report(exc: BaseException, debug: bool = False) -> int:
     code, message = classify(exc)
     if code == BROKEN_PIPE:
         silence_stdout()
-    if debug:
-        traceback.print_exception(type(exc), exc, exc.__traceback__, file=sys.stderr)
-    if message:
-        print(message, file=sys.stderr)
+    try:
+        if debug:
+            traceback.print_exception(type(exc), exc, exc.__traceback__, file=sys.stderr)
+        if message:
+            print(message, file=sys.stderr)
+    except OSError:          # stderr closed too: the exit code is all that is left
+        pass
     return code
