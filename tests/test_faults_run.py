@@ -191,6 +191,37 @@ def test_a_closure_that_cannot_be_assembled_is_reported_as_inconsistent(tmp_path
     assert float(text.split("max |g| = ")[1].split(")")[0]) > 1.0
 
 
+NAN_LAW = '''
+import numpy as np
+from modeler.model import Model
+
+
+def model():
+    m = Model("nan_law", gravity=(0.0, 0.0, -9.81))
+    bob = m.rigid_body("bob", 1.0, np.eye(3) * 0.01, position=(0.0, 0.0, -1.0))
+    m.spherical("pin", m.ground.marker("o"), bob.marker("o", (0.0, 0.0, 1.0)))
+    m.spring_damper("spring", m.ground.marker("s", (0.5, 0, 0)), bob.marker("c"), 10.0)
+    # the square root of a negative length difference: NaN from the first step on
+    m.force_law("cord", (m.ground.marker("a", (0.0, 0.0, 0.0)), bob.marker("a")),
+                lambda L, Ld, p: 100.0 * (L - 10.0) ** 0.5)
+    return m
+'''
+
+
+@pytest.mark.parametrize("backend", ["c", "numpy"])
+def test_a_nan_force_law_is_named_in_the_failure(tmp_path, capsys, backend):
+    path = tmp_path / "nan_law.py"
+    path.write_text(NAN_LAW)
+    out = tmp_path / "r.csv"
+    assert main(["simulate", str(path), "--backend", backend, "--t-end", "0.1", "--no-plot",
+                 "--out", str(out)]) == 1
+    err = capsys.readouterr().err
+    assert "cord (force_law): f" in err and "spring" not in err.split("non-finite at")[1]
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["status"] == "failed" and "cord (force_law)" in summary["nonfinite_elements"]
+    assert out.is_file()                         # the initial row is kept
+
+
 def test_rows_stream_to_the_file_and_memory_keeps_a_bounded_share(tmp_path):
     built = build(load_model_file("pendulum"), "c")
     rows = StreamLog(built.meta, tmp_path / "r.csv", keep_every=7)

@@ -107,3 +107,26 @@ def output_file(path: Path, option: str) -> Path:
     if path.exists() and not os.access(path, os.W_OK):
         raise UserError(f"{option} {path}: the file is not writable; choose another path")
     return path
+
+
+def planned_output_file(path: Path, flag: str) -> None:
+    """Refuse, before any work, an output path that is a folder, under a file, or not
+    writable, creating nothing (a run creates its missing folders when it starts writing,
+    so a bad input after this check leaves no trace)."""
+    path = Path(path)
+    if path.is_dir():
+        raise UserError(f"{flag} {path}: is a folder; give a file name (e.g. {path}/results.csv)")
+    if path.exists():
+        if not os.access(path, os.W_OK):
+            raise UserError(f"{flag} {path}: not writable; choose another path or fix its "
+                            "permissions")
+        return
+    parent = path.parent
+    while not parent.exists() and parent != parent.parent:
+        parent = parent.parent
+    if not parent.is_dir():
+        raise UserError(f"{flag} {path}: {parent} is a file, not a folder; choose another "
+                        "path")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise UserError(f"{flag} {path}: {parent} is not writable; choose another path or "
+                        "fix its permissions")

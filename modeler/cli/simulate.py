@@ -2,12 +2,12 @@
 from __future__ import annotations
 
 import argparse
-import os
+import re
 import sys
 from pathlib import Path
 
 from .common import (UserError, add_model_arguments, add_set_argument, load_source, parse_sets,
-                     reported_errors)
+                     planned_output_file, reported_errors)
 
 
 def add_parser(sub) -> None:
@@ -100,8 +100,9 @@ def run(args) -> int:
             args.model_arg = list(args.model_arg) + [f"maneuver={args.maneuver}"]
         source = load_source(args)
         hooks = source.module
+        defaults = source.defaults()        # its own errors name the model file
         try:
-            plan = plan_run(source.defaults(), h=args.h, t_end=args.t_end,
+            plan = plan_run(defaults, h=args.h, t_end=args.t_end,
                             static_start=args.static_start, jacobian=args.jacobian,
                             parameters=parse_sets(args.set), model_name=source.name,
                             **{k: getattr(args, k) for k in RUNTIME_FLAGS})
@@ -111,7 +112,7 @@ def run(args) -> int:
         out = args.out or Path("results") / source.name / "results.csv"
         summary_path = args.summary_json or out.with_name("summary.json")
         for path, flag in ((out, "--out"), (summary_path, "--summary-json")):
-            writable_file(path, flag)
+            planned_output_file(path, flag)
         try:
             built = build(source, args.backend, plan.jacobian)
         except CompileError as exc:
@@ -151,6 +152,11 @@ def run(args) -> int:
     result.extra["static_start"] = options.static_start
     if hasattr(hooks, "summarize") and len(result.t):
         result.extra.update(hooks.summarize(result, source.kwargs))
+    if stopped is not None and NONFINITE_HINTS.search(str(stopped)) and len(result.t):
+        culprits = nonfinite_culprits(source, built, params, options, result)
+        if culprits:
+            stopped = f"{stopped}; non-finite at the last good state in {culprits}"
+            result.extra["nonfinite_elements"] = culprits
     result.write_summary(summary_path)
     written = [out, summary_path]
     if not args.no_plot and len(result.t) > 1:
@@ -171,23 +177,24 @@ def run(args) -> int:
     return status
 
 
-def writable_file(path: Path, flag: str) -> None:
-    """Refuse, before any work, an output path that is a folder, under a file, or not
-    writable (its missing folders are created only when the run starts writing)."""
-    path = Path(path)
-    if path.is_dir():
-        raise UserError(f"{flag} {path}: is a folder; give a file name (e.g. {path}/results.csv)")
-    if path.exists():
-        if not os.access(path, os.W_OK):
-            raise UserError(f"{flag} {path}: not writable; choose another path or fix its "
-                            "permissions")
-        return
-    parent = path.parent
-    while not parent.exists() and parent != parent.parent:
-        parent = parent.parent
-    if not parent.is_dir():
-        raise UserError(f"{flag} {path}: {parent} is a file, not a folder; choose another "
-                        "path")
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise UserError(f"{flag} {path}: {parent} is not writable; choose another path or "
-                        "fix its permissions")
+#: Failures whose cause may be an element's NaN or inf (then the elements are looked up).
+NONFINITE_HINTS = re.compile(r"non-finite|singular matrix in the step")
+
+
+def nonfinite_culprits(source, built, params, options, result) -> str:
+    """The elements whose own contributions are NaN or inf at the run's last good state
+    (derives the instrumented model: only ever after such a failure), or ""."""
+    from ..audit.nonfinite import describe, nonfinite_blocks
+    from ..runtime.reference import ReferenceRuntime
+
+    try:
+        kernels = built.kernels
+        if built.backend == "c":
+            from ..runtime.c.kernels import CKernels
+            kernels = CKernels(built.kernels, built.signatures)
+        t, x, z = float(result.t[-1]), result.x[-1], result.z[-1]
+        u, du = ReferenceRuntime(kernels, params, options).inputs(t)
+        return describe(nonfinite_blocks(source.model(), t, x, z, u, du, params,
+                                         built.jacobian or "full"))
+    except Exception as exc:          # a diagnosis must never hide the failure itself
+        return f"(no element diagnosis: {type(exc).__name__}: {exc})"

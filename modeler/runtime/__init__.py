@@ -5,5 +5,6 @@ from .options import RuntimeOptions
 from .results import Result
 from .simulate import simulate_reference
 
-__all__ = ["CasadiKernels", "GeneratedNumpyKernels", "InitialConditionError", "Interrupted", "Result",
+__all__ = ["CasadiKernels", "GeneratedNumpyKernels", "InitialConditionError", "Interrupted",
+           "Result",
            "RuntimeOptions", "SimulationError", "simulate_reference"]

@@ -294,6 +294,19 @@ def inconsistent_rank_note(rank: int, n_g: int) -> str:
             "the same line): check the element lengths and marker positions")
 
 
+def position_failure(value: float, iterations: int) -> str:
+    """The message of a step whose position residual stays above projection_fail_tol (both
+    runtimes), with the remedies."""
+    return (f"position projection did not converge: max |g| = {value:.3g} after {iterations} "
+            "iterations; try a smaller --h, more --projection-iterations or --projection "
+            "newton")
+
+
+#: What a step that turned NaN or inf can try (both runtimes).
+NONFINITE_REMEDY = ("; try a smaller --h, and check the elements' parameters (a force "
+                    "that grows without bound, a zero mass or stiffness)")
+
+
 def velocity_failure(value: float, options) -> str:
     """The message of a step whose velocity residual stays above velocity_fail_tol (both
     runtimes), with the remedies."""

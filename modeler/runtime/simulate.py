@@ -9,7 +9,7 @@ import numpy as np
 from .errors import Interrupted, SimulationError
 from .interrupts import stop_requests
 from .options import RuntimeOptions
-from .reference import ReferenceRuntime, velocity_failure
+from .reference import NONFINITE_REMEDY, ReferenceRuntime, position_failure, velocity_failure
 from .results import Result
 from .rows import MemoryLog, log_arrays, logged_rows
 
@@ -84,15 +84,16 @@ def simulate_reference(kernels, params: np.ndarray, options: RuntimeOptions,
                 u, du = rt.inputs(t_new)
                 x_new, z_new, pr, vr = rt.project(t_new, x_new, z_new, u, du, M)
                 if not pr <= options.projection_fail_tol:
-                    raise SimulationError(f"position projection did not converge: max |g| = "
-                                          f"{pr:.3g} after {rt.position_iterations} "
-                                          "iterations", t_new, n)
+                    raise SimulationError(position_failure(pr, rt.position_iterations),
+                                          t_new, n)
                 if not (np.all(np.isfinite(x_new)) and np.all(np.isfinite(z_new))):
-                    raise SimulationError("non-finite state (NaN or inf)", t_new, n)
+                    raise SimulationError("non-finite state (NaN or inf)" + NONFINITE_REMEDY,
+                                          t_new, n)
                 if not vr <= options.velocity_fail_tol:
                     raise SimulationError(velocity_failure(vr, options), t_new, n)
             except np.linalg.LinAlgError as exc:
-                err = SimulationError(f"singular matrix in the step ({exc})", t_new, n)
+                err = SimulationError(f"singular matrix in the step ({exc})"
+                                      + NONFINITE_REMEDY, t_new, n)
                 err.result = result(str(err), n - 1)
                 raise err from None
             except SimulationError as exc:

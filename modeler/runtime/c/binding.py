@@ -26,8 +26,8 @@ from ..errors import InitialConditionError, SimulationError
 from ..options import RuntimeOptions
 from ..errors import Interrupted
 from ..interrupts import stop_requests
-from ..reference import (describe_rows, inconsistent_rank_note, velocity_failure,
-                         with_step_size)
+from ..reference import (NONFINITE_REMEDY, describe_rows, inconsistent_rank_note,
+                         position_failure, velocity_failure, with_step_size)
 from ..results import Result
 from ..rows import LOG_FIELDS, MemoryLog, log_arrays, logged_rows
 
@@ -155,13 +155,13 @@ def _error(meta: KernelMeta, options: RuntimeOptions, st: Status, diag: np.ndarr
         if st.phase == 0:
             return InitialConditionError(
                 f"singular matrix in the initial velocity projection ({why})", t, 0)
-        return SimulationError(f"singular matrix in the step ({why})", t, step)
+        return SimulationError(f"singular matrix in the step ({why})" + NONFINITE_REMEDY, t,
+                               step)
     if code == PROJECTION:
-        return SimulationError(f"position projection did not converge: max |g| = "
-                               f"{st.value:.3g} after {options.projection_iterations} "
-                               "iterations", t, step)
+        return SimulationError(position_failure(st.value, options.projection_iterations), t,
+                               step)
     if code == NONFINITE_STATE:
-        return SimulationError("non-finite state (NaN or inf)", t, step)
+        return SimulationError("non-finite state (NaN or inf)" + NONFINITE_REMEDY, t, step)
     if code == VELOCITY_PROJECTION:
         return SimulationError(velocity_failure(st.value, options), t, step)
     raise RuntimeError(f"C runtime: {st.message.decode(errors='replace')} (code {code})")
