@@ -25,7 +25,7 @@ the traceback. Details: docs/cli.md."""
 #: Command groups whose modules are heavy to import: imported only when their command runs
 #: (a one-line placeholder lists them in ``modeler --help`` otherwise).
 LAZY = {"sid": ("modeler.flex.cli", "flexible-body SID files (build from FE, inspect)"),
-        "audit": ("modeler.audit.cli", "check every element's analytic Jacobians (AD, finite "
+        "audit": ("modeler.cli.audit", "check every element's analytic Jacobians (AD, finite "
                   "differences, SymPy) and the cost of the simplified Jacobian")}
 
 

@@ -17,7 +17,7 @@ def add_parser(sub) -> None:
         "model's manoeuvre and seeded random perturbations; and measure what the simplified "
         "Jacobian drops. Writes report.md, PNG heatmaps and audit.json to --out. Exit code 1 "
         "if any check exceeds its tolerance.")
-    from ..cli.common import add_model_arguments, add_set_argument
+    from .common import add_model_arguments, add_set_argument
     add_model_arguments(p)
     add_set_argument(p)
     p.add_argument("--out", type=Path, default=None,
@@ -42,11 +42,11 @@ def add_parser(sub) -> None:
 
 
 def run(args) -> int:
-    from ..cli.common import (UserError, load, output_dir, output_file, parse_sets,
+    from .common import (UserError, load, output_dir, output_file, parse_sets,
                               reported_errors)
     from ..runtime import SimulationError
-    from .checker import AuditOptions, audit
-    from .report import write_report
+    from ..audit.checker import AuditOptions, audit
+    from ..audit.report import write_report
 
     with reported_errors():
         if args.out is not None:       # checked before the audit, which takes a while
