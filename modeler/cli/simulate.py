@@ -109,10 +109,12 @@ def run(args) -> int:
             plan.options.check()
         except ValueError as exc:
             raise UserError(str(exc)) from None
-        out = args.out or Path("results") / source.name / "results.csv"
-        summary_path = args.summary_json or out.with_name("summary.json")
-        for path, flag in ((out, "--out"), (summary_path, "--summary-json")):
-            planned_output_file(path, flag)
+        # checked before the build; the default folder is named after the model (its
+        # name is known once built), under ./results, checked as a whole for now
+        for path, flag in ((args.out or Path("results") / "results.csv", "--out"),
+                           (args.summary_json, "--summary-json")):
+            if path is not None:
+                planned_output_file(path, flag)
         try:
             built = build(source, args.backend, plan.jacobian)
         except CompileError as exc:
@@ -122,6 +124,10 @@ def run(args) -> int:
         except ValueError as exc:
             raise UserError(str(exc).replace("parameter(s)", "--set", 1)) from None
         name, options, overrides = built.meta.model, plan.options, plan.parameters
+        out = args.out or Path("results") / name / "results.csv"
+        summary_path = args.summary_json or out.with_name("summary.json")
+        for path, flag in ((out, "--out"), (summary_path, "--summary-json")):
+            planned_output_file(path, flag)
         n_rows = logged_rows(options.n_steps, options.log_every)
         keep = max(1, -(-n_rows * row_bytes(built.meta) // MEMORY_BUDGET))
         try:
