@@ -127,16 +127,18 @@ def test_reused_factorisations_on_the_dlc():
     coarse, _ = run("modal", "dlc", h=1.5e-3, refactor_every=1)
 
     def path_error(a, stride):
-        n = len(a.t)
-        assert np.allclose(a.t, fine.t[::stride][:n])
-        return np.max(np.hypot(*(a.column(c) - fine.column(c)[::stride][:n]
+        # t_end not a multiple of h rounds up: a run may end one step after the reference
+        n = min(len(a.t), len(fine.t[::stride]))
+        assert np.allclose(a.t[:n], fine.t[::stride][:n])
+        return np.max(np.hypot(*(a.column(c)[:n] - fine.column(c)[::stride][:n]
                                  for c in ("car_body.rx", "car_body.ry"))))
 
     def differences(a, b, stride=1):
-        n = len(a.t)
-        return [np.max(np.abs(a.column(c) - b.column(c)[::stride][:n]))
+        n = min(len(a.t), len(b.t[::stride]))
+        return [np.max(np.abs(a.column(c)[:n] - b.column(c)[::stride][:n]))
                 for c in ("car_body.rx", "car_body.ry", "roll")] + [
-            max(np.max(np.abs(a.column(f"strut_force_{c}") - b.column(f"strut_force_{c}")[::stride][:n]))
+            max(np.max(np.abs(a.column(f"strut_force_{c}")[:n]
+                              - b.column(f"strut_force_{c}")[::stride][:n]))
                 for c in camry.CORNERS)]
 
     change, own = differences(reuse, every), differences(every, fine, 4)
