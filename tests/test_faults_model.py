@@ -144,7 +144,27 @@ def _name_taken():
     return m
 
 
+def _output(expr):
+    def build():
+        m = _body()()
+        m.output("height", expr)
+        return m
+    return build
+
+
+def _input(signal):
+    def build():
+        m = _body()()
+        m.input("steer", signal)
+        return m
+    return build
+
+
 DECLARATIONS = [  # (id, build, element, field, words in the message)
+    ("output not a function", _output(5.0), "height", "expr",
+     "expected a function of the state s"),
+    ("input not a function", _input("sin(t)"), "steer", "signal",
+     "expected a function signal(t, p), got 'sin(t)'"),
     ("negative mass", _body(mass=-1.0), "c", "mass", "expected a finite value > 0 [kg]"),
     ("zero mass", _body(mass=0.0), "c", "mass", "rule positive"),
     ("nan mass", _body(mass=NAN), "c", "mass", "got nan"),

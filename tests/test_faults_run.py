@@ -104,9 +104,11 @@ def test_bad_run_options_are_refused_before_any_work(tmp_path, capsys, args, mes
     assert not out.exists()                        # nothing run, nothing written
 
 
-@pytest.mark.parametrize("kind", ["folder", "under_a_file", "read_only"])
+@pytest.mark.parametrize("kind", ["folder", "under_a_file", "read_only", "read_only_fs"])
 def test_an_unwritable_output_fails_within_a_second(tmp_path, capsys, kind):
-    if kind == "folder":
+    if kind == "read_only_fs":
+        out = Path("/proc/modeler-results/r.csv")     # no one writes there, root neither
+    elif kind == "folder":
         out = tmp_path / "adir"
         out.mkdir()
     elif kind == "under_a_file":

@@ -112,21 +112,23 @@ def output_file(path: Path, option: str) -> Path:
 def planned_output_file(path: Path, flag: str) -> None:
     """Refuse, before any work, an output path that is a folder, under a file, or not
     writable, creating nothing (a run creates its missing folders when it starts writing,
-    so a bad input after this check leaves no trace)."""
+    so a bad input after this check leaves no trace). Writability is probed, as the real
+    write would find it (a read-only file system stops root too)."""
     path = Path(path)
     if path.is_dir():
         raise UserError(f"{flag} {path}: is a folder; give a file name (e.g. {path}/results.csv)")
-    if path.exists():
-        if not os.access(path, os.W_OK):
-            raise UserError(f"{flag} {path}: not writable; choose another path or fix its "
-                            "permissions")
-        return
-    parent = path.parent
-    while not parent.exists() and parent != parent.parent:
-        parent = parent.parent
+    parent = _nearest_existing(path.parent)
     if not parent.is_dir():
         raise UserError(f"{flag} {path}: {parent} is a file, not a folder; choose another "
                         "path")
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise UserError(f"{flag} {path}: {parent} is not writable; choose another path or "
-                        "fix its permissions")
+    try:
+        if path.exists():
+            with path.open("a"):           # appends nothing: only asks for write access
+                pass
+        else:
+            with tempfile.TemporaryFile(dir=parent):
+                pass
+    except OSError as exc:
+        where = path if path.exists() else parent
+        raise UserError(f"{flag} {path}: {where} is not writable ({exc.strerror or exc}); "
+                        "choose another path or fix its permissions") from None

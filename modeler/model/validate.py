@@ -35,6 +35,7 @@ def check(model) -> tuple[list[Problem], list[el.Element]]:
         found, copies[id(elem)] = _element_problems(model, elem)
         problems += found
     problems += _parameter_problems(model, {(pr.element, pr.field) for pr in problems})
+    problems += _callable_problems(model)
     if not model.rigid_bodies:
         problems.append(Problem("model", "bodies", "expected at least one body"))
     if problems:
@@ -49,6 +50,20 @@ def check(model) -> tuple[list[Problem], list[el.Element]]:
     for elem in resolved:
         elem.resolved = True
     return problems, resolved
+
+
+def _callable_problems(model) -> list[Problem]:
+    """Outputs and inputs are functions; a number or string there would only fail deep in
+    the derivation."""
+    problems = []
+    for table, field, want in ((model.outputs, "expr", "a function of the state s, e.g. "
+                                "lambda s: s.position('body')[2]"),
+                               (model.inputs, "signal", "a function signal(t, p)")):
+        for name, item in table.items():
+            fn = getattr(item, field, None)
+            if not callable(fn):
+                problems.append(Problem(name, field, f"expected {want}, got {fn!r}"))
+    return problems
 
 
 def _parameter_problems(model, reported: set) -> list[Problem]:
