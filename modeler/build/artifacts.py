@@ -38,6 +38,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..kernel_meta import KernelMeta
+from .checksums import file_digest
 from .safety import check_private, prepare_root, private_folder, write_atomic
 
 log = logging.getLogger(__name__)
@@ -51,14 +52,6 @@ def cache_root() -> Path:
     """``$MODELER_CACHE`` (unset or empty: ``~/.cache/modeler``); neither created nor
     checked here (:func:`modeler.build.safety.prepare_root` does both)."""
     return Path(os.environ.get("MODELER_CACHE") or Path.home() / ".cache" / "modeler")
-
-
-def file_digest(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 @functools.lru_cache(maxsize=1)

@@ -34,6 +34,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from modeler import resources
+from modeler.build.checksums import matches_sidecar, sidecar, write_sidecar
 from modeler.build.config import BuildConfig
 from modeler.build.errors import CompileError
 from modeler.build.safety import check_private, write_atomic
@@ -162,24 +163,6 @@ def run_all(commands: list[list[str]], limit: int) -> None:
         raise CompileError("\n".join(failures))
 
 
-def _digest(path: Path) -> str:
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
-
-
-def _intact(lib: Path, checksum: Path) -> bool | None:
-    """Does ``lib`` match its checksum file? None if there is no library at all."""
-    try:
-        digest = _digest(lib)
-    except FileNotFoundError:
-        return None
-    except OSError:
-        return False
-    try:
-        return checksum.read_text().strip() == digest
-    except OSError:
-        return False
-
-
 def restore_sources(directory: Path, files: dict[str, str]) -> list[str]:
     """Write again every file of ``files`` that ``directory`` lacks or holds otherwise (an
     emptied or edited cached source), atomically; returns their names."""
@@ -212,8 +195,7 @@ def build_library(directory: Path, model_name: str, files: dict[str, str],
     cc, flags = config.compiler(), config.flags()
     key = build_key(files, config)
     lib = directory / f"lib{model_name}_{key[:16]}.so"
-    checksum = lib.with_name(lib.name + ".sha256")
-    intact = _intact(lib, checksum)
+    intact = matches_sidecar(lib)
     if intact:
         log.info("C library of %s cached: %s", model_name, lib)
         return Library(lib, False, 0.0, key)
@@ -241,9 +223,9 @@ def build_library(directory: Path, model_name: str, files: dict[str, str],
         out = tmp / lib.name
         run_all([[cc, *flags, "-shared", *(str(o) for o in objects), "-o", str(out), "-lm"]],
                 1)
-        (tmp / checksum.name).write_text(_digest(out) + "\n")
+        sums = write_sidecar(out)
         os.replace(out, lib)
-        os.replace(tmp / checksum.name, checksum)
+        os.replace(sums, sidecar(lib))
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     seconds = time.perf_counter() - start

@@ -20,6 +20,7 @@ import threading
 from pathlib import Path
 
 from modeler import resources
+from modeler.build.checksums import matches_sidecar, write_sidecar
 from modeler.build.config import BuildConfig
 from modeler.build.errors import CompileError
 from modeler.build.safety import check_private, prepare_root, private_folder
@@ -43,10 +44,6 @@ def runtime_key(config: BuildConfig) -> str:
     return h.hexdigest()
 
 
-def _digest(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
-
-
 def _names() -> list[str]:
     return sorted(n[:-2] + ".o" for n in resources.runtime_sources() if n.endswith(".c"))
 
@@ -54,15 +51,7 @@ def _names() -> list[str]:
 def _damaged(folder: Path) -> str | None:
     """The first object of ``folder`` that is missing or differs from its checksum (None if
     all are intact)."""
-    for name in _names():
-        obj, sums = folder / name, folder / (name + ".sha256")
-        try:
-            if sums.read_text().strip() == _digest(obj):
-                continue
-        except OSError:
-            pass
-        return name
-    return None
+    return next((name for name in _names() if not matches_sidecar(folder / name)), None)
 
 
 def _intact(folder: Path) -> bool:
@@ -104,7 +93,7 @@ class RuntimeBuild:
                         for name in _names()]
                 run_all(cmds, 1)
                 for name in _names():
-                    (tmp / (name + ".sha256")).write_text(_digest(tmp / name) + "\n")
+                    write_sidecar(tmp / name)
                     (tmp / (name[:-2] + ".c")).unlink()
                 for name in resources.runtime_sources():
                     (tmp / name).unlink(missing_ok=True)
