@@ -1,7 +1,6 @@
 """Simulation results: arrays, CSV and summary JSON."""
 from __future__ import annotations
 
-import csv
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -9,7 +8,8 @@ from pathlib import Path
 import numpy as np
 
 from ..kernel_meta import KernelMeta
-from .rows import LOG_FIELDS, csv_block, csv_columns, log_arrays, logged_rows
+from .rows import (LOG_FIELDS, csv_block, csv_columns, csv_header, log_arrays, logged_rows,
+                   write_csv_rows)
 
 __all__ = ["LOG_FIELDS", "Result", "log_arrays", "logged_rows"]
 
@@ -69,16 +69,12 @@ class Result:
         return cols[name]
 
     def write_csv(self, path: Path) -> None:
-        cols = self.columns()
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         fields = {"t": self.t, "x": self.x, "z": self.z, "y": self.y}
         with path.open("w", newline="") as fh:
-            csv.writer(fh).writerow(cols)
-            rows = csv_block(self.meta, fields, len(self.t))
-            # %.17g reads back as the same double; one format per row runs in C
-            fmt = ",".join(["%.17g"] * rows.shape[1]) + "\n"
-            fh.writelines(fmt % tuple(row) for row in rows.tolist())
+            csv_header(fh, self.meta)
+            write_csv_rows(fh, csv_block(self.meta, fields, len(self.t)))
 
     def summary(self) -> dict:
         t_sim = float(self.t[-1] - self.t[0]) if len(self.t) > 1 else 0.0

@@ -23,16 +23,20 @@ from ..kernel_meta import KernelMeta
 LOG_FIELDS = ("t", "x", "z", "y", "lam", "pr", "vr")
 
 
+#: the fields with a row of values per logged step (the others: one value per step)
+MATRIX_FIELDS = ("x", "z", "y", "lam")
+
+
 def row_widths(meta: KernelMeta) -> dict[str, int]:
-    """Values per row of each field (0: a scalar per row)."""
-    return {"t": 0, "x": meta.n_x, "z": meta.n_z, "y": meta.n_y, "lam": meta.n_g,
-            "pr": 0, "vr": 0}
+    """Values per row of each matrix field."""
+    return {"x": meta.n_x, "z": meta.n_z, "y": meta.n_y, "lam": meta.n_g}
 
 
 def log_arrays(meta: KernelMeta, rows: int) -> dict[str, np.ndarray]:
     """Zeroed log buffers for ``rows`` rows of a model (see LOG_FIELDS)."""
-    return {k: np.zeros((rows, w)) if w or k in ("x", "z", "y", "lam") else np.zeros(rows)
-            for k, w in row_widths(meta).items()}
+    widths = row_widths(meta)
+    return {k: np.zeros((rows, widths[k])) if k in MATRIX_FIELDS else np.zeros(rows)
+            for k in LOG_FIELDS}
 
 
 def logged_rows(n_steps: int, log_every: int) -> int:
@@ -63,6 +67,18 @@ def csv_block(meta: KernelMeta, arrays: dict, n: int, columns=None) -> np.ndarra
                             for _, f, i in columns]) if n else np.zeros((0, len(columns)))
 
 
+def csv_header(fh, meta: KernelMeta) -> None:
+    """The results file's header row."""
+    csv.writer(fh).writerow([c for c, _, _ in csv_columns(meta)])
+
+
+def write_csv_rows(fh, block: np.ndarray) -> None:
+    """Rows of the results file: %.17g reads back as the same double; one format string
+    per row runs in C."""
+    fmt = ",".join(["%.17g"] * block.shape[1]) + "\n"
+    fh.writelines(fmt % tuple(row) for row in block.tolist())
+
+
 class MemoryLog:
     """Every row in memory, in buffers that grow by doubling."""
 
@@ -75,10 +91,10 @@ class MemoryLog:
         self._store(arrays, 0, n, 1)
 
     def _store(self, arrays: dict, first: int, n: int, every: int) -> None:
-        rows = list(range(first, n, every))
-        if not rows:
+        count = len(range(first, n, every))
+        if not count:
             return
-        need = self.kept + len(rows)
+        need = self.kept + count
         if need > len(self.arrays["t"]):
             grown = log_arrays(self.meta, max(need, 2 * len(self.arrays["t"])))
             for k in LOG_FIELDS:
@@ -104,9 +120,8 @@ class StreamLog(MemoryLog):
         self._last: dict | None = None   # the last row seen, kept at close if skipped
         self._columns = csv_columns(meta)
         self._fh = self.path.open("w", newline="")
-        csv.writer(self._fh).writerow([c for c, _, _ in self._columns])
+        csv_header(self._fh, meta)
         self._fh.flush()
-        self._fmt = ",".join(["%.17g"] * len(self._columns)) + "\n"
         # bounded: a slow disk makes the run wait instead of filling the memory
         self._queue: queue.Queue = queue.Queue(maxsize=4)
         self._error: BaseException | None = None
@@ -135,8 +150,7 @@ class StreamLog(MemoryLog):
             if self._error is not None:
                 continue
             try:
-                # %.17g reads back as the same double; one format per row runs in C
-                self._fh.writelines(self._fmt % tuple(row) for row in block.tolist())
+                write_csv_rows(self._fh, block)
                 self._fh.flush()
             except BaseException as exc:    # reported by add() or close()
                 self._error = exc

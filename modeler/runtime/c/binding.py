@@ -22,9 +22,8 @@ from pathlib import Path
 import numpy as np
 
 from ...kernel_meta import KernelMeta
-from ..errors import InitialConditionError, SimulationError
+from ..errors import InitialConditionError, Interrupted, SimulationError, StepBreakdown
 from ..options import RuntimeOptions
-from ..errors import Interrupted
 from ..interrupts import stop_requests
 from ..reference import (NONFINITE_REMEDY, describe_rows, inconsistent_rank_note,
                          position_failure, velocity_failure, with_step_size)
@@ -155,13 +154,12 @@ def _error(meta: KernelMeta, options: RuntimeOptions, st: Status, diag: np.ndarr
         if st.phase == 0:
             return InitialConditionError(
                 f"singular matrix in the initial velocity projection ({why})", t, 0)
-        return SimulationError(f"singular matrix in the step ({why})" + NONFINITE_REMEDY, t,
-                               step)
+        return StepBreakdown(f"singular matrix in the step ({why})" + NONFINITE_REMEDY, t, step)
     if code == PROJECTION:
         return SimulationError(position_failure(st.value, options.projection_iterations), t,
                                step)
     if code == NONFINITE_STATE:
-        return SimulationError("non-finite state (NaN or inf)" + NONFINITE_REMEDY, t, step)
+        return StepBreakdown("non-finite state (NaN or inf)" + NONFINITE_REMEDY, t, step)
     if code == VELOCITY_PROJECTION:
         return SimulationError(velocity_failure(st.value, options), t, step)
     raise RuntimeError(f"C runtime: {st.message.decode(errors='replace')} (code {code})")
@@ -233,11 +231,13 @@ def simulate_c(cmodel: CModel, params: np.ndarray, options: RuntimeOptions,
         raise err
     try:
         with stop_requests() as stop:
-            chunk, code, done = 16, OK, 0
+            chunk, code, done, buffers = 16, OK, 0, None
             while True:
-                # rows of steps done+1 .. done+chunk, plus the initial state's on the first
-                buffers = log_arrays(meta, chunk // every + 2)
-                log = Log(len(buffers["t"]), *(_ptr(buffers[k]) for k in LOG_FIELDS))
+                # rows of steps done+1 .. done+chunk, plus the initial state's on the first;
+                # the buffers are reused while the chunk fits (the row log copies them)
+                if buffers is None or len(buffers["t"]) < chunk // every + 2:
+                    buffers = log_arrays(meta, 2 * chunk // every + 2)
+                    log = Log(len(buffers["t"]), *(_ptr(buffers[k]) for k in LOG_FIELDS))
                 began = time.perf_counter()
                 code = lib.modeler_run(sim, done + chunk, ctypes.byref(log), ctypes.byref(st))
                 spent = time.perf_counter() - began
