@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import argparse
-import re
 import sys
 from pathlib import Path
 
@@ -93,6 +92,7 @@ def run(args) -> int:
     from ..build import CompileError
     from ..pipeline import build, plan_run, simulate
     from ..runtime import Interrupted, SimulationError
+    from ..runtime.errors import StepBreakdown
     from ..runtime.rows import StreamLog, logged_rows, row_bytes
 
     with reported_errors():
@@ -158,7 +158,7 @@ def run(args) -> int:
     result.extra["static_start"] = options.static_start
     if hasattr(hooks, "summarize") and len(result.t):
         result.extra.update(hooks.summarize(result, source.kwargs))
-    if stopped is not None and NONFINITE_HINTS.search(str(stopped)) and len(result.t):
+    if isinstance(stopped, StepBreakdown) and len(result.t):
         culprits = nonfinite_culprits(source, built, params, options, result)
         if culprits:
             stopped = f"{stopped}; non-finite at the last good state in {culprits}"
@@ -181,10 +181,6 @@ def run(args) -> int:
     for path in written:
         print(f"  wrote {path}")
     return status
-
-
-#: Failures whose cause may be an element's NaN or inf (then the elements are looked up).
-NONFINITE_HINTS = re.compile(r"non-finite|singular matrix in the step")
 
 
 def nonfinite_culprits(source, built, params, options, result) -> str:

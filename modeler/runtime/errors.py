@@ -13,6 +13,11 @@ class SimulationError(RuntimeError):
         super().__init__(f"simulation stopped{where}: {cause}")
 
 
+class StepBreakdown(SimulationError):
+    """A step's matrix was singular or its solution or state NaN or inf: often an element
+    whose value went non-finite (the CLI then names the elements, modeler.audit.nonfinite)."""
+
+
 class InitialConditionError(SimulationError):
     """Consistent initial conditions could not be found (redundant or inconsistent
     constraints at the initial pose); the message names the elements involved."""

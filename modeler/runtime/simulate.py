@@ -6,7 +6,7 @@ import time
 
 import numpy as np
 
-from .errors import Interrupted, SimulationError
+from .errors import Interrupted, SimulationError, StepBreakdown
 from .interrupts import stop_requests
 from .options import RuntimeOptions
 from .reference import NONFINITE_REMEDY, ReferenceRuntime, position_failure, velocity_failure
@@ -87,13 +87,13 @@ def simulate_reference(kernels, params: np.ndarray, options: RuntimeOptions,
                     raise SimulationError(position_failure(pr, rt.position_iterations),
                                           t_new, n)
                 if not (np.all(np.isfinite(x_new)) and np.all(np.isfinite(z_new))):
-                    raise SimulationError("non-finite state (NaN or inf)" + NONFINITE_REMEDY,
-                                          t_new, n)
+                    raise StepBreakdown("non-finite state (NaN or inf)" + NONFINITE_REMEDY,
+                                        t_new, n)
                 if not vr <= options.velocity_fail_tol:
                     raise SimulationError(velocity_failure(vr, options), t_new, n)
             except np.linalg.LinAlgError as exc:
-                err = SimulationError(f"singular matrix in the step ({exc})"
-                                      + NONFINITE_REMEDY, t_new, n)
+                err = StepBreakdown(f"singular matrix in the step ({exc})" + NONFINITE_REMEDY,
+                                    t_new, n)
                 err.result = result(str(err), n - 1)
                 raise err from None
             except SimulationError as exc:
