@@ -126,8 +126,10 @@ def run(args) -> int:
         name, options, overrides = built.meta.model, plan.options, plan.parameters
         out = args.out or Path("results") / name / "results.csv"
         summary_path = args.summary_json or out.with_name("summary.json")
-        for path, flag in ((out, "--out"), (summary_path, "--summary-json")):
-            planned_output_file(path, flag)
+        for path, flag, given in ((out, "--out", args.out),
+                                  (summary_path, "--summary-json", args.summary_json)):
+            if given is None:                 # the given ones were checked before the build
+                planned_output_file(path, flag)
         n_rows = logged_rows(options.n_steps, options.log_every)
         keep = max(1, -(-n_rows * row_bytes(built.meta) // MEMORY_BUDGET))
         try:
