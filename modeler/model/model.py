@@ -44,6 +44,8 @@ class Model:
         self._uses: dict[str, list[tuple[str, str, str]]] = {}
         # joint rules: (group name, rule, element, member parameter names in rule order)
         self._groups: list[tuple[str, str, str, tuple[str, ...]]] = []
+        # (element, field) of default lengths left NaN: a marker reference did not resolve
+        self._deferred_lengths: list[tuple[str, str]] = []
         g = as_vector(gravity)
         if g is None:
             self._early.append(Problem("model", "gravity", f"expected a 3-vector, got {gravity!r}"))
@@ -281,7 +283,7 @@ class Model:
         """Distance constraint between markers P and Q; ``length`` defaults to the design
         distance [m]; ``driven_length(u, p)`` makes it a driven rod."""
         if length is None:
-            length = _design_distance(P, Q)
+            length = self._design_distance(name, "length", P, Q)
         elem = el.ConnectionRod(name, (P, Q), driven_length=driven_length)
         elem.params["length"] = self._param(name, "length", length, "m", rule=POSITIVE)
         return self._add(elem)
@@ -345,7 +347,7 @@ class Model:
         distance [m]; tension = k (L - L0) + c L' + preload [N]. ``explicit``: left out of
         the approximate step Jacobians (:attr:`Element.explicit`)."""
         if free_length is None:
-            free_length = _design_distance(P, Q)
+            free_length = self._design_distance(name, "free_length", P, Q)
         elem = el.SpringDamper(name, (P, Q), explicit=explicit)
         for fname, value, unit, rule in (
                 ("stiffness", stiffness, "N/m", NONNEGATIVE),
@@ -464,6 +466,17 @@ class Model:
         elem.params["road_height"] = self._param(name, "road_height", road_height, "m")
         return self._add(elem)
 
+    def _design_distance(self, owner: str, field: str, P, Q) -> float:
+        """|r_P - r_Q| [m] in the design pose of two marker references (Marker objects or
+        ``"body.marker"`` strings), the default of ``owner.field``. NaN if one does not
+        resolve yet: validation then names the reference, or the declaration order."""
+        try:
+            P, Q = self.resolve(P), self.resolve(Q)
+        except KeyError:
+            self._deferred_lengths.append((owner, field))
+            return float("nan")
+        return norm(P.world_position() - Q.world_position())
+
     def _add(self, elem):
         if any(e.name == elem.name for e in self.elements):
             self._duplicates.append(Problem(elem.name, "name", "duplicate element name"))
@@ -490,14 +503,15 @@ class Model:
         raise KeyError(f"model {self.name!r} has no element {name!r}")
 
     def resolve(self, ref) -> Marker:
-        """A Marker from a Marker or a ``"body.marker"`` string (KeyError if unknown)."""
+        """A Marker from a Marker or a ``"body.marker"`` string; KeyError otherwise, its
+        message saying what is unknown and what is known (:func:`unknown_marker`)."""
         if isinstance(ref, Marker):
             return ref
         if isinstance(ref, str) and "." in ref:
             body, marker = ref.split(".", 1)
             if body in self.bodies and marker in self.bodies[body].markers:
                 return self.bodies[body].markers[marker]
-        raise KeyError(ref)
+        raise KeyError(unknown_marker(self.bodies, ref))
 
     def validate(self) -> ResolvedModel:
         """Check the whole model; raise one :class:`ModelError` listing every problem. The
@@ -547,11 +561,25 @@ def _placeholder_sid(name: str):
                Oe0=z((nq, 6)), Oe1=z((nq, 6, nq)), nodes=())
 
 
-def _design_distance(P, Q) -> float:
-    try:
-        return norm(P.world_position() - Q.world_position())
-    except AttributeError:
-        return float("nan")  # unresolved string reference: reported by validate
+def unknown_marker(bodies, ref) -> str:
+    """Why ``ref`` names no marker of ``bodies`` (name -> Body) and what it could be: the
+    known bodies, or the known markers of its body, closest first."""
+    import difflib
+
+    if not isinstance(ref, str) or "." not in ref:
+        return f"expected a Marker or a 'body.marker' string, got {ref!r}"
+    body, marker = ref.split(".", 1)
+
+    def known(names, name) -> str:
+        # a short list is hint enough
+        close = difflib.get_close_matches(name, names, n=3) if len(names) > 3 else []
+        hint = f" (did you mean {', '.join(close)}?)" if close else ""
+        return f"{', '.join(names) or 'none'}{hint}"
+
+    if body not in bodies:
+        return f"unknown body {body!r} in {ref!r}; known bodies: {known(list(bodies), body)}"
+    names = list(bodies[body].markers)
+    return f"unknown marker {ref!r}; known markers of body {body!r}: {known(names, marker)}"
 
 
 def _as_signal(value):
@@ -569,4 +597,5 @@ def joint_frames(elem: el.JointConstraint, P: Marker, Q: Marker) -> tuple[np.nda
     return matmul(P.body.rotation.T, frame_W), matmul(Q.body.rotation.T, frame_W)
 
 
-__all__ = ["Model", "ModelError", "Problem", "ResolvedModel", "joint_frames"]
+__all__ = ["Model", "ModelError", "Problem", "ResolvedModel", "joint_frames",
+           "unknown_marker"]

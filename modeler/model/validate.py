@@ -34,7 +34,9 @@ def check(model) -> tuple[list[Problem], list[el.Element]]:
     for elem in model.elements:
         found, copies[id(elem)] = _element_problems(model, elem)
         problems += found
-    problems += _parameter_problems(model, {(pr.element, pr.field) for pr in problems})
+    reported = {(pr.element, pr.field) for pr in problems}
+    problems += _deferred_length_problems(model, copies, reported)
+    problems += _parameter_problems(model, reported)
     problems += _callable_problems(model)
     if not model.rigid_bodies:
         problems.append(Problem("model", "bodies", "expected at least one body"))
@@ -50,6 +52,24 @@ def check(model) -> tuple[list[Problem], list[el.Element]]:
     for elem in resolved:
         elem.resolved = True
     return problems, resolved
+
+
+def _deferred_length_problems(model, copies: dict, reported: set) -> list[Problem]:
+    """Default lengths left NaN at declaration (a marker reference did not resolve then).
+    An unknown reference is the problem, already reported on its marker field: the NaN
+    length is not reported again. A reference that resolves now named a marker declared
+    after the element: that order is the problem."""
+    out = []
+    unresolved = {elem.name for elem in model.elements if copies[id(elem)] is None}
+    for owner, field in model._deferred_lengths:
+        if (owner, field) in reported:
+            continue
+        reported.add((owner, field))
+        if owner not in unresolved:
+            out.append(Problem(owner, field, "its default, the design distance of the "
+                               "markers, needs them declared before the element; declare "
+                               f"the markers first or give {field} [m]"))
+    return out
 
 
 def _callable_problems(model) -> list[Problem]:
@@ -148,8 +168,8 @@ def _element_problems(model, elem: el.Element) -> tuple[list[Problem], el.Elemen
                  ["P", "Q"][i] if len(elem.markers) <= 2 else f"markers[{i}]")
         try:
             mk = model.resolve(ref)
-        except KeyError:
-            out.append(Problem(elem.name, field, f"unknown body or marker {ref!r}"))
+        except KeyError as exc:
+            out.append(Problem(elem.name, field, exc.args[0]))
             continue
         if model.bodies.get(mk.body.name) is not mk.body:
             if any(mk.body is b for b in model._shadowed):
