@@ -204,6 +204,8 @@ BAD = [
     (["simulate", "pendulum", "--set", "link.mass"], "expected NAME=NUMBER"),
     (["simulate", "pendulum", "--set", "link.mass=heavy"], "expected NAME=NUMBER"),
     (["simulate", "pendulum", "--set", "nope=1"], "unknown parameter"),
+    (["simulate", "pendulum", "--set", "link.mas=2"],
+     "--set: unknown parameter(s) link.mas (did you mean link.mass"),
     (["simulate", "pendulum", "--set", "link.mass=-1"], "positive"),
     (["simulate", "chain", "--model-arg", "n=three"], "--model-arg n=three"),
     (["simulate", "chain", "--model-arg", "links=3"], "--model-arg links"),

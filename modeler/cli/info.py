@@ -1,9 +1,10 @@
-"""``modeler info MODEL``: bodies, coordinates, constraints and degrees of freedom."""
+"""``modeler info MODEL``: bodies, coordinates, constraints and degrees of freedom;
+``--parameters``: every parameter with its default, unit, admissible range and element."""
 from __future__ import annotations
 
 import json
 
-from .common import add_model_arguments, load, reported_errors
+from .common import add_model_arguments, load, model_defaults, reported_errors
 
 
 def add_parser(sub) -> None:
@@ -11,6 +12,9 @@ def add_parser(sub) -> None:
                        description="Show a model's bodies, coordinates, constraint equations "
                        "per element and in total, and its degrees of freedom.")
     add_model_arguments(p)
+    p.add_argument("--parameters", action="store_true",
+                   help="list every parameter (the names --set takes) with its default, unit, "
+                   "admissible range and the element it belongs to")
     p.add_argument("--json", action="store_true", help="print JSON instead of tables")
     p.set_defaults(run=run)
 
@@ -31,14 +35,60 @@ def describe(model) -> dict:
         "n_constraint_equations": n_g, "dof": n_z - n_g,
         "n_elastic": sum(b["n_elastic"] for b in bodies),
         "forces": [{"name": f.name, "kind": f.kind, "explicit": f.explicit} for f in model.forces],
-        "parameters": len(model.parameters), "inputs": list(model.inputs),
+        "n_parameters": len(model.parameters), "inputs": list(model.inputs),
         "outputs": list(model.outputs),
     }
 
 
+def parameter_table(model, run_values: dict | None = None) -> list[dict]:
+    """Every parameter of ``model`` in kernel order: ``name``, ``default`` (the declared
+    value), ``unit``, ``rule`` and ``lower`` as the kernel meta has them, ``range`` (the
+    admissible interval they make), ``element`` (the elements or bodies whose fields it
+    fills, "" for none), ``group`` / ``group_rule`` (the inertia tensor it is an entry of,
+    rule "spd"), ``description``, and ``run_value``: the value a run takes without --set
+    (the model file's ``simulation_defaults`` parameters, else the default)."""
+    from ..model.parameters import parameter_metas
+    from ..model.rules import admissible_range
+
+    run_values = run_values or {}
+    model = model.validate()
+    rows = []
+    for meta in parameter_metas(model):
+        row = meta.to_dict()
+        row["range"] = admissible_range(meta.rule, meta.lower)
+        row["description"] = model.parameters[meta.name].description
+        row["run_value"] = float(run_values.get(meta.name, meta.default))
+        rows.append(row)
+    return rows
+
+
+def print_parameters(model_name: str, rows: list[dict]) -> None:
+    width = max([len(r["name"]) for r in rows] + [4])
+    print(f"parameters of {model_name} ({len(rows)}; set with --set NAME=VALUE)")
+    print(f"  {'name':<{width}} {'default':>12} {'unit':<10} {'range':<12} element")
+    for r in rows:
+        run = (f"  (this model's runs: {r['run_value']:.6g})"
+               if r["run_value"] != r["default"] else "")
+        group = f" [{r['group']}: {r['group_rule']}]" if r["group"] else ""
+        note = f"  {r['description']}" if r["description"] else ""
+        print(f"  {r['name']:<{width}} {r['default']:>12.6g} {r['unit'] or '?':<10} "
+              f"{r['range']:<12} {r['element'] or '-'}{group}{run}{note}".rstrip())
+
+
 def run(args) -> int:
     with reported_errors():
-        d = describe(load(args))
+        model = load(args)
+        if args.parameters:
+            rows = parameter_table(model, model_defaults(model).get("parameters", {}))
+        else:
+            d = describe(model)
+    if args.parameters:
+        if args.json:
+            print(json.dumps({"model": model.name, "n_parameters": len(rows),
+                              "parameters": rows}, indent=2))
+        else:
+            print_parameters(model.name, rows)
+        return 0
     if args.json:
         print(json.dumps(d, indent=2))
         return 0

@@ -121,6 +121,12 @@ def run(args) -> int:
             raise UserError(str(exc)) from None
         try:
             params = built.parameters(plan.parameters)
+        except KeyError as exc:          # an unknown name, with the closest known ones
+            known = {p.name for p in built.meta.parameters}
+            given = set(parse_sets(args.set))
+            where = ("--set" if set(plan.parameters) - known <= given
+                     else f"{source.path.name}: simulation_defaults() parameters")
+            raise UserError(f"{where}: {exc.args[0]}") from None
         except ValueError as exc:
             raise UserError(str(exc).replace("parameter(s)", "--set", 1)) from None
         name, options, overrides = built.meta.model, plan.options, plan.parameters

@@ -358,12 +358,17 @@ class Model:
 
     def force_law(self, name: str, between, law: Callable[..., Any],
                   parameters: dict[str, Value] | None = None,
-                  explicit: bool = False) -> el.ForceLaw:
+                  explicit: bool = False, units: dict[str, str] | None = None) -> el.ForceLaw:
         """Point-to-point element with a user law ``law(L, Ld, p) -> tension`` [N];
-        ``explicit`` as for :meth:`spring_damper`."""
+        ``explicit`` as for :meth:`spring_damper`; ``units``: the SI unit of each key of
+        ``parameters`` (``{"k": "N/m"}``) for listings and messages."""
         elem = el.ForceLaw(name, tuple(between), law=law, explicit=explicit)
+        units = dict(units or {})
+        for key in sorted(set(units) - set(parameters or {})):
+            self._early.append(Problem(name, f"units.{key}", "a unit for no parameter; "
+                                       f"known: {', '.join(parameters or {}) or 'none'}"))
         for fname, value in (parameters or {}).items():
-            elem.params[fname] = self._param(name, fname, value)
+            elem.params[fname] = self._param(name, fname, value, str(units.get(fname, "")))
         return self._add(elem)
 
     def bushing(self, name: str, P, Q, stiffness, damping=(0.0, 0.0, 0.0), axes=None,

@@ -82,7 +82,7 @@ def parameter_values(model: str, parameters, overrides: dict[str, float] | None 
             close = difflib.get_close_matches(name, specs, n=3)
             hints.append(name + (f" (did you mean {', '.join(close)}?)" if close else ""))
         raise KeyError(f"unknown parameter(s) {'; '.join(hints)} of model {model!r}; "
-                       "modeler info MODEL lists them")
+                       "modeler info MODEL --parameters lists them")
     values = {name: float(spec.default) for name, spec in specs.items()}
     problems, refused = [], {}      # refused: the names to blame, in order (a dict as a set)
     for name, raw in overrides.items():

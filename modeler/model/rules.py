@@ -53,6 +53,19 @@ def stricter(a: str, b: str) -> str:
     return a if RULES.index(a) >= RULES.index(b) else b
 
 
+def admissible_range(rule: str = FINITE, lower: float | None = None) -> str:
+    """The values ``rule`` and the bound ``lower`` admit, as an interval: "(-inf, inf)"
+    (finite), "[0, inf)" (nonnegative), "(0, inf)" (positive), "[lower, inf)" where the
+    bound is the stricter."""
+    low, closed = {FINITE: (-math.inf, False), NONNEGATIVE: (0.0, True),
+                   POSITIVE: (0.0, False)}[rule]
+    if lower is not None and lower > low:    # at lower == low the rule's end is the stricter
+        low, closed = float(lower), True
+    if low == -math.inf:
+        return "(-inf, inf)"
+    return f"{'[' if closed else '('}{low:g}, inf)"
+
+
 def rule_problem(value: float, rule: str = FINITE, unit: str = "",
                  lower: float | None = None, show_value: bool = True) -> str | None:
     """Why ``value`` breaks ``rule`` (and the lower bound ``lower``), or None if it does not;
