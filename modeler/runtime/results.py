@@ -19,8 +19,10 @@ class Result:
     """Logged trajectory of one simulation.
 
     t (n,) [s]; x (n, n_x); z (n, n_z); y (n, n_y) outputs; lam (n, n_g) Lagrange
-    multipliers (constraint forces in the units of each equation); position_residual and
-    velocity_residual (n,) max |g| and max |G z + g_t| after projection.
+    multipliers of the step into each row (constraint forces in the units of each
+    equation; 0 in the initial row); position_residual and velocity_residual (n,) max |g|
+    and max |G z + g_t| after projection; u, du (n, n_u) the inputs (signals, controller
+    outputs and states) and their rates the row's outputs were evaluated with.
     """
 
     meta: KernelMeta
@@ -37,6 +39,8 @@ class Result:
     error: str | None = None
     extra: dict = field(default_factory=dict)
     interrupted: bool = False
+    u: np.ndarray | None = None
+    du: np.ndarray | None = None
 
     @classmethod
     def from_log(cls, meta: KernelMeta, arrays: dict, kept: int, wall_s: float, steps: int,
@@ -44,7 +48,7 @@ class Result:
         """The first ``kept`` rows of log buffers (see log_arrays) as a Result."""
         a = {k: arrays[k][:kept] for k in LOG_FIELDS}
         return cls(meta, a["t"], a["x"], a["z"], a["y"], a["lam"], a["pr"], a["vr"], wall_s,
-                   steps, backend, error)
+                   steps, backend, error, u=a["u"], du=a["du"])
 
     @property
     def ok(self) -> bool:

@@ -19,17 +19,20 @@ import numpy as np
 
 from ..kernel_meta import KernelMeta
 
-#: the per-row arrays a runtime logs into, in the order of the C runtime's modeler_log
-LOG_FIELDS = ("t", "x", "z", "y", "lam", "pr", "vr")
+#: the per-row arrays a runtime logs into, in the order of the C runtime's modeler_log:
+#: u and du are the inputs the row's outputs were evaluated with (signals, controller
+#: outputs and states), so every channel of :mod:`.channels` is a function of one row
+LOG_FIELDS = ("t", "x", "z", "y", "lam", "pr", "vr", "u", "du")
 
 
 #: the fields with a row of values per logged step (the others: one value per step)
-MATRIX_FIELDS = ("x", "z", "y", "lam")
+MATRIX_FIELDS = ("x", "z", "y", "lam", "u", "du")
 
 
 def row_widths(meta: KernelMeta) -> dict[str, int]:
     """Values per row of each matrix field."""
-    return {"x": meta.n_x, "z": meta.n_z, "y": meta.n_y, "lam": meta.n_g}
+    return {"x": meta.n_x, "z": meta.n_z, "y": meta.n_y, "lam": meta.n_g, "u": meta.n_u,
+            "du": meta.n_u}
 
 
 def log_arrays(meta: KernelMeta, rows: int) -> dict[str, np.ndarray]:
@@ -46,7 +49,7 @@ def logged_rows(n_steps: int, log_every: int) -> int:
 
 def row_bytes(meta: KernelMeta) -> int:
     """Bytes of one logged row in memory."""
-    return 8 * (3 + meta.n_x + meta.n_z + meta.n_y + meta.n_g)
+    return 8 * (3 + meta.n_x + meta.n_z + meta.n_y + meta.n_g + 2 * meta.n_u)
 
 
 def csv_columns(meta: KernelMeta) -> list[tuple[str, str, int | None]]:

@@ -44,6 +44,7 @@ def simulate_reference(kernels, params: np.ndarray, options: RuntimeOptions,
         if meta.n_y:
             chunk["y"][pending] = kernels("outputs", t, x, z, u, du, params)[0]
         chunk["lam"][pending], chunk["pr"][pending], chunk["vr"][pending] = lam, pr, vr
+        chunk["u"][pending], chunk["du"][pending] = u, du
         pending += 1
         if pending == CHUNK_ROWS:
             flush()

@@ -33,7 +33,7 @@ from ..rows import LOG_FIELDS, MemoryLog, log_arrays, logged_rows
 #: ABI of the C runtime this module declares: MODELER_ABI_VERSION in modeler_runtime.h.
 #: Rule: bump both whenever a struct below (Options, Status, Log) or the signature of a
 #: function called here changes, in the same commit.
-ABI_VERSION = 9
+ABI_VERSION = 10
 _dp = ctypes.POINTER(ctypes.c_double)
 
 # status codes (modeler_runtime.h)
@@ -65,8 +65,7 @@ class Status(ctypes.Structure):
 
 
 class Log(ctypes.Structure):
-    _fields_ = [("capacity", ctypes.c_longlong)] + [(n, _dp) for n in
-                                               ("t", "x", "z", "y", "lam", "pr", "vr")]
+    _fields_ = [("capacity", ctypes.c_longlong)] + [(n, _dp) for n in LOG_FIELDS]
 
 
 class AbiMismatchError(RuntimeError):

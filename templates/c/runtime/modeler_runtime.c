@@ -907,6 +907,10 @@ static void log_row(modeler_sim* s, modeler_log* log, modeler_status* st) {
     if (m->n_g) memcpy(log->lam + r * (size_t)m->n_g, s->lam, sizeof(double) * (size_t)m->n_g);
     log->pr[r] = s->pr;
     log->vr[r] = s->vr;
+    if (m->n_u) {  /* the channels beyond x and z are functions of (t, x, z, u, du) */
+        memcpy(log->u + r * (size_t)m->n_u, s->u, sizeof(double) * (size_t)m->n_u);
+        memcpy(log->du + r * (size_t)m->n_u, s->du, sizeof(double) * (size_t)m->n_u);
+    }
     st->n_logged += 1;
 }
 

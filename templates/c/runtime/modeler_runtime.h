@@ -42,7 +42,7 @@ extern "C" {
 /* Version of the interface the Python binding declares in ctypes: modeler_options,
  * modeler_status, modeler_log and the signatures it calls. Rule: bump it, and ABI_VERSION
  * in modeler/runtime/c/binding.py, whenever one of those structs or signatures changes. */
-#define MODELER_ABI_VERSION 9
+#define MODELER_ABI_VERSION 10
 
 #ifndef MODELER_KERNEL_ABI
 /* Same definition as in every generated <model>_kernels.h (whichever comes first). */
@@ -264,6 +264,8 @@ typedef struct modeler_log {
     double* lam;   /* [capacity][n_g] Lagrange multipliers */
     double* pr;    /* [capacity] max |g| after projection */
     double* vr;    /* [capacity] max |G z + g_t| after projection */
+    double* u;     /* [capacity][n_u] inputs the row's outputs were evaluated with */
+    double* du;    /* [capacity][n_u] their rates */
 } modeler_log;
 
 /* Simulation state and workspace views (all inside the caller's work block). */
