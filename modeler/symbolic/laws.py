@@ -1,8 +1,9 @@
 """User force laws written as CasADi or SymPy expressions."""
 from __future__ import annotations
 
+import sys
+
 import casadi as ca
-import sympy as sp
 
 _SYMPY_TO_CASADI = {
     "sqrt": ca.sqrt, "exp": ca.exp, "log": ca.log, "sin": ca.sin, "cos": ca.cos,
@@ -16,13 +17,22 @@ class LawError(ValueError):
     pass
 
 
+def _loaded_sympy():
+    """SymPy if something (a model file's law) has imported it, else None: its import
+    takes about a second, and a law can only return or raise SymPy's types after it."""
+    return sys.modules.get("sympy")
+
+
 def user_law(elem, L, Ld, p_ns) -> ca.SX:
     """Evaluate ``elem.law(L, Ld, p)`` as CasADi; a SymPy result is converted."""
+    sp = _loaded_sympy()
+    retry = (TypeError, AttributeError) + ((sp.SympifyError,) if sp is not None else ())
     try:
         out = elem.law(L, Ld, p_ns)
-    except (TypeError, AttributeError, sp.SympifyError) as casadi_exc:
+    except retry as casadi_exc:
         out = _via_sympy(elem, L, Ld, p_ns, casadi_exc)
-    if isinstance(out, sp.Basic):
+    sp = _loaded_sympy()
+    if sp is not None and isinstance(out, sp.Basic):
         out = _via_sympy(elem, L, Ld, p_ns, None)
     try:
         out = ca.SX(out)
@@ -35,6 +45,8 @@ def user_law(elem, L, Ld, p_ns) -> ca.SX:
 
 def _via_sympy(elem, L, Ld, p_ns, first_error):
     """Call the law with SymPy symbols and translate the result to CasADi."""
+    import sympy as sp
+
     sL, sLd = sp.symbols("L Ld", real=True)
     names = sorted(p_ns._values)
     psyms = {n: sp.Symbol(n.replace(".", "__")) for n in names}

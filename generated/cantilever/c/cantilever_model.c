@@ -981,24 +981,6 @@ static void cantilever_ksz_add(const double* restrict a, const double* restrict 
     y[332] += alpha * (0.0 + a[5] * b[11] + a[23] * b[12] + a[41] * b[13] + a[59] * b[14]);
 }
 
-/* The 36 products of csz written out. */
-static void cantilever_csz_add(const double* restrict a, const double* restrict b, double alpha,
-    double* restrict y) {
-    (void)a;
-    (void)b;
-    (void)alpha;
-    (void)y;
-    y[393] += alpha * (0.0 + a[0] * b[3] + a[3] * b[4] + a[6] * b[5] + a[9] * b[6]);
-    y[394] += alpha * (0.0 + a[0] * b[7] + a[3] * b[8] + a[6] * b[9] + a[9] * b[10]);
-    y[395] += alpha * (0.0 + a[0] * b[11] + a[3] * b[12] + a[6] * b[13] + a[9] * b[14]);
-    y[402] += alpha * (0.0 + a[1] * b[3] + a[4] * b[4] + a[7] * b[5] + a[10] * b[6]);
-    y[403] += alpha * (0.0 + a[1] * b[7] + a[4] * b[8] + a[7] * b[9] + a[10] * b[10]);
-    y[404] += alpha * (0.0 + a[1] * b[11] + a[4] * b[12] + a[7] * b[13] + a[10] * b[14]);
-    y[411] += alpha * (0.0 + a[2] * b[3] + a[5] * b[4] + a[8] * b[5] + a[11] * b[6]);
-    y[412] += alpha * (0.0 + a[2] * b[7] + a[5] * b[8] + a[8] * b[9] + a[11] * b[10]);
-    y[413] += alpha * (0.0 + a[2] * b[11] + a[5] * b[12] + a[8] * b[13] + a[11] * b[14]);
-}
-
 /* y += alpha G v with G's 9 nonzeros nz, row by row in four partial sums, written out. */
 static void cantilever_g_matvec_add(const double* restrict nz, double alpha,
     const double* restrict v, double* restrict y) {
@@ -1050,7 +1032,7 @@ static const modeler_plan cantilever_plan = {
     .ksz = { .n = 249, .ptr = cantilever_ksz_ptr, .dest = cantilever_ksz_dest,
         .pairs = cantilever_ksz, .add = cantilever_ksz_add },
     .csz = { .n = 9, .ptr = cantilever_csz_ptr, .dest = cantilever_csz_dest,
-        .pairs = cantilever_csz, .add = cantilever_csz_add },
+        .pairs = cantilever_csz, .add = 0 },
     .g_rows = { .n = 6, .ptr = cantilever_g_rows_ptr, .pos = cantilever_g_rows_pos,
         .col = cantilever_g_rows_col, .matvec_add = cantilever_g_matvec_add },
     .k_rows = { .n = 18, .ptr = cantilever_k_rows_ptr, .pos = cantilever_k_rows_pos,

@@ -527,60 +527,6 @@ static void double_pendulum_ksz_add(const double* restrict a, const double* rest
     (void)y;
 }
 
-/* The 180 products of csz written out. */
-static void double_pendulum_csz_add(const double* restrict a, const double* restrict b, double alpha,
-    double* restrict y) {
-    (void)a;
-    (void)b;
-    (void)alpha;
-    (void)y;
-    y[39] += alpha * (0.0 + a[43] * b[18] + a[48] * b[19] + a[53] * b[20] + a[58] * b[21]);
-    y[40] += alpha * (0.0 + a[43] * b[22] + a[48] * b[23] + a[53] * b[24] + a[58] * b[25]);
-    y[41] += alpha * (0.0 + a[43] * b[26] + a[48] * b[27] + a[53] * b[28] + a[58] * b[29]);
-    y[47] += alpha * (0.0 + a[8] * b[3] + a[18] * b[4] + a[28] * b[5] + a[38] * b[6]);
-    y[48] += alpha * (0.0 + a[8] * b[7] + a[18] * b[8] + a[28] * b[9] + a[38] * b[10]);
-    y[49] += alpha * (0.0 + a[8] * b[11] + a[18] * b[12] + a[28] * b[13] + a[38] * b[14]);
-    y[50] += alpha * (0.0 + a[44] * b[18] + a[49] * b[19] + a[54] * b[20] + a[59] * b[21]);
-    y[51] += alpha * (0.0 + a[44] * b[22] + a[49] * b[23] + a[54] * b[24] + a[59] * b[25]);
-    y[52] += alpha * (0.0 + a[44] * b[26] + a[49] * b[27] + a[54] * b[28] + a[59] * b[29]);
-    y[58] += alpha * (0.0 + a[9] * b[3] + a[19] * b[4] + a[29] * b[5] + a[39] * b[6]);
-    y[59] += alpha * (0.0 + a[9] * b[7] + a[19] * b[8] + a[29] * b[9] + a[39] * b[10]);
-    y[60] += alpha * (0.0 + a[9] * b[11] + a[19] * b[12] + a[29] * b[13] + a[39] * b[14]);
-    y[63] += alpha * (0.0 + a[40] * b[18] + a[45] * b[19] + a[50] * b[20] + a[55] * b[21]);
-    y[64] += alpha * (0.0 + a[40] * b[22] + a[45] * b[23] + a[50] * b[24] + a[55] * b[25]);
-    y[65] += alpha * (0.0 + a[40] * b[26] + a[45] * b[27] + a[50] * b[28] + a[55] * b[29]);
-    y[71] += alpha * (0.0 + a[5] * b[3] + a[15] * b[4] + a[25] * b[5] + a[35] * b[6]);
-    y[72] += alpha * (0.0 + a[5] * b[7] + a[15] * b[8] + a[25] * b[9] + a[35] * b[10]);
-    y[73] += alpha * (0.0 + a[5] * b[11] + a[15] * b[12] + a[25] * b[13] + a[35] * b[14]);
-    y[77] += alpha * (0.0 + a[41] * b[18] + a[46] * b[19] + a[51] * b[20] + a[56] * b[21]);
-    y[78] += alpha * (0.0 + a[41] * b[22] + a[46] * b[23] + a[51] * b[24] + a[56] * b[25]);
-    y[79] += alpha * (0.0 + a[41] * b[26] + a[46] * b[27] + a[51] * b[28] + a[56] * b[29]);
-    y[85] += alpha * (0.0 + a[6] * b[3] + a[16] * b[4] + a[26] * b[5] + a[36] * b[6]);
-    y[86] += alpha * (0.0 + a[6] * b[7] + a[16] * b[8] + a[26] * b[9] + a[36] * b[10]);
-    y[87] += alpha * (0.0 + a[6] * b[11] + a[16] * b[12] + a[26] * b[13] + a[36] * b[14]);
-    y[92] += alpha * (0.0 + a[42] * b[18] + a[47] * b[19] + a[52] * b[20] + a[57] * b[21]);
-    y[93] += alpha * (0.0 + a[42] * b[22] + a[47] * b[23] + a[52] * b[24] + a[57] * b[25]);
-    y[94] += alpha * (0.0 + a[42] * b[26] + a[47] * b[27] + a[52] * b[28] + a[57] * b[29]);
-    y[100] += alpha * (0.0 + a[7] * b[3] + a[17] * b[4] + a[27] * b[5] + a[37] * b[6]);
-    y[101] += alpha * (0.0 + a[7] * b[7] + a[17] * b[8] + a[27] * b[9] + a[37] * b[10]);
-    y[102] += alpha * (0.0 + a[7] * b[11] + a[17] * b[12] + a[27] * b[13] + a[37] * b[14]);
-    y[149] += alpha * (0.0 + a[0] * b[3] + a[10] * b[4] + a[20] * b[5] + a[30] * b[6]);
-    y[150] += alpha * (0.0 + a[0] * b[7] + a[10] * b[8] + a[20] * b[9] + a[30] * b[10]);
-    y[151] += alpha * (0.0 + a[0] * b[11] + a[10] * b[12] + a[20] * b[13] + a[30] * b[14]);
-    y[160] += alpha * (0.0 + a[1] * b[3] + a[11] * b[4] + a[21] * b[5] + a[31] * b[6]);
-    y[161] += alpha * (0.0 + a[1] * b[7] + a[11] * b[8] + a[21] * b[9] + a[31] * b[10]);
-    y[162] += alpha * (0.0 + a[1] * b[11] + a[11] * b[12] + a[21] * b[13] + a[31] * b[14]);
-    y[170] += alpha * (0.0 + a[2] * b[3] + a[12] * b[4] + a[22] * b[5] + a[32] * b[6]);
-    y[171] += alpha * (0.0 + a[2] * b[7] + a[12] * b[8] + a[22] * b[9] + a[32] * b[10]);
-    y[172] += alpha * (0.0 + a[2] * b[11] + a[12] * b[12] + a[22] * b[13] + a[32] * b[14]);
-    y[178] += alpha * (0.0 + a[3] * b[3] + a[13] * b[4] + a[23] * b[5] + a[33] * b[6]);
-    y[179] += alpha * (0.0 + a[3] * b[7] + a[13] * b[8] + a[23] * b[9] + a[33] * b[10]);
-    y[180] += alpha * (0.0 + a[3] * b[11] + a[13] * b[12] + a[23] * b[13] + a[33] * b[14]);
-    y[186] += alpha * (0.0 + a[4] * b[3] + a[14] * b[4] + a[24] * b[5] + a[34] * b[6]);
-    y[187] += alpha * (0.0 + a[4] * b[7] + a[14] * b[8] + a[24] * b[9] + a[34] * b[10]);
-    y[188] += alpha * (0.0 + a[4] * b[11] + a[14] * b[12] + a[24] * b[13] + a[34] * b[14]);
-}
-
 /* y += alpha G v with G's 39 nonzeros nz, row by row in four partial sums, written out. */
 static void double_pendulum_g_matvec_add(const double* restrict nz, double alpha,
     const double* restrict v, double* restrict y) {
@@ -641,7 +587,7 @@ static const modeler_plan double_pendulum_plan = {
     .ksz = { .n = 0, .ptr = 0, .dest = 0,
         .pairs = 0, .add = double_pendulum_ksz_add },
     .csz = { .n = 45, .ptr = double_pendulum_csz_ptr, .dest = double_pendulum_csz_dest,
-        .pairs = double_pendulum_csz, .add = double_pendulum_csz_add },
+        .pairs = double_pendulum_csz, .add = 0 },
     .g_rows = { .n = 10, .ptr = double_pendulum_g_rows_ptr, .pos = double_pendulum_g_rows_pos,
         .col = double_pendulum_g_rows_col, .matvec_add = double_pendulum_g_matvec_add },
     .k_rows = { .n = 12, .ptr = double_pendulum_k_rows_ptr, .pos = 0,

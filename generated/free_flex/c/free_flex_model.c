@@ -771,15 +771,6 @@ static void free_flex_ksz_add(const double* restrict a, const double* restrict b
     y[305] += alpha * (0.0 + a[217] * b[30]);
 }
 
-/* The 0 products of csz written out. */
-static void free_flex_csz_add(const double* restrict a, const double* restrict b, double alpha,
-    double* restrict y) {
-    (void)a;
-    (void)b;
-    (void)alpha;
-    (void)y;
-}
-
 /* y += alpha G v with G's 0 nonzeros nz, row by row in four partial sums, written out. */
 static void free_flex_g_matvec_add(const double* restrict nz, double alpha,
     const double* restrict v, double* restrict y) {
@@ -825,7 +816,7 @@ static const modeler_plan free_flex_plan = {
     .ksz = { .n = 213, .ptr = free_flex_ksz_ptr, .dest = free_flex_ksz_dest,
         .pairs = free_flex_ksz, .add = free_flex_ksz_add },
     .csz = { .n = 0, .ptr = 0, .dest = 0,
-        .pairs = 0, .add = free_flex_csz_add },
+        .pairs = 0, .add = 0 },
     .g_rows = { .n = 0, .ptr = free_flex_g_rows_ptr, .pos = 0,
         .col = 0, .matvec_add = free_flex_g_matvec_add },
     .k_rows = { .n = 22, .ptr = free_flex_k_rows_ptr, .pos = free_flex_k_rows_pos,

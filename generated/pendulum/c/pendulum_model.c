@@ -342,30 +342,6 @@ static void pendulum_ksz_add(const double* restrict a, const double* restrict b,
     (void)y;
 }
 
-/* The 60 products of csz written out. */
-static void pendulum_csz_add(const double* restrict a, const double* restrict b, double alpha,
-    double* restrict y) {
-    (void)a;
-    (void)b;
-    (void)alpha;
-    (void)y;
-    y[31] += alpha * (0.0 + a[0] * b[3] + a[5] * b[4] + a[10] * b[5] + a[15] * b[6]);
-    y[32] += alpha * (0.0 + a[0] * b[7] + a[5] * b[8] + a[10] * b[9] + a[15] * b[10]);
-    y[33] += alpha * (0.0 + a[0] * b[11] + a[5] * b[12] + a[10] * b[13] + a[15] * b[14]);
-    y[40] += alpha * (0.0 + a[1] * b[3] + a[6] * b[4] + a[11] * b[5] + a[16] * b[6]);
-    y[41] += alpha * (0.0 + a[1] * b[7] + a[6] * b[8] + a[11] * b[9] + a[16] * b[10]);
-    y[42] += alpha * (0.0 + a[1] * b[11] + a[6] * b[12] + a[11] * b[13] + a[16] * b[14]);
-    y[49] += alpha * (0.0 + a[2] * b[3] + a[7] * b[4] + a[12] * b[5] + a[17] * b[6]);
-    y[50] += alpha * (0.0 + a[2] * b[7] + a[7] * b[8] + a[12] * b[9] + a[17] * b[10]);
-    y[51] += alpha * (0.0 + a[2] * b[11] + a[7] * b[12] + a[12] * b[13] + a[17] * b[14]);
-    y[57] += alpha * (0.0 + a[3] * b[3] + a[8] * b[4] + a[13] * b[5] + a[18] * b[6]);
-    y[58] += alpha * (0.0 + a[3] * b[7] + a[8] * b[8] + a[13] * b[9] + a[18] * b[10]);
-    y[59] += alpha * (0.0 + a[3] * b[11] + a[8] * b[12] + a[13] * b[13] + a[18] * b[14]);
-    y[65] += alpha * (0.0 + a[4] * b[3] + a[9] * b[4] + a[14] * b[5] + a[19] * b[6]);
-    y[66] += alpha * (0.0 + a[4] * b[7] + a[9] * b[8] + a[14] * b[9] + a[19] * b[10]);
-    y[67] += alpha * (0.0 + a[4] * b[11] + a[9] * b[12] + a[14] * b[13] + a[19] * b[14]);
-}
-
 /* y += alpha G v with G's 13 nonzeros nz, row by row in four partial sums, written out. */
 static void pendulum_g_matvec_add(const double* restrict nz, double alpha,
     const double* restrict v, double* restrict y) {
@@ -416,7 +392,7 @@ static const modeler_plan pendulum_plan = {
     .ksz = { .n = 0, .ptr = 0, .dest = 0,
         .pairs = 0, .add = pendulum_ksz_add },
     .csz = { .n = 15, .ptr = pendulum_csz_ptr, .dest = pendulum_csz_dest,
-        .pairs = pendulum_csz, .add = pendulum_csz_add },
+        .pairs = pendulum_csz, .add = 0 },
     .g_rows = { .n = 5, .ptr = pendulum_g_rows_ptr, .pos = pendulum_g_rows_pos,
         .col = pendulum_g_rows_col, .matvec_add = pendulum_g_matvec_add },
     .k_rows = { .n = 6, .ptr = pendulum_k_rows_ptr, .pos = 0,

@@ -852,84 +852,6 @@ static void quarter_car_ksz_add(const double* restrict a, const double* restrict
     y[211] += alpha * (0.0 + a[41] * b[11] + a[53] * b[12] + a[65] * b[13] + a[77] * b[14]);
 }
 
-/* The 186 products of csz written out. */
-static void quarter_car_csz_add(const double* restrict a, const double* restrict b, double alpha,
-    double* restrict y) {
-    (void)a;
-    (void)b;
-    (void)alpha;
-    (void)y;
-    y[251] += alpha * (0.0 + a[15] * b[3] + a[23] * b[4] + a[31] * b[5] + a[39] * b[6]);
-    y[252] += alpha * (0.0 + a[15] * b[7] + a[23] * b[8] + a[31] * b[9] + a[39] * b[10]);
-    y[253] += alpha * (0.0 + a[15] * b[11] + a[23] * b[12] + a[31] * b[13] + a[39] * b[14]);
-    y[264] += alpha * (0.0 + a[16] * b[3] + a[24] * b[4] + a[32] * b[5] + a[40] * b[6]);
-    y[265] += alpha * (0.0 + a[16] * b[7] + a[24] * b[8] + a[32] * b[9] + a[40] * b[10]);
-    y[266] += alpha * (0.0 + a[16] * b[11] + a[24] * b[12] + a[32] * b[13] + a[40] * b[14]);
-    y[277] += alpha * (0.0 + a[17] * b[3] + a[25] * b[4] + a[33] * b[5] + a[41] * b[6]);
-    y[278] += alpha * (0.0 + a[17] * b[7] + a[25] * b[8] + a[33] * b[9] + a[41] * b[10]);
-    y[279] += alpha * (0.0 + a[17] * b[11] + a[25] * b[12] + a[33] * b[13] + a[41] * b[14]);
-    y[290] += alpha * (0.0 + a[10] * b[2]);
-    y[291] += alpha * (0.0 + a[47] * b[15]);
-    y[292] += alpha * (0.0 + a[52] * b[16]);
-    y[293] += alpha * (0.0 + a[57] * b[17]);
-    y[294] += alpha * (0.0 + a[62] * b[18] + a[67] * b[19] + a[72] * b[20] + a[77] * b[21]);
-    y[295] += alpha * (0.0 + a[62] * b[22] + a[67] * b[23] + a[72] * b[24] + a[77] * b[25]);
-    y[296] += alpha * (0.0 + a[62] * b[26] + a[67] * b[27] + a[72] * b[28] + a[77] * b[29]);
-    y[297] += alpha * (0.0 + a[0] * b[0]);
-    y[298] += alpha * (0.0 + a[5] * b[1]);
-    y[299] += alpha * (0.0 + a[18] * b[3] + a[26] * b[4] + a[34] * b[5] + a[42] * b[6]);
-    y[300] += alpha * (0.0 + a[18] * b[7] + a[26] * b[8] + a[34] * b[9] + a[42] * b[10]);
-    y[301] += alpha * (0.0 + a[18] * b[11] + a[26] * b[12] + a[34] * b[13] + a[42] * b[14]);
-    y[312] += alpha * (0.0 + a[11] * b[2]);
-    y[313] += alpha * (0.0 + a[48] * b[15]);
-    y[314] += alpha * (0.0 + a[53] * b[16]);
-    y[315] += alpha * (0.0 + a[58] * b[17]);
-    y[316] += alpha * (0.0 + a[63] * b[18] + a[68] * b[19] + a[73] * b[20] + a[78] * b[21]);
-    y[317] += alpha * (0.0 + a[63] * b[22] + a[68] * b[23] + a[73] * b[24] + a[78] * b[25]);
-    y[318] += alpha * (0.0 + a[63] * b[26] + a[68] * b[27] + a[73] * b[28] + a[78] * b[29]);
-    y[319] += alpha * (0.0 + a[1] * b[0]);
-    y[320] += alpha * (0.0 + a[6] * b[1]);
-    y[321] += alpha * (0.0 + a[19] * b[3] + a[27] * b[4] + a[35] * b[5] + a[43] * b[6]);
-    y[322] += alpha * (0.0 + a[19] * b[7] + a[27] * b[8] + a[35] * b[9] + a[43] * b[10]);
-    y[323] += alpha * (0.0 + a[19] * b[11] + a[27] * b[12] + a[35] * b[13] + a[43] * b[14]);
-    y[334] += alpha * (0.0 + a[12] * b[2]);
-    y[335] += alpha * (0.0 + a[49] * b[15]);
-    y[336] += alpha * (0.0 + a[54] * b[16]);
-    y[337] += alpha * (0.0 + a[59] * b[17]);
-    y[338] += alpha * (0.0 + a[64] * b[18] + a[69] * b[19] + a[74] * b[20] + a[79] * b[21]);
-    y[339] += alpha * (0.0 + a[64] * b[22] + a[69] * b[23] + a[74] * b[24] + a[79] * b[25]);
-    y[340] += alpha * (0.0 + a[64] * b[26] + a[69] * b[27] + a[74] * b[28] + a[79] * b[29]);
-    y[341] += alpha * (0.0 + a[2] * b[0]);
-    y[342] += alpha * (0.0 + a[7] * b[1]);
-    y[343] += alpha * (0.0 + a[20] * b[3] + a[28] * b[4] + a[36] * b[5] + a[44] * b[6]);
-    y[344] += alpha * (0.0 + a[20] * b[7] + a[28] * b[8] + a[36] * b[9] + a[44] * b[10]);
-    y[345] += alpha * (0.0 + a[20] * b[11] + a[28] * b[12] + a[36] * b[13] + a[44] * b[14]);
-    y[356] += alpha * (0.0 + a[13] * b[2]);
-    y[357] += alpha * (0.0 + a[50] * b[15]);
-    y[358] += alpha * (0.0 + a[55] * b[16]);
-    y[359] += alpha * (0.0 + a[60] * b[17]);
-    y[360] += alpha * (0.0 + a[65] * b[18] + a[70] * b[19] + a[75] * b[20] + a[80] * b[21]);
-    y[361] += alpha * (0.0 + a[65] * b[22] + a[70] * b[23] + a[75] * b[24] + a[80] * b[25]);
-    y[362] += alpha * (0.0 + a[65] * b[26] + a[70] * b[27] + a[75] * b[28] + a[80] * b[29]);
-    y[363] += alpha * (0.0 + a[3] * b[0]);
-    y[364] += alpha * (0.0 + a[8] * b[1]);
-    y[365] += alpha * (0.0 + a[21] * b[3] + a[29] * b[4] + a[37] * b[5] + a[45] * b[6]);
-    y[366] += alpha * (0.0 + a[21] * b[7] + a[29] * b[8] + a[37] * b[9] + a[45] * b[10]);
-    y[367] += alpha * (0.0 + a[21] * b[11] + a[29] * b[12] + a[37] * b[13] + a[45] * b[14]);
-    y[378] += alpha * (0.0 + a[14] * b[2]);
-    y[379] += alpha * (0.0 + a[51] * b[15]);
-    y[380] += alpha * (0.0 + a[56] * b[16]);
-    y[381] += alpha * (0.0 + a[61] * b[17]);
-    y[382] += alpha * (0.0 + a[66] * b[18] + a[71] * b[19] + a[76] * b[20] + a[81] * b[21]);
-    y[383] += alpha * (0.0 + a[66] * b[22] + a[71] * b[23] + a[76] * b[24] + a[81] * b[25]);
-    y[384] += alpha * (0.0 + a[66] * b[26] + a[71] * b[27] + a[76] * b[28] + a[81] * b[29]);
-    y[385] += alpha * (0.0 + a[4] * b[0]);
-    y[386] += alpha * (0.0 + a[9] * b[1]);
-    y[387] += alpha * (0.0 + a[22] * b[3] + a[30] * b[4] + a[38] * b[5] + a[46] * b[6]);
-    y[388] += alpha * (0.0 + a[22] * b[7] + a[30] * b[8] + a[38] * b[9] + a[46] * b[10]);
-    y[389] += alpha * (0.0 + a[22] * b[11] + a[30] * b[12] + a[38] * b[13] + a[46] * b[14]);
-}
-
 /* y += alpha G v with G's 68 nonzeros nz, row by row in four partial sums, written out. */
 static void quarter_car_g_matvec_add(const double* restrict nz, double alpha,
     const double* restrict v, double* restrict y) {
@@ -995,7 +917,7 @@ static const modeler_plan quarter_car_plan = {
     .ksz = { .n = 144, .ptr = quarter_car_ksz_ptr, .dest = quarter_car_ksz_dest,
         .pairs = quarter_car_ksz, .add = quarter_car_ksz_add },
     .csz = { .n = 69, .ptr = quarter_car_csz_ptr, .dest = quarter_car_csz_dest,
-        .pairs = quarter_car_csz, .add = quarter_car_csz_add },
+        .pairs = quarter_car_csz, .add = 0 },
     .g_rows = { .n = 10, .ptr = quarter_car_g_rows_ptr, .pos = quarter_car_g_rows_pos,
         .col = quarter_car_g_rows_col, .matvec_add = quarter_car_g_matvec_add },
     .k_rows = { .n = 12, .ptr = quarter_car_k_rows_ptr, .pos = quarter_car_k_rows_pos,

@@ -698,66 +698,6 @@ static void slider_crank_ksz_add(const double* restrict a, const double* restric
     y[174] += alpha * (0.0 + a[2] * b[11] + a[4] * b[12] + a[7] * b[13] + a[9] * b[14]);
 }
 
-/* The 204 products of csz written out. */
-static void slider_crank_csz_add(const double* restrict a, const double* restrict b, double alpha,
-    double* restrict y) {
-    (void)a;
-    (void)b;
-    (void)alpha;
-    (void)y;
-    y[64] += alpha * (0.0 + a[56] * b[33] + a[59] * b[34] + a[62] * b[35] + a[65] * b[36]);
-    y[65] += alpha * (0.0 + a[56] * b[37] + a[59] * b[38] + a[62] * b[39] + a[65] * b[40]);
-    y[66] += alpha * (0.0 + a[56] * b[41] + a[59] * b[42] + a[62] * b[43] + a[65] * b[44]);
-    y[70] += alpha * (0.0 + a[57] * b[33] + a[60] * b[34] + a[63] * b[35] + a[66] * b[36]);
-    y[71] += alpha * (0.0 + a[57] * b[37] + a[60] * b[38] + a[63] * b[39] + a[66] * b[40]);
-    y[72] += alpha * (0.0 + a[57] * b[41] + a[60] * b[42] + a[63] * b[43] + a[66] * b[44]);
-    y[76] += alpha * (0.0 + a[58] * b[33] + a[61] * b[34] + a[64] * b[35] + a[67] * b[36]);
-    y[77] += alpha * (0.0 + a[58] * b[37] + a[61] * b[38] + a[64] * b[39] + a[67] * b[40]);
-    y[78] += alpha * (0.0 + a[58] * b[41] + a[61] * b[42] + a[64] * b[43] + a[67] * b[44]);
-    y[115] += alpha * (0.0 + a[35] * b[18] + a[41] * b[19] + a[47] * b[20] + a[53] * b[21]);
-    y[116] += alpha * (0.0 + a[35] * b[22] + a[41] * b[23] + a[47] * b[24] + a[53] * b[25]);
-    y[117] += alpha * (0.0 + a[35] * b[26] + a[41] * b[27] + a[47] * b[28] + a[53] * b[29]);
-    y[129] += alpha * (0.0 + a[36] * b[18] + a[42] * b[19] + a[48] * b[20] + a[54] * b[21]);
-    y[130] += alpha * (0.0 + a[36] * b[22] + a[42] * b[23] + a[48] * b[24] + a[54] * b[25]);
-    y[131] += alpha * (0.0 + a[36] * b[26] + a[42] * b[27] + a[48] * b[28] + a[54] * b[29]);
-    y[141] += alpha * (0.0 + a[37] * b[18] + a[43] * b[19] + a[49] * b[20] + a[55] * b[21]);
-    y[142] += alpha * (0.0 + a[37] * b[22] + a[43] * b[23] + a[49] * b[24] + a[55] * b[25]);
-    y[143] += alpha * (0.0 + a[37] * b[26] + a[43] * b[27] + a[49] * b[28] + a[55] * b[29]);
-    y[184] += alpha * (0.0 + a[0] * b[3] + a[8] * b[4] + a[16] * b[5] + a[24] * b[6]);
-    y[185] += alpha * (0.0 + a[0] * b[7] + a[8] * b[8] + a[16] * b[9] + a[24] * b[10]);
-    y[186] += alpha * (0.0 + a[0] * b[11] + a[8] * b[12] + a[16] * b[13] + a[24] * b[14]);
-    y[196] += alpha * (0.0 + a[1] * b[3] + a[9] * b[4] + a[17] * b[5] + a[25] * b[6]);
-    y[197] += alpha * (0.0 + a[1] * b[7] + a[9] * b[8] + a[17] * b[9] + a[25] * b[10]);
-    y[198] += alpha * (0.0 + a[1] * b[11] + a[9] * b[12] + a[17] * b[13] + a[25] * b[14]);
-    y[208] += alpha * (0.0 + a[2] * b[3] + a[10] * b[4] + a[18] * b[5] + a[26] * b[6]);
-    y[209] += alpha * (0.0 + a[2] * b[7] + a[10] * b[8] + a[18] * b[9] + a[26] * b[10]);
-    y[210] += alpha * (0.0 + a[2] * b[11] + a[10] * b[12] + a[18] * b[13] + a[26] * b[14]);
-    y[219] += alpha * (0.0 + a[3] * b[3] + a[11] * b[4] + a[19] * b[5] + a[27] * b[6]);
-    y[220] += alpha * (0.0 + a[3] * b[7] + a[11] * b[8] + a[19] * b[9] + a[27] * b[10]);
-    y[221] += alpha * (0.0 + a[3] * b[11] + a[11] * b[12] + a[19] * b[13] + a[27] * b[14]);
-    y[230] += alpha * (0.0 + a[4] * b[3] + a[12] * b[4] + a[20] * b[5] + a[28] * b[6]);
-    y[231] += alpha * (0.0 + a[4] * b[7] + a[12] * b[8] + a[20] * b[9] + a[28] * b[10]);
-    y[232] += alpha * (0.0 + a[4] * b[11] + a[12] * b[12] + a[20] * b[13] + a[28] * b[14]);
-    y[243] += alpha * (0.0 + a[32] * b[18] + a[38] * b[19] + a[44] * b[20] + a[50] * b[21]);
-    y[244] += alpha * (0.0 + a[32] * b[22] + a[38] * b[23] + a[44] * b[24] + a[50] * b[25]);
-    y[245] += alpha * (0.0 + a[32] * b[26] + a[38] * b[27] + a[44] * b[28] + a[50] * b[29]);
-    y[249] += alpha * (0.0 + a[5] * b[3] + a[13] * b[4] + a[21] * b[5] + a[29] * b[6]);
-    y[250] += alpha * (0.0 + a[5] * b[7] + a[13] * b[8] + a[21] * b[9] + a[29] * b[10]);
-    y[251] += alpha * (0.0 + a[5] * b[11] + a[13] * b[12] + a[21] * b[13] + a[29] * b[14]);
-    y[262] += alpha * (0.0 + a[33] * b[18] + a[39] * b[19] + a[45] * b[20] + a[51] * b[21]);
-    y[263] += alpha * (0.0 + a[33] * b[22] + a[39] * b[23] + a[45] * b[24] + a[51] * b[25]);
-    y[264] += alpha * (0.0 + a[33] * b[26] + a[39] * b[27] + a[45] * b[28] + a[51] * b[29]);
-    y[268] += alpha * (0.0 + a[6] * b[3] + a[14] * b[4] + a[22] * b[5] + a[30] * b[6]);
-    y[269] += alpha * (0.0 + a[6] * b[7] + a[14] * b[8] + a[22] * b[9] + a[30] * b[10]);
-    y[270] += alpha * (0.0 + a[6] * b[11] + a[14] * b[12] + a[22] * b[13] + a[30] * b[14]);
-    y[281] += alpha * (0.0 + a[34] * b[18] + a[40] * b[19] + a[46] * b[20] + a[52] * b[21]);
-    y[282] += alpha * (0.0 + a[34] * b[22] + a[40] * b[23] + a[46] * b[24] + a[52] * b[25]);
-    y[283] += alpha * (0.0 + a[34] * b[26] + a[40] * b[27] + a[46] * b[28] + a[52] * b[29]);
-    y[287] += alpha * (0.0 + a[7] * b[3] + a[15] * b[4] + a[23] * b[5] + a[31] * b[6]);
-    y[288] += alpha * (0.0 + a[7] * b[7] + a[15] * b[8] + a[23] * b[9] + a[31] * b[10]);
-    y[289] += alpha * (0.0 + a[7] * b[11] + a[15] * b[12] + a[23] * b[13] + a[31] * b[14]);
-}
-
 /* y += alpha G v with G's 57 nonzeros nz, row by row in four partial sums, written out. */
 static void slider_crank_g_matvec_add(const double* restrict nz, double alpha,
     const double* restrict v, double* restrict y) {
@@ -825,7 +765,7 @@ static const modeler_plan slider_crank_plan = {
     .ksz = { .n = 18, .ptr = slider_crank_ksz_ptr, .dest = slider_crank_ksz_dest,
         .pairs = slider_crank_ksz, .add = slider_crank_ksz_add },
     .csz = { .n = 51, .ptr = slider_crank_csz_ptr, .dest = slider_crank_csz_dest,
-        .pairs = slider_crank_csz, .add = slider_crank_csz_add },
+        .pairs = slider_crank_csz, .add = 0 },
     .g_rows = { .n = 16, .ptr = slider_crank_g_rows_ptr, .pos = slider_crank_g_rows_pos,
         .col = slider_crank_g_rows_col, .matvec_add = slider_crank_g_matvec_add },
     .k_rows = { .n = 18, .ptr = slider_crank_k_rows_ptr, .pos = slider_crank_k_rows_pos,

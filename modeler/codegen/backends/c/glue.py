@@ -98,11 +98,11 @@ def render_glue(model_ir, options: CodegenOptions = CodegenOptions()) -> dict[st
                 "cond_s": array(f"{name}_cond_s", f.cond.s if f.cond else []),
                 "sweeps": sweeps}
 
-    def products(name: str, pr: Products) -> dict[str, Any]:
+    def products(name: str, pr: Products, written: bool = True) -> dict[str, Any]:
         add = function(
             f"{name}_add", "const double* restrict a, const double* restrict b, double alpha,\n"
             "double* restrict y", f"The {len(pr.pairs)} products of {name} written out.",
-            products_body(pr, options.max_unrolled_terms))
+            products_body(pr, options.max_unrolled_terms) if written else None)
         return {"n": len(pr.dest), "add": add,
                 "ptr": array(f"{name}_ptr", pr.ptr if pr.dest else []),
                 "dest": array(f"{name}_dest", pr.dest),
@@ -146,7 +146,9 @@ def render_glue(model_ir, options: CodegenOptions = CodegenOptions()) -> dict[st
         "step": factor("step", plan.step, zero_top=False),
         "proj": factor("proj", plan.proj, zero_top=True),
         "ksz": products("ksz", plan.ksz),
-        "csz": products("csz", plan.csz),
+        # only velocity_constraint="linearised" forms h C S Z: the runtime's loop, since
+        # written out it was the Camry's costliest function to compile (7.7 s)
+        "csz": products("csz", plan.csz, written=False),
         **{f"{name}_rows": by_rows(name, getattr(plan, f"{name}_rows"))
            for name in ("g", "k", "c", "z")},
     }
