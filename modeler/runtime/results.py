@@ -1,4 +1,5 @@
-"""Simulation results: arrays, CSV and summary JSON."""
+"""Simulation results: arrays, their channels (:mod:`.channels`), results files and the
+summary JSON."""
 from __future__ import annotations
 
 import json
@@ -8,8 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from ..kernel_meta import KernelMeta
-from .rows import (LOG_FIELDS, csv_block, csv_columns, csv_header, log_arrays, logged_rows,
-                   write_csv_rows)
+from .rows import LOG_FIELDS, csv_columns, log_arrays, logged_rows
 
 __all__ = ["LOG_FIELDS", "Result", "log_arrays", "logged_rows"]
 
@@ -41,6 +41,9 @@ class Result:
     interrupted: bool = False
     u: np.ndarray | None = None
     du: np.ndarray | None = None
+    #: the :class:`~.channels.ChannelSet` of :meth:`table` (None: the default channels)
+    channel_set: object = None
+    _table: object = field(default=None, repr=False)
 
     @classmethod
     def from_log(cls, meta: KernelMeta, arrays: dict, kept: int, wall_s: float, steps: int,
@@ -67,18 +70,70 @@ class Result:
                 for name, f, i in csv_columns(self.meta)}
 
     def column(self, name: str) -> np.ndarray:
+        """One column by name: a default column, else a channel of :meth:`table`."""
         cols = self.columns()
-        if name not in cols:
-            raise KeyError(f"no result column {name!r}; known: {', '.join(cols)}")
-        return cols[name]
+        if name in cols:
+            return cols[name]
+        return self.table().column(name)
+
+    def rows(self) -> dict[str, np.ndarray]:
+        """The logged row arrays (see LOG_FIELDS) of the rows kept."""
+        n = len(self.t)
+        u = self.u if self.u is not None else np.zeros((n, self.meta.n_u))
+        du = self.du if self.du is not None else np.zeros((n, self.meta.n_u))
+        return {"t": self.t, "x": self.x, "z": self.z, "y": self.y, "lam": self.lam,
+                "pr": self.position_residual, "vr": self.velocity_residual, "u": u, "du": du}
+
+    def table(self, metadata: dict | None = None):
+        """Every channel of ``channel_set`` (default: the default ones) over the rows kept,
+        as a :class:`~.formats.ResultTable` (computed once) with ``metadata`` (default:
+        the summary)."""
+        from .channels import ChannelSet
+        from .formats import ResultTable
+
+        if self._table is None:
+            cs = self.channel_set if self.channel_set is not None else ChannelSet(self.meta)
+            cs.reset()
+            block = cs.evaluate(self.rows(), len(self.t))
+            self._table = ResultTable({n: block[:, k] for k, n in enumerate(cs.names)},
+                                      cs.units, cs.frames)
+            cs.reset()
+        self._table.metadata = dict(metadata) if metadata is not None else {
+            "summary": self.summary()}
+        return self._table
+
+    @property
+    def units(self) -> dict[str, str]:
+        """Column name -> unit of every channel of :meth:`table`."""
+        from .channels import ChannelSet
+
+        cs = self.channel_set if self.channel_set is not None else ChannelSet(self.meta)
+        return cs.units
+
+    def to_pandas(self):
+        """The channels of :meth:`table` as a pandas DataFrame (units in ``attrs``)."""
+        return self.table().to_pandas()
+
+    def write(self, path: Path, metadata: dict | None = None) -> Path:
+        """The channels to a results file, its format by the suffix (.csv with the units
+        in ``<stem>.units.json``, or .parquet; :mod:`.formats`)."""
+        from .formats import format_of, open_sink
+
+        path = Path(path)
+        format_of(path, "results file")
+        path.parent.mkdir(parents=True, exist_ok=True)
+        table = self.table(metadata)
+        sink = open_sink(path, list(table.data), table.units, table.frames, table.metadata)
+        sink.write(np.column_stack(list(table.data.values())))
+        sink.close(table.metadata)
+        return path
 
     def write_csv(self, path: Path) -> None:
+        """The channels to a CSV file (and its units JSON): :meth:`write`."""
         path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fields = {"t": self.t, "x": self.x, "z": self.z, "y": self.y}
-        with path.open("w", newline="") as fh:
-            csv_header(fh, self.meta)
-            write_csv_rows(fh, csv_block(self.meta, fields, len(self.t)))
+        if path.suffix.lower() != ".csv":
+            raise ValueError(f"write_csv {path}: expected a file ending in .csv")
+        self.write(path)
 
     def summary(self) -> dict:
         t_sim = float(self.t[-1] - self.t[0]) if len(self.t) > 1 else 0.0

@@ -1,16 +1,16 @@
-"""Where a run's logged rows go: kept in memory, streamed to a CSV file, or both.
+"""Where a run's logged rows go: kept in memory, streamed to a results file, or both.
 
 Both runtimes log in chunks of rows (the C runtime per ``modeler_run`` call, the NumPy
 one every few steps) and hand each chunk to a :class:`RowLog`: :class:`MemoryLog` keeps
 all rows for the :class:`~modeler.runtime.results.Result`; :class:`StreamLog` writes every
-row to a CSV file as it comes (a writer thread formats it while the C runtime computes the
-next chunk, flushed after each chunk, so a killed run leaves every row written up to its
-last flush) and keeps only every ``keep_every``-th row in memory, so that memory does not
-grow with the simulated time.
+row to a results file (CSV or Parquet, :mod:`.formats`) as it comes (a writer thread
+computes its channels and writes them while the C runtime computes the next chunk; a CSV
+is flushed after each chunk, so a killed run leaves every row written up to its last
+flush) and keeps only every ``keep_every``-th row in memory, so that memory does not grow
+with the simulated time.
 """
 from __future__ import annotations
 
-import csv
 import queue
 import threading
 from pathlib import Path
@@ -63,25 +63,6 @@ def csv_columns(meta: KernelMeta) -> list[tuple[str, str, int | None]]:
     return cols
 
 
-def csv_block(meta: KernelMeta, arrays: dict, n: int, columns=None) -> np.ndarray:
-    """The first ``n`` rows of log buffers as the results file's columns (n x columns)."""
-    columns = columns or csv_columns(meta)
-    return np.column_stack([arrays[f][:n] if i is None else arrays[f][:n, i]
-                            for _, f, i in columns]) if n else np.zeros((0, len(columns)))
-
-
-def csv_header(fh, meta: KernelMeta) -> None:
-    """The results file's header row."""
-    csv.writer(fh).writerow([c for c, _, _ in csv_columns(meta)])
-
-
-def write_csv_rows(fh, block: np.ndarray) -> None:
-    """Rows of the results file: %.17g reads back as the same double; one format string
-    per row runs in C."""
-    fmt = ",".join(["%.17g"] * block.shape[1]) + "\n"
-    fh.writelines(fmt % tuple(row) for row in block.tolist())
-
-
 class MemoryLog:
     """Every row in memory, in buffers that grow by doubling."""
 
@@ -112,22 +93,35 @@ class MemoryLog:
 
 
 class StreamLog(MemoryLog):
-    """Every row to a CSV file as it comes; every ``keep_every``-th row (and the last) in
-    memory for the Result (plots, summaries). ``path`` is created or truncated on open."""
+    """Every row to a results file as it comes; every ``keep_every``-th row (and the last)
+    in memory for the Result (plots, summaries). ``path`` is created or truncated on open;
+    its suffix chooses the format (:mod:`.formats`: .csv or .parquet).
+
+    ``channels``: the :class:`~.channels.ChannelSet` of the file's columns (default the
+    default channels); a writer thread computes them and writes them while the runtime
+    computes the next chunk. ``metadata``: the file's metadata (model, parameters, ...);
+    with ``finish_on_close`` false the file stays open after :meth:`close` until
+    :meth:`finish` gives the final metadata (the run's summary is known only then)."""
 
     def __init__(self, meta: KernelMeta, path: Path, keep_every: int = 1,
-                 expected_rows: int = 1024):
+                 expected_rows: int = 1024, channels=None, metadata: dict | None = None,
+                 finish_on_close: bool = True):
+        from .channels import ChannelSet
+        from .formats import open_sink
+
         super().__init__(meta, expected_rows)
         self.path, self.keep_every = Path(path), max(1, int(keep_every))
+        self.channels = channels if channels is not None else ChannelSet(meta)
+        self.channels.reset()
+        self.metadata, self.finish_on_close = dict(metadata or {}), finish_on_close
         self.written = 0              # rows streamed to the file
         self._last: dict | None = None   # the last row seen, kept at close if skipped
-        self._columns = csv_columns(meta)
-        self._fh = self.path.open("w", newline="")
-        csv_header(self._fh, meta)
-        self._fh.flush()
+        self._sink = open_sink(self.path, self.channels.names, self.channels.units,
+                               self.channels.frames, self.metadata)
         # bounded: a slow disk makes the run wait instead of filling the memory
         self._queue: queue.Queue = queue.Queue(maxsize=4)
         self._error: BaseException | None = None
+        self._drained = self._finished = False
         self._thread = threading.Thread(target=self._write_loop, daemon=True)
         self._thread.start()
 
@@ -136,7 +130,7 @@ class StreamLog(MemoryLog):
             raise OSError(f"writing {self.path}: {self._error}") from self._error
         if n == 0:
             return
-        self._queue.put(csv_block(self.meta, arrays, n, self._columns))
+        self._queue.put({k: np.array(arrays[k][:n]) for k in LOG_FIELDS})
         self.written += n
         # rows kept by their global index, so the stride does not restart each chunk
         first = (-(self.written - n)) % self.keep_every
@@ -147,26 +141,48 @@ class StreamLog(MemoryLog):
 
     def _write_loop(self) -> None:
         while True:
-            block = self._queue.get()
-            if block is None:
+            rows = self._queue.get()
+            if rows is None:
                 return
             if self._error is not None:
                 continue
             try:
-                write_csv_rows(self._fh, block)
-                self._fh.flush()
+                self._sink.write(self.channels.evaluate(rows, len(rows["t"])))
             except BaseException as exc:    # reported by add() or close()
                 self._error = exc
 
-    def close(self) -> None:
-        """Write what is queued, close the file, keep the last row in memory (once)."""
-        if self._fh.closed:
+    def _drain(self) -> None:
+        """Keep the last row in memory (once) and wait for the writer to write the rest."""
+        if self._drained:
             return
+        self._drained = True
         if self._last is not None:
             self._store(self._last, 0, 1, 1)
             self._last = None
         self._queue.put(None)
         self._thread.join()
-        self._fh.close()
+
+    def _raise(self) -> None:
         if self._error is not None:
             raise OSError(f"writing {self.path}: {self._error}") from self._error
+
+    def close(self) -> None:
+        """Write what is queued and keep the last row in memory (once); close the file too
+        unless ``finish_on_close`` is false (then :meth:`finish` does)."""
+        self._drain()
+        if self.finish_on_close:
+            self.finish()
+        self._raise()
+
+    def finish(self, metadata: dict | None = None) -> None:
+        """Close the file with ``metadata`` (default the one given at open), once."""
+        self._drain()
+        if metadata is not None:
+            self.metadata = dict(metadata)
+        if not self._finished:
+            self._finished = True
+            try:
+                self._sink.close(self.metadata)
+            except BaseException as exc:
+                self._error = self._error or exc
+        self._raise()

@@ -32,15 +32,20 @@ class CKernels:
             for nrow, ncol, colind, row in sig["outputs"]:
                 rows, cols = scatter_indices(nrow, ncol, colind, row)
                 outs.append((nrow, ncol, rows, cols, np.zeros(len(row))))
-            self._fns[name] = (c_fn, outs, list(sig["inputs"]))
+            # argument buffers and pointer arrays bound once: a call copies values in
+            args = [np.zeros(max(int(n), 1)) for n in sig["inputs"]]
+            arg = (_dp * len(args))(*[a.ctypes.data_as(_dp) for a in args])
+            res = (_dp * len(outs))(*[o[4].ctypes.data_as(_dp) for o in outs])
+            self._fns[name] = (c_fn, outs, list(sig["inputs"]), args, arg, res)
         self.names = tuple(self._fns)
 
     def _evaluate(self, name, t, x, z, u, du, p):
-        c_fn, outs, sizes = self._fns[name]
-        args = [np.ascontiguousarray(np.resize(np.atleast_1d(np.asarray(a, dtype=float)), n))
-                for a, n in zip((t, x, z, u, du, p), sizes)]
-        arg = (_dp * len(args))(*[a.ctypes.data_as(_dp) for a in args])
-        res = (_dp * len(outs))(*[o[4].ctypes.data_as(_dp) for o in outs])
+        """Not thread-safe: one instance per thread (the buffers are the instance's)."""
+        c_fn, outs, sizes, args, arg, res = self._fns[name]
+        for buf, value, n in zip(args, (t, x, z, u, du, p), sizes):
+            if n:
+                buf[:n] = np.resize(np.atleast_1d(np.asarray(value, dtype=float)), n) \
+                    if np.size(value) != n else np.ravel(value)
         if c_fn(arg, res, None) != 0:
             raise RuntimeError(f"C kernel {name} failed")
         return outs
