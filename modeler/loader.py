@@ -230,7 +230,9 @@ _DEFAULTS = {"t_end": ((numbers.Real,), "a time [s]"),
              "static_start": ((bool,), "true or false"),
              "jacobian": ((str,), "'full', 'simplified' or 'modal'"),
              "parameters": ((dict,), "a dict of parameter name -> number"),
-             "runtime": ((dict,), "a dict of RuntimeOptions fields")}
+             "runtime": ((dict,), "a dict of RuntimeOptions fields"),
+             "log": ((str, list, tuple), "channel groups, 'bodies,accelerations' or a list "
+                     "of names (docs/results.md)")}
 
 
 def _defaults_problem(out) -> str | None:

@@ -230,7 +230,7 @@ def _derive_and_build(model, backend: str, jacobian: str, root: Path,
 
 
 def simulate(built: BuiltKernels, params=None, options: RuntimeOptions | None = None,
-             x0=None, z0=None, rows=None) -> Result:
+             x0=None, z0=None, rows=None, log=None) -> Result:
     """Run ``built`` with its backend's runtime (NumPy reference or C). ``params``: the
     parameter vector (default: the model file's default parameters, such as its manoeuvre);
     ``options``: default the model file's (its t_end, static start and runtime options,
@@ -243,11 +243,33 @@ def simulate(built: BuiltKernels, params=None, options: RuntimeOptions | None = 
 
     With ``options.static_start`` the C path finds the static equilibrium with the reference
     algorithm evaluating the compiled kernels, then starts the C runtime from it.
+
+    ``log``: channel groups of the result's :meth:`~modeler.runtime.results.Result.table`
+    (``to_pandas``, ``units``, ``write``): names of :data:`modeler.results.GROUPS`, "a,b"
+    or "all" (docs/results.md); default the model's ``simulation_defaults`` "log", else
+    none (the default channels). A row log with channels of its own gives its set.
     """
-    if params is None or options is None:
+    if params is None or options is None or log is None:
         plan = plan_run(built.defaults(), model_name=built.meta.model)
         params = built.parameters(plan.parameters) if params is None else params
         options = plan.options if options is None else options
+        log = plan.log if log is None else log
+    channels = getattr(rows, "channels", None)
+    if channels is None:
+        from .results import channel_set
+
+        channels = channel_set(built, params, log)
+    try:
+        result = _simulate(built, params, options, x0, z0, rows)
+    except Exception as exc:
+        if getattr(exc, "result", None) is not None:
+            exc.result.channel_set = channels
+        raise
+    result.channel_set = channels
+    return result
+
+
+def _simulate(built: BuiltKernels, params, options: RuntimeOptions, x0, z0, rows) -> Result:
     if built.backend == "c":
         from .runtime.c import simulate_c
         from .runtime.c.kernels import CKernels
@@ -273,6 +295,8 @@ class RunPlan:
     jacobian: str
     options: RuntimeOptions
     parameters: dict[str, float]
+    #: the channel groups of the results (modeler.results.GROUPS)
+    log: tuple[str, ...] = ()
 
 
 #: RuntimeOptions fields a model's simulation_defaults may set under "runtime"
@@ -283,11 +307,14 @@ RUNTIME_FIELDS = tuple(f.name for f in fields(RuntimeOptions)
 def plan_run(defaults: dict | None = None, *, h: float = 1e-3, t_end: float | None = None,
              static_start: bool | None = None, jacobian: str | None = None,
              parameters: dict[str, float] | None = None, model_name: str = "model",
-             **runtime) -> RunPlan:
+             log=None, **runtime) -> RunPlan:
     """Merge a model file's ``simulation_defaults`` (``defaults``) with the caller's
     choices: a choice given (not None) wins, else the model's default, else modeler's
-    (t_end 2 s, no static start, the full Jacobian, RuntimeOptions' defaults). ``runtime``:
-    RuntimeOptions fields. Raises ValueError naming a bad field or value."""
+    (t_end 2 s, no static start, the full Jacobian, RuntimeOptions' defaults, no channel
+    groups). ``runtime``: RuntimeOptions fields; ``log``: channel groups ("a,b" or a list,
+    docs/results.md). Raises ValueError naming a bad field or value."""
+    from .runtime.channels import parse_groups
+
     defaults = dict(defaults or {})
     model_runtime = dict(defaults.get("runtime", {}))
     for where, names in (("simulation_defaults runtime", model_runtime), ("runtime", runtime)):
@@ -302,15 +329,18 @@ def plan_run(defaults: dict | None = None, *, h: float = 1e-3, t_end: float | No
         static_start=(static_start if static_start is not None
                       else defaults.get("static_start", False)), **chosen)
     options.check()
+    groups = (parse_groups(log) if log is not None else
+              parse_groups(defaults.get("log"), f"model {model_name!r}: simulation_defaults log"))
     return RunPlan(jacobian or defaults.get("jacobian", "full"), options,
-                   {**defaults.get("parameters", {}), **(parameters or {})})
+                   {**defaults.get("parameters", {}), **(parameters or {})}, groups)
 
 
 def run(model: str, backend: str = "c", *, maneuver: str | None = None,
         model_args: dict | None = None, cache: Path | None = None, **choices) -> Result:
     """Load the model file or shipped model ``model``, build it (from the cache when it is
     there) and simulate it with its own defaults under ``choices`` (the keywords of
-    :func:`plan_run`: h, t_end, static_start, jacobian, parameters, RuntimeOptions fields).
+    :func:`plan_run`: h, t_end, static_start, jacobian, parameters, log, RuntimeOptions
+    fields).
     ``maneuver`` sets the model argument of that name. A failed run raises
     :class:`~modeler.runtime.SimulationError` whose ``result`` holds what was computed."""
     from .loader import load_model_file
@@ -321,4 +351,4 @@ def run(model: str, backend: str = "c", *, maneuver: str | None = None,
     source = load_model_file(model, args)
     plan = plan_run(source.defaults(), model_name=source.name, **choices)
     built = build(source, backend, plan.jacobian, cache)
-    return simulate(built, built.parameters(plan.parameters), plan.options)
+    return simulate(built, built.parameters(plan.parameters), plan.options, log=plan.log)

@@ -12,11 +12,12 @@ from .common import (UserError, add_model_arguments, add_set_argument, load_sour
 def add_parser(sub) -> None:
     p = sub.add_parser("simulate", help="simulate a model and write results and plots",
                        description="Simulate with the fixed-step linearly implicit Euler "
-                       "runtime. Writes a CSV of results (t, per body BODY.rx ... BODY.vz, "
-                       "outputs), a summary JSON and a PNG plot beside the CSV. The rows stream "
-                       "to the CSV as they are computed: a failed or interrupted run "
-                       "(Ctrl-C, SIGTERM: it stops at the next step boundary) keeps every "
-                       "row and says where and why it stopped.")
+                       "runtime. Writes a results file (CSV or Parquet, by the suffix of "
+                       "--out: t, per body BODY.rx ... BODY.vz, outputs, and the channel "
+                       "groups of --log, each with its unit), a summary JSON and PNG plots "
+                       "beside it. The rows stream to the file as they are computed: a failed "
+                       "or interrupted run (Ctrl-C, SIGTERM: it stops at the next step "
+                       "boundary) keeps every row and says where and why it stopped.")
     add_model_arguments(p)
     add_set_argument(p)
     p.add_argument("--maneuver", default=None, metavar="NAME",
@@ -65,8 +66,13 @@ def add_parser(sub) -> None:
                    "corrections (default 1e-6)")
     p.add_argument("--log-every", type=int, default=None,
                    help="keep every n-th step (default 1)")
+    p.add_argument("--log", default=None, metavar="GROUPS",
+                   help="channel groups added to the results, comma-separated: bodies, "
+                   "accelerations, reactions, elements, elastic, tires, or all (default: "
+                   "the model's, else none; docs/results.md)")
     p.add_argument("--out", type=Path, default=None,
-                   help="results CSV (default results/<model>/results.csv)")
+                   help="results file, .csv (units in <stem>.units.json beside it) or "
+                   ".parquet (default results/<model>/results.csv)")
     p.add_argument("--summary-json", type=Path, default=None,
                    help="summary JSON (default beside the results: summary.json)")
     p.add_argument("--static-start", default=None, action=argparse.BooleanOptionalAction,
@@ -91,22 +97,24 @@ def run(args) -> int:
     # imported here: ``modeler --help`` and the other commands need none of it
     from ..build import CompileError
     from ..pipeline import build, plan_run, simulate
+    from ..results import channel_set, run_metadata
     from ..runtime import Interrupted, SimulationError
-    from ..runtime.errors import StepBreakdown
+    from ..runtime.formats import format_of
     from ..runtime.rows import StreamLog, logged_rows, row_bytes
 
     with reported_errors():
         if args.maneuver is not None:
             args.model_arg = list(args.model_arg) + [f"maneuver={args.maneuver}"]
         source = load_source(args)
-        hooks = source.module
         defaults = source.defaults()        # its own errors name the model file
         try:
             plan = plan_run(defaults, h=args.h, t_end=args.t_end,
                             static_start=args.static_start, jacobian=args.jacobian,
                             parameters=parse_sets(args.set), model_name=source.name,
-                            **{k: getattr(args, k) for k in RUNTIME_FLAGS})
+                            log=args.log, **{k: getattr(args, k) for k in RUNTIME_FLAGS})
             plan.options.check()
+            if args.out is not None:
+                format_of(args.out, "--out")
         except ValueError as exc:
             raise UserError(str(exc)) from None
         # checked before the build; the default folder is named after the model (its
@@ -139,10 +147,21 @@ def run(args) -> int:
         n_rows = logged_rows(options.n_steps, options.log_every)
         keep = max(1, -(-n_rows * row_bytes(built.meta) // MEMORY_BUDGET))
         try:
+            channels = channel_set(built, params, plan.log)
+        except ValueError as exc:
+            raise UserError(str(exc)) from None
+
+        def metadata(summary=None):
+            return run_metadata(built, params, options, plan.log, summary,
+                                {"parameters_set": overrides})
+        try:
             out.parent.mkdir(parents=True, exist_ok=True)
             summary_path.parent.mkdir(parents=True, exist_ok=True)
+            # finished after the summary, which the file's metadata holds
             rows = StreamLog(built.meta, out, keep_every=keep,
-                             expected_rows=min(n_rows // keep + 2, 1 << 16))
+                             expected_rows=min(n_rows // keep + 2, 1 << 16),
+                             channels=channels, metadata=metadata(),
+                             finish_on_close=False)
         except OSError as exc:
             raise UserError(f"--out {out}: cannot write the results there ({exc.strerror or exc})"
                             "; choose another path") from None
@@ -153,7 +172,25 @@ def run(args) -> int:
         result, stopped = exc.result, exc
         status = exc.exit_code if isinstance(exc, Interrupted) else 1
     finally:
-        rows.close()
+        try:
+            rows.close()
+        except BaseException:
+            rows.finish()       # the file complete as far as it goes, then the error
+            raise
+    try:
+        return _report(args, source, built, params, options, plan, result, stopped, rows,
+                       out, summary_path, keep, metadata, status)
+    finally:
+        rows.finish()           # without the summary if reporting failed
+
+
+def _report(args, source, built, params, options, plan, result, stopped, rows, out,
+            summary_path, keep, metadata, status) -> int:
+    """The summary, the results file's metadata, the plots and the report of a run."""
+    from ..results import sidecar
+    from ..runtime.errors import StepBreakdown
+
+    hooks, name, overrides = source.module, built.meta.model, plan.parameters
     result.extra.update({"h": args.h, "t_end_requested": options.t_end,
                          "kernels_cached": built.cached, "artifact_cached": built.artifact_hit,
                          "kernel_dir": str(built.directory), "jacobian": plan.jacobian,
@@ -172,7 +209,8 @@ def run(args) -> int:
             stopped = f"{stopped}; non-finite at the last good state in {culprits}"
             result.extra["nonfinite_elements"] = culprits
     result.write_summary(summary_path)
-    written = [out, summary_path]
+    rows.finish(metadata(result.summary()))
+    written = [out] + ([sidecar(out)] if out.suffix.lower() == ".csv" else []) + [summary_path]
     if not args.no_plot and len(result.t) > 1:
         if hasattr(hooks, "plot"):   # the model's own plots replace the generic one
             written += hooks.plot(result, source.kwargs, out.parent)
