@@ -113,7 +113,9 @@ def unwrap_cardan(angles: np.ndarray, previous: np.ndarray | None) -> np.ndarray
     (roll, pitch, yaw) and (roll + pi, pi - pitch, yaw + pi), each angle shifted by whole
     turns, the one closest to the row before (``previous``: the last row of the block
     before, None for the first block). No jump at +-pi, and a body turning through the
-    gimbal lock (pitch +-pi/2, a wheel spinning about its y axis) keeps turning in pitch."""
+    gimbal lock (pitch +-pi/2, a wheel spinning about its y axis) keeps turning in pitch
+    as long as the rows are close enough (turns of well under a radian between rows:
+    a spin sampled more coarsely can flip back at the lock)."""
     out = np.empty_like(angles)
     prev = None if previous is None else [float(v) for v in previous]
     for k, (r, p, y) in enumerate(angles.tolist()):
