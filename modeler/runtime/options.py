@@ -53,6 +53,15 @@ class RuntimeOptions:
         converging linearly, hence the reusing steps' extra corrections (docs/method.md
         §4-5). Needs projection "simplified", projection_weight "mass" and
         velocity_constraint "tangent".
+    order: the method: 1 = linearly implicit Euler (docs/method.md §4, first order), 2 =
+        generalized alpha with one Newton correction at the predicted state (§4b, second
+        order), the same work per step: one evaluation of the step's kernels, one
+        factorisation, one solve, then the same projection. Order 2 takes the tangent
+        velocity constraint only (its own step imposes G z_n+1 + g_t = 0 at the
+        prediction).
+    rho_inf: order 2's spectral radius at infinite frequency, in [0, 1]: 1 keeps every
+        frequency's amplitude (the trapezoidal rule), smaller values damp the modes that the
+        step cannot resolve (omega h >> 1) and leave the resolved ones (docs/method.md §4b).
     """
 
     h: float = 1e-3
@@ -69,6 +78,8 @@ class RuntimeOptions:
     velocity_constraint: str = "tangent"
     static_start: bool = False
     refactor_every: int = 1
+    order: int = 1
+    rho_inf: float = 0.9
 
     def check(self) -> None:
         problems = []
@@ -120,6 +131,20 @@ class RuntimeOptions:
                                 "factorisations) needs projection='simplified', "
                                 "projection_weight='mass' and velocity_constraint='tangent', "
                                 f"got {', '.join(clash)}; use refactor_every=1 with those")
+        if self.order not in (1, 2) or isinstance(self.order, bool):
+            problems.append(f"order: expected 1 (linearly implicit Euler) or 2 (generalized "
+                            f"alpha), got {self.order!r}")
+        elif self.order == 2 and self.velocity_constraint != "tangent":
+            problems.append("order=2 imposes the velocity constraint at the predicted state: "
+                            "expected velocity_constraint='tangent', got "
+                            f"{self.velocity_constraint!r}")
+        try:
+            rho_ok = math.isfinite(self.rho_inf) and 0.0 <= self.rho_inf <= 1.0
+        except TypeError:
+            rho_ok = False
+        if not rho_ok:
+            problems.append(f"rho_inf: expected a spectral radius in [0, 1], got "
+                            f"{self.rho_inf!r}")
         if isinstance(self.log_every, int) and self.log_every < 1:
             problems.append(f"log_every: expected >= 1, got {self.log_every!r}")
         if problems:

@@ -6,6 +6,7 @@ import time
 
 import numpy as np
 
+from .alpha import AlphaIntegrator
 from .errors import Interrupted, SimulationError, StepBreakdown
 from .interrupts import stop_requests
 from .options import RuntimeOptions
@@ -68,6 +69,10 @@ def simulate_reference(kernels, params: np.ndarray, options: RuntimeOptions,
             exc.result = result(str(exc))
             raise
         u, du = rt.inputs(t)
+        alpha = None
+        if options.order == 2:
+            alpha = AlphaIntegrator(rt, options.rho_inf)
+            alpha.start(t, x, z, u, du)
         g, G, gt, _ = rt.constraints(t, x, z, u, du)
         log_row(t, x, z, u, du, np.zeros(meta.n_g), np.max(np.abs(g), initial=0.0),
                 np.max(np.abs(G @ z + gt), initial=0.0))
@@ -79,10 +84,17 @@ def simulate_reference(kernels, params: np.ndarray, options: RuntimeOptions,
                 raise err
             t_new = n * h
             try:
-                u, du = rt.update_controllers(t, x, z)
-                x_new, z_new, lam, M = rt.step(t, x, z, u, du)
-                rt.commit_controllers()
-                u, du = rt.inputs(t_new)
+                if alpha is None:
+                    u, du = rt.update_controllers(t, x, z)
+                    x_new, z_new, lam, M = rt.step(t, x, z, u, du)
+                    rt.commit_controllers()
+                    u, du = rt.inputs(t_new)
+                else:    # the controllers see the prediction: their values of t_new
+                    x_p, z_p = alpha.predict(x, z)
+                    rt.update_controllers(t_new, x_p, z_p)
+                    rt.commit_controllers()
+                    u, du = rt.inputs(t_new)
+                    x_new, z_new, lam, M = alpha.step(t_new, x, z, x_p, z_p, u, du)
                 x_new, z_new, pr, vr = rt.project(t_new, x_new, z_new, u, du, M)
                 if not pr <= options.projection_fail_tol:
                     raise SimulationError(position_failure(pr, rt.position_iterations),

@@ -33,7 +33,7 @@ from ..rows import LOG_FIELDS, MemoryLog, log_arrays, logged_rows
 #: ABI of the C runtime this module declares: MODELER_ABI_VERSION in modeler_runtime.h.
 #: Rule: bump both whenever a struct below (Options, Status, Log) or the signature of a
 #: function called here changes, in the same commit.
-ABI_VERSION = 10
+ABI_VERSION = 11
 _dp = ctypes.POINTER(ctypes.c_double)
 
 # status codes (modeler_runtime.h)
@@ -49,7 +49,8 @@ class Options(ctypes.Structure):
                 ("initial_tol", ctypes.c_double), ("log_every", ctypes.c_int),
                 ("velocity_linearised", ctypes.c_int), ("profile", ctypes.c_int),
                 ("projection_newton", ctypes.c_int), ("velocity_iterations", ctypes.c_int),
-                ("refactor_every", ctypes.c_int)]
+                ("refactor_every", ctypes.c_int), ("order", ctypes.c_int),
+                ("rho_inf", ctypes.c_double)]
 
 #: Phases of MODELER_T_* (modeler_runtime.h), the keys of ``Result.extra["timing"]``.
 TIMERS = ("controllers", "kernels", "assembly", "factor", "solve", "projection_kernels",
@@ -185,7 +186,8 @@ def c_options(options: RuntimeOptions, profile: bool) -> Options:
                    options.velocity_fail_tol, options.initial_iterations, options.initial_tol,
                    options.log_every, int(options.velocity_constraint == "linearised"),
                    int(bool(profile)), int(options.projection == "newton"),
-                   options.velocity_iterations, options.refactor_every)
+                   options.velocity_iterations, options.refactor_every, options.order,
+                   options.rho_inf)
 
 
 def simulate_c(cmodel: CModel, params: np.ndarray, options: RuntimeOptions,

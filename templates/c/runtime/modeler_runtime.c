@@ -367,6 +367,12 @@ static size_t carve(modeler_sim* s, const modeler_model* m, double* base) {
     TAKE(s->p_proj, 4 * m->n_quat);
     TAKE(s->sz_step, pl->n_sz);
     TAKE(s->rot, 9 * m->n_quat);
+    TAKE(s->acc_w, m->n_z);
+    TAKE(s->acc_a, m->n_z);
+    TAKE(s->acc_wn, m->n_z);
+    TAKE(s->acc_an, m->n_z);
+    TAKE(s->acc_ap, m->n_z);
+    TAKE(s->acc_ds, m->n_z);
     TAKE(s->kw, kw);
 #undef TAKE
     return off;
@@ -390,7 +396,10 @@ int modeler_init(modeler_sim* s, const modeler_model* m, const modeler_options* 
         || opt->velocity_iterations < 1 || opt->log_every < 1 || opt->initial_iterations < 0
         || opt->refactor_every < 1
         || (opt->refactor_every > 1 && (opt->projection_newton || opt->weight_identity
-                                        || opt->velocity_linearised))) {
+                                        || opt->velocity_linearised))
+        || (opt->order != 1 && opt->order != 2)
+        || (opt->order == 2 && (opt->velocity_linearised
+                                || !(opt->rho_inf >= 0.0 && opt->rho_inf <= 1.0)))) {
         return fail(st, MODELER_BAD_ARGUMENT, 0, 0, 0.0, -1, 0.0, "invalid runtime options");
     }
     memset(work, 0, work_bytes);
@@ -408,15 +417,24 @@ int modeler_init(modeler_sim* s, const modeler_model* m, const modeler_options* 
     s->sp_y = m->outputs->sparsity_out(0);
     s->sp_u = m->inputs->sparsity_out(0);
     s->sp_du = m->inputs->sparsity_out(1);
+    if (opt->order == 2) {
+        /* Chung & Hulbert's parameters of rho_inf; c_z, c_x: dz+/dw+, d(ds)/dw+ */
+        const double rho = opt->rho_inf, h = opt->h;
+        s->ga_am = (2.0 * rho - 1.0) / (rho + 1.0);
+        s->ga_af = rho / (rho + 1.0);
+        s->ga_gamma = 0.5 - s->ga_am + s->ga_af;
+        s->ga_beta = 0.25 * (1.0 - s->ga_am + s->ga_af) * (1.0 - s->ga_am + s->ga_af);
+        s->ga_cz = h * s->ga_gamma * (1.0 - s->ga_af) / (1.0 - s->ga_am);
+        s->ga_cx = h * h * s->ga_beta * (1.0 - s->ga_af) / (1.0 - s->ga_am);
+    }
     return MODELER_OK;
 }
 
 /* ------------------------------------------------------------------ linear algebra steps */
 
 /* S Z = (I - hA)^-1 Z into s->sz; returns nonzero when a block is singular */
-static int make_sz(modeler_sim* s) {
+static int make_sz(modeler_sim* s, double h) {
     const modeler_plan* pl = s->m->plan;
-    const double h = s->opt.h;
     const int n_a = sp_nnz(s->sp_A), n_zz = sp_nnz(s->sp_Z);
     int b, k;
     for (k = 0; k < pl->n_ablk; ++k) s->ablk[k] = 0.0;
@@ -608,7 +626,7 @@ static void start_kernels(modeler_sim* s, int refactor) {
 static int factor_and_solve(modeler_sim* s, int gz_current, int refactor, int* index) {
     const modeler_model* m = s->m;
     *index = -1;
-    if (make_sz(s)) return MODELER_SINGULAR;
+    if (make_sz(s, s->opt.h)) return MODELER_SINGULAR;
     assemble_step(s, gz_current, refactor);
     lap(s, MODELER_T_ASSEMBLY);
     if (refactor) {
@@ -710,6 +728,175 @@ static int correct_velocities(modeler_sim* s, int refactor, int n_vel, int* inde
     return code;
 }
 
+/* ------------------------------------------------------------------ order 2 */
+
+/* y = A v for a CasADi-compressed matrix A (nonzeros a) of n rows (y overwritten) */
+static void ccs_matvec(const int* sp, const double* a, const double* v, double* y) {
+    const int n = sp[0], ncol = sp[1];
+    const int* colind = sp_colind(sp);
+    const int* row = sp_row(sp);
+    int j, k;
+    for (k = 0; k < n; ++k) y[k] = 0.0;
+    for (j = 0; j < ncol; ++j) {
+        for (k = colind[j]; k < colind[j + 1]; ++k) y[row[k]] += a[k] * v[j];
+    }
+}
+
+/* The prediction from w+ = w: a~ (acc_ap), ds~ (acc_ds), z~ (zs), x~ = x (+) ds~ (xs; Zc
+ * still holds Z at x, from the last projection or the initial conditions). */
+static void alpha_predict(modeler_sim* s) {
+    const modeler_model* m = s->m;
+    const double h = s->opt.h, am = s->ga_am, gm = s->ga_gamma, be = s->ga_beta;
+    int k;
+    for (k = 0; k < m->n_z; ++k) {
+        const double ap = (s->acc_w[k] - am * s->acc_a[k]) / (1.0 - am);
+        s->acc_ap[k] = ap;
+        s->acc_ds[k] = h * s->z[k] + h * h * ((0.5 - be) * s->acc_a[k] + be * ap);
+        s->zs[k] = s->z[k] + h * ((1.0 - gm) * s->acc_a[k] + gm * ap);
+    }
+    memcpy(s->xs, s->x, sizeof(double) * (size_t)m->n_x);
+    move_along(s, s->xs, s->acc_ds);
+}
+
+/* Controllers at the prediction (t_new, xs, zs): their outputs ramp over the step to the
+ * values of t_new, which u then holds (with the ramp rates in du). */
+static void alpha_controllers(modeler_sim* s, double t_new) {
+    const modeler_model* m = s->m;
+    const int n_c = m->n_u - m->n_signals, n_o = m->n_ctrl_out;
+    double* res[2];
+    int k;
+    if (m->controllers && n_c > 0) {
+        eval_inputs(s, t_new);
+        res[0] = s->un;
+        res[1] = s->un + n_o;
+        eval(s, m->controllers, t_new, s->xs, s->zs, res);
+        scatter(m->controllers->sparsity_out(0), res[0], s->ctrl_new, n_o);
+        scatter(m->controllers->sparsity_out(1), res[1], s->ctrl_new + n_o, m->n_ctrl_states);
+        for (k = 0; k < n_c; ++k) {
+            s->du_ctrl[k] = k < n_o ? (s->ctrl_new[k] - s->u_ctrl[k]) / s->opt.h : 0.0;
+            s->u_ctrl[k] = s->ctrl_new[k];
+        }
+        lap(s, MODELER_T_CONTROLLERS);
+    }
+    eval_inputs(s, t_new);
+}
+
+/* The Newton correction at the prediction: [dz; mu] into s->sol (*index: a zero pivot). */
+static int alpha_solve(modeler_sim* s, double t_new, int refactor, int* index) {
+    const modeler_model* m = s->m;
+    const modeler_plan* pl = m->plan;
+    const int n_z = m->n_z, n_g = m->n_g;
+    const int n_m = m->dynamics->nnz_out(0), n_d = m->dynamics->nnz_out(5);
+    const int n_G = sp_nnz(s->sp_G);
+    const double cz = s->ga_cz, cx = s->ga_cx;
+    int k;
+    *index = -1;
+    if (refactor) {
+        eval_dynamics(s, t_new, s->xs, s->zs);
+    } else {
+        eval_dynamics_f(s, t_new, s->xs, s->zs);
+    }
+    eval_constraints(s, t_new, s->xs, s->zs);
+    lap(s, MODELER_T_KERNELS);
+    if (refactor) {
+        if (make_sz(s, cz)) return MODELER_SINGULAR;
+        for (k = 0; k < pl->step.nnz; ++k) s->fs[k] = 0.0;
+        for (k = 0; k < n_m; ++k) s->fs[pl->m_step[k]] = s->M[k];
+        for (k = 0; k < n_d; ++k) s->fs[pl->d_step[k]] -= cz * s->D[k];
+        for (k = 0; k < n_G; ++k) {
+            s->fs[pl->g_step_b[k]] = s->G[k];
+            s->fs[pl->g_step_t[k]] = s->G[k];
+        }
+        add_products(&pl->ksz, s->K, s->sz, -cx, s->fs);
+    }
+    /* rhs = [-c_z (M w - f); -(G z~ + g_t)] */
+    ccs_matvec(m->dynamics->sparsity_out(0), s->M, s->acc_w, s->rhs);
+    scatter(s->sp_f, s->f, s->vz, n_z);
+    for (k = 0; k < n_z; ++k) s->rhs[k] = -cz * (s->rhs[k] - s->vz[k]);
+    velocity_residual(s, s->zs);
+    for (k = 0; k < n_g; ++k) s->rhs[n_z + k] = -s->vg[k];
+    if (!refactor) {
+        rotations_since(m, s->p_step, s->xs, s->rot);
+        realign(m, s->rot, s->rhs, 1);
+    }
+    lap(s, MODELER_T_ASSEMBLY);
+    if (refactor) {
+        *index = modeler_lu_factor(&pl->step, s->fs, s->w, 1);
+        keep_quaternions(m, s->xs, s->p_step);
+    }
+    lap(s, MODELER_T_FACTOR);
+    if (*index >= 0) return MODELER_SINGULAR;
+    modeler_lu_solve(&pl->step, s->fs, s->rhs, s->sol, s->ly);
+    if (!refactor) realign(m, s->rot, s->sol, 0);
+    if (!all_finite(s->sol, n_z + n_g)) return MODELER_NONFINITE_SOLUTION;
+    return MODELER_OK;
+}
+
+/* The corrected state: w+, a+ (acc_wn, acc_an), z+ (zs), x+ = x~ (+) (c_x / c_z) dz (xs,
+ * with Zc at x~ from alpha_solve), lambda = mu / c_z. */
+static void alpha_update(modeler_sim* s) {
+    const modeler_model* m = s->m;
+    const int n_z = m->n_z, n_g = m->n_g;
+    const double cz = s->ga_cz, r = (1.0 - s->ga_af) / (1.0 - s->ga_am);
+    int k;
+    for (k = 0; k < n_z; ++k) {
+        const double dz = s->sol[k];
+        s->acc_wn[k] = s->acc_w[k] + dz / cz;
+        s->acc_an[k] = s->acc_ap[k] + r * dz / cz;
+        s->zs[k] += dz;
+        s->vz[k] = s->ga_cx / cz * dz;
+    }
+    move_along(s, s->xs, s->vz);
+    for (k = 0; k < n_g; ++k) s->lam_new[k] = s->sol[n_z + k] / cz;
+    lap(s, MODELER_T_SOLVE);
+}
+
+/* w_0 = z'(0): [M G^T; G 0][w; lambda] = [f; -d/dt (G z + g_t)] with z held, the rate by a
+ * central difference of EPS_T along x' = Z z (inputs at t -/+ EPS_T); M, f, G, Zc at (t, x). */
+#define EPS_T 1e-6
+static int initial_acceleration(modeler_sim* s, double t0) {
+    const modeler_model* m = s->m;
+    const modeler_plan* pl = m->plan;
+    const int n_z = m->n_z, n_g = m->n_g;
+    const int n_m = m->dynamics->nnz_out(0), n_G = sp_nnz(s->sp_G);
+    int k, sign, index;
+    eval_dynamics(s, t0, s->x, s->z);
+    for (k = 0; k < n_g; ++k) s->gz[k] = 0.0;    /* the rate, accumulated */
+    for (sign = -1; sign <= 1; sign += 2) {
+        const double ts = t0 + sign * EPS_T;
+        eval_constraints(s, t0, s->x, s->z);     /* Zc at x */
+        for (k = 0; k < n_z; ++k) s->vz[k] = sign * EPS_T * s->z[k];
+        memcpy(s->xs, s->x, sizeof(double) * (size_t)m->n_x);
+        move_along(s, s->xs, s->vz);
+        eval_inputs(s, ts);
+        eval_constraints(s, ts, s->xs, s->z);
+        for (k = 0; k < n_g; ++k) s->rhs[k] = 0.0;
+        rows_matvec_add(&pl->g_rows, s->G, 1.0, s->z, s->rhs);
+        scatter(s->sp_gt, s->gt, s->sol, n_g);
+        for (k = 0; k < n_g; ++k) s->lam_new[k] = sign * (s->rhs[k] + s->sol[k]);
+        for (k = 0; k < n_g; ++k) s->gz[k] += s->lam_new[k];
+    }
+    eval_inputs(s, t0);
+    eval_constraints(s, t0, s->x, s->z);
+    for (k = 0; k < pl->step.nnz; ++k) s->fs[k] = 0.0;
+    for (k = 0; k < n_m; ++k) s->fs[pl->m_step[k]] = s->M[k];
+    for (k = 0; k < n_G; ++k) {
+        s->fs[pl->g_step_b[k]] = s->G[k];
+        s->fs[pl->g_step_t[k]] = s->G[k];
+    }
+    scatter(s->sp_f, s->f, s->rhs, n_z);
+    for (k = 0; k < n_g; ++k) s->rhs[n_z + k] = -s->gz[k] / (2.0 * EPS_T);
+    index = modeler_lu_factor(&pl->step, s->fs, s->w, 1);
+    if (index >= 0) return MODELER_SINGULAR;
+    modeler_lu_solve(&pl->step, s->fs, s->rhs, s->sol, s->ly);
+    if (!all_finite(s->sol, n_z + n_g)) return MODELER_NONFINITE_SOLUTION;
+    memcpy(s->acc_w, s->sol, sizeof(double) * (size_t)n_z);
+    memcpy(s->acc_a, s->sol, sizeof(double) * (size_t)n_z);
+    velocity_residual(s, s->z);   /* gz = G z at (t0, x) again: the first step's start */
+    return MODELER_OK;
+}
+#undef EPS_T
+
 /* A failed stage's status, in the wording the binding maps onto the reference's errors. */
 static int step_failed(const modeler_sim* s, modeler_status* st, int code, long long step,
                        double t_new, int index, int n_pos, int n_vel) {
@@ -745,6 +932,10 @@ static int commit(modeler_sim* s, long long step, double t_new, double t_start) 
     memcpy(s->x, s->xs, sizeof(double) * (size_t)n_x);
     memcpy(s->z, s->zs, sizeof(double) * (size_t)n_z);
     if (n_g) memcpy(s->lam, s->lam_new, sizeof(double) * (size_t)n_g);
+    if (s->opt.order == 2) {
+        memcpy(s->acc_w, s->acc_wn, sizeof(double) * (size_t)n_z);
+        memcpy(s->acc_a, s->acc_an, sizeof(double) * (size_t)n_z);
+    }
     s->t = t_new;
     s->n = step;
     s->constraints_current = 1;
@@ -771,10 +962,18 @@ int modeler_step(modeler_sim* s, modeler_status* st) {
     int code, index = -1;
 
     if (s->opt.profile) s->t_mark = t_start = clock_s();
-    start_kernels(s, refactor);
-    code = factor_and_solve(s, gz_current, refactor, &index);
-    if (code != MODELER_OK) return step_failed(s, st, code, step, t_new, index, n_pos, n_vel);
-    predict(s);
+    if (s->opt.order == 2) {
+        alpha_predict(s);
+        alpha_controllers(s, t_new);
+        code = alpha_solve(s, t_new, refactor, &index);
+        if (code != MODELER_OK) return step_failed(s, st, code, step, t_new, index, n_pos, n_vel);
+        alpha_update(s);
+    } else {
+        start_kernels(s, refactor);
+        code = factor_and_solve(s, gz_current, refactor, &index);
+        if (code != MODELER_OK) return step_failed(s, st, code, step, t_new, index, n_pos, n_vel);
+        predict(s);
+    }
     code = project_positions(s, t_new, refactor, n_pos, &index);
     if (code == MODELER_OK) code = correct_velocities(s, refactor, n_vel, &index);
     if (code == MODELER_OK) code = commit(s, step, t_new, t_start);
@@ -879,6 +1078,16 @@ static int initial_state(modeler_sim* s, double t0, const double* x0, const doub
     velocity_residual(s, s->z);
     s->vr = max_abs(s->vg, n_g);
     for (k = 0; k < n_g; ++k) s->lam[k] = 0.0;
+    if (s->opt.order == 2) {
+        code = initial_acceleration(s, t0);
+        if (code != MODELER_OK) {
+            return fail(st, code, 0, 0, t0, -1, 0.0,
+                        "singular matrix in the initial acceleration (order 2)");
+        }
+        /* the residuals of the first row again (the difference moved g, G, g_t) */
+        eval_constraints(s, t0, s->x, s->z);
+        velocity_residual(s, s->z);
+    }
     s->t = t0;
     s->n = 0;
     s->start_logged = 0;

@@ -24,6 +24,15 @@
  * evaluate only g and Z at the predicted pose and do one more position and one more velocity
  * correction (docs/method.md sections 4-5).
  *
+ * With order = 2 the step is generalized alpha with one Newton correction at the predicted
+ * state (docs/method.md section 4b, modeler/runtime/alpha.py): predict w+ = w, a~, z~ and
+ * x~ = x (+) ds~ (x + Z ds, quaternions renormalised); controllers, dynamics and
+ * constraints at (t+h, x~, z~); one factorisation of
+ *     [ M - c_z D - c_x K S Z   G^T ] [dz]   [ -c_z (M w - f) ]
+ *     [ G                       0   ] [mu] = [ -(G z~ + g_t)  ],   S Z = (I - c_z A)^-1 Z,
+ * and one solve; z+ = z~ + dz, x+ = x~ (+) (c_x / c_z) dz, lambda = mu / c_z; then the same
+ * projection.
+ *
  * Units: SI throughout (t, h in s; x, z as the model's coordinates).
  * Memory: modeler_init takes caller-owned work of modeler_work_size() bytes; modeler_step
  * allocates nothing and does a fixed amount of work (with refactor_every > 1 one of two
@@ -42,7 +51,7 @@ extern "C" {
 /* Version of the interface the Python binding declares in ctypes: modeler_options,
  * modeler_status, modeler_log and the signatures it calls. Rule: bump it, and ABI_VERSION
  * in modeler/runtime/c/binding.py, whenever one of those structs or signatures changes. */
-#define MODELER_ABI_VERSION 10
+#define MODELER_ABI_VERSION 11
 
 #ifndef MODELER_KERNEL_ABI
 /* Same definition as in every generated <model>_kernels.h (whichever comes first). */
@@ -208,6 +217,8 @@ typedef struct modeler_options {
     int projection_newton;       /* 0: "simplified" (one projection factorisation), 1: "newton" */
     int velocity_iterations;     /* velocity corrections per step (>= 1) */
     int refactor_every;          /* factor the step and projection matrices every n-th step */
+    int order;                   /* 1: linearly implicit Euler, 2: generalized alpha */
+    double rho_inf;              /* order 2: spectral radius at infinite frequency, [0, 1] */
 } modeler_options;
 
 /* Phases of a step timed with profile = 1 (wall seconds summed over the steps, from
@@ -291,6 +302,10 @@ typedef struct modeler_sim {
         *sp_du;
     /* linear algebra */
     double *ablk, *sz, *fs, *fp, *w, *ly, *rhs, *sol, *vx, *vz, *vg, *gz, *dense_g;
+    /* order 2 (generalized alpha): z' and the acceleration-like variable of the last step,
+     * their new values, the predicted a and the predicted pose increment; coefficients */
+    double *acc_w, *acc_a, *acc_wn, *acc_an, *acc_ap, *acc_ds;
+    double ga_am, ga_af, ga_gamma, ga_beta, ga_cz, ga_cx;
     double *kw;            /* kernel work */
     int *iw;               /* integer work (rank check) */
     double timing[MODELER_N_TIMERS], t_mark;  /* profile: phase sums, last clock reading */
