@@ -47,7 +47,7 @@ def test_the_library_reports_the_sizes_of_the_ctypes_declarations(pendulum):
 
 def test_a_struct_with_one_more_field_in_c_is_refused_by_name(tmp_path):
     def extra_field(header: str) -> str:
-        anchor = "    int refactor_every;"
+        anchor = "    double rho_inf;"
         assert anchor in header
         return header.replace(anchor, anchor + "\n    int extra;", 1)
 
