@@ -58,6 +58,13 @@ def add_parser(sub) -> None:
                    help="factor the step and projection matrices every N-th step and reuse "
                    "them, realigned to the bodies' axes, in between (a W-method; "
                    "docs/method.md section 4; default: the model's, else 1)")
+    p.add_argument("--order", type=int, choices=(1, 2), default=None,
+                   help="the integrator: 1 = linearly implicit Euler (first order), 2 = "
+                   "generalized alpha with one Newton correction (second order, the same "
+                   "work per step; docs/method.md section 4b); default: the model's, else 1")
+    p.add_argument("--rho-inf", type=float, default=None, metavar="RHO",
+                   help="order 2: spectral radius at infinite frequency in [0, 1] (1: no "
+                   "numerical damping; default: the model's, else 0.9)")
     p.add_argument("--projection-fail-tol", type=float, default=None, metavar="TOL",
                    help="stop when max |g| stays above TOL [m] after the position "
                    "corrections (default: the model's, else 1e-8)")
@@ -85,7 +92,7 @@ def add_parser(sub) -> None:
 #: RuntimeOptions fields that have a flag of the same name (--projection-weight ...)
 RUNTIME_FLAGS = ("projection_weight", "projection", "projection_iterations",
                  "velocity_iterations", "velocity_constraint", "refactor_every",
-                 "projection_fail_tol", "velocity_fail_tol", "log_every")
+                 "projection_fail_tol", "velocity_fail_tol", "log_every", "order", "rho_inf")
 
 
 #: Bytes of logged rows a CLI run keeps in memory for its plots and summary; the results
@@ -201,6 +208,7 @@ def _report(args, source, built, params, options, plan, result, stopped, rows, o
         result.extra.update({"compiled": built.compiled, "compile_s": built.compile_s,
                              "library": str(built.library)})
     result.extra["static_start"] = options.static_start
+    result.extra.update(integrator_of(options))
     if hasattr(hooks, "summarize") and len(result.t):
         result.extra.update(hooks.summarize(result, source.kwargs))
     if isinstance(stopped, StepBreakdown) and len(result.t):
@@ -227,6 +235,13 @@ def _report(args, source, built, params, options, plan, result, stopped, rows, o
     for path in written:
         print(f"  wrote {path}")
     return status
+
+
+def integrator_of(options) -> dict:
+    """The summary's description of the method that ran."""
+    if options.order == 2:
+        return {"integrator": "generalized-alpha", "order": 2, "rho_inf": options.rho_inf}
+    return {"integrator": "linearly-implicit-euler", "order": 1}
 
 
 def nonfinite_culprits(source, built, params, options, result) -> str:
