@@ -181,6 +181,16 @@ def open_sink(path, names, units, frames, metadata: dict | None = None):
     return sink(path, names, units, frames, dict(metadata or {}))
 
 
+def write_table(table: ResultTable, path) -> Path:
+    """A :class:`ResultTable` to a results file in the format of ``path``'s suffix."""
+    path = Path(path)
+    sink = open_sink(path, list(table.data), table.units, table.frames, table.metadata)
+    n = len(next(iter(table.data.values()))) if table.data else 0
+    sink.write(np.column_stack(list(table.data.values())) if table.data else np.zeros((n, 0)))
+    sink.close(table.metadata)
+    return path
+
+
 def read_table(path) -> ResultTable:
     """A results file (CSV with its sidecar, or Parquet) as a :class:`ResultTable`."""
     path = Path(path)

@@ -117,16 +117,12 @@ class Result:
     def write(self, path: Path, metadata: dict | None = None) -> Path:
         """The channels to a results file, its format by the suffix (.csv with the units
         in ``<stem>.units.json``, or .parquet; :mod:`.formats`)."""
-        from .formats import format_of, open_sink
+        from .formats import format_of, write_table
 
         path = Path(path)
         format_of(path, "results file")
         path.parent.mkdir(parents=True, exist_ok=True)
-        table = self.table(metadata)
-        sink = open_sink(path, list(table.data), table.units, table.frames, table.metadata)
-        sink.write(np.column_stack(list(table.data.values())))
-        sink.close(table.metadata)
-        return path
+        return write_table(self.table(metadata), path)
 
     def write_csv(self, path: Path) -> None:
         """The channels to a CSV file (and its units JSON): :meth:`write`."""
