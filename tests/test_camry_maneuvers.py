@@ -71,7 +71,7 @@ def test_maneuvers(variant):
     velocities below 5e-11 m/s (measured: 7.6e-12 on the DLC, the reusing steps' three
     corrections; every step factored, two reach round-off)."""
     res_straight, straight = run(variant, "straight")
-    assert straight["speed_error_kmh"] < 0.5
+    assert straight["speed_error_km_h"] < 0.5
     res_dlc, dlc = run(variant, "dlc")
     assert dlc["cones_hit"] == 0 and dlc["passed"], dlc
     res_step, step = run(variant, "step_steer")
@@ -85,9 +85,13 @@ def test_maneuvers(variant):
         assert worst_g < 1e-11 and worst_v < 5e-11, (maneuver, worst_g, worst_v)
     # a passenger car at 80 km/h: yaw-rate gain 0.1-0.4 1/s per rad of steering-wheel
     # angle, ISO 7401 response time 0.08-0.4 s, steady lateral acceleration ~4 m/s^2
-    assert 0.1 < step["yaw_rate_gain"] < 0.4, step
+    assert 0.1 < step["yaw_rate_gain_1_s"] < 0.4, step
     assert 0.08 < step["yaw_rate_response_time_s"] < 0.4, step
-    assert 3.5 < step["steady_lateral_acceleration"] < 4.5, step
+    assert 3.5 < step["steady_lateral_acceleration_m_s2"] < 4.5, step
+    # steady cornering: yaw rate = a_y / v (measured within 0.3 % at 80 km/h), in deg/s
+    assert step["steady_yaw_rate_deg_s"] == pytest.approx(
+        np.degrees(step["steady_lateral_acceleration_m_s2"] / (80 / 3.6)), rel=0.01), step
+    assert step["max_yaw_rate_deg_s"] >= step["steady_yaw_rate_deg_s"] > 0, step
     print(variant, straight, dlc, step)
 
 
@@ -280,8 +284,8 @@ def test_steady_state_circle_against_the_bicycle_model():
     assert res.t[-1] == pytest.approx(mv.MANEUVERS["circle"].duration)
     assert res.position_residual.max() < 1e-11 and res.velocity_residual.max() < 5e-11
     lo, hi = mv.CIRCLE_FIT_AY
-    assert s["circle_lateral_acceleration_range"][0] < lo + 0.1
-    assert s["circle_lateral_acceleration_range"][1] > hi - 0.1
+    assert s["circle_lateral_acceleration_range_m_s2"][0] < lo + 0.1
+    assert s["circle_lateral_acceleration_range_m_s2"][1] > hi - 0.1
     a_y = report.lateral_acceleration(res)
     fit = (res.t >= mv.CIRCLE_SLOWDOWN + 1.0) & (a_y >= lo) & (a_y <= hi)
     slope = lambda v: np.polyfit(a_y[fit], v[fit], 1)[0]                  # noqa: E731

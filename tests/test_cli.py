@@ -118,8 +118,11 @@ def test_simulate_writes_results_summary_and_plot(tmp_path, capsys):
     assert s["wall_s"] > 0 and s["rtf"] == pytest.approx(s["wall_s"] / 0.05)
     assert 0 <= s["max_position_residual"] <= 1e-10
     assert 0 <= s["max_velocity_residual"] <= 1e-10
-    assert (out.with_suffix(".png")).stat().st_size > 1000
-    assert f"wrote {out}" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    for page in ("paths", "bodies", "outputs"):
+        png = out.with_name(f"results_{page}.png")
+        assert png.stat().st_size > 1000 and f"wrote {png}" in printed
+    assert f"wrote {out}" in printed
 
 
 def test_set_changes_result_without_regeneration(tmp_path, monkeypatch):

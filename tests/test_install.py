@@ -177,7 +177,7 @@ def test_simulate_pendulum_writes_results_and_keeps_the_period(installed):
     proc = _ok(installed.run("simulate", "pendulum", cwd=work))
     assert "pendulum: ok, 2000 steps" in proc.stdout, proc.stdout
     out = work / "results" / "pendulum"
-    for name in ("results.csv", "summary.json", "results.png"):
+    for name in ("results.csv", "summary.json", "results_paths.png", "results_bodies.png"):
         assert (out / name).is_file() and (out / name).stat().st_size > 0, name
     summary = json.loads((out / "summary.json").read_text())
     assert summary["status"] == "ok" and summary["error"] is None

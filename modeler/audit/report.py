@@ -7,14 +7,13 @@ import json
 import math
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+from matplotlib import colormaps
+from matplotlib.colors import LogNorm
+from matplotlib.patches import Rectangle
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.colors import LogNorm  # noqa: E402
-
-from .checker import REFERENCE_NAMES, AuditResult, Check  # noqa: E402
+from ..plots import figure, save
+from .checker import REFERENCE_NAMES, AuditResult, Check
 
 SCHEMA = "modeler-audit/1"
 MEASURE = "max|a - b| / max(1, max|b|)  (a: structured, b: reference)"
@@ -112,10 +111,10 @@ def heatmap(element: str, checks: list[Check], path: Path, tolerances) -> Path |
     W = len(refs) * (left + w_panel + gap) + 1.4
     W = max(W, 7.0)
     H = top + sum(title_h + heights[b] + bottom for b in blocks)
-    fig = plt.figure(figsize=(W, H))
+    fig = figure(W, H)
     vmax = max(1e-3, max(float(np.max(c.matrix, initial=0)) for c in checks) * 2)
     norm = LogNorm(vmin=FLOOR, vmax=vmax)
-    cmap = plt.get_cmap("viridis").with_extremes(bad="#dddddd")
+    cmap = colormaps["viridis"].with_extremes(bad="#dddddd")
     image = None
     y = H - top
     for b in blocks:
@@ -144,7 +143,7 @@ def heatmap(element: str, checks: list[Check], path: Path, tolerances) -> Path |
             image = ax.imshow(shown, norm=norm, cmap=cmap, aspect="auto",
                               interpolation="nearest")
             for (r, k) in np.argwhere(sub > c.tolerance):
-                ax.add_patch(plt.Rectangle((k - 0.5, r - 0.5), 1, 1, fill=False,
+                ax.add_patch(Rectangle((k - 0.5, r - 0.5), 1, 1, fill=False,
                                            edgecolor="red", linewidth=1.5))
             ax.set_xticks(range(len(cols)))
             ax.set_xticklabels([c.cols[k] for k in cols], rotation=90, fontsize=fs)
@@ -167,8 +166,7 @@ def heatmap(element: str, checks: list[Check], path: Path, tolerances) -> Path |
             cbar.ax.text(-0.3, tol, f"{lab} tol", transform=cbar.ax.get_yaxis_transform(),
                          va="center", ha="right", fontsize=6.5, color="red")
     path = Path(path)
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    save(fig, path, dpi=100)
     return path
 
 
@@ -176,7 +174,8 @@ def sweep_plot(result: AuditResult, path: Path) -> Path | None:
     if not result.sweep:
         return None
     h = np.array(result.options.sweep)
-    fig, ax = plt.subplots(figsize=(8.5, 5.2))
+    fig = figure(8.5, 5.2)
+    ax = fig.subplots()
     for name, blocks in result.sweep.items():
         worst = np.max(np.array(list(blocks.values())), axis=0)
         ax.loglog(h, np.maximum(worst, FLOOR), marker="o", markersize=3, label=name)
@@ -194,8 +193,7 @@ def sweep_plot(result: AuditResult, path: Path) -> Path | None:
                  f"(state {result.sweep_state})", fontsize=10)
     ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    save(fig, path, dpi=100)
     return Path(path)
 
 
@@ -204,7 +202,8 @@ def trajectory_plot(result: AuditResult, path: Path) -> Path | None:
     if "t" not in traj:
         return None
     t, dx, dz = np.array(traj["t"]), np.array(traj["dx"]), np.array(traj["dz"])
-    fig, axes = plt.subplots(2, 1, figsize=(8, 4.8), sharex=True)
+    fig = figure(8, 4.8)
+    axes = fig.subplots(2, 1, sharex=True)
     for ax, v, lab in ((axes[0], dx, "max_k |Δx_k| [m, -]"),
                        (axes[1], dz, "max_k |Δz_k| [m/s, rad/s]")):
         if np.any(v > 0):
@@ -220,8 +219,7 @@ def trajectory_plot(result: AuditResult, path: Path) -> Path | None:
                  "minus full Jacobian run "
                  f"(h = {traj['h']:g} s)", fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    save(fig, path, dpi=100)
     return Path(path)
 
 

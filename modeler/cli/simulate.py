@@ -224,7 +224,9 @@ def _report(args, source, built, params, options, plan, result, stopped, rows, o
             written += hooks.plot(result, source.kwargs, out.parent)
         else:
             from ..plots import plot_result
-            written.append(plot_result(result, out.with_suffix(".png")))
+            # the model only for its SIDs' mode frequencies (built now on a cache hit)
+            model = built.model if built.meta.n_elastic else None
+            written += plot_result(result, out.with_suffix(".png"), model)
     s = result.summary()
     if stopped is not None:
         print(f"modeler: {stopped}; the {rows.written} rows up to then are in {out}",

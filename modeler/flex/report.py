@@ -18,6 +18,18 @@ def elastic_frequencies_hz(sid: SID) -> np.ndarray:
     return np.sqrt(lam) / (2 * np.pi)
 
 
+def coordinate_frequencies_hz(sid: SID) -> np.ndarray | None:
+    """The undamped frequency [Hz] of each elastic coordinate, sqrt(Ke_kk / Me_kk) / (2 pi),
+    where the coordinates are modal ((Ke, Me) diagonal: each coordinate is one mode; 0 for
+    a rigid-body mode); None where they are coupled (a coordinate has no one frequency)."""
+    me, ke = np.diag(sid.Me), np.diag(sid.Ke)
+    scale = max(float(np.max(np.abs(sid.Me))), 1e-300), max(float(np.max(np.abs(sid.Ke))), 1e-300)
+    if (np.max(np.abs(sid.Me - np.diag(me))) > 1e-12 * scale[0]
+            or np.max(np.abs(sid.Ke - np.diag(ke)), initial=0.0) > 1e-12 * scale[1]):
+        return None
+    return np.sqrt(np.maximum(ke, 0.0) / me) / (2 * np.pi)
+
+
 def buckens_residual(sid: SID) -> float:
     """Largest violation of the mean-axis conditions Ct0 = mc1ᵀ = 0 and Cr0 = 0, each entry
     relative to its Cauchy-Schwarz bound (``√(m Me_kk)``, ``√(J0_ii Me_kk)``): 0 for a Buckens

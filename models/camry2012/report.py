@@ -1,13 +1,22 @@
 """Manoeuvre figures and plots of a Camry simulation (used by ``modeler simulate``).
 
 The CLI calls :func:`summarize` and :func:`plot` of a model folder's ``report.py`` when it
-has one. Figures (summary JSON): ``speed_error_kmh`` (straight), ``cones_hit`` and
-``min_cone_clearance_m`` (dlc), ``yaw_rate_gain`` [1/s per rad of steering-wheel angle] and
-``yaw_rate_response_time_s`` (step_steer, ISO 7401: from 50 % of the steering input to 90 %
-of the steady yaw rate), ``understeer_gradient_deg_per_g`` and ``roll_gradient_deg_per_g``
-(circle, ISO 4138 constant steering-wheel angle: the slopes of -L kappa, in road-wheel
-degrees, and of the roll angle against the lateral acceleration in g, fitted over the
-quasi-steady phase's linear range), plus ``max_lateral_acceleration`` for every manoeuvre.
+has one. Figures (summary JSON; every key with a dimension ends in its unit):
+``speed_error_km_h`` (straight), ``cones_hit`` and ``min_cone_clearance_m`` (dlc),
+``yaw_rate_gain_1_s`` (steady yaw rate per steering-wheel angle, deg/s per deg) and
+``yaw_rate_response_time_s`` (step_steer, ISO 7401: from 50 % of the steering input to
+90 % of the steady yaw rate), ``understeer_gradient_deg_per_g`` and
+``roll_gradient_deg_per_g`` (circle, ISO 4138 constant steering-wheel angle: the slopes of
+-L kappa, in road-wheel degrees, and of the roll angle against the lateral acceleration in
+g, fitted over the quasi-steady phase's linear range), plus
+``max_lateral_acceleration_m_s2``, ``max_roll_deg`` and ``max_yaw_rate_deg_s`` for every
+manoeuvre.
+
+Plots: ``trajectory.png`` (the car-body CoG path, at equal scale where it turns; the
+double lane change stretched across, with the factor named), ``signals.png`` (vehicle
+signals), ``wheels.png`` (per corner, one colour each), ``circle.png`` (circle: the
+gradients' fits) and ``elastic.png`` (the car body's elastic coordinates with their mode
+frequencies). Figures are drawn with :mod:`modeler.plots` (no global matplotlib backend).
 """
 from __future__ import annotations
 
@@ -22,6 +31,8 @@ if str(HERE) not in sys.path:
 
 import maneuvers as mv  # noqa: E402
 import vehicle_data as vd  # noqa: E402
+
+from modeler import plots  # noqa: E402
 
 SETTLE_TIME = 3.0   # [s] the speed controller has settled after this (straight run)
 
@@ -74,10 +85,11 @@ def circle_gradients(result) -> dict:
     r_slope = np.polyfit(a_y[fit], roll[fit], 1)
     return {"understeer_gradient_deg_per_g": float(-k_slope[0] * g_deg),
             "roll_gradient_deg_per_g": float(r_slope[0] * g_deg),
-            "circle_lateral_acceleration_range": [float(np.min(a_y[fit])),
-                                                  float(np.max(a_y[fit]))],
+            "circle_lateral_acceleration_range_m_s2": [float(np.min(a_y[fit])),
+                                                       float(np.max(a_y[fit]))],
             "circle_fit_samples": int(np.count_nonzero(fit)),
-            "circle_fit_lines": {"l_kappa": k_slope.tolist(), "roll": r_slope.tolist()}}
+            # (slope [rad per m/s^2], intercept [rad]) of L kappa and of the roll angle
+            "circle_fit_lines_rad": {"l_kappa": k_slope.tolist(), "roll": r_slope.tolist()}}
 
 
 def summarize(result, maneuver: str) -> dict:
@@ -85,12 +97,14 @@ def summarize(result, maneuver: str) -> dict:
     if len(result.t) < 3:
         return out
     a_y = lateral_acceleration(result)
-    out["max_lateral_acceleration"] = float(np.max(np.abs(a_y)))
+    out["max_lateral_acceleration_m_s2"] = float(np.max(np.abs(a_y)))
+    out["max_roll_deg"] = float(np.degrees(np.max(np.abs(_col(result, "roll")))))
+    out["max_yaw_rate_deg_s"] = float(np.degrees(np.max(np.abs(_col(result, "yaw_rate")))))
     t, v = result.t, _col(result, "speed")
     v_ref = mv.MANEUVERS[maneuver].speed_kmh * mv.KMH
     if maneuver == "straight":
         late = t >= SETTLE_TIME
-        out["speed_error_kmh"] = (float(np.max(np.abs(v[late] - v_ref)) * 3.6)
+        out["speed_error_km_h"] = (float(np.max(np.abs(v[late] - v_ref)) * 3.6)
                                   if np.any(late) else None)
     if maneuver == "dlc":
         x, y, psi = _col(result, "car_body.rx"), _col(result, "car_body.ry"), _col(result, "yaw")
@@ -114,9 +128,9 @@ def summarize(result, maneuver: str) -> dict:
         r = _col(result, "yaw_rate")
         steady = t >= t[-1] - 1.0
         r_ss, d_ss = float(np.mean(r[steady])), float(np.mean(delta[steady]))
-        out["steady_lateral_acceleration"] = float(np.mean(a_y[steady]))
-        out["steady_yaw_rate"] = r_ss
-        out["yaw_rate_gain"] = r_ss / d_ss if d_ss else None
+        out["steady_lateral_acceleration_m_s2"] = float(np.mean(a_y[steady]))
+        out["steady_yaw_rate_deg_s"] = float(np.degrees(r_ss))
+        out["yaw_rate_gain_1_s"] = r_ss / d_ss if d_ss else None   # rad/s per rad
         t50 = t[np.argmax(np.abs(delta) >= 0.5 * abs(d_ss))]
         t90 = t[np.argmax(np.abs(r) >= 0.9 * abs(r_ss))]
         out["yaw_rate_response_time_s"] = float(t90 - t50)
@@ -126,18 +140,36 @@ def summarize(result, maneuver: str) -> dict:
 
 
 def plot(result, maneuver: str, out_dir: Path) -> list[Path]:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     out_dir = Path(out_dir)
-    t = result.t
-    paths = []
-    corners = ("fl", "fr", "rl", "rr")
+    paths = [plots.save(trajectory_figure(result, maneuver), out_dir / "trajectory.png"),
+             _plot_signals(result, maneuver, out_dir / "signals.png"),
+             _plot_wheels(result, maneuver, out_dir / "wheels.png")]
+    if maneuver == "circle":
+        paths.append(_plot_circle(result, out_dir / "circle.png"))
+    if any(n.startswith("car_body.q") for n in result.meta.x_names):
+        paths += _plot_elastic(result, maneuver, out_dir / "elastic.png")
+    return paths
 
-    fig, ax = plt.subplots(figsize=(10, 3.6))
+
+def _nice(value: float) -> float:
+    """The largest of 1, 2, 5 times a power of ten not above ``value`` (>= 1)."""
+    if value <= 1.0:
+        return 1.0
+    power = 10.0 ** np.floor(np.log10(value))
+    return float(max(m * power for m in (1.0, 2.0, 5.0) if m * power <= value))
+
+
+def trajectory_figure(result, maneuver: str):
+    """The car-body CoG path: at equal scale where it turns; a path that hardly leaves a
+    line (the double lane change) is stretched across by a named round factor."""
     x, y = _col(result, "car_body.rx"), _col(result, "car_body.ry")
-    ax.plot(x, y, label="car-body CoG path")
+    span_x, span_y = max(float(np.ptp(x)), 1.0), float(np.ptp(y))
+    stretch = 1.0 if span_y >= 0.15 * span_x else _nice(0.25 * span_x / max(span_y, 0.5))
+    # the height the drawn path needs at a 10 in width (within 4.2 to 8 in)
+    fig = plots.figure(10.0, min(8.0, max(4.2, 1.4 + 8.6 * stretch * span_y / span_x)))
+    ax = fig.subplots()
+    ax.plot(x, y, color="tab:blue", lw=1.5, label="car-body CoG path")
+    ax.plot(x[0], y[0], "o", color="tab:blue", ms=4, label="start")
     if maneuver == "dlc":
         xs = np.linspace(x.min(), max(x.max(), mv.dlc_gates(1.82)[-1][1]), 600)
         ax.plot(xs, [float(mv.dlc_path(v)) for v in xs], "k--", lw=0.8, label="reference path")
@@ -146,90 +178,102 @@ def plot(result, maneuver: str, out_dir: Path) -> list[Path]:
                 ax.plot([x0, x1], [edge, edge], color="tab:orange", lw=1.5)
         cones = np.array(mv.dlc_cones(vd.VEHICLE_WIDTH))
         ax.plot(cones[:, 0], cones[:, 1], "^", color="tab:orange", label="cones")
+    ax.set_aspect(stretch, adjustable="datalim")
+    scale = "equal scale" if stretch == 1.0 else f"y stretched x{stretch:g} against x"
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
-    ax.set_title(f"camry2012 {maneuver}: trajectory")
+    ax.set_title(f"camry2012 {maneuver}: trajectory ({scale})")
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize="small")
+    ax.legend(fontsize="small", loc="best")
     fig.tight_layout()
-    paths.append(out_dir / "trajectory.png")
-    fig.savefig(paths[-1], dpi=110)
-    plt.close(fig)
+    return fig
 
+
+def _plot_signals(result, maneuver: str, path: Path) -> Path:
+    t = result.t
     panels = [
-        ("lateral acceleration [m/s²]", [("a_y", lateral_acceleration(result))]),
-        ("yaw rate [deg/s]", [("yaw rate", np.degrees(_col(result, "yaw_rate")))]),
-        ("roll angle [deg]", [("roll", np.degrees(_col(result, "roll")))]),
-        ("steering-wheel angle [deg]", [("steering", np.degrees(_col(result, "steering_wheel_angle")))]),
-        ("speed [km/h]", [("speed", 3.6 * _col(result, "speed"))]),
-        ("drive torque [N m]", [("front axle", _col(result, "drive_torque"))]),
-        ("strut force [N]", [(c, _col(result, f"strut_force_{c}")) for c in corners]),
-        ("tire vertical force [N]", [(c, _col(result, f"tire_Fz_{c}")) for c in corners]),
-        ("tire lateral force [N]", [(c, _col(result, f"tire_Fy_{c}")) for c in corners]),
+        ("lateral acceleration a_y [m/s²]", lateral_acceleration(result)),
+        ("yaw rate [deg/s]", np.degrees(_col(result, "yaw_rate"))),
+        ("roll angle [deg]", np.degrees(_col(result, "roll"))),
+        ("steering-wheel angle [deg]", np.degrees(_col(result, "steering_wheel_angle"))),
+        ("speed [km/h]", 3.6 * _col(result, "speed")),
+        ("drive torque, front axle [N m]", _col(result, "drive_torque")),
     ]
-    fig, axes = plt.subplots(len(panels), 1, figsize=(9, 2.0 * len(panels)), sharex=True)
-    for ax, (label, lines) in zip(axes, panels):
-        for name, values in lines:
-            ax.plot(t, values, label=name)
-        ax.set_ylabel(label, fontsize="small")
-        ax.grid(True, alpha=0.3)
-        if len(lines) > 1:
-            ax.legend(fontsize="x-small", ncol=4, loc="upper right")
-    axes[-1].set_xlabel("time t [s]")
-    fig.suptitle(f"camry2012 {maneuver} ({result.backend} runtime)")
-    fig.tight_layout(rect=(0, 0, 1, 0.985))  # room for the title above the first panel
-    paths.append(out_dir / "signals.png")
-    fig.savefig(paths[-1], dpi=100)
-    plt.close(fig)
+    fig, axes = plots.grid(len(panels), f"camry2012 {maneuver}: vehicle "
+                                         f"({result.backend} runtime)")
+    for ax, (name, values) in zip(axes, panels):
+        plots.draw_lines(ax, t, [(name, values)], name)
+        ax.set_title(TITLES.get(name, name.split(" [")[0]), fontsize="small")
+    return plots.save(fig, path)
 
-    if maneuver == "circle":
-        paths.append(_plot_circle(result, out_dir, plt))
+
+TITLES = {"roll angle [deg]": "roll angle (right side down > 0)",
+          "yaw rate [deg/s]": "yaw rate (to the left > 0)"}
+#: one colour per corner, the same on every panel
+CORNERS = ("fl", "fr", "rl", "rr")
+
+
+def _plot_wheels(result, maneuver: str, path: Path) -> Path:
+    t = result.t
+    panels = [("tire vertical force Fz [N]", "tire_Fz_{}", 1.0),
+              ("tire lateral force Fy [N]", "tire_Fy_{}", 1.0),
+              ("tire longitudinal force Fx [N]", "tire_Fx_{}", 1.0),
+              ("strut force [N]", "strut_force_{}", 1.0),
+              ("road-wheel angle [deg]", "road_wheel_angle_{}", 180.0 / np.pi)]
+    palette = plots.colours(len(CORNERS))
+    fig, axes = plots.grid(len(panels), f"camry2012 {maneuver}: wheels and suspension")
+    for ax, (name, column, factor) in zip(axes, panels):
+        lines = [(c, factor * _col(result, column.format(c))) for c in CORNERS]
+        plots.draw_lines(ax, t, lines, name, palette, legend=False)
+        ax.set_title(name.split(" [")[0], fontsize="small")
+    plots.figure_legend(fig, axes[0])
+    return plots.save(fig, path)
+
+
+def _plot_elastic(result, maneuver: str, path: Path) -> list[Path]:
+    """The car body's elastic coordinates, each labelled with its mode frequency (the
+    SID's modal coordinates: sqrt(Ke_kk / Me_kk) / 2 pi)."""
+    from modeler.flex import load_sid
+    from modeler.flex.report import coordinate_frequencies_hz
+
+    import body_fe
 
     names = result.meta.x_names
-    q_idx = [i for i, n in enumerate(names) if n.startswith("car_body.q")]
-    if q_idx:
-        fig, ax = plt.subplots(figsize=(9, 3.6))
-        for i in q_idx[:12]:
-            ax.plot(t, result.x[:, i], lw=0.8, label=names[i].split(".")[1])
-        ax.set_xlabel("time t [s]")
-        ax.set_ylabel("elastic coordinate [kg^0.5 m]")
-        ax.set_title(f"car body: elastic coordinates (first 12 of {len(q_idx)})")
-        ax.grid(True, alpha=0.3)
-        ax.legend(fontsize="x-small", ncol=6)
-        fig.tight_layout()
-        paths.append(out_dir / "elastic.png")
-        fig.savefig(paths[-1], dpi=110)
-        plt.close(fig)
-    return paths
+    idx = [i for i, n in enumerate(names) if n.startswith("car_body.q")]
+    sid = load_sid(body_fe.SID_FILE)
+    freq = coordinate_frequencies_hz(sid) if sid.nq == len(idx) else None
+    panels = plots.elastic_panels(result.x[:, idx], freq, "kg^0.5 m")
+    return plots.write_pages(result.t, panels, path, f"camry2012 {maneuver}: car-body "
+                             f"elastic coordinates ({len(idx)} modes)")
 
 
-def _plot_circle(result, out_dir: Path, plt) -> Path:
+def _plot_circle(result, path: Path) -> Path:
     """The steady-state circle: L kappa and roll against a_y, with the fitted lines."""
     steady, a_y, l_kappa, roll = _circle_signals(result)
-    fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
+    fig = plots.figure(11.0, 4.4)
+    axes = fig.subplots(1, 2)
     grads = circle_gradients(result)
-    lines = grads.get("circle_fit_lines", {})
-    for ax, (label, values, key) in zip(axes, [
+    lines = grads.get("circle_fit_lines_rad", {})
+    for ax, (name, values, key) in zip(axes, [
             ("L κ (Ackermann angle) [deg]", np.degrees(l_kappa), "l_kappa"),
             ("roll angle [deg]", np.degrees(roll), "roll")]):
-        ax.plot(a_y[steady], values[steady], lw=0.8, label="quasi-steady run")
+        ax.plot(a_y[steady], values[steady], color="tab:blue", lw=0.8,
+                label="quasi-steady run")
         if key in lines:
             lo, hi = mv.CIRCLE_FIT_AY
             xs = np.array([lo, hi])
             ax.plot(xs, np.degrees(np.polyval(lines[key], xs)), "k--", lw=1.2,
                     label=f"fit over {lo}-{hi} m/s²")
         ax.set_xlabel("lateral acceleration a_y [m/s²]")
-        ax.set_ylabel(label)
+        ax.set_ylabel(name)
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize="small")
     if grads:
-        axes[0].set_title(f"understeer gradient {grads['understeer_gradient_deg_per_g']:.2f} deg/g",
-                          fontsize="medium")
+        axes[0].set_title(f"understeer gradient {grads['understeer_gradient_deg_per_g']:.2f} "
+                          "deg/g", fontsize="medium")
         axes[1].set_title(f"roll gradient {grads['roll_gradient_deg_per_g']:.2f} deg/g",
                           fontsize="medium")
-    fig.suptitle("camry2012 circle: steady-state circular driving (constant steering-wheel angle)")
+    fig.suptitle("camry2012 circle: steady-state circular driving (constant steering-wheel "
+                 "angle)")
     fig.tight_layout()
-    path = out_dir / "circle.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return plots.save(fig, path)
