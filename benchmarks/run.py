@@ -346,7 +346,7 @@ def section_e() -> str:
         assert summary["artifact_cached"], "the second run missed the artifact cache"
         cached.append((wall, summary))
     wall, summary = min(cached, key=lambda c: c[0])
-    simulated = summary["t_end"]
+    simulated = summary["t_end_s"]
     rows = [["cold (empty cache)", f"{cold:.1f}", f"{cold / simulated:.2f}",
              f"{cold_summary['compile_s']:.1f}", f"{cold_summary['wall_s']:.2f}"],
             [f"cached (best of {REPEATS_PROCESS})", f"{wall:.2f}", f"{wall / simulated:.3f}",
@@ -396,8 +396,9 @@ def section_f(cache: Path) -> str:
         wall, peak, size, s = process_peak(base + ["--t-end", str(t_end), "--log-every",
                                                    str(every)], env)
         rows.append([label, f"{peak:.0f}", f"{size / 1e6:.0f}", f"{wall:.0f}",
-                     f"{s['wall_s'] / t_end:.3f}", f"{s['max_position_residual']:.1e}",
-                     f"{s['max_velocity_residual']:.1e}", str(s.get("rows_in_memory_every", 1))])
+                     f"{s['wall_s'] / t_end:.3f}", f"{s['max_position_residual_m']:.1e}",
+                     f"{s['max_velocity_residual_m_s']:.1e}",
+                     str(s.get("rows_in_memory_every", 1))])
         print("f", rows[-1], flush=True)
     return (table(["run", "peak RSS [MB]", "results [MB]", "process wall [s]",
                    "simulation RTF", "max abs(g) [m]", "max abs(G z + g_t) [m/s]",

@@ -116,8 +116,8 @@ def test_simulate_writes_results_summary_and_plot(tmp_path, capsys):
     s = json.loads(summary.read_text())
     assert s["steps"] == 50 and s["status"] == "ok" and s["error"] is None
     assert s["wall_s"] > 0 and s["rtf"] == pytest.approx(s["wall_s"] / 0.05)
-    assert 0 <= s["max_position_residual"] <= 1e-10
-    assert 0 <= s["max_velocity_residual"] <= 1e-10
+    assert 0 <= s["max_position_residual_m"] <= 1e-10
+    assert 0 <= s["max_velocity_residual_m_s"] <= 1e-10
     printed = capsys.readouterr().out
     for page in ("paths", "bodies", "outputs"):
         png = out.with_name(f"results_{page}.png")
@@ -301,7 +301,7 @@ def test_model_runtime_defaults_and_flags(tmp_path, flags, converged):
     out = tmp_path / "r" / "r.csv"
     assert cli_main(["simulate", str(path), "--backend", "numpy", "--no-plot",
                      "--out", str(out), *flags]) == 0
-    residual = json.loads((out.parent / "summary.json").read_text())["max_velocity_residual"]
+    residual = json.loads((out.parent / "summary.json").read_text())["max_velocity_residual_m_s"]
     assert (residual < 1e-13) if converged else (residual > 1e-9), residual
 
 
@@ -320,7 +320,7 @@ def test_refactor_every_flag_reaches_the_runtime(tmp_path):
                          "--out", str(out), "--refactor-every", every]) == 0
         ends[every] = np.array(out.read_text().splitlines()[-1].split(","), dtype=float)
         residual[every] = json.loads((out.parent / "summary.json").read_text())[
-            "max_position_residual"]
+            "max_position_residual_m"]
     change = np.max(np.abs(ends["3"] - ends["1"])[1:4])   # bob0's position columns
     assert 0.0 < change < 1e-3, change
     assert residual["1"] < residual["3"] < 1e-9, residual

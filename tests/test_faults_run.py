@@ -59,7 +59,7 @@ def test_a_signal_stops_the_run_and_keeps_its_rows(tmp_path, backend, sig, code)
     assert summary["rows_written"] == len(rows) > 100
     # every row written, in order, one step apart, up to the step the summary names
     assert np.all(np.diff(rows[:, 0]) > 0)
-    assert rows[-1, 0] == pytest.approx(summary["t_end"], abs=1e-9)
+    assert rows[-1, 0] == pytest.approx(summary["t_end_s"], abs=1e-9)
     assert summary["steps"] == len(rows) - 1
 
 
@@ -134,8 +134,8 @@ def test_a_t_end_between_steps_rounds_up_and_reports_the_time_reached(tmp_path):
     assert main(["simulate", "pendulum", "--backend", "numpy", "--h", "0.03", "--t-end", "0.1",
                  "--no-plot", "--out", str(out)]) == 0
     summary = json.loads((tmp_path / "summary.json").read_text())
-    assert summary["steps"] == 4 and summary["t_end"] == pytest.approx(0.12)
-    assert summary["t_end_requested"] == 0.1
+    assert summary["steps"] == 4 and summary["t_end_s"] == pytest.approx(0.12)
+    assert summary["t_end_requested_s"] == 0.1 and summary["h_s"] == 0.03
     assert RuntimeOptions(h=1e-3, t_end=8.0).n_steps == 8000     # float noise is no step
     assert RuntimeOptions(h=0.1, t_end=0.3).n_steps == 3
 

@@ -183,7 +183,7 @@ def test_simulate_pendulum_writes_results_and_keeps_the_period(installed):
     assert summary["status"] == "ok" and summary["error"] is None
     assert summary["backend"] == "c" and summary["compiled"] is True
     assert Path(summary["library"]).resolve().is_relative_to(Path(installed.env["MODELER_CACHE"]))
-    assert summary["max_position_residual"] < 1e-10
+    assert summary["max_position_residual_m"] < 1e-10
     # period from the angle's first two zeros (T/4 and 3T/4 of a 2 s run) against the
     # exact T = 4 sqrt(I_O / (m g l)) K(sin(theta0 / 2)), theta0 = 90 deg, of the shipped
     # pendulum (m = 1 kg, a 1 m x 0.05 m x 0.05 m box hinged at one end, l = 0.5 m). The

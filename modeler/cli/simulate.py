@@ -25,7 +25,7 @@ def add_parser(sub) -> None:
                    "e.g. camry2012: straight, dlc, step_steer, circle")
     p.add_argument("--t-end", type=float, default=None,
                    help="end time [s] (default: the model's, else 2); not a multiple of --h: "
-                   "rounded up to the next one (the summary's t_end is the time reached)")
+                   "rounded up to the next one (the summary's t_end_s is the time reached)")
     p.add_argument("--h", type=float, default=1e-3, help="step size [s] (default 1e-3)")
     p.add_argument("--backend", choices=("c", "numpy"), default="c",
                    help="c: generated C kernels and the shared C runtime, compiled with $CC "
@@ -198,7 +198,7 @@ def _report(args, source, built, params, options, plan, result, stopped, rows, o
     from ..runtime.errors import StepBreakdown
 
     hooks, name, overrides = source.module, built.meta.model, plan.parameters
-    result.extra.update({"h": args.h, "t_end_requested": options.t_end,
+    result.extra.update({"h_s": args.h, "t_end_requested_s": options.t_end,
                          "kernels_cached": built.cached, "artifact_cached": built.artifact_hit,
                          "kernel_dir": str(built.directory), "jacobian": plan.jacobian,
                          "parameters_set": overrides, "rows_written": rows.written})
@@ -231,9 +231,10 @@ def _report(args, source, built, params, options, plan, result, stopped, rows, o
     if stopped is not None:
         print(f"modeler: {stopped}; the {rows.written} rows up to then are in {out}",
               file=sys.stderr)
-    print(f"{name}: {s['status']}, {s['steps']} steps to t = {s['t_end']:.4g} s, "
+    print(f"{name}: {s['status']}, {s['steps']} steps to t = {s['t_end_s']:.4g} s, "
           f"wall {s['wall_s']:.3g} s (rtf {s['rtf'] or float('nan'):.3g}), max residuals "
-          f"position {s['max_position_residual']:.2e}, velocity {s['max_velocity_residual']:.2e}")
+          f"position {s['max_position_residual_m']:.2e}, velocity "
+          f"{s['max_velocity_residual_m_s']:.2e}")
     for path in written:
         print(f"  wrote {path}")
     return status

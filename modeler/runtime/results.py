@@ -132,6 +132,9 @@ class Result:
         self.write(path)
 
     def summary(self) -> dict:
+        """The run's figures; a key with a dimension ends in its unit (``t_end_s``,
+        ``wall_s``, ``max_position_residual_m``, ``max_velocity_residual_m_s``), then
+        :attr:`extra` (the CLI's and the model's ``summarize`` figures, likewise)."""
         t_sim = float(self.t[-1] - self.t[0]) if len(self.t) > 1 else 0.0
         out = {
             "model": self.meta.model,
@@ -139,11 +142,11 @@ class Result:
             "status": self.status,
             "error": self.error,
             "steps": int(self.steps),
-            "t_end": float(self.t[-1]) if len(self.t) else 0.0,
+            "t_end_s": float(self.t[-1]) if len(self.t) else 0.0,
             "wall_s": float(self.wall_s),
             "rtf": float(self.wall_s / t_sim) if t_sim > 0 else None,
-            "max_position_residual": float(np.max(self.position_residual, initial=0.0)),
-            "max_velocity_residual": float(np.max(self.velocity_residual, initial=0.0)),
+            "max_position_residual_m": float(np.max(self.position_residual, initial=0.0)),
+            "max_velocity_residual_m_s": float(np.max(self.velocity_residual, initial=0.0)),
         }
         out.update(self.extra)
         return out
