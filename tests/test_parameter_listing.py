@@ -96,3 +96,15 @@ def test_force_law_parameters_take_their_units():
         m.validate()
     assert [str(p) for p in info.value.problems] == [
         "g.units.kk: a unit for no parameter; known: k"]
+
+
+def test_every_parameter_of_every_shipped_model_has_a_unit():
+    from modeler.loader import shipped_models
+    from modeler.tires import PARAMETER_UNITS, TMEASY_215_55_R17
+
+    assert set(PARAMETER_UNITS) == set(TMEASY_215_55_R17)      # every tire key has one
+    names = shipped_models()
+    assert {"camry2012", "pendulum", "quarter_car", "free_flex"} <= set(names)
+    for name in names:
+        missing = [p.name for p in load_model(name).parameters.values() if not p.unit]
+        assert not missing, (name, missing)
