@@ -324,6 +324,9 @@ def plan_run(defaults: dict | None = None, *, h: float = 1e-3, t_end: float | No
                              f"field(s) {', '.join(unknown)}; expected some of "
                              f"{', '.join(sorted(RUNTIME_FIELDS))}")
     chosen = {**model_runtime, **{k: v for k, v in runtime.items() if v is not None}}
+    if chosen.get("order") == 2 and runtime.get("refactor_every") is None:
+        # a model's reused factorisations are tuned for order 1; order 2 needs fresh ones
+        chosen.pop("refactor_every", None)
     options = RuntimeOptions(
         h=h, t_end=t_end if t_end is not None else defaults.get("t_end", 2.0),
         static_start=(static_start if static_start is not None

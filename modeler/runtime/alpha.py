@@ -31,7 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .state import SaddleFactor, normalize_quaternions, realign, rotations_since, saddle_solve
+from .state import SaddleFactor, normalize_quaternions, saddle_solve
 
 
 @dataclass(frozen=True)
@@ -98,14 +98,14 @@ class PoseUpdate:
 
 class AlphaIntegrator:
     """The state the method carries between steps (w, a) and its step, on a
-    :class:`~modeler.runtime.reference.ReferenceRuntime` ``rt`` (kernels, options, the
-    kept factorisations of refactor_every)."""
+    :class:`~modeler.runtime.reference.ReferenceRuntime` ``rt`` (its kernels and options)."""
 
     def __init__(self, rt, rho_inf: float):
         self.rt, self.c = rt, AlphaCoefficients(rho_inf)
         self.pose = PoseUpdate(rt.meta)
         self.w = np.zeros(rt.meta.n_z)     # z' at the last step [m/s^2, rad/s^2, 1/s^2]
         self.a = np.zeros(rt.meta.n_z)     # the method's acceleration-like variable
+        self.u_before = None               # the controller outputs of t_n-1
 
     def start(self, t, x, z, u, du) -> None:
         """w_0 = z'(0) consistent with the constraints, a_0 = w_0 (docs/method.md §4b)."""
@@ -120,6 +120,23 @@ class AlphaIntegrator:
         z_p = z + h * (1.0 - c.gamma) * self.a + h * c.gamma * self._a_p
         return self.pose(x, self._ds_p), z_p
 
+    def controllers(self, t_new, x_p, z_p) -> tuple[np.ndarray, np.ndarray]:
+        """The controllers at the prediction (t_new, x~, z~): u and du of t_new, the
+        controller outputs at their new values. Their rate is the second-order backward
+        difference (3 u_n+1 - 4 u_n + u_n-1) / 2h (the first step: (u_1 - u_0) / h): it enters
+        g_t of constraints the outputs drive (a steering rack), and a first-order rate there
+        makes the velocities, hence the whole motion, first order."""
+        rt, h = self.rt, self.rt.opt.h
+        now = rt.u_ctrl.copy()
+        rt.update_controllers(t_new, x_p, z_p)
+        rt.commit_controllers()
+        n_out = rt.meta.n_controller_outputs
+        if self.u_before is not None and n_out:
+            rt.du_ctrl[:n_out] = (3.0 * rt.u_ctrl[:n_out] - 4.0 * now[:n_out]
+                                  + self.u_before[:n_out]) / (2.0 * h)
+        self.u_before = now
+        return rt.inputs(t_new)
+
     def step(self, t_new, x, z, x_p, z_p, u, du):
         """One step from (x, z) at t_n to t_new = t_n + h from the prediction (x_p, z_p) of
         :meth:`predict`, with the inputs u, du of t_new (the controllers evaluated at the
@@ -127,21 +144,13 @@ class AlphaIntegrator:
         projection's)."""
         rt, c, h = self.rt, self.c, self.rt.opt.h
         cz, cx = c.c_z(h), c.c_x(h)
-        if rt.age > 0:     # refactor_every: the factors of an earlier step, in its axes
-            M, f, _, _ = rt.k("dynamics_f", t_new, x_p, z_p, u, du, rt.p)
-            _, G, gt, _ = rt.constraints(t_new, x_p, z_p, u, du)
-            rot = rotations_since(rt.kept["p_step"], x_p, rt.quats)
-            top = realign(-cz * (M @ self.w - f), rot, rt.omegas, True)
-            sol, mu = rt.kept["step"].solve(top, -(G @ z_p + gt))
-            dz = realign(sol, rot, rt.omegas, False)
-        else:
-            M, f, Zp, A, K, D = rt.k("dynamics", t_new, x_p, z_p, u, du, rt.p)
-            _, G, gt, _ = rt.constraints(t_new, x_p, z_p, u, du)
-            SZ = np.linalg.solve(np.eye(A.shape[0]) - cz * A, Zp)
-            factor = SaddleFactor(M - cz * D - cx * K @ SZ, G)
-            if rt.opt.refactor_every > 1:
-                rt.kept.update(step=factor, p_step=rt.quaternions_of(x_p))
-            dz, mu = factor.solve(-cz * (M @ self.w - f), -(G @ z_p + gt))
+        # refactor_every = 1 (RuntimeOptions.check): a stale matrix in the one correction
+        # leaves a first-order error
+        M, f, Zp, A, K, D = rt.k("dynamics", t_new, x_p, z_p, u, du, rt.p)
+        _, G, gt, _ = rt.constraints(t_new, x_p, z_p, u, du)
+        SZ = np.linalg.solve(np.eye(A.shape[0]) - cz * A, Zp)
+        factor = SaddleFactor(M - cz * D - cx * K @ SZ, G)
+        dz, mu = factor.solve(-cz * (M @ self.w - f), -(G @ z_p + gt))
         w_new = self.w + dz / cz
         a_new = self._a_p + (1.0 - c.alpha_f) / (1.0 - c.alpha_m) * (w_new - self.w)
         # from the prediction (the C runtime's order; composing the two increments differs

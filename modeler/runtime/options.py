@@ -58,7 +58,8 @@ class RuntimeOptions:
         order), the same work per step: one evaluation of the step's kernels, one
         factorisation, one solve, then the same projection. Order 2 takes the tangent
         velocity constraint only (its own step imposes G z_n+1 + g_t = 0 at the
-        prediction).
+        prediction) and refactor_every=1 (a model's default refactor_every gives way to
+        it, a caller's is refused).
     rho_inf: order 2's spectral radius at infinite frequency, in [0, 1]: 1 keeps every
         frequency's amplitude (the trapezoidal rule), smaller values damp the modes that the
         step cannot resolve (omega h >> 1) and leave the resolved ones (docs/method.md §4b).
@@ -134,6 +135,12 @@ class RuntimeOptions:
         if self.order not in (1, 2) or isinstance(self.order, bool):
             problems.append(f"order: expected 1 (linearly implicit Euler) or 2 (generalized "
                             f"alpha), got {self.order!r}")
+        elif self.order == 2 and isinstance(self.refactor_every, int) \
+                and self.refactor_every > 1:
+            problems.append(f"order=2 with refactor_every={self.refactor_every}: its one Newton "
+                            "correction with a factorisation of an earlier step leaves a "
+                            "first-order error (measured: docs/method.md section 4b); "
+                            "expected refactor_every=1 with order 2")
         elif self.order == 2 and self.velocity_constraint != "tangent":
             problems.append("order=2 imposes the velocity constraint at the predicted state: "
                             "expected velocity_constraint='tangent', got "

@@ -373,6 +373,7 @@ static size_t carve(modeler_sim* s, const modeler_model* m, double* base) {
     TAKE(s->acc_an, m->n_z);
     TAKE(s->acc_ap, m->n_z);
     TAKE(s->acc_ds, m->n_z);
+    TAKE(s->acc_uprev, m->n_u - m->n_signals);
     TAKE(s->kw, kw);
 #undef TAKE
     return off;
@@ -398,7 +399,7 @@ int modeler_init(modeler_sim* s, const modeler_model* m, const modeler_options* 
         || (opt->refactor_every > 1 && (opt->projection_newton || opt->weight_identity
                                         || opt->velocity_linearised))
         || (opt->order != 1 && opt->order != 2)
-        || (opt->order == 2 && (opt->velocity_linearised
+        || (opt->order == 2 && (opt->velocity_linearised || opt->refactor_every != 1
                                 || !(opt->rho_inf >= 0.0 && opt->rho_inf <= 1.0)))) {
         return fail(st, MODELER_BAD_ARGUMENT, 0, 0, 0.0, -1, 0.0, "invalid runtime options");
     }
@@ -758,8 +759,9 @@ static void alpha_predict(modeler_sim* s) {
     move_along(s, s->xs, s->acc_ds);
 }
 
-/* Controllers at the prediction (t_new, xs, zs): their outputs ramp over the step to the
- * values of t_new, which u then holds (with the ramp rates in du). */
+/* Controllers at the prediction (t_new, xs, zs): u then holds their outputs' values of t_new
+ * and du the rates (3 u_n+1 - 4 u_n + u_n-1) / 2h, (u_1 - u_0) / h on the first step: a rate
+ * of first order in g_t (a steering rack's) would make the motion first order. */
 static void alpha_controllers(modeler_sim* s, double t_new) {
     const modeler_model* m = s->m;
     const int n_c = m->n_u - m->n_signals, n_o = m->n_ctrl_out;
@@ -773,7 +775,16 @@ static void alpha_controllers(modeler_sim* s, double t_new) {
         scatter(m->controllers->sparsity_out(0), res[0], s->ctrl_new, n_o);
         scatter(m->controllers->sparsity_out(1), res[1], s->ctrl_new + n_o, m->n_ctrl_states);
         for (k = 0; k < n_c; ++k) {
-            s->du_ctrl[k] = k < n_o ? (s->ctrl_new[k] - s->u_ctrl[k]) / s->opt.h : 0.0;
+            const double now = s->u_ctrl[k];
+            if (k >= n_o) {
+                s->du_ctrl[k] = 0.0;
+            } else if (s->n > 0) {
+                s->du_ctrl[k] = (3.0 * s->ctrl_new[k] - 4.0 * now + s->acc_uprev[k])
+                                / (2.0 * s->opt.h);
+            } else {
+                s->du_ctrl[k] = (s->ctrl_new[k] - now) / s->opt.h;
+            }
+            s->acc_uprev[k] = now;
             s->u_ctrl[k] = s->ctrl_new[k];
         }
         lap(s, MODELER_T_CONTROLLERS);
@@ -781,8 +792,9 @@ static void alpha_controllers(modeler_sim* s, double t_new) {
     eval_inputs(s, t_new);
 }
 
-/* The Newton correction at the prediction: [dz; mu] into s->sol (*index: a zero pivot). */
-static int alpha_solve(modeler_sim* s, double t_new, int refactor, int* index) {
+/* The Newton correction at the prediction: [dz; mu] into s->sol (*index: a zero pivot);
+ * always with a fresh factorisation (refactor_every = 1: modeler_init). */
+static int alpha_solve(modeler_sim* s, double t_new, int* index) {
     const modeler_model* m = s->m;
     const modeler_plan* pl = m->plan;
     const int n_z = m->n_z, n_g = m->n_g;
@@ -790,44 +802,29 @@ static int alpha_solve(modeler_sim* s, double t_new, int refactor, int* index) {
     const int n_G = sp_nnz(s->sp_G);
     const double cz = s->ga_cz, cx = s->ga_cx;
     int k;
-    *index = -1;
-    if (refactor) {
-        eval_dynamics(s, t_new, s->xs, s->zs);
-    } else {
-        eval_dynamics_f(s, t_new, s->xs, s->zs);
-    }
+    eval_dynamics(s, t_new, s->xs, s->zs);
     eval_constraints(s, t_new, s->xs, s->zs);
     lap(s, MODELER_T_KERNELS);
-    if (refactor) {
-        if (make_sz(s, cz)) return MODELER_SINGULAR;
-        for (k = 0; k < pl->step.nnz; ++k) s->fs[k] = 0.0;
-        for (k = 0; k < n_m; ++k) s->fs[pl->m_step[k]] = s->M[k];
-        for (k = 0; k < n_d; ++k) s->fs[pl->d_step[k]] -= cz * s->D[k];
-        for (k = 0; k < n_G; ++k) {
-            s->fs[pl->g_step_b[k]] = s->G[k];
-            s->fs[pl->g_step_t[k]] = s->G[k];
-        }
-        add_products(&pl->ksz, s->K, s->sz, -cx, s->fs);
+    if (make_sz(s, cz)) return MODELER_SINGULAR;
+    for (k = 0; k < pl->step.nnz; ++k) s->fs[k] = 0.0;
+    for (k = 0; k < n_m; ++k) s->fs[pl->m_step[k]] = s->M[k];
+    for (k = 0; k < n_d; ++k) s->fs[pl->d_step[k]] -= cz * s->D[k];
+    for (k = 0; k < n_G; ++k) {
+        s->fs[pl->g_step_b[k]] = s->G[k];
+        s->fs[pl->g_step_t[k]] = s->G[k];
     }
+    add_products(&pl->ksz, s->K, s->sz, -cx, s->fs);
     /* rhs = [-c_z (M w - f); -(G z~ + g_t)] */
     ccs_matvec(m->dynamics->sparsity_out(0), s->M, s->acc_w, s->rhs);
     scatter(s->sp_f, s->f, s->vz, n_z);
     for (k = 0; k < n_z; ++k) s->rhs[k] = -cz * (s->rhs[k] - s->vz[k]);
     velocity_residual(s, s->zs);
     for (k = 0; k < n_g; ++k) s->rhs[n_z + k] = -s->vg[k];
-    if (!refactor) {
-        rotations_since(m, s->p_step, s->xs, s->rot);
-        realign(m, s->rot, s->rhs, 1);
-    }
     lap(s, MODELER_T_ASSEMBLY);
-    if (refactor) {
-        *index = modeler_lu_factor(&pl->step, s->fs, s->w, 1);
-        keep_quaternions(m, s->xs, s->p_step);
-    }
+    *index = modeler_lu_factor(&pl->step, s->fs, s->w, 1);
     lap(s, MODELER_T_FACTOR);
     if (*index >= 0) return MODELER_SINGULAR;
     modeler_lu_solve(&pl->step, s->fs, s->rhs, s->sol, s->ly);
-    if (!refactor) realign(m, s->rot, s->sol, 0);
     if (!all_finite(s->sol, n_z + n_g)) return MODELER_NONFINITE_SOLUTION;
     return MODELER_OK;
 }
@@ -965,7 +962,7 @@ int modeler_step(modeler_sim* s, modeler_status* st) {
     if (s->opt.order == 2) {
         alpha_predict(s);
         alpha_controllers(s, t_new);
-        code = alpha_solve(s, t_new, refactor, &index);
+        code = alpha_solve(s, t_new, &index);
         if (code != MODELER_OK) return step_failed(s, st, code, step, t_new, index, n_pos, n_vel);
         alpha_update(s);
     } else {

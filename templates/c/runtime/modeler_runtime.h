@@ -305,6 +305,7 @@ typedef struct modeler_sim {
     /* order 2 (generalized alpha): z' and the acceleration-like variable of the last step,
      * their new values, the predicted a and the predicted pose increment; coefficients */
     double *acc_w, *acc_a, *acc_wn, *acc_an, *acc_ap, *acc_ds;
+    double *acc_uprev;     /* the controller values of the step before (their rates) */
     double ga_am, ga_af, ga_gamma, ga_beta, ga_cz, ga_cx;
     double *kw;            /* kernel work */
     int *iw;               /* integer work (rank check) */
