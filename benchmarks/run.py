@@ -11,6 +11,10 @@
     cold (empty cache: derive, render, compile) and cached (artifact cache hit), as wall time
     and as a ratio to the 8 s simulated.
 
+(g) issue 22: the Camry DLC's results file, CSV against Parquet, the default channels
+    against every group: file size, columns, run time with the file streamed against the
+    run alone, and the time to read it back.
+
 ``python benchmarks/run.py e`` runs only the sections named (letters) and writes their tables
 to ``benchmarks/results/bench-e.md`` instead (bench.md stays the full run's).
 
@@ -408,6 +412,62 @@ def section_f(cache: Path) -> str:
             "under 300 MB peak RSS; the 10 s row shows the same process on a short run.")
 
 
+#: (label, channel groups) of section (g)
+RESULTS_RUNS = [("default channels", ""), ("all channels", "all")]
+
+
+def section_g(cache: Path) -> str:
+    """The Camry DLC (8 s, every step logged) streamed to a results file: CSV (with its
+    units JSON) against Parquet, the default channels against every group (issue 22)."""
+    from modeler.loader import load_model_file
+    from modeler.pipeline import build, plan_run, simulate
+    from modeler.results import channel_set, load, run_metadata, sidecar
+    from modeler.runtime.rows import StreamLog
+
+    os.environ["MODELER_CACHE"] = str(cache)
+    source = load_model_file("camry2012", {"maneuver": "dlc"})
+    plan = plan_run(source.defaults(), model_name=source.name, h=1e-3)
+    built = build(source, "c", plan.jacobian)
+    params = built.parameters(plan.parameters)
+    folder = Path(tempfile.mkdtemp(prefix="modeler-bench-results-"))
+
+    def timed(rows=None):
+        start = time.perf_counter()
+        res = simulate(built, params, plan.options, rows=rows, log="")
+        if rows is not None:
+            rows.finish(run_metadata(built, params, plan.options, rows.channels.groups,
+                                     res.summary()))
+        return time.perf_counter() - start
+
+    bare = min(timed() for _ in range(2))
+    rows_out = []
+    for label, groups in RESULTS_RUNS:
+        channels = channel_set(built, params, groups)
+        for suffix in (".csv", ".parquet"):
+            path = folder / f"results{suffix}"
+            log = StreamLog(built.meta, path, channels=channels, finish_on_close=False,
+                            metadata=run_metadata(built, params, plan.options, groups))
+            wall = timed(log)
+            size = path.stat().st_size + (sidecar(path).stat().st_size if suffix == ".csv"
+                                          else 0)
+            start = time.perf_counter()
+            n_rows = len(load(path).t)
+            read = time.perf_counter() - start
+            rows_out.append([label, suffix, str(len(channels.names)), str(n_rows),
+                             f"{size / 1e6:.1f}", f"{wall:.2f}", f"{wall - bare:.2f}",
+                             f"{read:.2f}"])
+            print("g", rows_out[-1], flush=True)
+    return (table(["channels", "format", "columns", "rows", "file [MB]", "run + file [s]",
+                   "file's share [s]", "read back [s]"], rows_out)
+            + f"\n\nThe DLC (8 s, h = 1 ms, every step logged) in the C runtime, cached "
+            f"kernels; the run alone (rows in memory, no file): {bare:.2f} s. \"file's "
+            "share\": the run with the file streamed minus the run alone (the channels "
+            "computed and written by the writer thread while the C runtime steps, plus "
+            "what is left when the run ends); CSV sizes include the units JSON; Parquet "
+            "is zstd-compressed float64 in row groups of 16384 rows; \"read back\": "
+            "modeler.results.load.")
+
+
 def machine() -> str:
     cc = compiler()
     version = subprocess.run([cc, "--version"], capture_output=True, text=True).stdout
@@ -419,8 +479,8 @@ def machine() -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    wanted = set("".join(sys.argv[1:] if argv is None else argv)) or set("abcdef")
-    out = OUT if wanted == set("abcdef") else OUT.with_name(f"bench-{''.join(sorted(wanted))}.md")
+    wanted = set("".join(sys.argv[1:] if argv is None else argv)) or set("abcdefg")
+    out = OUT if wanted == set("abcdefg") else OUT.with_name(f"bench-{''.join(sorted(wanted))}.md")
     # (d) builds into MODELER_BENCH_CACHE or the caller's kernel cache (the Camry's long
     # compiles paid once); (a)-(c) into a fresh one (cold against cached builds)
     camry_cache = Path(os.environ.get("MODELER_BENCH_CACHE") or cache_root())
@@ -446,6 +506,9 @@ def main(argv: list[str] | None = None) -> int:
     if "f" in wanted:
         text += (f"\n## (f) Long runs: memory, results size, residuals (issue 20)\n\n"
                  f"{section_f(camry_cache)}\n")
+    if "g" in wanted:
+        text += (f"\n## (g) Results files: CSV against Parquet, channels (issue 22)\n\n"
+                 f"{section_g(camry_cache)}\n")
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(text)
     print(text)
