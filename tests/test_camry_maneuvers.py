@@ -164,7 +164,6 @@ def test_flexible_rigid_simplified_and_modal_on_the_dlc():
     runs = {v: run(v, "dlc") for v in VARIANTS}
     for v, (res, fig) in runs.items():
         assert res.ok and fig["passed"], (v, fig)
-    flex = runs["flexible"][0]
     diff = {}
     pairs = [("flexible", v) for v in ("rigid", "simplified", "modal_order1", "modal")]
     for base, other in pairs + [("modal_order1", "modal")]:
