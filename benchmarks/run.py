@@ -3,8 +3,13 @@
 (a) issue 2 baseline: derivation + generation time and NumPy-runtime time per step;
 (b) issue 3: C vs NumPy runtime time per step in the same run, real-time factor, growth of
     the C time per step with the chain length, generation and compile time cold vs cached;
-(c) peer: the same 3-D chain in Exudyn (optional ``bench`` extra) with its index-2
-    trapezoidal solver (generalized-alpha, Newmark, spectral radius 1) and sparse solver;
+(c) peer (issue 21): the 3-D chain with hinge axes tilted by +-10 deg, undamped, in Exudyn
+    (optional ``bench`` extra): time per step at h = 1 ms against its TrapezoidalIndex2
+    solver, then a work-precision study for N = 10, 20, 40 (tip error at t = 1 s against
+    the minimal-coordinate reference of tests/chain_reference.py, against CPU time per
+    simulated second) of modeler's C runtime for each order in ORDERS and Exudyn's
+    TrapezoidalIndex2 and GeneralizedAlpha (EigenSparse): tables and
+    ``benchmarks/results/chain-work-precision.png``; without Exudyn, modeler's part alone;
 (d) issue 5: the Camry (flexible with full, simplified and modal Jacobian, rigid) on the DLC in
     the C runtime: real-time factor at h = 1 ms and the time per step by phase;
 (e) issue 19: the whole process ``modeler simulate camry2012 --maneuver dlc --no-plot``,
@@ -150,52 +155,97 @@ def section_b() -> tuple[str, str, dict]:
     return steps, builds, {"slope": slope, "c_chain": c_chain}
 
 
-def exudyn_chain(n: int, steps: int, link_length=0.1, link_mass=0.1) -> float:
-    """Wall time of Exudyn on the chain: boxes 0.1 x 0.01 x 0.01 m, 0.1 kg, revolute joints
-    about world y, released horizontally, gravity -9.81 z; no damping."""
+#: the peer chain (issue 21): hinge axes tilted alternately by +-CHAIN_TILT degrees about
+#: world x, undamped, tip error at WP_T_END against the minimal-coordinate reference
+CHAIN_TILT = 10.0
+WP_NS = (10, 20, 40)
+WP_T_END = 1.0
+#: modeler's integrator orders in the study (RuntimeOptions.order; 1 = linearly implicit
+#: Euler) and the step sizes [s] of each; an order not listed takes EXUDYN_STEPS
+ORDERS = [1]
+ORDER_STEPS = {1: (1e-3, 5e-4, 2.5e-4, 1.25e-4, 6.25e-5)}
+EXUDYN_STEPS = (4e-3, 2e-3, 1e-3, 5e-4)
+#: timed runs per point of the study (the best kept; the longest run takes seconds)
+REPEATS_WP = 2
+#: Exudyn's implicit solvers: (label, DynamicSolverType, spectral radius); both
+#: generalized-alpha, TrapezoidalIndex2 with useNewmark and index-2 constraints, the other
+#: with Exudyn's defaults (index-3 constraints)
+EXUDYN_METHODS = [("Exudyn TrapezoidalIndex2", "TrapezoidalIndex2", 1.0),
+                  ("Exudyn GeneralizedAlpha rho=0.9", "GeneralizedAlpha", 0.9)]
+WP_PNG = OUT.parent / "chain-work-precision.png"
+
+
+def chain_reference():
+    """tests/chain_reference.py: the chain in minimal coordinates (SciPy DOP853 at 1e-12)
+    and modeler's chain against it."""
+    tests = str(Path(__file__).resolve().parents[1] / "tests")
+    if tests not in sys.path:
+        sys.path.insert(0, tests)
+    import chain_reference
+    return chain_reference
+
+
+def exudyn_system(n: int, tilt: float = CHAIN_TILT, link_length=0.1, link_mass=0.1):
+    """(system container, mbs, last body) of the chain in Exudyn: boxes 0.1 x 0.01 x
+    0.01 m, 0.1 kg, released horizontally along +x, gravity -9.81 z, revolute joints about
+    world y turned about world x by +tilt (even) / -tilt (odd) [deg]; no damping."""
     import exudyn as exu
     from exudyn.utilities import InertiaCuboid
 
     SC = exu.SystemContainer()
     mbs = SC.AddSystem()
-    ground = mbs.CreateGround(referencePosition=[0, 0, 0])
-    prev = ground
+    prev = mbs.CreateGround(referencePosition=[0, 0, 0])
     volume = link_length * 0.01 * 0.01
     for i in range(n):
         body = mbs.CreateRigidBody(
             inertia=InertiaCuboid(density=link_mass / volume, sideLengths=[link_length, 0.01, 0.01]),
             referencePosition=[link_length * (i + 0.5), 0, 0], gravity=[0, 0, -9.81])
+        angle = np.radians(tilt if i % 2 == 0 else -tilt)
         mbs.CreateRevoluteJoint(itemNumbers=[prev, body], position=[link_length * i, 0, 0],
-                                axis=[0, 1, 0], useGlobalFrame=True, show=False)
+                                axis=[0, np.cos(angle), np.sin(angle)], useGlobalFrame=True,
+                                show=False)
         prev = body
     mbs.Assemble()
+    return SC, mbs, prev
+
+
+def exudyn_run(n: int, steps: int, h: float = H, solver: str = "TrapezoidalIndex2",
+               rho: float = 1.0, tilt: float = CHAIN_TILT) -> tuple[float, float, np.ndarray]:
+    """(wall and CPU time [s] of SolveDynamic, tip position [m] at steps h) of Exudyn's
+    chain with the EigenSparse linear solver and Exudyn's default Newton settings."""
+    import exudyn as exu
+
+    SC, mbs, last = exudyn_system(n, tilt)
     s = exu.SimulationSettings()
     s.timeIntegration.numberOfSteps = steps
-    s.timeIntegration.endTime = steps * H
+    s.timeIntegration.endTime = steps * h
     s.timeIntegration.verboseMode = 0
-    s.timeIntegration.generalizedAlpha.useIndex2Constraints = True
-    s.timeIntegration.generalizedAlpha.useNewmark = True
-    s.timeIntegration.generalizedAlpha.spectralRadius = 1.0   # trapezoidal rule
-    s.linearSolverType = exu.LinearSolverType.EigenSparse
-    s.solutionSettings.writeSolutionToFile = False
-    s.solutionSettings.sensorsWritePeriod = 1e9
-    s.displayComputationTime = False
-    s.displayStatistics = False
-    start = time.perf_counter()
-    exu.SolveDynamic(mbs, s)
-    return time.perf_counter() - start
+    s.timeIntegration.generalizedAlpha.spectralRadius = rho
+    s.linearSolver.solverType = exu.LinearSolverType.EigenSparse
+    s.solution.file.write = False
+    s.solution.sensors.writePeriod = 1e9
+    s.show.computationTime = False
+    s.show.statistics = False
+    start, cpu = time.perf_counter(), time.process_time()
+    exu.SolveDynamic(mbs, s, solverType=getattr(exu.DynamicSolverType, solver))
+    wall, cpu = time.perf_counter() - start, time.process_time() - cpu
+    tip = mbs.GetObjectOutputBody(last, exu.OutputVariableType.Position,
+                                  localPosition=[0.05, 0, 0],
+                                  configuration=exu.ConfigurationType.Current)
+    return wall, cpu, np.asarray(tip, dtype=float)
 
 
-def section_c() -> str:
-    try:
-        import exudyn  # noqa: F401
-    except ImportError:
-        return ("Exudyn is not installed (`pip install -e '.[bench]'`); peer comparison "
-                "skipped.")
+def exudyn_chain(n: int, steps: int) -> float:
+    """Wall time [s] of Exudyn's TrapezoidalIndex2 on the tilted chain, h = 1 ms."""
+    return exudyn_run(n, steps)[0]
+
+
+def section_c_steps() -> str:
+    """Time per step at h = 1 ms, ours (order 1) against Exudyn's TrapezoidalIndex2."""
     rows = []
     steps = (100, 500)
-    for n in (10, 20, 40):
-        built = build(model_of("chain", n, damping=0), "c")
+    for n in WP_NS:
+        built = build(model_of("chain", n, damping=0, tilt=CHAIN_TILT), "c")
         params = parameter_vector(built.meta)
         simulate(built, params, RuntimeOptions(h=H, t_end=steps[1] * H))  # stable: no error
         ours = per_step_c(built, params, steps)
@@ -205,14 +255,188 @@ def section_c() -> str:
         rows.append([f"chain N={n}", f"{ours * 1e6:.1f}", f"{theirs * 1e6:.1f}",
                      f"{theirs / ours:.1f}x"])
         print("c", rows[-1], flush=True)
-    note = ("Both undamped (`--model-arg damping=0`; Exudyn has no hinge dampers either), "
-            f"h = 1 ms, {steps[1]} steps, same geometry, masses, inertia and gravity. Ours: "
-            "linearly implicit Euler, 2 projection iterations (fixed work). Exudyn "
-            f"{__import__('exudyn').__version__}: generalized-alpha with useNewmark and "
-            "index-2 constraints, spectral radius 1 (trapezoidal), EigenSparse, Newton "
-            "iterations as its defaults need (data-dependent).")
+    note = (f"Both undamped (`--model-arg damping=0 --model-arg tilt={CHAIN_TILT:g}`; Exudyn has "
+            f"no hinge dampers either), h = 1 ms, {steps[1]} steps, same geometry, masses, "
+            "inertia and gravity. Ours: linearly implicit Euler, 2 projection iterations "
+            f"(fixed work). Exudyn {__import__('exudyn').__version__}: TrapezoidalIndex2 "
+            "(generalized-alpha with useNewmark and index-2 constraints, spectral radius 1), "
+            "EigenSparse, Newton iterations as its defaults need (data-dependent).")
     return table(["model", "ours C [us/step]", "Exudyn [us/step]", "Exudyn / ours"], rows) \
         + "\n\n" + note
+
+
+def ours_point(cr, built, h: float, order: int) -> tuple[float, np.ndarray]:
+    """(CPU time [s] of the run to WP_T_END, best of REPEATS_WP; tip [m] at WP_T_END) of
+    modeler's C runtime at step h and ``order``, only the last row logged; a failed run
+    raises RuntimeError. CPU time: on a shared machine less noisy than wall time (the runs
+    are single-threaded)."""
+    steps = round(WP_T_END / h)
+    runs = []
+    for _ in range(REPEATS_WP):
+        start = time.process_time()
+        t_final, tip = cr.modeler_tip(built, h, WP_T_END, order, log_every=steps)
+        runs.append(time.process_time() - start)
+    if abs(t_final - WP_T_END) > 1e-9:
+        raise RuntimeError(f"ended at t = {t_final}, not {WP_T_END}")
+    return min(runs), tip
+
+
+def work_precision(cr, peers: list) -> list[dict]:
+    """Points (N, method, h, steps, error [m], cost [s per simulated s]) of modeler's
+    ORDERS and of the Exudyn solvers ``peers`` (EXUDYN_METHODS or none)."""
+    points = []
+    for n in WP_NS:
+        start = time.perf_counter()
+        truth = cr.reference(n, CHAIN_TILT, [WP_T_END]).tip[0]
+        print(f"c reference N={n}: {time.perf_counter() - start:.1f} s", flush=True)
+        built = build(model_of("chain", n, damping=0, tilt=CHAIN_TILT), "c")
+        for order in ORDERS:
+            for h in ORDER_STEPS.get(order, EXUDYN_STEPS):
+                point = dict(n=n, method=f"modeler order {order}", h=h,
+                             steps=round(WP_T_END / h))
+                try:
+                    cpu, tip = ours_point(cr, built, h, order)
+                    point.update(error=float(np.linalg.norm(tip - truth)), cost=cpu / WP_T_END)
+                except RuntimeError as exc:         # a failed run: no point
+                    point.update(error=None, cost=None, note=str(exc)[:80])
+                points.append(point)
+                print("c", point, flush=True)
+        for label, solver, rho in peers:
+            for h in EXUDYN_STEPS:
+                steps = round(WP_T_END / h)
+                point = dict(n=n, method=label, h=h, steps=steps)
+                try:
+                    runs = [exudyn_run(n, steps, h, solver, rho) for _ in range(REPEATS_WP)]
+                    _, cpu, tip = min(runs, key=lambda r: r[1])
+                    point.update(error=float(np.linalg.norm(tip - truth)), cost=cpu / WP_T_END)
+                except Exception as exc:           # Exudyn raises on a failed Newton
+                    point.update(error=None, cost=None, note=str(exc)[:80])
+                points.append(point)
+                print("c", point, flush=True)
+    return points
+
+
+def last_orders(pts: list[dict]) -> str:
+    """Observed orders log2(e(2h) / e(h)) of a method's two smallest halvings of h."""
+    pts = sorted(pts, key=lambda p: -p["h"])
+    e = np.array([p["error"] for p in pts])
+    return ", ".join(f"{o:.2f}" for o in np.log2(e[:-1] / e[1:])[-2:])
+
+
+def cost_at_error(pts: list[dict], error: float) -> tuple[float, bool]:
+    """(cost [s/s] of a method's line at ``error``, interpolated in log-log; whether it was
+    extrapolated along the nearest segment)."""
+    pts = sorted(pts, key=lambda p: p["error"])
+    le = np.log([p["error"] for p in pts])
+    lc = np.log([p["cost"] for p in pts])
+    x = np.log(error)
+    k = int(np.clip(np.searchsorted(le, x), 1, len(le) - 1))
+    slope = (lc[k] - lc[k - 1]) / (le[k] - le[k - 1])
+    return float(np.exp(lc[k - 1] + slope * (x - le[k - 1]))), not le[0] <= x <= le[-1]
+
+
+def work_precision_summary(points: list[dict]) -> str:
+    """Per N and method: observed orders, error and cost at h = 1 ms, and for modeler's
+    orders the CPU time at Exudyn TrapezoidalIndex2's error at h = 1 ms."""
+    rows = []
+    peer = EXUDYN_METHODS[0][0]
+    for n in WP_NS:
+        lines = {}
+        for p in points:
+            if p["n"] == n and p["error"] is not None:
+                lines.setdefault(p["method"], []).append(p)
+        at_ms = {m: next((p for p in pts if abs(p["h"] - H) < 1e-12), None)
+                 for m, pts in lines.items()}
+        ref = at_ms.get(peer)
+        for method, pts in lines.items():
+            here = at_ms[method]
+            equal = ""
+            if ref is not None and not method.startswith("Exudyn") and len(pts) > 1:
+                cost, extrapolated = cost_at_error(pts, ref["error"])
+                equal = (f"{'~' if extrapolated else ''}{cost:.3g} "
+                         f"(Exudyn / ours {ref['cost'] / cost:.2g})")
+            rows.append([f"N={n}", method, last_orders(pts),
+                         f"{here['error']:.2e}" if here else "",
+                         f"{here['cost']:.3g}" if here else "", equal])
+    return table(["chain", "method", "observed order (last two halvings)",
+                  "tip error at h = 1 ms [m]",
+                  "CPU at h = 1 ms [s/s]", f"CPU at {peer}'s error at h = 1 ms [s/s]"], rows)
+
+
+def work_precision_plot(points: list[dict], path: Path) -> None:
+    """Log-log tip error against CPU time per simulated second, a panel per N, a line per
+    method, the h = 1 ms point circled."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    methods = list(dict.fromkeys(p["method"] for p in points))
+    fig, axes = plt.subplots(1, len(WP_NS), figsize=(5 * len(WP_NS), 4.6), sharex=True,
+                             sharey=True)
+    for ax, n in zip(np.atleast_1d(axes), WP_NS):
+        for k, method in enumerate(methods):
+            pts = [p for p in points if p["n"] == n and p["method"] == method
+                   and p["error"] is not None]
+            if not pts:
+                continue
+            line, = ax.loglog([p["cost"] for p in pts], [p["error"] for p in pts], "o-",
+                              ms=4, label=method, color=f"C{k}")
+            ms = [p for p in pts if abs(p["h"] - H) < 1e-12]
+            ax.loglog([p["cost"] for p in ms], [p["error"] for p in ms], "o", ms=10,
+                      mfc="none", color=line.get_color())
+        ax.set_title(f"chain N={n}, tilt {CHAIN_TILT:g} deg, t = {WP_T_END:g} s")
+        ax.set_xlabel("CPU time per simulated second [s/s]")
+        ax.grid(True, which="both", alpha=0.3)
+    np.atleast_1d(axes)[0].set_ylabel("tip position error [m]")
+    np.atleast_1d(axes)[0].legend(fontsize=8, title="circled: h = 1 ms", title_fontsize=8)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def work_precision_note(peers: bool) -> str:
+    ours = ", ".join(f"order {o}: h = {', '.join(f'{h:g}' for h in ORDER_STEPS.get(o, EXUDYN_STEPS))} s"
+                     for o in ORDERS)
+    text = (f"The undamped chain with hinge axes tilted by +-{CHAIN_TILT:g} deg (`--model-arg "
+            f"tilt={CHAIN_TILT:g} --model-arg damping=0`), released at rest along +x. Error: "
+            f"distance of the tip (the free end of the last link) at t = {WP_T_END:g} s from "
+            "the minimal-coordinate reference (tests/chain_reference.py: joint angles, "
+            "SciPy DOP853 at rtol = atol = 1e-12). CPU: the process's CPU time of the run "
+            f"(one thread) per simulated second, best of {REPEATS_WP} (ours: `simulate`, "
+            "only the last row logged; Exudyn: `SolveDynamic`, no output). Ours: the C "
+            f"runtime, {ours}.")
+    if peers:
+        text += (f" Exudyn {__import__('exudyn').__version__}, EigenSparse, default Newton "
+                 "settings (modified Newton, relative tolerance 1e-8, data-dependent "
+                 "iterations), h = " + ", ".join(f"{h:g}" for h in EXUDYN_STEPS) + " s: "
+                 "TrapezoidalIndex2 = generalized-alpha with useNewmark, index-2 "
+                 "constraints, spectral radius 1; GeneralizedAlpha with spectral radius 0.9 "
+                 "and Exudyn's default index-3 constraints. '~' marks a cost extrapolated "
+                 "along the nearest segment of our line. "
+                 f"Plot: `{WP_PNG.name}`.")
+    return text
+
+
+def section_c() -> str:
+    """The peer chain (issue 21): time per step against Exudyn, then the work-precision
+    study, its table and plot; modeler's orders alone when Exudyn is not installed."""
+    try:
+        import exudyn  # noqa: F401
+        peers, text = EXUDYN_METHODS, f"{section_c_steps()}\n\n"
+    except ImportError:
+        peers, text = [], ("Exudyn is not installed (`pip install -e '.[bench]'`); peer "
+                           "comparison skipped, modeler's methods only.\n\n")
+    points = work_precision(chain_reference(), peers)
+    work_precision_plot(points, WP_PNG)
+    rows = [[f"N={p['n']}", p["method"], f"{p['h']:.4g}", str(p["steps"]),
+             f"{p['error']:.3e}" if p["error"] is not None else "failed",
+             f"{p['cost']:.4g}" if p["cost"] is not None else p.get("note", "")]
+            for p in points]
+    header = ["chain", "method", "h [s]", "steps", "tip error [m]", "CPU [s per simulated s]"]
+    return (text + f"### Work-precision: tip error at t = {WP_T_END:g} s against CPU time\n\n"
+            f"![work-precision]({WP_PNG.name})\n\n{work_precision_summary(points)}\n\n"
+            f"{table(header, rows)}\n\n{work_precision_note(bool(peers))}")
 
 
 def breakdown(timing: dict) -> list[str]:

@@ -6,6 +6,8 @@ chain converges to it.
   M(q) and V(q) taken by central differences.
 - One link: the compound pendulum's elliptic-integral period, with the tilted hinge
   the same under the gravity component g cos(tilt) normal to the axis.
+- DOP853 is converged: the tip moves by < 1e-9 m from rtol 1e-10 to 1e-12.
+- The model argument: modeler's hinge axes are the reference's; |tilt| >= 90 deg is refused.
 - modeler's C runtime (order 1, linearly implicit Euler) on the 3-D chain n = 3,
   tilt = 10 deg, undamped: the tip error at 0.5 s falls at first order over three halvings.
 """
@@ -94,3 +96,13 @@ def test_modeler_order_1_converges_at_first_order_to_the_reference():
     assert all(a > b for a, b in zip(errors, errors[1:])), errors
     assert np.all((orders > 0.8) & (orders < 1.2)), orders
     assert errors[-1] < 2e-3            # the same chain, not merely a converging one
+
+
+def test_chain_tilt_outside_the_open_quarter_turn_is_refused():
+    from modeler.loader import load_model
+
+    with pytest.raises(ValueError, match=r"chain: tilt: expected .*\|tilt\| < 90, got 95\.0"):
+        load_model("chain", {"tilt": "95"})
+    axes = [e.axis_W for e in load_model("chain", {"n": "3", "tilt": "10"}).elements
+            if e.name.startswith("hinge")]
+    np.testing.assert_allclose(axes, cr.Chain(3, 10.0).axes, atol=1e-15)
