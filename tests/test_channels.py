@@ -174,6 +174,14 @@ def test_camry_circle_yaw_and_roll_unwrapped_over_a_full_turn():
 
 
 # ------------------------------------------------------------------ CLI refusals
+def exit_code(argv) -> int:
+    """The exit code of ``modeler ARGV``: main returns 0, a failure raises SystemExit."""
+    try:
+        return main(argv)
+    except SystemExit as exc:
+        return exc.code
+
+
 @pytest.mark.parametrize("argv,expected", [
     (["--out", "r.xlsx"], "--out r.xlsx: unknown results format '.xlsx'; expected a file "
                           "ending in .csv or .parquet"),
@@ -185,7 +193,7 @@ def test_camry_circle_yaw_and_roll_unwrapped_over_a_full_turn():
 def test_bad_out_suffix_and_log_group_are_refused_before_any_work(tmp_path, capsys,
                                                                   monkeypatch, argv, expected):
     monkeypatch.chdir(tmp_path)
-    assert main(["simulate", "pendulum", "--backend", "numpy", *argv]) == 2
+    assert exit_code(["simulate", "pendulum", "--backend", "numpy", *argv]) == 2
     err = capsys.readouterr().err
     assert expected in err and "Traceback" not in err
     assert list(tmp_path.iterdir()) == []                   # nothing built or written
@@ -208,7 +216,7 @@ def test_model_default_log_groups_and_a_bad_one(tmp_path, capsys):
     bad.write_text(src.read_text() + "\n\ndef simulation_defaults(args):\n"
                    "    return {'log': ['bodies', 'wheels']}\n")
     capsys.readouterr()
-    assert main(["simulate", str(bad), "--backend", "numpy", "--out", str(out)]) == 2
+    assert exit_code(["simulate", str(bad), "--backend", "numpy", "--out", str(out)]) == 2
     err = capsys.readouterr().err
     assert "simulation_defaults log: unknown channel group(s) 'wheels'" in err
     assert "Traceback" not in err

@@ -155,7 +155,7 @@ def test_info_camry_json_matches_the_editable_install(installed, capsys):
     assert dev_main(["info", "camry2012", "--json"]) == 0
     dev = json.loads(capsys.readouterr().out)
     counts = [k for k in dev if k.startswith("n_")] + ["dof", "constraints", "forces",
-                                                       "parameters", "inputs", "outputs"]
+                                                       "inputs", "outputs"]
     assert {k: info[k] for k in counts} == {k: dev[k] for k in counts}
     assert info == dev          # same code and versions: the same bodies, masses, CoGs
 
