@@ -19,6 +19,8 @@
 (g) issue 22: the Camry DLC's results file, CSV against Parquet, the default channels
     against every group: file size, columns, run time with the file streamed against the
     run alone, and the time to read it back.
+(h) issue 21: the Camry DLC with both integrators: position error against CPU time per
+    simulated second (work precision, a PNG) and the real-time factor at h = 1 ms.
 
 ``python benchmarks/run.py e`` runs only the sections named (letters) and writes their tables
 to ``benchmarks/results/bench-e.md`` instead (bench.md stays the full run's).
@@ -162,8 +164,8 @@ WP_NS = (10, 20, 40)
 WP_T_END = 1.0
 #: modeler's integrator orders in the study (RuntimeOptions.order; 1 = linearly implicit
 #: Euler) and the step sizes [s] of each; an order not listed takes EXUDYN_STEPS
-ORDERS = [1]
-ORDER_STEPS = {1: (1e-3, 5e-4, 2.5e-4, 1.25e-4, 6.25e-5)}
+ORDERS = [1, 2]
+ORDER_STEPS = {1: (1e-3, 5e-4, 2.5e-4, 1.25e-4, 6.25e-5), 2: (4e-3, 2e-3, 1e-3, 5e-4)}
 EXUDYN_STEPS = (4e-3, 2e-3, 1e-3, 5e-4)
 #: timed runs per point of the study (the best kept; the longest run takes seconds)
 REPEATS_WP = 2
@@ -702,9 +704,95 @@ def machine() -> str:
             f"`{' '.join(cflags())}`\n- Python {sys.version.split()[0]}, h = 1 ms")
 
 
+#: section (h): the DLC's first seconds (entry and first lane change), the reference run
+#: (order 2 at H_REF_CAMRY), the steps of each order, and the profiled run at h = 1 ms
+T_CAMRY_WP = 2.5
+H_REF_CAMRY = 1.25e-4
+CAMRY_STEPS = {1: (2e-3, 1e-3, 5e-4, 2.5e-4), 2: (4e-3, 2e-3, 1e-3, 5e-4)}
+
+
+def section_h(cache: Path) -> str:
+    """The flexible Camry on the DLC for both orders: the car body's position error on a
+    10 ms grid against order 2 at H_REF_CAMRY, CPU per simulated second, and the
+    real-time factor at h = 1 ms (the C runtime's own step time), plus a PNG."""
+    from modeler.pipeline import plan_run
+
+    model = load_model("camry2012", {"maneuver": "dlc"})
+    defaults = model.source_module.simulation_defaults(model.source_args)
+    built = build(model, "c", cache=cache)
+    params = parameter_vector(built.meta, defaults.get("parameters", {}))
+    first = simulate(built, params, RuntimeOptions(h=H, t_end=0.01, static_start=True))
+    x0, z0 = first.x[0], first.z[0]
+    cols = [built.meta.x_names.index(f"car_body.r{a}") for a in "xyz"]
+
+    def options(h, order):
+        plan = plan_run(defaults, h=h, t_end=T_CAMRY_WP, order=order, model_name="camry2012")
+        return plan.options
+
+    def path(h, order):
+        res = simulate(built, params, options(h, order), x0, z0)
+        return res.x[::round(0.01 / h)][:, cols]
+    ref = path(H_REF_CAMRY, 2)
+    rows, points = [], {}
+    for order in (1, 2):
+        for h in CAMRY_STEPS[order]:
+            try:
+                cpu = min(process_time_of(lambda: simulate(built, params, options(h, order),
+                                                           x0, z0)) for _ in range(2))
+                err = float(np.max(np.abs(path(h, order) - ref)))
+            except Exception as exc:          # a step too large for the motion: no point
+                rows.append([str(order), f"{h:g}", "failed", str(exc)[:60], ""])
+                continue
+            points.setdefault(order, []).append((cpu / T_CAMRY_WP, err))
+            rows.append([str(order), f"{h:g}", f"{err:.3g}", f"{cpu / T_CAMRY_WP:.4g}", ""])
+            print("h", rows[-1], flush=True)
+    rtf = {}
+    for order in (1, 2):
+        timing = profiled(built, params, 2.0, x0, z0,
+                          runtime={k: getattr(options(H, order), k) for k in (
+                              "refactor_every", "projection_iterations",
+                              "velocity_iterations", "order")})
+        rtf[order] = timing["step"] / H
+    png = OUT.parent / "camry-work-precision.png"
+    _plot_camry_wp(points, png)
+    note = (f"DLC from static equilibrium, {T_CAMRY_WP:g} s; error = max over a 10 ms grid of "
+            f"the car body's position difference to order 2 at h = {H_REF_CAMRY:g} s; CPU = "
+            "process time per simulated second (best of 2). Each order runs the model's "
+            "runtime defaults (order 1: factorisations reused every 3rd step; order 2: every "
+            f"step). Real-time factor at h = 1 ms (C profile, step time / h): order 1 "
+            f"{rtf[1]:.4f} ({1 / rtf[1]:.0f}x faster than real time), order 2 {rtf[2]:.4f} "
+            f"({1 / rtf[2]:.0f}x). ![camry work-precision]({png.name})")
+    return table(["order", "h [s]", "position error [m]", "CPU [s/s]", ""], rows) + "\n\n" + note
+
+
+def process_time_of(fn) -> float:
+    start = time.process_time()
+    fn()
+    return time.process_time() - start
+
+
+def _plot_camry_wp(points: dict, path: Path) -> None:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(6, 4.5))
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    for order, pts in sorted(points.items()):
+        cost, err = zip(*sorted(pts))
+        ax.loglog(cost, err, "o-", label=f"modeler order {order}")
+    ax.set_xlabel("CPU time per simulated second [s/s]")
+    ax.set_ylabel("car body position error [m]")
+    ax.set_title(f"Camry DLC, first {T_CAMRY_WP:g} s")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+
+
 def main(argv: list[str] | None = None) -> int:
-    wanted = set("".join(sys.argv[1:] if argv is None else argv)) or set("abcdefg")
-    out = OUT if wanted == set("abcdefg") else OUT.with_name(f"bench-{''.join(sorted(wanted))}.md")
+    wanted = set("".join(sys.argv[1:] if argv is None else argv)) or set("abcdefgh")
+    out = OUT if wanted == set("abcdefgh") else OUT.with_name(f"bench-{''.join(sorted(wanted))}.md")
     # (d) builds into MODELER_BENCH_CACHE or the caller's kernel cache (the Camry's long
     # compiles paid once); (a)-(c) into a fresh one (cold against cached builds)
     camry_cache = Path(os.environ.get("MODELER_BENCH_CACHE") or cache_root())
@@ -733,6 +821,9 @@ def main(argv: list[str] | None = None) -> int:
     if "g" in wanted:
         text += (f"\n## (g) Results files: CSV against Parquet, channels (issue 22)\n\n"
                  f"{section_g(camry_cache)}\n")
+    if "h" in wanted:
+        text += (f"\n## (h) Camry DLC: the two integrators at equal accuracy (issue 21)\n\n"
+                 f"{section_h(camry_cache)}\n")
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(text)
     print(text)
