@@ -138,9 +138,9 @@ class RuntimeOptions:
         elif self.order == 2 and isinstance(self.refactor_every, int) \
                 and self.refactor_every > 1:
             problems.append(f"order=2 with refactor_every={self.refactor_every}: its one Newton "
-                            "correction with a factorisation of an earlier step leaves a "
-                            "first-order error (measured: docs/method.md section 4b); "
-                            "expected refactor_every=1 with order 2")
+                            "correction with a factorisation of an earlier step loses the "
+                            "second order at practical steps (measured: docs/method.md "
+                            "section 4b); expected refactor_every=1 with order 2")
         elif self.order == 2 and self.velocity_constraint != "tangent":
             problems.append("order=2 imposes the velocity constraint at the predicted state: "
                             "expected velocity_constraint='tangent', got "
