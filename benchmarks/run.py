@@ -704,16 +704,19 @@ def machine() -> str:
             f"`{' '.join(cflags())}`\n- Python {sys.version.split()[0]}, h = 1 ms")
 
 
-#: section (h): the DLC's first seconds (entry and first lane change), the reference run
-#: (order 2 at H_REF_CAMRY), the steps of each order, and the profiled run at h = 1 ms
-T_CAMRY_WP = 2.5
+#: section (h): the DLC's first 2 s (the entry, up to the first steering), the reference run
+#: (order 2 at H_REF_CAMRY), the steps of each order, the comparison grid [s]. Past ~2.1 s
+#: the driver's rack rate limit switches at h-dependent steps and the runs at 0.125 ms and
+#: below leave the others by millimetres (benchmarks/README.md, fifteenth round)
+T_CAMRY_WP = 2.0
+GRID_CAMRY = 0.02
 H_REF_CAMRY = 1.25e-4
 CAMRY_STEPS = {1: (2e-3, 1e-3, 5e-4, 2.5e-4), 2: (4e-3, 2e-3, 1e-3, 5e-4)}
 
 
 def section_h(cache: Path) -> str:
     """The flexible Camry on the DLC for both orders: the car body's position error on a
-    10 ms grid against order 2 at H_REF_CAMRY, CPU per simulated second, and the
+    GRID_CAMRY grid against order 2 at H_REF_CAMRY, CPU per simulated second, and the
     real-time factor at h = 1 ms (the C runtime's own step time), plus a PNG."""
     from modeler.pipeline import plan_run
 
@@ -731,7 +734,9 @@ def section_h(cache: Path) -> str:
 
     def path(h, order):
         res = simulate(built, params, options(h, order), x0, z0)
-        return res.x[::round(0.01 / h)][:, cols]
+        if not res.ok:
+            raise RuntimeError(res.error)
+        return res.x[::round(GRID_CAMRY / h)][:, cols]
     ref = path(H_REF_CAMRY, 2)
     rows, points = [], {}
     for order in (1, 2):
@@ -755,7 +760,8 @@ def section_h(cache: Path) -> str:
         rtf[order] = timing["step"] / H
     png = OUT.parent / "camry-work-precision.png"
     _plot_camry_wp(points, png)
-    note = (f"DLC from static equilibrium, {T_CAMRY_WP:g} s; error = max over a 10 ms grid of "
+    note = (f"DLC from static equilibrium, {T_CAMRY_WP:g} s; error = max over a "
+            f"{GRID_CAMRY * 1e3:g} ms grid of "
             f"the car body's position difference to order 2 at h = {H_REF_CAMRY:g} s; CPU = "
             "process time per simulated second (best of 2). Each order runs the model's "
             "runtime defaults (order 1: factorisations reused every 3rd step; order 2: every "
