@@ -17,7 +17,7 @@ import pytest
 from chain_reference import observed_order, tip_error
 from modeler.loader import load_model
 from modeler.pipeline import build, simulate
-from modeler.runtime import RuntimeOptions, simulate_reference
+from modeler.runtime import RuntimeOptions
 from modeler.symbolic import parameter_vector
 from test_runtime_accuracy import pendulum_truth
 
@@ -43,12 +43,11 @@ def hermite_zeros(t: np.ndarray, y: np.ndarray, dy: np.ndarray) -> np.ndarray:
 
 def test_pendulum_period_converges_at_second_order():
     T, _ = pendulum_truth()
-    built = build(load_model("pendulum"), "numpy")
+    built = build(load_model("pendulum"), "c")      # C = NumPy: tested below
     params = parameter_vector(built.meta)
     errors = []
     for h in HALVINGS:
-        res = simulate_reference(built.kernels, params,
-                                 RuntimeOptions(h=h, t_end=1.1 * T, order=2))
+        res = simulate(built, params, RuntimeOptions(h=h, t_end=1.1 * T, order=2))
         angle = res.column("angle")
         # d(angle)/dt = -omega_y or +omega_y depending on the output's sign: the one whose
         # zeros give a period near T

@@ -15,7 +15,8 @@ from modeler.loader import load_model
 from modeler.pipeline import build, simulate
 from modeler.results import channel_set, load, run_metadata, sidecar
 from modeler.runtime import RuntimeOptions
-from modeler.runtime.formats import ROW_GROUP_ROWS, write_table
+from modeler.runtime import formats
+from modeler.runtime.formats import write_table
 from modeler.runtime.rows import StreamLog
 
 CAMRY = Path(__file__).resolve().parent.parent / "models" / "camry2012"
@@ -71,14 +72,16 @@ def test_camry_dlc_parquet_and_csv_read_back_identical(tmp_path):
     assert pq.metadata["summary"]["steps"] == 500
 
 
-def test_parquet_streams_in_row_groups_and_to_pandas(tmp_path):
+def test_parquet_streams_in_row_groups_and_to_pandas(tmp_path, monkeypatch):
     """A run longer than one row group writes several (bounded memory while it runs);
-    Result.units and Result.to_pandas give the same table as the file."""
+    Result.units and Result.to_pandas give the same table as the file. Row groups of 1024
+    rows instead of 16384: the same code path in a sixteenth of the steps."""
     import pyarrow.parquet as papq
 
+    monkeypatch.setattr(formats, "ROW_GROUP_ROWS", 1024)
     built = build(load_model("pendulum"), "numpy")
     params = built.parameters()
-    options = RuntimeOptions(h=1e-3, t_end=2.5 * ROW_GROUP_ROWS * 1e-3)
+    options = RuntimeOptions(h=1e-3, t_end=2.5 * formats.ROW_GROUP_ROWS * 1e-3)
     path = tmp_path / "p.parquet"
     rows = StreamLog(built.meta, path, keep_every=50,
                      channels=channel_set(built, params, "bodies"))
