@@ -159,12 +159,16 @@ def _source_of(model):
 
 
 def build(model, backend: str = "numpy", jacobian: str | None = None,
-          cache: Path | None = None, config: BuildConfig | None = None) -> BuiltKernels:
+          cache: Path | None = None, config: BuildConfig | None = None,
+          parameters: dict[str, float] | None = None) -> BuiltKernels:
     """The kernels of ``model`` for ``backend`` ("numpy" or "c") with the step ``jacobian``
     (None: the model file's default, else "full"), from the artifact cache when they are
     there. ``model`` is a :class:`~modeler.model.Model` or a
     :class:`~modeler.loader.ModelFile` (then a cache hit builds no model at all).
-    ``config``: code layout, compiler and flags (default: from the environment)."""
+    ``config``: code layout, compiler and flags (default: from the environment).
+    ``parameters``: values a run will set, checked (names and rules, KeyError / ValueError
+    as :func:`~modeler.symbolic.parameter_vector` raises them) before a derivation starts,
+    so that a typo costs no build."""
     if backend not in ("numpy", "c"):
         raise ValueError(f"backend: expected 'numpy' or 'c', got {backend!r}")
     config = config if config is not None else BuildConfig.from_environment()
@@ -186,8 +190,12 @@ def build(model, backend: str = "numpy", jacobian: str | None = None,
                                  _model=None if source is model else model, _source=source)
             return _load(built, entry.artifact)
         log.info("artifact cache of %s (%s): %s", source.name, backend, why)
-    built = _derive_and_build(model if source is not model else source.model(), backend,
-                              jacobian, root, config)
+    model = model if source is not model else source.model()
+    if parameters:
+        from .model.parameters import parameter_metas, parameter_values
+
+        parameter_values(model.name, parameter_metas(model.validate()), parameters)
+    built = _derive_and_build(model, backend, jacobian, root, config)
     if source is not None:
         artifact = built.library if backend == "c" else built.directory / (
             built.meta.model + "_kernels.py")

@@ -335,3 +335,22 @@ def test_unknown_model_runtime_field_is_a_one_line_error(tmp_path, capsys):
     assert info.value.code == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "velocity_iters" in err[0] and "velocity_iterations" in err[0]
+
+
+def test_a_set_typo_is_refused_before_any_derivation(tmp_path, monkeypatch, capsys):
+    """On an empty cache the --set names are checked against the model before it is
+    derived: the refusal builds nothing (no kernel folder, no artifact entry)."""
+    from modeler.cli import main
+
+    cache = tmp_path / "cache"
+    monkeypatch.setenv("MODELER_CACHE", str(cache))
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(SystemExit) as info:
+        main(["simulate", "double_pendulum", "--set", "upper.mas=2", "--no-plot"])
+    assert info.value.code == 2
+    err = capsys.readouterr().err
+    assert "--set: unknown parameter(s) upper.mas (did you mean upper.mass" in err, err
+    built = [p.name for p in cache.iterdir() if p.name not in ("runtime",)] \
+        if cache.exists() else []
+    assert built == [], built
+    assert not (tmp_path / "results").exists()

@@ -109,6 +109,8 @@ def run(args) -> int:
     from ..runtime.formats import format_of
     from ..runtime.rows import StreamLog, logged_rows, row_bytes
 
+    from ..model.parameters import UnknownParameters
+
     with reported_errors():
         if args.maneuver is not None:
             args.model_arg = list(args.model_arg) + [f"maneuver={args.maneuver}"]
@@ -131,15 +133,14 @@ def run(args) -> int:
             if path is not None:
                 planned_output_file(path, flag)
         try:
-            built = build(source, args.backend, plan.jacobian)
+            # the --set names and values are checked before a derivation starts
+            built = build(source, args.backend, plan.jacobian, parameters=plan.parameters)
+            params = built.parameters(plan.parameters)
         except CompileError as exc:
             raise UserError(str(exc)) from None
-        try:
-            params = built.parameters(plan.parameters)
-        except KeyError as exc:          # an unknown name, with the closest known ones
-            known = {p.name for p in built.meta.parameters}
-            given = set(parse_sets(args.set))
-            where = ("--set" if set(plan.parameters) - known <= given
+        except UnknownParameters as exc:    # an unknown name, with the closest known ones
+            unknown = set(exc.names)
+            where = ("--set" if unknown <= set(parse_sets(args.set))
                      else f"{source.path.name}: simulation_defaults() parameters")
             raise UserError(f"{where}: {exc.args[0]}") from None
         except ValueError as exc:

@@ -64,6 +64,15 @@ def parameter_vector(meta, overrides: dict[str, float] | None = None):
     return parameter_values(meta.model, meta.parameters, overrides)
 
 
+class UnknownParameters(KeyError):
+    """Names that are not parameters of the model (``names``), with the closest known ones
+    in the message."""
+
+    def __init__(self, names, message: str):
+        super().__init__(message)
+        self.names = tuple(names)
+
+
 def parameter_values(model: str, parameters, overrides: dict[str, float] | None = None):
     """:func:`parameter_vector` of model ``model`` with ``parameters`` (in kernel order, each
     with ``name``, ``default``, ``unit`` and ``lower``, and optionally ``rule``,
@@ -81,8 +90,8 @@ def parameter_values(model: str, parameters, overrides: dict[str, float] | None 
         for name in unknown:
             close = difflib.get_close_matches(name, specs, n=3)
             hints.append(name + (f" (did you mean {', '.join(close)}?)" if close else ""))
-        raise KeyError(f"unknown parameter(s) {'; '.join(hints)} of model {model!r}; "
-                       "modeler info MODEL --parameters lists them")
+        raise UnknownParameters(unknown, f"unknown parameter(s) {'; '.join(hints)} of model "
+                                f"{model!r}; modeler info MODEL --parameters lists them")
     values = {name: float(spec.default) for name, spec in specs.items()}
     problems, refused = [], {}      # refused: the names to blame, in order (a dict as a set)
     for name, raw in overrides.items():
