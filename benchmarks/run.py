@@ -813,23 +813,20 @@ def main(argv: list[str] | None = None) -> int:
                  f"### Time per step by phase (C runtime profile) [us]\n\n"
                  f"{chain_breakdown()}\n\n### Generation and compile time, cold vs cached"
                  f"\n\n{b_builds}\n")
-    if "c" in wanted:
-        text += f"\n## (c) Peer: Exudyn on the same chain\n\n{section_c()}\n"
-    if "d" in wanted:
-        text += (f"\n## (d) Camry 2012 (issue 5), C runtime, h = 1 ms\n\n"
-                 f"{section_d(camry_cache)}\n")
-    if "e" in wanted:
-        text += (f"\n## (e) The whole CLI process, cold and cached (issue 19)\n\n"
-                 f"{section_e()}\n")
-    if "f" in wanted:
-        text += (f"\n## (f) Long runs: memory, results size, residuals (issue 20)\n\n"
-                 f"{section_f(camry_cache)}\n")
-    if "g" in wanted:
-        text += (f"\n## (g) Results files: CSV against Parquet, channels (issue 22)\n\n"
-                 f"{section_g(camry_cache)}\n")
-    if "h" in wanted:
-        text += (f"\n## (h) Camry DLC: the two integrators at equal accuracy (issue 21)\n\n"
-                 f"{section_h(camry_cache)}\n")
+    sections = [
+        ("c", "Peer: Exudyn on the same chain", section_c),
+        ("d", "Camry 2012 (issue 5), C runtime, h = 1 ms", lambda: section_d(camry_cache)),
+        ("e", "The whole CLI process, cold and cached (issue 19)", section_e),
+        ("f", "Long runs: memory, results size, residuals (issue 20)",
+         lambda: section_f(camry_cache)),
+        ("g", "Results files: CSV against Parquet, channels (issue 22)",
+         lambda: section_g(camry_cache)),
+        ("h", "Camry DLC: the two integrators at equal accuracy (issue 21)",
+         lambda: section_h(camry_cache)),
+    ]
+    for letter, title, section in sections:
+        if letter in wanted:
+            text += f"\n## ({letter}) {title}\n\n{section()}\n"
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(text)
     print(text)
