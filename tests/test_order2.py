@@ -162,3 +162,20 @@ def test_camry_manoeuvres_pass_at_1_ms_with_order_2(maneuver):
     assert np.max(res.position_residual) < 1e-9 and np.max(res.velocity_residual) < 1e-9
     if maneuver == "dlc":
         assert summary["cones_hit"] == 0 and summary["completed_course"]
+
+
+def test_camry_c_runtime_equals_the_numpy_reference_with_its_controllers():
+    """The flexible Camry with its speed and lane controllers (their outputs' rates by the
+    second-order backward difference) over 0.3 s of the DLC: C = NumPy reference."""
+    model = load_model("camry2012", {"maneuver": "dlc"})
+    defaults = model.source_module.simulation_defaults(model.source_args)
+    c_built, np_built = build(model, "c"), build(model, "numpy")
+    params = parameter_vector(c_built.meta, defaults.get("parameters", {}))
+    start = simulate(c_built, params, RuntimeOptions(h=1e-3, t_end=0.01, static_start=True))
+    options = RuntimeOptions(h=1e-3, t_end=0.3, order=2, projection_iterations=1,
+                             velocity_iterations=2)
+    rc = simulate(c_built, params, options, start.x[0], start.z[0])
+    rn = simulate(np_built, params, options, start.x[0], start.z[0])
+    assert np.max(np.abs(rc.x - rn.x)) < 1e-11
+    assert np.max(np.abs(rc.z - rn.z)) < 1e-8        # wheel spin ~70 rad/s
+    assert np.max(np.abs(rc.u - rn.u)) < 1e-8        # drive torque [N m], rack [m]
