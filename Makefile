@@ -20,9 +20,9 @@ $(STAMP): pyproject.toml constraints.txt
 run: $(STAMP)
 	$(BIN)/modeler simulate camry2012 --maneuver dlc --h 1e-3 --out results/camry2012/results.csv
 
-## test: the whole test suite (2 workers)
+## test: the whole test suite (2 workers; the 25 slowest tests listed at the end)
 test: $(STAMP)
-	@$(BIN)/python -m pytest -q -n 2 --dist loadgroup; status=$$?; \
+	@$(BIN)/python -m pytest -q -n 2 --dist loadgroup --durations=25; status=$$?; \
 	if [ $$status -eq 5 ]; then echo "make test: pytest collected no tests" >&2; fi; \
 	exit $$status
 
