@@ -18,7 +18,7 @@ from modeler.flex.nodes import NodeTable
 from modeler.loader import load_model
 from modeler.model import Model, ModelError, box_inertia
 from modeler.model.geometry import rotation_from_quaternion
-from modeler.pipeline import build
+from modeler.pipeline import build, simulate
 from modeler.runtime import CasadiKernels, RuntimeOptions, simulate_reference
 from modeler.runtime.reference import ReferenceRuntime
 from modeler.runtime.statics import static_equilibrium
@@ -360,10 +360,13 @@ def _momenta(kernels, pv, x, z):
 
 def test_free_flex_conserves_momentum():
     """Spin about the principal z axis with first-mode vibration: momentum conserved to
-    round-off over 2 s at h = 1e-4 while implicit Euler damps the vibration."""
-    built = build(load_model("free_flex"), "numpy")
+    round-off over 2 s at h = 1e-4 while implicit Euler damps the vibration. The 20k steps
+    run in C (equal to the NumPy reference: tests/test_c_runtime.py); the momenta come
+    from the NumPy kernels."""
+    model = load_model("free_flex")
+    built = build(model, "numpy")
     pv = parameter_vector(built.meta)
-    res = simulate_reference(built.kernels, pv, RuntimeOptions(h=1e-4, t_end=2.0, log_every=500))
+    res = simulate(build(model, "c"), pv, RuntimeOptions(h=1e-4, t_end=2.0, log_every=500))
     lin0, ang0 = _momenta(built.kernels, pv, res.x[0], res.z[0])
     for x, z in zip(res.x[1:], res.z[1:]):
         lin, ang = _momenta(built.kernels, pv, x, z)
