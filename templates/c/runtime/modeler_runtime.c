@@ -272,18 +272,25 @@ static void eval_inputs(modeler_sim* s, double t) {
 
 /* Controllers at the start of a step (t, x, z): targets and the outputs' ramp rates; u,
  * du are left as the step uses them (inputs at t, the controller part with the new rates). */
+/* The controllers' new outputs and states (s->ctrl_new) at (t, x, z), with the inputs of t. */
+static void controller_targets(modeler_sim* s, double t, const double* x, const double* z) {
+    const modeler_model* m = s->m;
+    const int n_o = m->n_ctrl_out;
+    double* res[2];
+    eval_inputs(s, t);
+    res[0] = s->un;
+    res[1] = s->un + n_o;
+    eval(s, m->controllers, t, x, z, res);
+    scatter(m->controllers->sparsity_out(0), res[0], s->ctrl_new, n_o);
+    scatter(m->controllers->sparsity_out(1), res[1], s->ctrl_new + n_o, m->n_ctrl_states);
+}
+
 static void update_controllers(modeler_sim* s) {
     const modeler_model* m = s->m;
     const int n_c = m->n_u - m->n_signals, n_o = m->n_ctrl_out;
-    double* res[2];
     int k;
     if (m->controllers == 0 || n_c == 0) return;
-    eval_inputs(s, s->t);
-    res[0] = s->un;
-    res[1] = s->un + n_o;
-    eval(s, m->controllers, s->t, s->x, s->z, res);
-    scatter(m->controllers->sparsity_out(0), res[0], s->ctrl_new, n_o);
-    scatter(m->controllers->sparsity_out(1), res[1], s->ctrl_new + n_o, m->n_ctrl_states);
+    controller_targets(s, s->t, s->x, s->z);
     for (k = 0; k < n_c; ++k) {
         s->du_ctrl[k] = k < n_o ? (s->ctrl_new[k] - s->u_ctrl[k]) / s->opt.h : 0.0;
     }
@@ -541,6 +548,29 @@ static void velocity_residual(modeler_sim* s, const double* z) {
 
 /* ------------------------------------------------------------------ one step */
 
+/* The step matrix [M - c_d D - c_k K S Z, G^T; G 0] into s->fs with the current kernel
+ * values and S Z (s->sz): the linearly implicit Euler's (c_d = h, c_k = h^2), order 2's
+ * (c_z, c_x) and, with both 0, the initial acceleration's [M G^T; G 0]. M and G land on
+ * distinct entries of their own (stores); D and K S Z add to the velocity block. */
+static void assemble_step_matrix(modeler_sim* s, double c_d, double c_k) {
+    const modeler_model* m = s->m;
+    const modeler_plan* pl = m->plan;
+    const int n_m = m->dynamics->nnz_out(0), n_d = m->dynamics->nnz_out(5);
+    const int n_G = sp_nnz(s->sp_G);
+    double* fs = s->fs;
+    int k;
+    for (k = 0; k < pl->step.nnz; ++k) fs[k] = 0.0;
+    for (k = 0; k < n_m; ++k) fs[pl->m_step[k]] = s->M[k];
+    for (k = 0; k < n_G; ++k) {
+        fs[pl->g_step_b[k]] = s->G[k];
+        fs[pl->g_step_t[k]] = s->G[k];
+    }
+    if (c_d != 0.0) {
+        for (k = 0; k < n_d; ++k) fs[pl->d_step[k]] -= c_d * s->D[k];
+    }
+    if (c_k != 0.0) add_products(&pl->ksz, s->K, s->sz, -c_k, fs);
+}
+
 /* The step matrix (when matrix is set) and right-hand side from the kernel values at the
  * start of the step; gz_current: s->gz is G z at the start of the step (the constraints
  * were current). */
@@ -549,22 +579,10 @@ static void assemble_step(modeler_sim* s, int gz_current, int matrix) {
     const modeler_plan* pl = m->plan;
     const double h = s->opt.h, h2 = h * h;
     const int n_z = m->n_z, n_g = m->n_g;
-    const int n_m = m->dynamics->nnz_out(0), n_d = m->dynamics->nnz_out(5);
-    const int n_G = sp_nnz(s->sp_G);
-    double* fs = s->fs;
     int k;
-    /* M and G land on distinct entries of their own (stores, not read-modify-writes);
-     * D and K S Z add to the velocity block */
     if (matrix) {
-        for (k = 0; k < pl->step.nnz; ++k) fs[k] = 0.0;
-        for (k = 0; k < n_m; ++k) fs[pl->m_step[k]] = s->M[k];
-        for (k = 0; k < n_d; ++k) fs[pl->d_step[k]] -= h * s->D[k];
-        for (k = 0; k < n_G; ++k) {
-            fs[pl->g_step_b[k]] = s->G[k];
-            fs[pl->g_step_t[k]] = s->G[k];
-        }
-        add_products(&pl->ksz, s->K, s->sz, -h2, fs);
-        if (s->opt.velocity_linearised) add_products(&pl->csz, s->C, s->sz, h, fs);
+        assemble_step_matrix(s, h, h2);
+        if (s->opt.velocity_linearised) add_products(&pl->csz, s->C, s->sz, h, s->fs);
     }
     /* rhs = [h f + h^2 K (S Z z); -(G z + g_t) - h C (S Z z)]; reusing the factors, the
      * top in the bodies' axes of their factorisation (realign) and K S Z of then */
@@ -765,15 +783,9 @@ static void alpha_predict(modeler_sim* s) {
 static void alpha_controllers(modeler_sim* s, double t_new) {
     const modeler_model* m = s->m;
     const int n_c = m->n_u - m->n_signals, n_o = m->n_ctrl_out;
-    double* res[2];
     int k;
     if (m->controllers && n_c > 0) {
-        eval_inputs(s, t_new);
-        res[0] = s->un;
-        res[1] = s->un + n_o;
-        eval(s, m->controllers, t_new, s->xs, s->zs, res);
-        scatter(m->controllers->sparsity_out(0), res[0], s->ctrl_new, n_o);
-        scatter(m->controllers->sparsity_out(1), res[1], s->ctrl_new + n_o, m->n_ctrl_states);
+        controller_targets(s, t_new, s->xs, s->zs);
         for (k = 0; k < n_c; ++k) {
             const double now = s->u_ctrl[k];
             if (k >= n_o) {
@@ -798,22 +810,13 @@ static int alpha_solve(modeler_sim* s, double t_new, int* index) {
     const modeler_model* m = s->m;
     const modeler_plan* pl = m->plan;
     const int n_z = m->n_z, n_g = m->n_g;
-    const int n_m = m->dynamics->nnz_out(0), n_d = m->dynamics->nnz_out(5);
-    const int n_G = sp_nnz(s->sp_G);
     const double cz = s->ga_cz, cx = s->ga_cx;
     int k;
     eval_dynamics(s, t_new, s->xs, s->zs);
     eval_constraints(s, t_new, s->xs, s->zs);
     lap(s, MODELER_T_KERNELS);
     if (make_sz(s, cz)) return MODELER_SINGULAR;
-    for (k = 0; k < pl->step.nnz; ++k) s->fs[k] = 0.0;
-    for (k = 0; k < n_m; ++k) s->fs[pl->m_step[k]] = s->M[k];
-    for (k = 0; k < n_d; ++k) s->fs[pl->d_step[k]] -= cz * s->D[k];
-    for (k = 0; k < n_G; ++k) {
-        s->fs[pl->g_step_b[k]] = s->G[k];
-        s->fs[pl->g_step_t[k]] = s->G[k];
-    }
-    add_products(&pl->ksz, s->K, s->sz, -cx, s->fs);
+    assemble_step_matrix(s, cz, cx);
     /* rhs = [-c_z (M w - f); -(G z~ + g_t)] */
     ccs_matvec(m->dynamics->sparsity_out(0), s->M, s->acc_w, s->rhs);
     scatter(s->sp_f, s->f, s->vz, n_z);
@@ -855,7 +858,6 @@ static int initial_acceleration(modeler_sim* s, double t0) {
     const modeler_model* m = s->m;
     const modeler_plan* pl = m->plan;
     const int n_z = m->n_z, n_g = m->n_g;
-    const int n_m = m->dynamics->nnz_out(0), n_G = sp_nnz(s->sp_G);
     int k, sign, index;
     eval_dynamics(s, t0, s->x, s->z);
     for (k = 0; k < n_g; ++k) s->gz[k] = 0.0;    /* the rate, accumulated */
@@ -875,12 +877,7 @@ static int initial_acceleration(modeler_sim* s, double t0) {
     }
     eval_inputs(s, t0);
     eval_constraints(s, t0, s->x, s->z);
-    for (k = 0; k < pl->step.nnz; ++k) s->fs[k] = 0.0;
-    for (k = 0; k < n_m; ++k) s->fs[pl->m_step[k]] = s->M[k];
-    for (k = 0; k < n_G; ++k) {
-        s->fs[pl->g_step_b[k]] = s->G[k];
-        s->fs[pl->g_step_t[k]] = s->G[k];
-    }
+    assemble_step_matrix(s, 0.0, 0.0);
     scatter(s->sp_f, s->f, s->rhs, n_z);
     for (k = 0; k < n_g; ++k) s->rhs[n_z + k] = -s->gz[k] / (2.0 * EPS_T);
     index = modeler_lu_factor(&pl->step, s->fs, s->w, 1);
