@@ -116,9 +116,9 @@ class AlphaIntegrator:
         """The predicted state (x~, z~) at t_n+1, from w_n+1 = w_n."""
         c, h = self.c, self.rt.opt.h
         self._a_p = (self.w - c.alpha_m * self.a) / (1.0 - c.alpha_m)
-        self._ds_p = h * z + h * h * (0.5 - c.beta) * self.a + h * h * c.beta * self._a_p
+        ds_p = h * z + h * h * (0.5 - c.beta) * self.a + h * h * c.beta * self._a_p
         z_p = z + h * (1.0 - c.gamma) * self.a + h * c.gamma * self._a_p
-        return self.pose(x, self._ds_p), z_p
+        return self.pose(x, ds_p), z_p
 
     def controllers(self, t_new, x_p, z_p) -> tuple[np.ndarray, np.ndarray]:
         """The controllers at the prediction (t_new, x~, z~): u and du of t_new, the
@@ -137,15 +137,14 @@ class AlphaIntegrator:
         self.u_before = now
         return rt.inputs(t_new)
 
-    def step(self, t_new, x, z, x_p, z_p, u, du):
-        """One step from (x, z) at t_n to t_new = t_n + h from the prediction (x_p, z_p) of
-        :meth:`predict`, with the inputs u, du of t_new (the controllers evaluated at the
-        prediction): x_n+1, z_n+1, lambda_n+1 and the mass matrix at the prediction (the
-        projection's)."""
+    def step(self, t_new, x_p, z_p, u, du):
+        """The step to t_new = t_n + h from the prediction (x_p, z_p) of :meth:`predict`,
+        with the inputs u, du of t_new (the controllers evaluated at the prediction):
+        x_n+1, z_n+1, lambda_n+1 and the mass matrix at the prediction (the projection's)."""
         rt, c, h = self.rt, self.c, self.rt.opt.h
         cz, cx = c.c_z(h), c.c_x(h)
-        # refactor_every = 1 (RuntimeOptions.check): a stale matrix in the one correction
-        # leaves a first-order error
+        # refactor_every = 1 (RuntimeOptions.check): with a stale matrix the one correction
+        # loses the second order at practical steps
         M, f, Zp, A, K, D = rt.k("dynamics", t_new, x_p, z_p, u, du, rt.p)
         _, G, gt, _ = rt.constraints(t_new, x_p, z_p, u, du)
         SZ = np.linalg.solve(np.eye(A.shape[0]) - cz * A, Zp)

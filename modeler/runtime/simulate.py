@@ -92,7 +92,7 @@ def simulate_reference(kernels, params: np.ndarray, options: RuntimeOptions,
                 else:    # the controllers see the prediction: their values of t_new
                     x_p, z_p = alpha.predict(x, z)
                     u, du = alpha.controllers(t_new, x_p, z_p)
-                    x_new, z_new, lam, M = alpha.step(t_new, x, z, x_p, z_p, u, du)
+                    x_new, z_new, lam, M = alpha.step(t_new, x_p, z_p, u, du)
                 x_new, z_new, pr, vr = rt.project(t_new, x_new, z_new, u, du, M)
                 if not pr <= options.projection_fail_tol:
                     raise SimulationError(position_failure(pr, rt.position_iterations),
