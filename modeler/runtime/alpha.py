@@ -126,14 +126,10 @@ class AlphaIntegrator:
         difference (3 u_n+1 - 4 u_n + u_n-1) / 2h (the first step: (u_1 - u_0) / h): it enters
         g_t of constraints the outputs drive (a steering rack), and a first-order rate there
         makes the velocities, hence the whole motion, first order."""
-        rt, h = self.rt, self.rt.opt.h
+        rt = self.rt
         now = rt.u_ctrl.copy()
-        rt.update_controllers(t_new, x_p, z_p)
+        rt.update_controllers(t_new, x_p, z_p, before=self.u_before)
         rt.commit_controllers()
-        n_out = rt.meta.n_controller_outputs
-        if self.u_before is not None and n_out:
-            rt.du_ctrl[:n_out] = (3.0 * rt.u_ctrl[:n_out] - 4.0 * now[:n_out]
-                                  + self.u_before[:n_out]) / (2.0 * h)
         self.u_before = now
         return rt.inputs(t_new)
 

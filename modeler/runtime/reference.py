@@ -67,10 +67,12 @@ class ReferenceRuntime:
         return (np.concatenate([np.atleast_1d(sig), self.u_ctrl]),
                 np.concatenate([np.atleast_1d(dsig), self.du_ctrl]))
 
-    def update_controllers(self, t, x, z) -> tuple[np.ndarray, np.ndarray]:
+    def update_controllers(self, t, x, z, before=None) -> tuple[np.ndarray, np.ndarray]:
         """Evaluate the controllers at the start of a step: their outputs ramp linearly to
         the new values over the step (du = change / h); states jump at the end. Returns u
-        and du of the step (the controller part with the new rates)."""
+        and du of the step (the controller part with the new rates). ``before``: the
+        controller values of the step before, for the second-order rate
+        (3 u_new - 4 u + u_before) / 2h (order 2, which evaluates them at t_n+1)."""
         u, du = self.inputs(t)
         if not self.u_ctrl.size:
             return u, du
@@ -78,7 +80,11 @@ class ReferenceRuntime:
         target = np.concatenate([np.atleast_1d(outs), np.atleast_1d(states)])
         n_out = np.atleast_1d(outs).size
         self.du_ctrl = np.zeros_like(self.u_ctrl)
-        self.du_ctrl[:n_out] = (target[:n_out] - self.u_ctrl[:n_out]) / self.opt.h
+        if before is None:
+            self.du_ctrl[:n_out] = (target[:n_out] - self.u_ctrl[:n_out]) / self.opt.h
+        else:
+            self.du_ctrl[:n_out] = (3.0 * target[:n_out] - 4.0 * self.u_ctrl[:n_out]
+                                    + before[:n_out]) / (2.0 * self.opt.h)
         self._pending = target
         du = du.copy()
         du[du.size - self.du_ctrl.size:] = self.du_ctrl
